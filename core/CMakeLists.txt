@@ -1,0 +1,20 @@
+# mmt_core: the meshing algorithms. No gRPC, no image library, no logging.
+add_library(mmt_core
+  cube_decomposition.cc
+  cube_table.cc
+  interface_mesh.cc
+  label_volume.cc
+  mesh_pipeline.cc
+  mesh_statistics.cc
+  mode_downsample.cc
+  slab_extractor.cc
+  slab_stitcher.cc
+  slab_sweep.cc
+  thread_pool.cc
+  volume_crop.cc
+)
+target_include_directories(mmt_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(mmt_core
+  PUBLIC absl::status absl::statusor absl::strings absl::str_format absl::time
+         absl::flat_hash_map absl::flat_hash_set Threads::Threads
+)

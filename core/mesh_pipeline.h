@@ -1,0 +1,66 @@
+// From input slices to mesh chunks: crop, downsample, then the slab sweep.
+#ifndef MMT_CORE_MESH_PIPELINE_H_
+#define MMT_CORE_MESH_PIPELINE_H_
+
+#include <memory>
+#include <optional>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/execution_context.h"
+#include "core/interface_mesh.h"
+#include "core/label_volume.h"
+#include "core/mesh_sink.h"
+#include "core/slab_sweep.h"
+#include "core/volume_crop.h"
+
+namespace mmt {
+
+struct MeshOptions {
+  int threads = 0;               // 0: all hardware threads
+  int downsample = 1;            // mode filter over K x K x K blocks
+  std::optional<CropBox> crop;   // input voxel index box, applied before downsampling
+};
+
+class MeshPipeline {
+ public:
+  static absl::StatusOr<std::unique_ptr<MeshPipeline>> Create(const VolumeGeometry& input,
+                                                              LabelType type,
+                                                              const MeshOptions& options,
+                                                              MeshSink* sink,
+                                                              const ExecutionContext* context);
+
+  // The grid that is meshed (after crop and downsampling).
+  const VolumeGeometry& mesh_geometry() const { return mesh_geometry_; }
+  // Input slice k (k = slices added so far), of the input geometry and type.
+  absl::Status AddSlice(SliceRef slice);
+  absl::Status Finish();
+  // Voxels per label of the meshed grid (complete after Finish()).
+  const LabelCounts& label_counts() const { return sweep_->label_counts(); }
+
+ private:
+  MeshPipeline() = default;
+
+  VolumeGeometry input_geometry_;
+  VolumeGeometry cropped_geometry_;
+  VolumeGeometry mesh_geometry_;
+  LabelType type_ = LabelType::kUint8;
+  std::optional<CropBox> crop_;
+  std::unique_ptr<class ModeDownsampler> downsampler_;
+  std::unique_ptr<SlabSweep> sweep_;
+  int64_t input_slices_ = 0;
+};
+
+struct MeshResult {
+  VolumeGeometry mesh_geometry;
+  LabelCounts label_counts;  // of the meshed grid
+  InterfaceMesh surface;
+};
+
+// Meshes a volume held in memory.
+absl::StatusOr<MeshResult> MeshVolume(const LabelVolume& volume, const MeshOptions& options,
+                                      const ExecutionContext& context);
+
+}  // namespace mmt
+
+#endif  // MMT_CORE_MESH_PIPELINE_H_

@@ -1,0 +1,209 @@
+#include "core/slab_sweep.h"
+
+#include <algorithm>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <utility>
+#include <vector>
+
+#include "absl/strings/str_format.h"
+#include "core/slab_extractor.h"
+#include "core/slab_stitcher.h"
+#include "core/status_macros.h"
+#include "core/thread_pool.h"
+
+namespace mmt {
+
+namespace {
+
+struct SlabTask {
+  int64_t k = 0;
+  SliceRef lower, upper;
+  std::unique_ptr<SlabSurface> surface;
+  LabelCounts counts;  // of slice k (and k+1 for the last slab)
+  bool done = false;
+};
+
+}  // namespace
+
+class SlabSweep::Impl {
+ public:
+  Impl(const VolumeGeometry& g, LabelType type, const SweepOptions& options, MeshSink* sink,
+       const ExecutionContext* context)
+      : geometry_(g),
+        type_(type),
+        threads_(options.threads),
+        max_in_flight_(options.max_slabs_in_flight > 0 ? options.max_slabs_in_flight
+                                                       : 2 * options.threads),
+        sink_(sink),
+        context_(context),
+        stitcher_(g) {
+    if (threads_ > 1) pool_ = std::make_unique<ThreadPool>(threads_);
+  }
+
+  ~Impl() {
+    // Let queued tasks drain before their slices and buffers go away.
+    pool_.reset();
+  }
+
+  absl::Status AddSlice(SliceRef slice) {
+    if (!status_.ok()) return status_;
+    if (slices_ == geometry_.dims[2]) {
+      return Fail(absl::InvalidArgumentError(absl::StrFormat(
+          "more slices than the volume's %d along z", geometry_.dims[2])));
+    }
+    if (absl::Status s = context_->CheckContinue(); !s.ok()) return Fail(s);
+    const int64_t k = slices_++;
+    if (k > 0) {
+      auto task = std::make_unique<SlabTask>();
+      task->k = k - 1;
+      task->lower = std::move(previous_);
+      task->upper = slice;
+      task->surface = TakeSurface();
+      SlabTask* t = task.get();
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        tasks_.push_back(std::move(task));
+      }
+      if (pool_ == nullptr) {
+        Extract(t);
+      } else {
+        pool_->Submit([this, t] { Extract(t); });
+      }
+      // Stitch what is ready; block while too many slabs are in flight.
+      if (absl::Status s = Drain(max_in_flight_); !s.ok()) return Fail(s);
+    }
+    previous_ = std::move(slice);
+    return absl::OkStatus();
+  }
+
+  const LabelCounts& label_counts() const { return counts_; }
+
+  absl::Status Finish() {
+    if (!status_.ok()) return status_;
+    if (slices_ != geometry_.dims[2]) {
+      return Fail(absl::InvalidArgumentError(absl::StrFormat(
+          "volume ended after %d of %d slices", slices_, geometry_.dims[2])));
+    }
+    if (absl::Status s = Drain(0); !s.ok()) return Fail(s);
+    previous_ = {};
+    return absl::OkStatus();
+  }
+
+ private:
+  absl::Status Fail(absl::Status s) {
+    if (status_.ok()) status_ = s;
+    return status_;
+  }
+
+  std::unique_ptr<SlabSurface> TakeSurface() {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (free_surfaces_.empty()) return std::make_unique<SlabSurface>();
+    auto s = std::move(free_surfaces_.back());
+    free_surfaces_.pop_back();
+    return s;
+  }
+
+  void Extract(SlabTask* task) {
+    std::unique_ptr<SlabExtractor> extractor;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (!free_extractors_.empty()) {
+        extractor = std::move(free_extractors_.back());
+        free_extractors_.pop_back();
+      }
+    }
+    if (extractor == nullptr) extractor = std::make_unique<SlabExtractor>(geometry_.dims, type_);
+    if (context_->CheckContinue().ok()) {
+      extractor->ExtractSurface(task->lower.data, task->upper.data, task->k, task->surface.get());
+      const int64_t n = geometry_.slice_voxels();
+      task->counts = CountLabels(task->lower.data, type_, n);
+      if (task->k == geometry_.dims[2] - 2) {
+        MergeLabelCounts(CountLabels(task->upper.data, type_, n), &task->counts);
+      }
+    }
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      free_extractors_.push_back(std::move(extractor));
+      task->done = true;
+    }
+    cv_.notify_all();
+  }
+
+  // Stitches finished slabs in order until at most `keep` are in flight.
+  absl::Status Drain(size_t keep) {
+    for (;;) {
+      std::unique_ptr<SlabTask> task;
+      {
+        std::unique_lock<std::mutex> lock(mu_);
+        if (tasks_.empty()) return absl::OkStatus();
+        if (!tasks_.front()->done) {
+          if (tasks_.size() <= keep) return absl::OkStatus();
+          cv_.wait(lock, [this] { return tasks_.front()->done; });
+        }
+        task = std::move(tasks_.front());
+        tasks_.pop_front();
+      }
+      MMT_RETURN_IF_ERROR(context_->CheckContinue());
+      if (!task->counts.empty() && task->counts.front().first <= kOutsideLabel &&
+          std::binary_search(task->counts.begin(), task->counts.end(),
+                             std::make_pair(kOutsideLabel, int64_t{0}),
+                             [](const auto& a, const auto& b) { return a.first < b.first; })) {
+        return absl::InvalidArgumentError(absl::StrFormat(
+            "label %d is reserved for the outside of the volume (found in slice %d or %d)",
+            kOutsideLabel, task->k, task->k + 1));
+      }
+      MergeLabelCounts(task->counts, &counts_);
+      SurfaceChunk chunk;
+      MMT_RETURN_IF_ERROR(stitcher_.Stitch(task->surface.get(), &chunk));
+      MMT_RETURN_IF_ERROR(sink_->OnSurfaceChunk(chunk));
+      context_->ReportProgress("extract", static_cast<double>(task->k + 1) /
+                                              static_cast<double>(geometry_.dims[2] - 1));
+      task->surface->Clear();
+      std::lock_guard<std::mutex> lock(mu_);
+      free_surfaces_.push_back(std::move(task->surface));
+    }
+  }
+
+  VolumeGeometry geometry_;
+  LabelType type_;
+  int threads_;
+  size_t max_in_flight_;
+  MeshSink* sink_;
+  const ExecutionContext* context_;
+  SlabStitcher stitcher_;
+  absl::Status status_;
+  LabelCounts counts_;
+  int64_t slices_ = 0;
+  SliceRef previous_;
+
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::deque<std::unique_ptr<SlabTask>> tasks_;
+  std::vector<std::unique_ptr<SlabExtractor>> free_extractors_;
+  std::vector<std::unique_ptr<SlabSurface>> free_surfaces_;
+  std::unique_ptr<ThreadPool> pool_;  // last: destroyed first
+};
+
+absl::StatusOr<std::unique_ptr<SlabSweep>> SlabSweep::Create(const VolumeGeometry& geometry,
+                                                             LabelType type,
+                                                             const SweepOptions& options,
+                                                             MeshSink* sink,
+                                                             const ExecutionContext* context) {
+  if (absl::Status s = ValidateGeometry(geometry); !s.ok()) return s;
+  if (options.threads < 1) return absl::InvalidArgumentError("threads must be at least 1");
+  if (sink == nullptr || context == nullptr) {
+    return absl::InvalidArgumentError("sweep needs a sink and a context");
+  }
+  return std::unique_ptr<SlabSweep>(
+      new SlabSweep(std::make_unique<Impl>(geometry, type, options, sink, context)));
+}
+
+SlabSweep::SlabSweep(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+SlabSweep::~SlabSweep() = default;
+absl::Status SlabSweep::AddSlice(SliceRef slice) { return impl_->AddSlice(std::move(slice)); }
+absl::Status SlabSweep::Finish() { return impl_->Finish(); }
+const LabelCounts& SlabSweep::label_counts() const { return impl_->label_counts(); }
+
+}  // namespace mmt
