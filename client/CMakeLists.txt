@@ -1,1 +1,13 @@
+find_package(CLI11 REQUIRED)
+find_package(spdlog REQUIRED)
 
+add_library(mmt_client_commands
+  mesh_command.cc
+  phantom_command.cc
+  progress_bar.cc
+)
+target_link_libraries(mmt_client_commands PUBLIC mmt_core mmt_io spdlog::spdlog)
+
+add_executable(mmt main.cc)
+target_link_libraries(mmt PRIVATE mmt_client_commands CLI11::CLI11)
+install(TARGETS mmt RUNTIME DESTINATION bin)

@@ -5,8 +5,10 @@ add_library(mmt_core
   interface_mesh.cc
   label_volume.cc
   mesh_pipeline.cc
+  mesh_sink.cc
   mesh_statistics.cc
   mode_downsample.cc
+  phantom.cc
   slab_extractor.cc
   slab_stitcher.cc
   slab_sweep.cc
@@ -18,3 +20,4 @@ target_link_libraries(mmt_core
   PUBLIC absl::status absl::statusor absl::strings absl::str_format absl::time
          absl::flat_hash_map absl::flat_hash_set Threads::Threads
 )
+add_subdirectory(io)

@@ -172,18 +172,16 @@ VolumeCell MakePrism(uint8_t cls, std::array<uint8_t, 3> a, std::array<uint8_t, 
 
 // Three tetrahedra filling a prism, each quad split from its smallest vertex (Dompierre et al.).
 void SplitPrism(const VolumeCell& prism, std::vector<VolumeCell>* out) {
-  std::array<uint8_t, 3> a = {prism.v[0], prism.v[1], prism.v[2]};
-  std::array<uint8_t, 3> b = {prism.v[3], prism.v[4], prism.v[5]};
   int m = 0;
   for (int i = 1; i < 6; ++i) {
     if (CodeLess(prism.v[i], prism.v[m])) m = i;
   }
-  if (m >= 3) {
-    std::swap(a, b);
-    m -= 3;
-  }
-  std::rotate(a.begin(), a.begin() + m, a.end());
-  std::rotate(b.begin(), b.begin() + m, b.end());
+  // Relabel so that the smallest vertex is a[0]: rotate the triangles, swap them if needed.
+  const int top = m >= 3 ? 3 : 0, bottom = 3 - top, r = m % 3;
+  const std::array<uint8_t, 3> a = {prism.v[top + r], prism.v[top + (r + 1) % 3],
+                                    prism.v[top + (r + 2) % 3]};
+  const std::array<uint8_t, 3> b = {prism.v[bottom + r], prism.v[bottom + (r + 1) % 3],
+                                    prism.v[bottom + (r + 2) % 3]};
   // a[0] is the smallest vertex: quads (a0,a1,b1,b0) and (a2,a0,b0,b2) split from a0.
   out->push_back(MakeTet(prism.cls, a[0], b[0], b[1], b[2]));
   // Quad (a1,a2,b2,b1): diagonal a1-b2 or a2-b1.

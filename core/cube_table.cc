@@ -17,14 +17,49 @@ void EnumeratePartitions(std::array<uint8_t, 8>& rgs, int c, int max_class,
   }
 }
 
+// Appends `items` to `store` and their distinct codes (first-use order) to `codes`.
+template <typename Item, typename VerticesOf>
+PieceRange Append(const std::vector<Item>& items, VerticesOf vertices_of,
+                  std::vector<uint8_t>* codes, std::vector<Item>* store) {
+  PieceRange pr;
+  pr.codes.begin = static_cast<uint32_t>(codes->size());
+  bool used[kNumCodes] = {};
+  for (const Item& item : items) {
+    for (uint8_t v : vertices_of(item)) {
+      if (!used[v]) {
+        used[v] = true;
+        codes->push_back(v);
+      }
+    }
+  }
+  pr.codes.count = static_cast<uint32_t>(codes->size()) - pr.codes.begin;
+  pr.items = {static_cast<uint32_t>(store->size()), static_cast<uint32_t>(items.size())};
+  store->insert(store->end(), items.begin(), items.end());
+  return pr;
+}
+
 }  // namespace
+
+TableEntry::TableEntry(int parity, const std::array<uint8_t, 8>& partition) {
+  const CubePieces pieces = SplitCube(parity, partition);
+  auto tri_vertices = [](const SurfaceTri& t) { return std::span<const uint8_t>(t.v); };
+  auto cell_vertices = [](const VolumeCell& c) {
+    return std::span<const uint8_t>(c.v.data(), static_cast<size_t>(c.type));
+  };
+  surface = Append(pieces.surface, tri_vertices, &codes_, &tris_);
+  for (int f = 0; f < 6; ++f) box[f] = Append(pieces.box[f], tri_vertices, &codes_, &tris_);
+  mixed = Append(pieces.mixed, cell_vertices, &codes_, &cells_);
+  pure = Append(pieces.pure, cell_vertices, &codes_, &cells_);
+  num_classes = static_cast<uint8_t>(1 + *std::max_element(partition.begin(), partition.end()));
+}
 
 const CubeTable& CubeTable::Get() {
   static const CubeTable* const table = new CubeTable();
   return *table;
 }
 
-CubeTable::CubeTable() {
+CubeTable::CubeTable() : entries_(new std::atomic<const TableEntry*>[2 * kNumPartitions]) {
+  for (int e = 0; e < 2 * kNumPartitions; ++e) entries_[e].store(nullptr);
   std::array<uint8_t, 8> rgs{};
   EnumeratePartitions(rgs, 1, 0, &partitions_);
   partition_of_rgs_.assign(kRgsIndexRange, 0);
@@ -33,52 +68,20 @@ CubeTable::CubeTable() {
     for (int c = 1; c < 8; ++c) index += partitions_[p][c] * kFactorial[c];
     partition_of_rgs_[index] = static_cast<uint16_t>(p);
   }
+}
 
-  auto add_codes = [this](const std::vector<uint8_t>& used) {
-    Range r{static_cast<uint32_t>(codes_.size()), static_cast<uint32_t>(used.size())};
-    codes_.insert(codes_.end(), used.begin(), used.end());
-    return r;
-  };
-  auto add_tris = [&](const std::vector<SurfaceTri>& tris) {
-    PieceRange pr;
-    std::vector<uint8_t> used;
-    for (const SurfaceTri& t : tris) {
-      for (uint8_t v : t.v) {
-        if (std::find(used.begin(), used.end(), v) == used.end()) used.push_back(v);
-      }
-    }
-    pr.codes = add_codes(used);
-    pr.items = {static_cast<uint32_t>(tris_.size()), static_cast<uint32_t>(tris.size())};
-    tris_.insert(tris_.end(), tris.begin(), tris.end());
-    return pr;
-  };
-  auto add_cells = [&](const std::vector<VolumeCell>& cells) {
-    PieceRange pr;
-    std::vector<uint8_t> used;
-    for (const VolumeCell& cell : cells) {
-      for (int i = 0; i < static_cast<int>(cell.type); ++i) {
-        if (std::find(used.begin(), used.end(), cell.v[i]) == used.end()) used.push_back(cell.v[i]);
-      }
-    }
-    pr.codes = add_codes(used);
-    pr.items = {static_cast<uint32_t>(cells_.size()), static_cast<uint32_t>(cells.size())};
-    cells_.insert(cells_.end(), cells.begin(), cells.end());
-    return pr;
-  };
+CubeTable::~CubeTable() {
+  for (int e = 0; e < 2 * kNumPartitions; ++e) delete entries_[e].load();
+}
 
-  entries_.resize(2 * kNumPartitions);
-  for (int parity = 0; parity < 2; ++parity) {
-    for (int p = 0; p < kNumPartitions; ++p) {
-      const CubePieces pieces = SplitCube(parity, partitions_[p]);
-      TableEntry& e = entries_[parity * kNumPartitions + p];
-      e.surface = add_tris(pieces.surface);
-      for (int f = 0; f < 6; ++f) e.box[f] = add_tris(pieces.box[f]);
-      e.mixed = add_cells(pieces.mixed);
-      e.pure = add_cells(pieces.pure);
-      e.num_classes = static_cast<uint8_t>(
-          1 + *std::max_element(partitions_[p].begin(), partitions_[p].end()));
-    }
-  }
+const TableEntry& CubeTable::Build(int parity, int partition) const {
+  // Threads racing on one entry build identical copies; the first published wins.
+  auto* fresh = new TableEntry(parity, partitions_[partition]);
+  const TableEntry* expected = nullptr;
+  std::atomic<const TableEntry*>& slot = entries_[parity * kNumPartitions + partition];
+  if (slot.compare_exchange_strong(expected, fresh, std::memory_order_acq_rel)) return *fresh;
+  delete fresh;
+  return *expected;
 }
 
 }  // namespace mmt::cube

@@ -3,12 +3,15 @@
 // A cube's labelling, up to renaming of labels, is a set partition of its 8 corners, written as
 // a restricted growth string (RGS): class[0] = 0 and class[c] <= 1 + max(class[0..c-1]). There
 // are Bell(8) = 4140 of them; with the two parities that is 8280 table entries, each holding the
-// pieces SplitCube emits, in cube-local vertex codes and partition classes.
+// pieces SplitCube emits, in cube-local vertex codes and partition classes. An entry is built
+// the first time it is asked for (a volume uses a few hundred; i.i.d. random labels use all).
 #ifndef MMT_CORE_CUBE_TABLE_H_
 #define MMT_CORE_CUBE_TABLE_H_
 
 #include <array>
+#include <atomic>
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -26,43 +29,59 @@ struct Range {
   uint32_t count = 0;
 };
 
-// A list of pieces and the distinct codes they use (in first-use order).
+// A list of pieces and the distinct codes they use, in first-use order.
 struct PieceRange {
   Range codes;
   Range items;
 };
 
-struct TableEntry {
-  PieceRange surface;              // items index surface_tris()
-  std::array<PieceRange, 6> box;   // items index surface_tris(); cube face 2*axis + side
-  PieceRange mixed;                // items index cells()
-  PieceRange pure;                 // items index cells()
+// The pieces of one (parity, partition), immutable once built.
+class TableEntry {
+ public:
+  TableEntry(int parity, const std::array<uint8_t, 8>& partition);
+
+  std::span<const uint8_t> codes(const PieceRange& r) const {
+    return {codes_.data() + r.codes.begin, r.codes.count};
+  }
+  std::span<const SurfaceTri> tris(const PieceRange& r) const {
+    return {tris_.data() + r.items.begin, r.items.count};
+  }
+  std::span<const VolumeCell> cells(const PieceRange& r) const {
+    return {cells_.data() + r.items.begin, r.items.count};
+  }
+
+  PieceRange surface;              // interfaces inside the cube: tris()
+  std::array<PieceRange, 6> box;   // cube face 2*axis + side: tris()
+  PieceRange mixed;                // tetrahedra, pyramids, prisms: cells()
+  PieceRange pure;                 // tetrahedra only: cells()
   uint8_t num_classes = 1;
+
+ private:
+  std::vector<uint8_t> codes_;
+  std::vector<SurfaceTri> tris_;
+  std::vector<VolumeCell> cells_;
 };
 
 class CubeTable {
  public:
-  // Built once on first use (a few milliseconds), then shared read-only by all threads.
   static const CubeTable& Get();
+  ~CubeTable();
 
   const TableEntry& entry(int parity, int partition) const {
-    return entries_[parity * kNumPartitions + partition];
+    const TableEntry* e = entries_[parity * kNumPartitions + partition].load(std::memory_order_acquire);
+    return e != nullptr ? *e : Build(parity, partition);
   }
   int partition_of_rgs_index(int rgs_index) const { return partition_of_rgs_[rgs_index]; }
-  std::span<const uint8_t> codes(Range r) const { return {codes_.data() + r.begin, r.count}; }
-  std::span<const SurfaceTri> tris(Range r) const { return {tris_.data() + r.begin, r.count}; }
-  std::span<const VolumeCell> cells(Range r) const { return {cells_.data() + r.begin, r.count}; }
   // The RGS of partition `p`.
   const std::array<uint8_t, 8>& partition(int p) const { return partitions_[p]; }
 
  private:
   CubeTable();
-  std::vector<TableEntry> entries_;
+  const TableEntry& Build(int parity, int partition) const;
+
   std::vector<uint16_t> partition_of_rgs_;
   std::vector<std::array<uint8_t, 8>> partitions_;
-  std::vector<uint8_t> codes_;
-  std::vector<SurfaceTri> tris_;
-  std::vector<VolumeCell> cells_;
+  mutable std::unique_ptr<std::atomic<const TableEntry*>[]> entries_;
 };
 
 }  // namespace mmt::cube

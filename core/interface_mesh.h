@@ -7,6 +7,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/buffer.h"
+
 namespace mmt {
 
 using Vec3 = std::array<double, 3>;
@@ -26,10 +28,10 @@ using Triangle = std::array<int32_t, 3>;
 using LabelPair = std::array<int32_t, 2>;
 
 struct InterfaceMesh {
-  std::vector<GridPoint> grid;        // per vertex
-  std::vector<Vec3> positions;        // per vertex, mm in the image's physical space
-  std::vector<Triangle> triangles;
-  std::vector<LabelPair> labels;      // per triangle
+  Buffer<GridPoint> grid;        // per vertex
+  Buffer<Vec3> positions;        // per vertex, mm in the image's physical space
+  Buffer<Triangle> triangles;
+  Buffer<LabelPair> labels;      // per triangle
 
   size_t num_vertices() const { return positions.size(); }
   size_t num_triangles() const { return triangles.size(); }

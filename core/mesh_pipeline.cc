@@ -82,8 +82,8 @@ absl::StatusOr<MeshResult> MeshVolume(const LabelVolume& volume, const MeshOptio
   MMT_RETURN_IF_ERROR(pipeline->Finish());
   MeshResult result;
   result.mesh_geometry = pipeline->mesh_geometry();
-  result.label_counts = pipeline->label_counts();
-  result.surface = std::move(builder.mesh());
+  result.surface =
+      builder.Build(GridTransform(result.mesh_geometry), ResolveThreadCount(options.threads));
   return result;
 }
 

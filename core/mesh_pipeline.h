@@ -35,8 +35,6 @@ class MeshPipeline {
   // Input slice k (k = slices added so far), of the input geometry and type.
   absl::Status AddSlice(SliceRef slice);
   absl::Status Finish();
-  // Voxels per label of the meshed grid (complete after Finish()).
-  const LabelCounts& label_counts() const { return sweep_->label_counts(); }
 
  private:
   MeshPipeline() = default;
@@ -53,7 +51,6 @@ class MeshPipeline {
 
 struct MeshResult {
   VolumeGeometry mesh_geometry;
-  LabelCounts label_counts;  // of the meshed grid
   InterfaceMesh surface;
 };
 

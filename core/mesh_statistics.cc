@@ -17,7 +17,7 @@ Vec3 Cross(const Vec3& a, const Vec3& b) {
 }
 double Dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 
-Vec3 BoundingBoxCentre(const std::vector<Vec3>& positions) {
+Vec3 BoundingBoxCentre(std::span<const Vec3> positions) {
   if (positions.empty()) return {0, 0, 0};
   Vec3 lo = positions[0], hi = positions[0];
   for (const Vec3& p : positions) {
@@ -50,7 +50,7 @@ int Find(int* parent, int i) {
 
 }  // namespace
 
-double EnclosedVolume(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles) {
+double EnclosedVolume(std::span<const Vec3> positions, std::span<const Triangle> triangles) {
   const Vec3 c = BoundingBoxCentre(positions);
   double v6 = 0.0;
   for (const Triangle& t : triangles) {

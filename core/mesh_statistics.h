@@ -3,6 +3,7 @@
 #define MMT_CORE_MESH_STATISTICS_H_
 
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "core/interface_mesh.h"
@@ -31,7 +32,7 @@ SurfaceStatistics ComputeSurfaceStatistics(const InterfaceMesh& mesh);
 
 // Signed volume enclosed by a closed, outward-oriented triangle surface (divergence theorem,
 // about the bounding-box centre to limit cancellation).
-double EnclosedVolume(const std::vector<Vec3>& positions, const std::vector<Triangle>& triangles);
+double EnclosedVolume(std::span<const Vec3> positions, std::span<const Triangle> triangles);
 
 }  // namespace mmt
 

@@ -7,7 +7,6 @@
 #include <vector>
 
 #include "absl/status/status.h"
-#include "core/label_volume.h"
 #include "core/mesh_sink.h"
 #include "core/slab_extractor.h"
 
@@ -18,32 +17,23 @@ namespace mmt {
 // volume, not on how slabs were scheduled.
 class SlabStitcher {
  public:
-  explicit SlabStitcher(const VolumeGeometry& geometry);
+  explicit SlabStitcher(const std::array<int64_t, 3>& dims);
 
-  // Rewrites `slab` to global ids and fills `chunk` (spans into `slab` and this object, valid
-  // until the next call). Fails with ResourceExhausted past 2^31 - 1 vertices.
-  absl::Status Stitch(SlabSurface* slab, SurfaceChunk* chunk);
+  // Fills chunk->global_id, new_vertices, first_vertex and first_triangle, given the chunk's
+  // vertices on its bottom and top planes. Fails with ResourceExhausted past 2^31 - 1 vertices.
+  absl::Status Stitch(const std::vector<PlaneVertex>& bottom, const std::vector<PlaneVertex>& top,
+                      SurfaceChunk* chunk);
 
-  int64_t num_vertices() const { return next_id_; }
-
-  // Physical position of a grid point (mm).
-  Vec3 Position(const GridPoint& g) const;
+  int64_t num_vertices() const { return next_vertex_; }
+  int64_t num_triangles() const { return next_triangle_; }
 
  private:
-  size_t PlaneKey(const GridPoint& g) const;
-
-  int64_t nx_, ny_;
-  bool flip_;                      // direction matrix reverses orientation
-  std::array<double, 3> origin_;
-  std::array<double, 9> m_;        // direction * diag(spacing) / 12, row-major
-  int64_t next_id_ = 0;
-  int64_t expected_k_ = 0;
-  // Global ids of the vertices on the bottom (prev) and top (next) plane of the current slab.
-  std::vector<int32_t> prev_, next_;
-  std::vector<uint32_t> prev_touched_, next_touched_;
-  std::vector<int32_t> local_to_global_;
-  std::vector<GridPoint> new_grid_;
-  std::vector<Vec3> new_positions_;
+  int64_t next_vertex_ = 0;
+  int64_t next_triangle_ = 0;
+  int64_t expected_slab_ = 0;
+  // Global ids of the previous slab's top-plane vertices by plane key; -1 where none.
+  std::vector<int32_t> plane_;
+  std::vector<uint32_t> plane_keys_;  // keys set in plane_
 };
 
 }  // namespace mmt

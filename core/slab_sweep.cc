@@ -1,6 +1,7 @@
 #include "core/slab_sweep.h"
 
 #include <algorithm>
+#include <atomic>
 #include <condition_variable>
 #include <deque>
 #include <mutex>
@@ -8,6 +9,7 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
+#include "core/grid_transform.h"
 #include "core/slab_extractor.h"
 #include "core/slab_stitcher.h"
 #include "core/status_macros.h"
@@ -20,8 +22,9 @@ namespace {
 struct SlabTask {
   int64_t k = 0;
   SliceRef lower, upper;
-  std::unique_ptr<SlabSurface> surface;
-  LabelCounts counts;  // of slice k (and k+1 for the last slab)
+  SurfaceChunk chunk;
+  std::vector<PlaneVertex> bottom, top;  // chunk vertices on the slab's planes
+  bool reserved_label = false;  // slice k or k+1 holds kOutsideLabel
   bool done = false;
 };
 
@@ -38,7 +41,8 @@ class SlabSweep::Impl {
                                                        : 2 * options.threads),
         sink_(sink),
         context_(context),
-        stitcher_(g) {
+        transform_(g),
+        stitcher_(g.dims) {
     if (threads_ > 1) pool_ = std::make_unique<ThreadPool>(threads_);
   }
 
@@ -60,7 +64,6 @@ class SlabSweep::Impl {
       task->k = k - 1;
       task->lower = std::move(previous_);
       task->upper = slice;
-      task->surface = TakeSurface();
       SlabTask* t = task.get();
       {
         std::lock_guard<std::mutex> lock(mu_);
@@ -77,8 +80,6 @@ class SlabSweep::Impl {
     previous_ = std::move(slice);
     return absl::OkStatus();
   }
-
-  const LabelCounts& label_counts() const { return counts_; }
 
   absl::Status Finish() {
     if (!status_.ok()) return status_;
@@ -97,14 +98,6 @@ class SlabSweep::Impl {
     return status_;
   }
 
-  std::unique_ptr<SlabSurface> TakeSurface() {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (free_surfaces_.empty()) return std::make_unique<SlabSurface>();
-    auto s = std::move(free_surfaces_.back());
-    free_surfaces_.pop_back();
-    return s;
-  }
-
   void Extract(SlabTask* task) {
     std::unique_ptr<SlabExtractor> extractor;
     {
@@ -114,14 +107,21 @@ class SlabSweep::Impl {
         free_extractors_.pop_back();
       }
     }
-    if (extractor == nullptr) extractor = std::make_unique<SlabExtractor>(geometry_.dims, type_);
+    if (extractor == nullptr) {
+      extractor = std::make_unique<SlabExtractor>(geometry_.dims, type_, transform_.flips());
+    }
     if (context_->CheckContinue().ok()) {
-      extractor->ExtractSurface(task->lower.data, task->upper.data, task->k, task->surface.get());
-      const int64_t n = geometry_.slice_voxels();
-      task->counts = CountLabels(task->lower.data, type_, n);
-      if (task->k == geometry_.dims[2] - 2) {
-        MergeLabelCounts(CountLabels(task->upper.data, type_, n), &task->counts);
-      }
+      SurfaceChunk& chunk = task->chunk;
+      const size_t hint = capacity_hint_.load(std::memory_order_relaxed);
+      chunk.grid.reserve(hint);
+      chunk.triangles.reserve(2 * hint);
+      chunk.labels.reserve(2 * hint);
+      extractor->ExtractSurface(task->lower.data, task->upper.data, task->k, &chunk,
+                                &task->bottom, &task->top);
+      capacity_hint_.store(std::max(chunk.grid.size(), chunk.triangles.size() / 2) * 5 / 4 + 64,
+                           std::memory_order_relaxed);
+      task->reserved_label = HoldsOutsideLabel(task->lower.data) ||
+                             (task->k == geometry_.dims[2] - 2 && HoldsOutsideLabel(task->upper.data));
     }
     {
       std::lock_guard<std::mutex> lock(mu_);
@@ -129,6 +129,20 @@ class SlabSweep::Impl {
       task->done = true;
     }
     cv_.notify_all();
+  }
+
+  // Whether a slice holds kOutsideLabel (only signed label types can).
+  bool HoldsOutsideLabel(const uint8_t* slice) const {
+    const int64_t n = geometry_.slice_voxels();
+    if (type_ == LabelType::kInt16) {
+      const int16_t* p = reinterpret_cast<const int16_t*>(slice);
+      return std::find(p, p + n, static_cast<int16_t>(kOutsideLabel)) != p + n;
+    }
+    if (type_ == LabelType::kInt32) {
+      const int32_t* p = reinterpret_cast<const int32_t*>(slice);
+      return std::find(p, p + n, kOutsideLabel) != p + n;
+    }
+    return false;
   }
 
   // Stitches finished slabs in order until at most `keep` are in flight.
@@ -146,23 +160,15 @@ class SlabSweep::Impl {
         tasks_.pop_front();
       }
       MMT_RETURN_IF_ERROR(context_->CheckContinue());
-      if (!task->counts.empty() && task->counts.front().first <= kOutsideLabel &&
-          std::binary_search(task->counts.begin(), task->counts.end(),
-                             std::make_pair(kOutsideLabel, int64_t{0}),
-                             [](const auto& a, const auto& b) { return a.first < b.first; })) {
+      if (task->reserved_label) {
         return absl::InvalidArgumentError(absl::StrFormat(
             "label %d is reserved for the outside of the volume (found in slice %d or %d)",
             kOutsideLabel, task->k, task->k + 1));
       }
-      MergeLabelCounts(task->counts, &counts_);
-      SurfaceChunk chunk;
-      MMT_RETURN_IF_ERROR(stitcher_.Stitch(task->surface.get(), &chunk));
-      MMT_RETURN_IF_ERROR(sink_->OnSurfaceChunk(chunk));
+      MMT_RETURN_IF_ERROR(stitcher_.Stitch(task->bottom, task->top, &task->chunk));
+      MMT_RETURN_IF_ERROR(sink_->OnSurfaceChunk(std::move(task->chunk)));
       context_->ReportProgress("extract", static_cast<double>(task->k + 1) /
                                               static_cast<double>(geometry_.dims[2] - 1));
-      task->surface->Clear();
-      std::lock_guard<std::mutex> lock(mu_);
-      free_surfaces_.push_back(std::move(task->surface));
     }
   }
 
@@ -172,17 +178,18 @@ class SlabSweep::Impl {
   size_t max_in_flight_;
   MeshSink* sink_;
   const ExecutionContext* context_;
+  GridTransform transform_;
   SlabStitcher stitcher_;
   absl::Status status_;
-  LabelCounts counts_;
   int64_t slices_ = 0;
   SliceRef previous_;
 
+  // Vertex capacity to reserve for the next slab (last slab's count plus a margin).
+  std::atomic<size_t> capacity_hint_{0};
   std::mutex mu_;
   std::condition_variable cv_;
   std::deque<std::unique_ptr<SlabTask>> tasks_;
   std::vector<std::unique_ptr<SlabExtractor>> free_extractors_;
-  std::vector<std::unique_ptr<SlabSurface>> free_surfaces_;
   std::unique_ptr<ThreadPool> pool_;  // last: destroyed first
 };
 
@@ -204,6 +211,5 @@ SlabSweep::SlabSweep(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 SlabSweep::~SlabSweep() = default;
 absl::Status SlabSweep::AddSlice(SliceRef slice) { return impl_->AddSlice(std::move(slice)); }
 absl::Status SlabSweep::Finish() { return impl_->Finish(); }
-const LabelCounts& SlabSweep::label_counts() const { return impl_->label_counts(); }
 
 }  // namespace mmt

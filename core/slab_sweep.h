@@ -43,9 +43,6 @@ class SlabSweep {
   absl::Status AddSlice(SliceRef slice);
   // Waits for the remaining slabs; fails unless exactly dims[2] slices were added.
   absl::Status Finish();
-  // Voxel count per label of the slices swept so far (complete after Finish()).
-  const LabelCounts& label_counts() const;
-
   class Impl;
 
  private:

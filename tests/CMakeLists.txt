@@ -1,7 +1,7 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-add_library(mmt_test_support test_support.cc)
+add_library(mmt_test_support test_support.cc mesh_readers.cc)
 target_link_libraries(mmt_test_support PUBLIC mmt_core GTest::gtest)
 
 function(mmt_test name)
@@ -12,3 +12,8 @@ endfunction()
 
 mmt_test(cube_decomposition_test)
 mmt_test(surface_sweep_test)
+mmt_test(io_test mmt_io)
+find_package(nlohmann_json REQUIRED)
+mmt_test(cli_test nlohmann_json::nlohmann_json)
+target_compile_definitions(cli_test PRIVATE MMT_BINARY="$<TARGET_FILE:mmt>")
+add_dependencies(cli_test mmt)

@@ -157,8 +157,8 @@ TEST(CubeTable, EntriesMatchTheDecompositionOfTheirPartition) {
       for (int f = 0; f < 6; ++f) ASSERT_EQ(e.box[f].items.count, pieces.box[f].size());
       // Code lists hold exactly the codes the pieces use.
       std::set<uint8_t> used, listed;
-      for (const SurfaceTri& t : table.tris(e.surface.items)) used.insert(t.v.begin(), t.v.end());
-      for (uint8_t c : table.codes(e.surface.codes)) listed.insert(c);
+      for (const SurfaceTri& t : e.tris(e.surface)) used.insert(t.v.begin(), t.v.end());
+      for (uint8_t c : e.codes(e.surface)) listed.insert(c);
       ASSERT_EQ(used, listed);
     }
   }

@@ -104,7 +104,7 @@ TEST(SurfaceSweep, SmoothRegionVolumesMatchTheirVoxelVolumes) {
   const MeshResult r = Mesh(v, 2);
   EXPECT_EQ(CheckInterfaceMesh(v, r.surface), "");
   const SurfaceStatistics s = ComputeSurfaceStatistics(r.surface);
-  for (const auto& [label, count] : r.label_counts) {
+  for (const auto& [label, count] : CountLabels(v.bytes().data(), v.type(), v.geometry().voxel_count())) {
     if (label == 0) continue;  // touches the box: loses half a voxel layer by construction
     const double voxels = count * g.VoxelVolume();
     double inside = 0.0;  // the region's volume includes the regions it encloses

@@ -1,0 +1,70 @@
+// mmt: multiregional marching tetrahedra meshing of segmented label volumes.
+#include <string>
+
+#include "CLI/CLI.hpp"
+#include "client/mesh_command.h"
+#include "client/phantom_command.h"
+#include "spdlog/sinks/stdout_color_sinks.h"
+#include "spdlog/spdlog.h"
+
+int main(int argc, char** argv) {
+  auto logger = spdlog::stderr_color_st("mmt");
+  logger->set_pattern("mmt: %^%l%$: %v");
+  spdlog::set_default_logger(logger);
+
+  CLI::App app{"mmt: closed multi-region surfaces and conforming volume meshes from label volumes"};
+  app.require_subcommand(1);
+
+  mmt::MeshCommandOptions mesh;
+  CLI::App* mesh_cmd = app.add_subcommand("mesh", "Mesh a label volume (NIfTI, NRRD, MetaImage)");
+  mesh_cmd->add_option("INPUT", mesh.input, "Label volume: .nii, .nii.gz, .nrrd, .nhdr, .mha, .mhd")
+      ->required();
+  mesh_cmd->add_option("--surface", mesh.surface,
+                       "Interface mesh, every interface once: .vtu, .vtk, .ply or .msh");
+  mesh_cmd->add_option("--region-surfaces", mesh.region_surfaces,
+                       "Directory for one closed surface per region (region_<label>.<ext>)");
+  mesh_cmd->add_option("--region-format", mesh.region_format, "stl, obj, ply or off")
+      ->capture_default_str();
+  mesh_cmd->add_option("--report", mesh.report, "JSON report of input, surface and timings");
+  mesh_cmd->add_option("--threads", mesh.threads, "Worker threads (0: all cores)")
+      ->capture_default_str();
+  mesh_cmd->add_option("--exclude", mesh.exclude,
+                       "Labels left out of the volume mesh (comma-separated) or 'none'")
+      ->capture_default_str();
+  mesh_cmd->add_option("--downsample", mesh.downsample,
+                       "Mode filter over KxKxK blocks before meshing")
+      ->capture_default_str();
+  mesh_cmd->add_option("--crop", mesh.crop,
+                       "Mesh only the voxel index box x0:x1,y0:y1,z0:z1 (half-open; empty bounds "
+                       "mean the volume's ends)");
+  mesh_cmd->add_flag("--binary", mesh.binary, "Binary Gmsh .msh output");
+  mesh_cmd->add_flag("-q,--quiet", mesh.quiet, "No summary on stdout");
+
+  mmt::PhantomCommandOptions phantom;
+  CLI::App* phantom_cmd = app.add_subcommand("phantom", "Write a synthetic label volume");
+  phantom_cmd->add_option("KIND", phantom.kind, "mouse, spheres or random")
+      ->required()
+      ->check(CLI::IsMember({"mouse", "spheres", "random"}));
+  phantom_cmd->add_option("OUTPUT", phantom.output, "Output image, e.g. mouse.nii.gz")->required();
+  phantom_cmd->add_option("--size", phantom.size,
+                          "Voxels along x (mouse: size x 3/4 size x size; default 128; spheres "
+                          "64; random 32)");
+  phantom_cmd->add_option("--labels", phantom.labels, "Labels (spheres, random; default 4)");
+  phantom_cmd->add_option("--seed", phantom.seed, "Random seed")->capture_default_str();
+  phantom_cmd->add_flag("-q,--quiet", phantom.quiet, "No summary on stdout");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::string what = e.what();
+    spdlog::error("{} (see mmt --help)", what);
+    return 2;
+  }
+  if (mesh_cmd->parsed()) return mmt::RunMeshCommand(mesh);
+  if (phantom_cmd->parsed()) return mmt::RunPhantomCommand(phantom);
+  return 2;
+}

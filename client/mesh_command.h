@@ -1,0 +1,31 @@
+// `mmt mesh`: label volume in, interface surface (and region surfaces, report) out.
+#ifndef MMT_CLIENT_MESH_COMMAND_H_
+#define MMT_CLIENT_MESH_COMMAND_H_
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace mmt {
+
+struct MeshCommandOptions {
+  std::string input;
+  std::string surface;            // interface mesh path (.vtu, .vtk, .ply, .msh), or empty
+  std::string region_surfaces;    // directory for one closed surface per region, or empty
+  std::string region_format = "stl";
+  std::string report;             // JSON report path, or empty
+  int threads = 0;                // 0: all cores
+  std::string exclude = "0";      // labels left out of the volume mesh, or "none"
+  int downsample = 1;
+  std::string crop;               // "x0:x1,y0:y1,z0:z1", or empty
+  bool binary = false;            // binary Gmsh output
+  bool quiet = false;             // no summary on stdout
+};
+
+// Runs the command; returns the process exit code (0 success, 1 failure with a one-line error
+// on stderr). Files are written completely or not at all.
+int RunMeshCommand(const MeshCommandOptions& options);
+
+}  // namespace mmt
+
+#endif  // MMT_CLIENT_MESH_COMMAND_H_

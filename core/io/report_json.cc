@@ -1,0 +1,75 @@
+#include "core/io/report_json.h"
+
+#include "core/io/atomic_file.h"
+#include "core/io/output_file.h"
+#include "nlohmann/json.hpp"
+
+namespace mmt {
+namespace {
+
+using Json = nlohmann::ordered_json;
+
+Json GeometryJson(const VolumeGeometry& g) {
+  return Json{{"dims", g.dims},
+              {"spacing", g.spacing},
+              {"origin", g.origin},
+              {"direction", g.direction}};
+}
+
+}  // namespace
+
+std::string SummaryToJson(const MeshSummary& s) {
+  Json input = GeometryJson(s.input_geometry);
+  input["path"] = s.input_path;
+  input["label_type"] = std::string(LabelTypeName(s.label_type));
+  Json labels = Json::array();
+  const double voxel = s.input_geometry.VoxelVolume();
+  for (const auto& [label, count] : s.input_labels) {
+    labels.push_back({{"label", label}, {"voxels", count}, {"volume_mm3", count * voxel}});
+  }
+  input["labels"] = labels;
+
+  Json grid = GeometryJson(s.mesh_geometry);
+  grid["downsample"] = s.downsample;
+  if (s.crop.has_value()) {
+    grid["crop"] = {{"begin", s.crop->begin}, {"end", s.crop->end}};
+  } else {
+    grid["crop"] = nullptr;
+  }
+
+  Json regions = Json::array();
+  for (const RegionStatistics& r : s.surface.regions) {
+    regions.push_back({{"label", r.label},
+                       {"triangles", r.triangles},
+                       {"area_mm2", r.area_mm2},
+                       {"volume_mm3", r.volume_mm3},
+                       {"open_edges", r.open_edges},
+                       {"nonmanifold_edges", r.nonmanifold_edges},
+                       {"nonmanifold_vertices", r.nonmanifold_vertices}});
+  }
+  Json surface = {{"vertices", s.surface.vertices},
+                  {"triangles", s.surface.triangles},
+                  {"interfaces", s.surface.interfaces},
+                  {"regions", regions}};
+  Json timings = Json::object();
+  for (const auto& [name, seconds] : s.timings) timings[name] = seconds;
+
+  Json out = {{"input", input},
+              {"mesh_grid", grid},
+              {"threads", s.threads},
+              {"surface", surface},
+              {"timings", timings}};
+  return out.dump(2) + "\n";
+}
+
+absl::Status WriteSummaryJson(const std::string& path, const MeshSummary& summary) {
+  const std::string text = SummaryToJson(summary);
+  return WriteFileAtomically(path, [&](const std::string& temp) -> absl::Status {
+    OutputFile out;
+    if (absl::Status s = out.Open(temp); !s.ok()) return s;
+    out.Text(text);
+    return out.Close();
+  });
+}
+
+}  // namespace mmt

@@ -1,0 +1,33 @@
+// What a meshing run reports: the input, the grid meshed, the surface's measures, the timings.
+// The CLI writes it as JSON (--report); the service sends it as its final message.
+#ifndef MMT_CORE_MESH_SUMMARY_H_
+#define MMT_CORE_MESH_SUMMARY_H_
+
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/label_volume.h"
+#include "core/mesh_statistics.h"
+#include "core/volume_crop.h"
+
+namespace mmt {
+
+struct MeshSummary {
+  std::string input_path;
+  VolumeGeometry input_geometry;
+  LabelType label_type = LabelType::kUint8;
+  LabelCounts input_labels;          // voxels per label of the input
+  VolumeGeometry mesh_geometry;      // after crop and downsampling
+  std::optional<CropBox> crop;
+  int downsample = 1;
+  int threads = 1;
+  SurfaceStatistics surface;
+  // Seconds per phase, in the order they ran ("read_s", "extract_s", ...); "total_s" last.
+  std::vector<std::pair<std::string, double>> timings;
+};
+
+}  // namespace mmt
+
+#endif  // MMT_CORE_MESH_SUMMARY_H_

@@ -1,0 +1,181 @@
+// The mmt command line: bad input gives one clear line and no output file; good input gives
+// the same bytes for any thread count.
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include "absl/strings/str_cat.h"
+#include "gtest/gtest.h"
+#include "nlohmann/json.hpp"
+#include "tests/test_support.h"
+
+namespace mmt {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CommandResult {
+  int exit_code;
+  std::string out, err;
+};
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override { dir_ = testing::MakeTempDir(::testing::UnitTest::GetInstance()->current_test_info()->name()); }
+
+  CommandResult Mmt(const std::string& args) {
+    const std::string out = dir_ + "/.stdout", err = dir_ + "/.stderr";
+    const std::string cmd = std::string(MMT_BINARY) + " " + args + " >" + out + " 2>" + err;
+    const int status = std::system(cmd.c_str());
+    CommandResult r{WIFEXITED(status) ? WEXITSTATUS(status) : -1, testing::ReadFileBytes(out),
+          testing::ReadFileBytes(err)};
+    fs::remove(out);
+    fs::remove(err);
+    return r;
+  }
+
+  // Fails unless the command failed with exactly one line on stderr mentioning `what`.
+  void ExpectOneLineError(const std::string& args, const std::string& what) {
+    const CommandResult r = Mmt(args);
+    EXPECT_NE(r.exit_code, 0) << args;
+    ASSERT_FALSE(r.err.empty()) << args;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_NE(r.err.find(what), std::string::npos) << "stderr: " << r.err;
+  }
+
+  std::string P(const std::string& name) { return dir_ + "/" + name; }
+
+  // Files in the test directory (no temporaries may be left).
+  std::vector<std::string> Files() {
+    std::vector<std::string> out;
+    for (const auto& e : fs::recursive_directory_iterator(dir_)) out.push_back(e.path().filename());
+    std::sort(out.begin(), out.end());
+    return out;
+  }
+
+  void WriteMha(const std::string& name, const std::string& dims, const std::string& spacing,
+                size_t voxels) {
+    std::ofstream out(P(name), std::ios::binary);
+    out << "ObjectType = Image\nNDims = 3\nBinaryData = True\nDimSize = " << dims
+        << "\nElementSpacing = " << spacing
+        << "\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n"
+        << std::string(voxels, '\1');
+  }
+
+  std::string dir_;
+};
+
+TEST_F(Cli, MissingInput) { ExpectOneLineError("mesh " + P("nope.nii.gz") + " --surface " + P("s.vtu"), "no such file"); }
+
+TEST_F(Cli, UnreadableFormat) {
+  std::ofstream(P("junk.nii")) << "this is not a NIfTI file at all, just text";
+  ExpectOneLineError("mesh " + P("junk.nii") + " --surface " + P("s.vtu"), "cannot read");
+  std::ofstream(P("junk.txt")) << "text";
+  ExpectOneLineError("mesh " + P("junk.txt") + " --surface " + P("s.vtu"), "unsupported format");
+  EXPECT_FALSE(fs::exists(P("s.vtu")));
+}
+
+TEST_F(Cli, OneVoxelThickVolume) {
+  WriteMha("flat.mha", "8 8 1", "1 1 1", 64);
+  ExpectOneLineError("mesh " + P("flat.mha") + " --surface " + P("s.vtu"), "1 voxel thick");
+  EXPECT_FALSE(fs::exists(P("s.vtu")));
+}
+
+TEST_F(Cli, BadSpacingInEveryFormat) {
+  for (const std::string spacing : {"0 1 1", "-1 1 1", "nan 1 1", "1 inf 1"}) {
+    WriteMha("bad.mha", "4 4 4", spacing, 64);
+    ExpectOneLineError("mesh " + P("bad.mha") + " --surface " + P("s.vtu"), "spacing");
+    std::ofstream nrrd(P("bad.nrrd"), std::ios::binary);
+    nrrd << "NRRD0004\ntype: unsigned char\ndimension: 3\nsizes: 4 4 4\nspacings: " << spacing
+         << "\nencoding: raw\n\n"
+         << std::string(64, '\1');
+    nrrd.close();
+    ExpectOneLineError("mesh " + P("bad.nrrd") + " --surface " + P("s.vtu"), "spacing");
+    EXPECT_FALSE(fs::exists(P("s.vtu"))) << spacing;
+  }
+  // NIfTI: patch pixdim[1] of a valid file (niftilib would silently turn 0 and NaN into 1).
+  ASSERT_EQ(Mmt("phantom spheres " + P("ok.nii") + " --size 8").exit_code, 0);
+  const std::string ok = testing::ReadFileBytes(P("ok.nii"));
+  for (float v : {0.0f, -1.0f, std::nanf("")}) {
+    std::string bad = ok;
+    std::memcpy(bad.data() + 80, &v, 4);
+    std::ofstream(P("bad.nii"), std::ios::binary) << bad;
+    ExpectOneLineError("mesh " + P("bad.nii") + " --surface " + P("s.vtu"), "spacing along x");
+    EXPECT_FALSE(fs::exists(P("s.vtu"))) << v;
+  }
+}
+
+TEST_F(Cli, TooManyLabelsForTheOutputType) {
+  ExpectOneLineError("phantom random " + P("r.nii.gz") + " --labels 70000", "do not fit");
+  EXPECT_FALSE(fs::exists(P("r.nii.gz")));
+}
+
+TEST_F(Cli, UnwritableOrUnknownOutput) {
+  ASSERT_EQ(Mmt("phantom spheres " + P("s.nii.gz") + " --size 12").exit_code, 0);
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --surface " + P("no/such/dir/s.vtu"), "does not exist");
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --surface " + P("s.xyz"), "unknown format");
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --surface /proc/mmt_test.vtu", "cannot write");
+  ExpectOneLineError("mesh " + P("s.nii.gz"), "nothing to write");
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --surface " + P("a.vtu") + " --region-surfaces " +
+                         P("r") + " --region-format xyz",
+                     "region surface format");
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --surface " + P("a.vtu") + " --downsample 20",
+                     "fewer than 2 voxels");
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --surface " + P("a.vtu") + " --crop 0:4,0:4,5:5",
+                     "crop range");
+  EXPECT_EQ(Files(), std::vector<std::string>{"s.nii.gz"});
+}
+
+TEST_F(Cli, OutputsAreIdenticalForAnyThreadCount) {
+  ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 48").exit_code, 0);
+  for (const std::string ext : {"vtu", "vtk", "ply", "msh"}) {
+    std::string first;
+    for (int threads : {1, 2, 7}) {
+      const std::string out = P(absl::StrCat("m", threads, ".", ext));
+      const CommandResult r = Mmt("mesh " + P("m.nii.gz") + " -q --threads " + std::to_string(threads) +
+                        " --surface " + out);
+      ASSERT_EQ(r.exit_code, 0) << r.err;
+      const std::string bytes = testing::ReadFileBytes(out);
+      ASSERT_GT(bytes.size(), 1000u);
+      if (first.empty()) {
+        first = bytes;
+      } else {
+        EXPECT_TRUE(bytes == first) << ext << " differs at " << threads << " threads";
+      }
+    }
+  }
+}
+
+TEST_F(Cli, ReportDescribesInputSurfaceAndTimings) {
+  ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 32").exit_code, 0);
+  const CommandResult r = Mmt("mesh " + P("m.nii.gz") + " --surface " + P("m.vtu") + " --region-surfaces " +
+                    P("regions") + " --region-format off --report " + P("r.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("triangles"), std::string::npos);
+  const nlohmann::json j = nlohmann::json::parse(testing::ReadFileBytes(P("r.json")));
+  EXPECT_EQ(j["input"]["dims"], nlohmann::json::array({32, 24, 32}));
+  EXPECT_EQ(j["input"]["label_type"], "uint8");
+  EXPECT_EQ(j["input"]["labels"].size(), 9u);  // air + 8 tissues
+  int64_t voxels = 0;
+  for (const auto& l : j["input"]["labels"]) voxels += l["voxels"].get<int64_t>();
+  EXPECT_EQ(voxels, 32 * 24 * 32);
+  EXPECT_GT(j["surface"]["triangles"].get<int64_t>(), 0);
+  EXPECT_EQ(j["surface"]["regions"].size(), 9u);
+  for (const auto& region : j["surface"]["regions"]) {
+    EXPECT_EQ(region["open_edges"], 0);
+    EXPECT_EQ(region["nonmanifold_edges"], 0);
+    EXPECT_GT(region["volume_mm3"].get<double>(), 0.0);
+    EXPECT_TRUE(fs::exists(P("regions/region_" + std::to_string(region["label"].get<int>()) + ".off")));
+  }
+  for (const char* t : {"read_s", "extract_s", "write_s", "total_s"}) {
+    ASSERT_TRUE(j["timings"].contains(t)) << t;
+    EXPECT_GE(j["timings"][t].get<double>(), 0.0);
+  }
+}
+
+}  // namespace
+}  // namespace mmt
