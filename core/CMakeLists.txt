@@ -2,6 +2,7 @@
 add_library(mmt_core
   cube_decomposition.cc
   cube_table.cc
+  interface_extraction.cc
   interface_mesh.cc
   label_volume.cc
   mesh_pipeline.cc
@@ -9,6 +10,7 @@ add_library(mmt_core
   mesh_statistics.cc
   mode_downsample.cc
   phantom.cc
+  plane_ranks.cc
   slab_extractor.cc
   slab_stitcher.cc
   slab_sweep.cc

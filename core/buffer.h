@@ -15,10 +15,13 @@
 namespace mmt {
 
 // An allocator for trivially copyable elements that
-//  - leaves elements default-initialised on resize (no zero fill: the sweep overwrites every
-//    element, often from several threads), and
-//  - asks Linux for transparent huge pages on allocations of 4 MiB and more, which turns the
-//    ~250 first-touch page faults per MiB into about one.
+//  - leaves elements default-initialised on resize: no zero fill, since the sweep overwrites
+//    every element, often from several threads;
+//  - maps allocations of 64 KiB and more directly, so that freeing them returns the memory to
+//    the system at once (glibc keeps freed arena memory; the sweep frees its per-slab pieces
+//    while it assembles the mesh, and peak memory depends on that memory going back).
+// Transparent huge pages were tried for the large arrays: they cut fault counts, but the first
+// allocation can stall on compaction for longer than all the faults it saves.
 template <typename T>
 class BufferAllocator {
  public:
@@ -31,17 +34,17 @@ class BufferAllocator {
 
   T* allocate(size_t n) {
     const size_t bytes = n * sizeof(T);
-    if (bytes < kHugeThreshold) return static_cast<T*>(::operator new(bytes));
-    void* p = nullptr;
-    if (posix_memalign(&p, kHugePage, bytes) != 0) throw std::bad_alloc();
-    madvise(p, bytes, MADV_HUGEPAGE);  // advisory; ignored where THP is off
+    if (bytes < kMapThreshold) return static_cast<T*>(::operator new(bytes));
+    void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED) throw std::bad_alloc();
     return static_cast<T*>(p);
   }
   void deallocate(T* p, size_t n) {
-    if (n * sizeof(T) < kHugeThreshold) {
+    const size_t bytes = n * sizeof(T);
+    if (bytes < kMapThreshold) {
       ::operator delete(p);
     } else {
-      free(p);
+      munmap(p, bytes);
     }
   }
   template <typename U, typename... Args>
@@ -56,8 +59,7 @@ class BufferAllocator {
   friend bool operator==(const BufferAllocator&, const BufferAllocator&) { return true; }
 
  private:
-  static constexpr size_t kHugePage = size_t{2} << 20;
-  static constexpr size_t kHugeThreshold = size_t{4} << 20;
+  static constexpr size_t kMapThreshold = size_t{64} << 10;
 };
 
 // A growable array of trivially copyable elements; see BufferAllocator.

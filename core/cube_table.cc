@@ -51,6 +51,15 @@ TableEntry::TableEntry(int parity, const std::array<uint8_t, 8>& partition) {
   mixed = Append(pieces.mixed, cell_vertices, &codes_, &cells_);
   pure = Append(pieces.pure, cell_vertices, &codes_, &cells_);
   num_classes = static_cast<uint8_t>(1 + *std::max_element(partition.begin(), partition.end()));
+  for (int c = 7; c >= 0; --c) first_corner[partition[c]] = static_cast<uint8_t>(c);
+  for (uint8_t code : codes(surface)) {
+    const Offset12 o = CodeOffset(code);
+    if (o.x < 12 && o.y < 12) {
+      const int plane = o.z == 0 ? 0 : o.z == 12 ? 2 : 1;
+      if (plane == 2) surface_own_top[surface_own_column[2]] = code;
+      ++surface_own_column[plane];
+    }
+  }
 }
 
 const CubeTable& CubeTable::Get() {

@@ -55,6 +55,14 @@ class TableEntry {
   PieceRange mixed;                // tetrahedra, pyramids, prisms: cells()
   PieceRange pure;                 // tetrahedra only: cells()
   uint8_t num_classes = 1;
+  // Surface codes whose position lies in the cube's own grid column (offset x, y < 12; this
+  // includes the interior codes), by plane: [0] bottom (z = 0), [1] between, [2] top (z = 12).
+  std::array<uint8_t, 3> surface_own_column = {0, 0, 0};
+  // The surface codes counted in surface_own_column[2] (at most the 8 positions of a column on
+  // a plane).
+  std::array<uint8_t, 8> surface_own_top = {};
+  // The first corner of each class (class c's label is the label at corner first_corner[c]).
+  std::array<uint8_t, 8> first_corner = {0, 0, 0, 0, 0, 0, 0, 0};
 
  private:
   std::vector<uint8_t> codes_;
@@ -68,8 +76,13 @@ class CubeTable {
   ~CubeTable();
 
   const TableEntry& entry(int parity, int partition) const {
-    const TableEntry* e = entries_[parity * kNumPartitions + partition].load(std::memory_order_acquire);
-    return e != nullptr ? *e : Build(parity, partition);
+    return entry(EntryIndex(parity, partition));
+  }
+  // Entries by flat index parity * kNumPartitions + partition.
+  static int EntryIndex(int parity, int partition) { return parity * kNumPartitions + partition; }
+  const TableEntry& entry(int index) const {
+    const TableEntry* e = entries_[index].load(std::memory_order_acquire);
+    return e != nullptr ? *e : Build(index / kNumPartitions, index % kNumPartitions);
   }
   int partition_of_rgs_index(int rgs_index) const { return partition_of_rgs_[rgs_index]; }
   // The RGS of partition `p`.

@@ -1,9 +1,11 @@
 #include "core/mesh_pipeline.h"
 
+#include <cstring>
 #include <utility>
 #include <vector>
 
 #include "absl/strings/str_format.h"
+#include "core/interface_extraction.h"
 #include "core/mode_downsample.h"
 #include "core/status_macros.h"
 #include "core/thread_pool.h"
@@ -70,20 +72,55 @@ absl::Status MeshPipeline::Finish() {
   return sweep_->Finish();
 }
 
+absl::StatusOr<LabelVolume> PrepareVolume(const LabelVolume& volume, const MeshOptions& options) {
+  const VolumeGeometry& input = volume.geometry();
+  VolumeGeometry cropped = input;
+  if (options.crop.has_value()) {
+    MMT_ASSIGN_OR_RETURN(cropped, CroppedGeometry(input, *options.crop));
+  }
+  VolumeGeometry meshed = cropped;
+  if (options.downsample != 1) {
+    MMT_ASSIGN_OR_RETURN(meshed, DownsampledGeometry(cropped, options.downsample));
+  }
+  MMT_ASSIGN_OR_RETURN(LabelVolume out, LabelVolume::Create(meshed, volume.type()));
+  std::unique_ptr<ModeDownsampler> downsampler;
+  if (options.downsample != 1) {
+    downsampler = std::make_unique<ModeDownsampler>(cropped, volume.type(), options.downsample);
+  }
+  std::vector<uint8_t> row_buffer(downsampler ? volume.label_size() * cropped.slice_voxels() : 0);
+  const int64_t z0 = options.crop ? options.crop->begin[2] : 0;
+  const int64_t z1 = options.crop ? options.crop->end[2] : input.dims[2];
+  int64_t out_k = 0;
+  for (int64_t k = z0; k < z1; ++k) {
+    // The cropped slice k goes straight to its place, or through the downsampler.
+    uint8_t* target = downsampler ? row_buffer.data() : out.mutable_bytes().data() + (k - z0) * out.slice_bytes();
+    if (options.crop.has_value()) {
+      CropSlice(volume.slice(k), input.dims[0], *options.crop, volume.label_size(), target);
+    } else {
+      std::memcpy(target, volume.slice(k), volume.slice_bytes());
+    }
+    if (downsampler) {
+      std::shared_ptr<const std::vector<uint8_t>> reduced = downsampler->AddSlice(target);
+      if (reduced != nullptr) {
+        std::memcpy(out.mutable_bytes().data() + out_k++ * out.slice_bytes(), reduced->data(),
+                    out.slice_bytes());
+      }
+    }
+  }
+  return out;
+}
+
 absl::StatusOr<MeshResult> MeshVolume(const LabelVolume& volume, const MeshOptions& options,
                                       const ExecutionContext& context) {
-  InterfaceMeshBuilder builder;
-  MMT_ASSIGN_OR_RETURN(std::unique_ptr<MeshPipeline> pipeline,
-                       MeshPipeline::Create(volume.geometry(), volume.type(), options, &builder,
-                                            &context));
-  for (int64_t k = 0; k < volume.geometry().dims[2]; ++k) {
-    MMT_RETURN_IF_ERROR(pipeline->AddSlice(SliceRef{volume.slice(k), nullptr}));
+  const bool prepare = options.crop.has_value() || options.downsample != 1;
+  LabelVolume prepared;
+  if (prepare) {
+    MMT_ASSIGN_OR_RETURN(prepared, PrepareVolume(volume, options));
   }
-  MMT_RETURN_IF_ERROR(pipeline->Finish());
+  const LabelVolume& meshed = prepare ? prepared : volume;
   MeshResult result;
-  result.mesh_geometry = pipeline->mesh_geometry();
-  result.surface =
-      builder.Build(GridTransform(result.mesh_geometry), ResolveThreadCount(options.threads));
+  result.mesh_geometry = meshed.geometry();
+  MMT_ASSIGN_OR_RETURN(result.surface, ExtractInterfaceMesh(meshed, ResolveThreadCount(options.threads), context));
   return result;
 }
 

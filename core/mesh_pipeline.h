@@ -54,7 +54,11 @@ struct MeshResult {
   InterfaceMesh surface;
 };
 
-// Meshes a volume held in memory.
+// The volume that is meshed: `volume` cropped and downsampled as `options` ask (a copy only
+// when they ask for it).
+absl::StatusOr<LabelVolume> PrepareVolume(const LabelVolume& volume, const MeshOptions& options);
+
+// Meshes a volume held in memory (PrepareVolume, then ExtractInterfaceMesh).
 absl::StatusOr<MeshResult> MeshVolume(const LabelVolume& volume, const MeshOptions& options,
                                       const ExecutionContext& context);
 

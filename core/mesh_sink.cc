@@ -1,60 +1,65 @@
 #include "core/mesh_sink.h"
 
+#include "core/plane_ranks.h"
+
 #include <algorithm>
-#include <atomic>
-#include <thread>
 
 namespace mmt {
+namespace {
+
+// Order-independent hash of a key set (sum of mixed keys).
+uint64_t Mix(uint64_t x) {
+  x ^= x >> 33;
+  x *= 0xff51afd7ed558ccdULL;
+  x ^= x >> 33;
+  x *= 0xc4ceb9fe1a85ec53ULL;
+  return x ^ (x >> 33);
+}
+
+}  // namespace
+
+void SurfaceChunk::Finalize(size_t plane_keys) {
+  PlaneRanks ranks;
+  key_scratch.resize(top.size());
+  for (size_t i = 0; i < top.size(); ++i) key_scratch[i] = top[i].key;
+  ranks.Build(key_scratch, plane_keys);
+  top_rank.resize(top.size());
+  sort_scratch.resize(top.size());
+  for (size_t i = 0; i < top.size(); ++i) {
+    top_rank[i] = ranks.Rank(top[i].key);
+    sort_scratch[top_rank[i]] = top[i];
+  }
+  top.swap(sort_scratch);
+  ranks.Build(std::span<const uint32_t>(bottom_keys.data(), bottom_keys.size()), plane_keys);
+  bottom_rank.resize(bottom_keys.size());
+  for (size_t i = 0; i < bottom_keys.size(); ++i) bottom_rank[i] = ranks.Rank(bottom_keys[i]);
+  top_hash = bottom_hash = 0;
+  for (const PlaneVertex& p : top) top_hash += Mix(p.key);
+  for (uint32_t key : bottom_keys) bottom_hash += Mix(key);
+}
 
 void SurfaceChunk::Clear() {
-  grid.clear();
+  owned.clear();
+  top.clear();
+  top_rank.clear();
+  bottom_keys.clear();
+  bottom_rank.clear();
   triangles.clear();
   labels.clear();
-  global_id.clear();
-  new_vertices.clear();
+  top_hash = bottom_hash = 0;
 }
 
-absl::Status InterfaceMeshBuilder::OnSurfaceChunk(SurfaceChunk chunk) {
-  chunks_.push_back(std::move(chunk));
-  return absl::OkStatus();
-}
-
-InterfaceMesh InterfaceMeshBuilder::Build(const GridTransform& transform, int threads) {
-  InterfaceMesh mesh;
-  size_t vertices = 0, triangles = 0;
-  if (!chunks_.empty()) {
-    const SurfaceChunk& last = chunks_.back();
-    vertices = last.first_vertex + last.new_vertices.size();
-    triangles = last.first_triangle + last.triangles.size();
+absl::Status InterfaceMeshBuilder::OnSurfaceChunk(const SurfaceChunk& chunk) {
+  for (size_t n = 0; n < chunk.num_new_vertices(); ++n) {
+    const GridPoint& g = chunk.NewVertex(n);
+    mesh_.grid.push_back(g);
+    mesh_.positions.push_back(transform_(g));
   }
-  mesh.grid.resize(vertices);
-  mesh.positions.resize(vertices);
-  mesh.triangles.resize(triangles);
-  mesh.labels.resize(triangles);
-  // Chunks are claimed one at a time; each writes its own disjoint ranges.
-  std::atomic<size_t> next{0};
-  auto work = [&] {
-    for (size_t c = next++; c < chunks_.size(); c = next++) {
-      SurfaceChunk& chunk = chunks_[c];
-      for (size_t n = 0; n < chunk.new_vertices.size(); ++n) {
-        const int32_t v = chunk.new_vertices[n];
-        mesh.grid[chunk.first_vertex + n] = chunk.grid[v];
-        mesh.positions[chunk.first_vertex + n] = transform(chunk.grid[v]);
-      }
-      for (size_t t = 0; t < chunk.triangles.size(); ++t) {
-        mesh.triangles[chunk.first_triangle + t] = chunk.GlobalTriangle(t);
-      }
-      std::copy(chunk.labels.begin(), chunk.labels.end(),
-                mesh.labels.begin() + chunk.first_triangle);
-      chunk = SurfaceChunk();  // release as we go
-    }
-  };
-  std::vector<std::thread> helpers;
-  for (int t = 1; t < threads; ++t) helpers.emplace_back(work);
-  work();
-  for (std::thread& h : helpers) h.join();
-  chunks_.clear();
-  return mesh;
+  for (size_t t = 0; t < chunk.triangles.size(); ++t) {
+    mesh_.triangles.push_back(chunk.GlobalTriangle(t));
+  }
+  mesh_.labels.insert(mesh_.labels.end(), chunk.labels.begin(), chunk.labels.end());
+  return absl::OkStatus();
 }
 
 }  // namespace mmt

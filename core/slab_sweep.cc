@@ -22,8 +22,7 @@ namespace {
 struct SlabTask {
   int64_t k = 0;
   SliceRef lower, upper;
-  SurfaceChunk chunk;
-  std::vector<PlaneVertex> bottom, top;  // chunk vertices on the slab's planes
+  std::unique_ptr<SurfaceChunk> chunk;
   bool reserved_label = false;  // slice k or k+1 holds kOutsideLabel
   bool done = false;
 };
@@ -41,8 +40,7 @@ class SlabSweep::Impl {
                                                        : 2 * options.threads),
         sink_(sink),
         context_(context),
-        transform_(g),
-        stitcher_(g.dims) {
+        transform_(g) {
     if (threads_ > 1) pool_ = std::make_unique<ThreadPool>(threads_);
   }
 
@@ -64,6 +62,7 @@ class SlabSweep::Impl {
       task->k = k - 1;
       task->lower = std::move(previous_);
       task->upper = slice;
+      task->chunk = TakeChunk();
       SlabTask* t = task.get();
       {
         std::lock_guard<std::mutex> lock(mu_);
@@ -111,15 +110,8 @@ class SlabSweep::Impl {
       extractor = std::make_unique<SlabExtractor>(geometry_.dims, type_, transform_.flips());
     }
     if (context_->CheckContinue().ok()) {
-      SurfaceChunk& chunk = task->chunk;
-      const size_t hint = capacity_hint_.load(std::memory_order_relaxed);
-      chunk.grid.reserve(hint);
-      chunk.triangles.reserve(2 * hint);
-      chunk.labels.reserve(2 * hint);
-      extractor->ExtractSurface(task->lower.data, task->upper.data, task->k, &chunk,
-                                &task->bottom, &task->top);
-      capacity_hint_.store(std::max(chunk.grid.size(), chunk.triangles.size() / 2) * 5 / 4 + 64,
-                           std::memory_order_relaxed);
+      extractor->ExtractSurface(task->lower.data, task->upper.data, task->k, task->chunk.get());
+      task->chunk->Finalize(extractor->plane_keys());
       task->reserved_label = HoldsOutsideLabel(task->lower.data) ||
                              (task->k == geometry_.dims[2] - 2 && HoldsOutsideLabel(task->upper.data));
     }
@@ -165,11 +157,22 @@ class SlabSweep::Impl {
             "label %d is reserved for the outside of the volume (found in slice %d or %d)",
             kOutsideLabel, task->k, task->k + 1));
       }
-      MMT_RETURN_IF_ERROR(stitcher_.Stitch(task->bottom, task->top, &task->chunk));
-      MMT_RETURN_IF_ERROR(sink_->OnSurfaceChunk(std::move(task->chunk)));
+      MMT_RETURN_IF_ERROR(stitcher_.Stitch(task->chunk.get()));
+      MMT_RETURN_IF_ERROR(sink_->OnSurfaceChunk(*task->chunk));
       context_->ReportProgress("extract", static_cast<double>(task->k + 1) /
                                               static_cast<double>(geometry_.dims[2] - 1));
+      std::lock_guard<std::mutex> lock(mu_);
+      free_chunks_.push_back(std::move(task->chunk));
     }
+  }
+
+  // A chunk buffer, recycled from an earlier slab when possible (its memory is warm).
+  std::unique_ptr<SurfaceChunk> TakeChunk() {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (free_chunks_.empty()) return std::make_unique<SurfaceChunk>();
+    auto c = std::move(free_chunks_.back());
+    free_chunks_.pop_back();
+    return c;
   }
 
   VolumeGeometry geometry_;
@@ -184,12 +187,11 @@ class SlabSweep::Impl {
   int64_t slices_ = 0;
   SliceRef previous_;
 
-  // Vertex capacity to reserve for the next slab (last slab's count plus a margin).
-  std::atomic<size_t> capacity_hint_{0};
   std::mutex mu_;
   std::condition_variable cv_;
   std::deque<std::unique_ptr<SlabTask>> tasks_;
   std::vector<std::unique_ptr<SlabExtractor>> free_extractors_;
+  std::vector<std::unique_ptr<SurfaceChunk>> free_chunks_;
   std::unique_ptr<ThreadPool> pool_;  // last: destroyed first
 };
 

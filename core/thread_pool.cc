@@ -40,6 +40,29 @@ void ThreadPool::Work() {
   }
 }
 
+absl::Status ParallelFor(int threads, int64_t n,
+                         const std::function<absl::Status(int worker, int64_t i)>& body) {
+  std::atomic<int64_t> next{0};
+  std::atomic<bool> failed{false};
+  std::mutex mu;
+  absl::Status first_error;
+  auto work = [&](int worker) {
+    for (int64_t i = next++; i < n && !failed.load(std::memory_order_relaxed); i = next++) {
+      absl::Status s = body(worker, i);
+      if (!s.ok()) {
+        std::lock_guard<std::mutex> lock(mu);
+        if (first_error.ok()) first_error = s;
+        failed = true;
+      }
+    }
+  };
+  std::vector<std::thread> helpers;
+  for (int w = 1; w < threads && w < n; ++w) helpers.emplace_back(work, w);
+  work(0);
+  for (std::thread& t : helpers) t.join();
+  return first_error;
+}
+
 int ResolveThreadCount(int requested) {
   if (requested > 0) return requested;
   return std::max(1u, std::thread::hardware_concurrency());

@@ -2,12 +2,16 @@
 #ifndef MMT_CORE_THREAD_POOL_H_
 #define MMT_CORE_THREAD_POOL_H_
 
+#include <atomic>
 #include <condition_variable>
+#include <cstdint>
 #include <deque>
 #include <functional>
 #include <mutex>
 #include <thread>
 #include <vector>
+
+#include "absl/status/status.h"
 
 namespace mmt {
 
@@ -32,6 +36,13 @@ class ThreadPool {
 
 // Number of threads to use for a `requested` count (0 = all hardware threads), at least 1.
 int ResolveThreadCount(int requested);
+
+// Runs body(worker, i) for i in [0, n) on `threads` threads (worker in [0, threads); the caller
+// is worker 0), items handed out in increasing order. Stops handing out items after the first
+// error, which it returns. Each item must write only its own results, so the outcome does not
+// depend on scheduling.
+absl::Status ParallelFor(int threads, int64_t n,
+                         const std::function<absl::Status(int worker, int64_t i)>& body);
 
 }  // namespace mmt
 

@@ -107,7 +107,7 @@ TEST(SurfaceSweep, SmoothRegionVolumesMatchTheirVoxelVolumes) {
   for (const auto& [label, count] : CountLabels(v.bytes().data(), v.type(), v.geometry().voxel_count())) {
     if (label == 0) continue;  // touches the box: loses half a voxel layer by construction
     const double voxels = count * g.VoxelVolume();
-    double inside = 0.0;  // the region's volume includes the regions it encloses
+    double inside = 0.0;  // its surface includes the inner boundaries, so nested regions are not counted
     for (const RegionStatistics& rs : s.regions) {
       if (rs.label == label) inside = rs.volume_mm3;
     }
