@@ -164,7 +164,7 @@ absl::Status Run(const MeshCommandOptions& o) {
   const Clock::time_point extract_done = Clock::now();
 
   progress.Update("measuring", -1);
-  summary.surface = ComputeSurfaceStatistics(result->surface);
+  summary.surface = ComputeSurfaceStatistics(result->surface, summary.threads);
   const Clock::time_point stats_done = Clock::now();
 
   WrittenFiles written;

@@ -28,7 +28,8 @@ struct SurfaceStatistics {
   std::vector<RegionStatistics> regions;  // sorted by label
 };
 
-SurfaceStatistics ComputeSurfaceStatistics(const InterfaceMesh& mesh);
+// `threads` analyse the topology in parallel; the result does not depend on it.
+SurfaceStatistics ComputeSurfaceStatistics(const InterfaceMesh& mesh, int threads = 1);
 
 // Signed volume enclosed by a closed, outward-oriented triangle surface (divergence theorem,
 // about the bounding-box centre to limit cancellation).

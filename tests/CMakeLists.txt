@@ -22,3 +22,12 @@ mmt_test(phantom_test mmt_io)
 # Real volumes made by others; the tests skip when the folder is absent.
 set(MMT_SHARED_DATA "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "Real segmented volumes")
 target_compile_definitions(phantom_test PRIVATE MMT_SHARED_DATA="${MMT_SHARED_DATA}")
+mmt_test(mesh_statistics_test)
+# The files read back by independent readers (meshio, VTK: Debian's python3-meshio, python3-vtk9).
+find_program(MMT_SYSTEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(MMT_SYSTEM_PYTHON)
+  add_test(NAME independent_readers
+           COMMAND ${MMT_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/independent_readers_check.py
+                   $<TARGET_FILE:mmt> ${CMAKE_CURRENT_BINARY_DIR}/independent_readers)
+  set_tests_properties(independent_readers PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()

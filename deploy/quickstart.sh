@@ -1,0 +1,15 @@
+#!/bin/sh
+# The main job on a fresh Debian 12 machine: install packages, build, make the mouse phantom,
+# mesh it in-process, write the meshes, print a summary.
+set -eu
+cd "$(dirname "$0")/.."
+./deploy/install-deps.sh
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
+cmake --build build --parallel "$(nproc)" --target mmt
+mkdir -p build/demo
+./build/client/mmt phantom mouse build/demo/mouse.nii.gz
+./build/client/mmt mesh build/demo/mouse.nii.gz \
+  --surface build/demo/mouse_interfaces.vtu \
+  --region-surfaces build/demo/mouse_regions \
+  --report build/demo/mouse_report.json
+echo "meshes in build/demo (open mouse_interfaces.vtu in ParaView; colour by 'labels')"
