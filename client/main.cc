@@ -25,7 +25,12 @@ int main(int argc, char** argv) {
                        "Directory for one closed surface per region (region_<label>.<ext>)");
   mesh_cmd->add_option("--region-format", mesh.region_format, "stl, obj, ply or off")
       ->capture_default_str();
-  mesh_cmd->add_option("--report", mesh.report, "JSON report of input, surface and timings");
+  mesh_cmd->add_option("--volume", mesh.volume,
+                       "Region-tagged volume mesh: .vtu, .msh, .mesh (Medit), .node/.ele "
+                       "(TetGen) or mmc:PREFIX (MMC node_/elem_PREFIX.dat)");
+  mesh_cmd->add_flag("--pure-tets", mesh.pure_tets,
+                     "Volume in tetrahedra only (prisms and pyramids split conformingly)");
+  mesh_cmd->add_option("--report", mesh.report, "JSON report of input, meshes and timings");
   mesh_cmd->add_option("--threads", mesh.threads, "Worker threads (0: all cores)")
       ->capture_default_str();
   mesh_cmd->add_option("--exclude", mesh.exclude,
@@ -37,7 +42,7 @@ int main(int argc, char** argv) {
   mesh_cmd->add_option("--crop", mesh.crop,
                        "Mesh only the voxel index box x0:x1,y0:y1,z0:z1 (half-open; empty bounds "
                        "mean the volume's ends)");
-  mesh_cmd->add_flag("--binary", mesh.binary, "Binary Gmsh .msh output");
+  mesh_cmd->add_flag("--binary", mesh.binary, "Binary Gmsh .msh output (surface and volume)");
   mesh_cmd->add_flag("-q,--quiet", mesh.quiet, "No summary on stdout");
 
   mmt::PhantomCommandOptions phantom;

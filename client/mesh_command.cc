@@ -14,6 +14,8 @@
 #include "core/io/image_io.h"
 #include "core/io/report_json.h"
 #include "core/io/surface_writers.h"
+#include "core/io/volume_writers.h"
+#include "core/volume_statistics.h"
 #include "core/mesh_pipeline.h"
 #include "core/mesh_statistics.h"
 #include "core/mesh_summary.h"
@@ -60,9 +62,24 @@ absl::Status CheckOutputPath(const std::string& path) {
 }
 
 absl::Status Validate(const MeshCommandOptions& o) {
-  if (o.surface.empty() && o.region_surfaces.empty()) {
+  if (o.surface.empty() && o.region_surfaces.empty() && o.volume.empty()) {
     return absl::InvalidArgumentError(
-        "nothing to write: give --surface FILE and/or --region-surfaces DIR");
+        "nothing to write: give --surface FILE, --region-surfaces DIR and/or --volume FILE");
+  }
+  if (!o.volume.empty()) {
+    absl::StatusOr<VolumeFormat> format = VolumeFormatOfPath(o.volume);
+    if (!format.ok()) return format.status();
+    if (FormatNeedsTetrahedra(*format) && !o.pure_tets) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "--volume %s holds tetrahedra only: add --pure-tets (the default mesh mixes "
+          "tetrahedra, prisms and pyramids)",
+          o.volume));
+    }
+    for (const std::string& f : VolumeFilesOfPath(o.volume)) {
+      if (absl::Status s = CheckOutputPath(f); !s.ok()) return s;
+    }
+  } else if (o.pure_tets) {
+    return absl::InvalidArgumentError("--pure-tets applies to the volume mesh: add --volume FILE");
   }
   if (!o.surface.empty()) {
     if (absl::Status s = SurfaceFormatOfPath(o.surface).status(); !s.ok()) return s;
@@ -91,15 +108,29 @@ void PrintSummary(const MeshSummary& s, const MeshCommandOptions& o) {
                 static_cast<long>(m.dims[1]), static_cast<long>(m.dims[2]), m.spacing[0],
                 m.spacing[1], m.spacing[2]);
   }
-  std::printf("surface  %ld vertices, %ld triangles, %ld interfaces\n",
-              static_cast<long>(s.surface.vertices), static_cast<long>(s.surface.triangles),
-              static_cast<long>(s.surface.interfaces));
-  std::printf("  %8s %10s %14s %14s %12s\n", "region", "triangles", "area mm^2", "volume mm^3",
-              "non-manifold");
-  for (const RegionStatistics& r : s.surface.regions) {
-    std::printf("  %8d %10ld %14.4f %14.4f %12ld\n", r.label, static_cast<long>(r.triangles),
-                r.area_mm2, r.volume_mm3,
-                static_cast<long>(r.nonmanifold_edges + r.nonmanifold_vertices + r.open_edges));
+  if (s.has_surface) {
+    std::printf("surface  %ld vertices, %ld triangles, %ld interfaces\n",
+                static_cast<long>(s.surface.vertices), static_cast<long>(s.surface.triangles),
+                static_cast<long>(s.surface.interfaces));
+    std::printf("  %8s %10s %14s %14s %12s\n", "region", "triangles", "area mm^2", "volume mm^3",
+                "non-manifold");
+    for (const RegionStatistics& r : s.surface.regions) {
+      std::printf("  %8d %10ld %14.4f %14.4f %12ld\n", r.label, static_cast<long>(r.triangles),
+                  r.area_mm2, r.volume_mm3,
+                  static_cast<long>(r.nonmanifold_edges + r.nonmanifold_vertices + r.open_edges));
+    }
+  }
+  if (s.has_volume) {
+    const VolumeStatistics& v = s.volume;
+    std::printf("volume   %ld vertices, %ld elements (%ld tetrahedra, %ld pyramids, %ld prisms), "
+                "dihedral angles %.1f to %.1f degrees\n",
+                static_cast<long>(v.vertices), static_cast<long>(v.tets + v.pyramids + v.prisms),
+                static_cast<long>(v.tets), static_cast<long>(v.pyramids),
+                static_cast<long>(v.prisms), v.min_dihedral_deg, v.max_dihedral_deg);
+    for (const VolumeRegionStatistics& r : v.regions) {
+      std::printf("  %8d %10ld elements %14.4f mm^3\n", r.label, static_cast<long>(r.cells),
+                  r.volume_mm3);
+    }
   }
   std::printf("timings ");
   for (const auto& [name, seconds] : s.timings) std::printf(" %s %.3f", name.c_str(), seconds);
@@ -108,6 +139,9 @@ void PrintSummary(const MeshSummary& s, const MeshCommandOptions& o) {
   if (!o.region_surfaces.empty()) {
     std::printf("wrote    %zu region surfaces in %s\n", s.surface.regions.size(),
                 o.region_surfaces.c_str());
+  }
+  if (!o.volume.empty()) {
+    for (const std::string& f : VolumeFilesOfPath(o.volume)) std::printf("wrote    %s\n", f.c_str());
   }
   if (!o.report.empty()) std::printf("wrote    %s\n", o.report.c_str());
 }
@@ -149,6 +183,14 @@ absl::Status Run(const MeshCommandOptions& o) {
   MeshOptions mesh_options;
   mesh_options.threads = o.threads;
   mesh_options.downsample = o.downsample;
+  mesh_options.surface = !o.surface.empty() || !o.region_surfaces.empty();
+  mesh_options.volume = !o.volume.empty();
+  mesh_options.pure_tets = o.pure_tets;
+  mesh_options.exclude = *ParseLabelList(o.exclude);
+  summary.has_surface = mesh_options.surface;
+  summary.has_volume = mesh_options.volume;
+  summary.pure_tets = o.pure_tets;
+  summary.excluded = mesh_options.exclude;
   if (!o.crop.empty()) {
     absl::StatusOr<CropBox> box = ParseCropBox(o.crop, volume->geometry().dims);
     if (!box.ok()) return box.status();
@@ -164,8 +206,10 @@ absl::Status Run(const MeshCommandOptions& o) {
   const Clock::time_point extract_done = Clock::now();
 
   progress.Update("measuring", -1);
-  summary.surface = ComputeSurfaceStatistics(result->surface, summary.threads);
+  if (summary.has_surface) summary.surface = ComputeSurfaceStatistics(result->surface, summary.threads);
   const Clock::time_point stats_done = Clock::now();
+  if (summary.has_volume) summary.volume = ComputeVolumeStatistics(result->volume, summary.threads);
+  const Clock::time_point volume_done = Clock::now();
 
   WrittenFiles written;
   progress.Update("writing", -1);
@@ -180,14 +224,19 @@ absl::Status Run(const MeshCommandOptions& o) {
     if (!paths.ok()) return paths.status();
     for (const std::string& p : *paths) written.Add(p);
   }
+  if (!o.volume.empty()) {
+    if (absl::Status s = WriteVolumeMesh(o.volume, result->volume, o.binary); !s.ok()) return s;
+    for (const std::string& p : VolumeFilesOfPath(o.volume)) written.Add(p);
+  }
   const Clock::time_point write_done = Clock::now();
   progress.Clear();
 
   summary.timings = {{"read_s", Seconds(start, read_done)},
                      {"extract_s", Seconds(read_done, extract_done)},
-                     {"statistics_s", Seconds(extract_done, stats_done)},
-                     {"write_s", Seconds(stats_done, write_done)},
-                     {"total_s", Seconds(start, Clock::now())}};
+                     {"statistics_s", Seconds(extract_done, stats_done)}};
+  if (summary.has_volume) summary.timings.push_back({"volume_s", Seconds(stats_done, volume_done)});
+  summary.timings.push_back({"write_s", Seconds(volume_done, write_done)});
+  summary.timings.push_back({"total_s", Seconds(start, Clock::now())});
   if (!o.report.empty()) {
     if (absl::Status s = WriteSummaryJson(o.report, summary); !s.ok()) return s;
   }

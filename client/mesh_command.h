@@ -1,4 +1,4 @@
-// `mmt mesh`: label volume in, interface surface (and region surfaces, report) out.
+// `mmt mesh`: label volume in; interface surface, region surfaces, volume mesh, report out.
 #ifndef MMT_CLIENT_MESH_COMMAND_H_
 #define MMT_CLIENT_MESH_COMMAND_H_
 
@@ -13,6 +13,8 @@ struct MeshCommandOptions {
   std::string surface;            // interface mesh path (.vtu, .vtk, .ply, .msh), or empty
   std::string region_surfaces;    // directory for one closed surface per region, or empty
   std::string region_format = "stl";
+  std::string volume;             // volume mesh path (.vtu, .msh, .mesh, .node/.ele, mmc:P)
+  bool pure_tets = false;         // volume in tetrahedra only
   std::string report;             // JSON report path, or empty
   int threads = 0;                // 0: all cores
   std::string exclude = "0";      // labels left out of the volume mesh, or "none"

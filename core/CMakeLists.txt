@@ -2,7 +2,7 @@
 add_library(mmt_core
   cube_decomposition.cc
   cube_table.cc
-  interface_extraction.cc
+  mesh_extraction.cc
   interface_mesh.cc
   label_volume.cc
   mesh_pipeline.cc
@@ -16,6 +16,7 @@ add_library(mmt_core
   slab_sweep.cc
   thread_pool.cc
   volume_crop.cc
+  volume_statistics.cc
 )
 target_include_directories(mmt_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(mmt_core

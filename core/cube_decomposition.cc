@@ -223,6 +223,17 @@ void AddOrientedTri(uint8_t a, uint8_t b, uint8_t c, int inside, uint8_t inner, 
   out->push_back({{a, b, c}, inner, outer});
 }
 
+// Appends a quad (cyclic) oriented so its normal points away from `inside`.
+void AddOrientedQuad(std::array<uint8_t, 4> q, int inside, uint8_t inner, uint8_t outer,
+                     std::vector<CellFace>* out) {
+  if (Dot(Normal(q[0], q[1], q[2]), Sub(Pos(inside), Pos(q[0]))) > 0) std::swap(q[1], q[3]);
+  out->push_back({4, q, inner, outer});
+}
+
+void AddTriFace(const SurfaceTri& t, std::vector<CellFace>* out) {
+  out->push_back({3, {t.v[0], t.v[1], t.v[2], 0}, t.inner, t.outer});
+}
+
 // The cube face (2*axis + side) that holds all three corners, or -1.
 int CubeFaceOf(int a, int b, int c) {
   for (int axis = 0; axis < 3; ++axis) {
@@ -299,14 +310,30 @@ void SplitTet(const std::array<uint8_t, 4>& corners, const std::array<uint8_t, 8
                            {n[0], n[2], n[3], n[1]},
                            {n[0], n[1], n[3], n[2]},
                            {n[0], n[1], n[2], n[3]}};
-  // Box pieces: faces on the cube's boundary, oriented away from the tetrahedron.
+  // Box pieces: faces on the cube's boundary, oriented away from the tetrahedron; for the mixed
+  // cells, quads stay whole.
   for (const auto& f : faces) {
     const int cube_face = CubeFaceOf(f[0], f[1], f[2]);
     if (cube_face < 0) continue;
     for (const ClassTri& t : TriangulateFace(f[0], f[1], f[2], classes)) {
       AddOrientedTri(t.v[0], t.v[1], t.v[2], f[3], t.cls, kOutsideClass, &out->box[cube_face]);
     }
+    std::vector<FacePiece> pieces;
+    std::vector<FaceSegment> segments;
+    SplitFace(f[0], f[1], f[2], classes, &pieces, &segments);
+    for (const FacePiece& piece : pieces) {
+      if (piece.kind == FacePiece::kQuad) {
+        AddOrientedQuad(piece.v, f[3], piece.cls, kOutsideClass, &out->mixed_box[cube_face]);
+      } else {
+        for (const auto& t : Triangulate(piece)) {
+          std::vector<SurfaceTri> one;
+          AddOrientedTri(t[0], t[1], t[2], f[3], piece.cls, kOutsideClass, &one);
+          AddTriFace(one[0], &out->mixed_box[cube_face]);
+        }
+      }
+    }
   }
+
 
   uint8_t distinct[4];
   int nd = 0;
@@ -334,6 +361,7 @@ void SplitTet(const std::array<uint8_t, 4>& corners, const std::array<uint8_t, 8
       const uint8_t cv = classes[v], cw = classes[w[0]];
       const uint8_t m[3] = {U8(EdgeCode(v, w[0])), U8(EdgeCode(v, w[1])), U8(EdgeCode(v, w[2]))};
       AddOrientedTri(m[0], m[1], m[2], v, cv, cw, &out->surface);
+      AddTriFace(out->surface.back(), &out->mixed_interface);
       AddCell(MakeTet(cv, U8(v), m[0], m[1], m[2]), out);
       AddCell(MakePrism(cw, {m[0], m[1], m[2]}, {U8(w[0]), U8(w[1]), U8(w[2])}), out);
       return;
@@ -346,6 +374,8 @@ void SplitTet(const std::array<uint8_t, 4>& corners, const std::array<uint8_t, 8
     for (const auto& t : SplitQuad({m11, m12, m22, m21})) {
       AddOrientedTri(t[0], t[1], t[2], v1, cv, cw, &out->surface);
     }
+    // Between the two prisms the quad stays whole.
+    AddOrientedQuad({m11, m12, m22, m21}, v1, cv, cw, &out->mixed_interface);
     AddCell(MakePrism(cv, {U8(v1), m11, m12}, {U8(v2), m21, m22}), out);
     AddCell(MakePrism(cw, {U8(w1), m11, m21}, {U8(w2), m12, m22}), out);
     return;
@@ -359,6 +389,7 @@ void SplitTet(const std::array<uint8_t, 4>& corners, const std::array<uint8_t, 8
     SplitFace(f[0], f[1], f[2], classes, &pieces, &segments);
     for (const FaceSegment& s : segments) {
       AddOrientedTri(centroid, s.p, s.q, s.corner_a, s.cls_a, s.cls_b, &out->surface);
+      AddTriFace(out->surface.back(), &out->mixed_interface);
     }
     for (const FacePiece& piece : pieces) {
       if (piece.kind == FacePiece::kQuad) {

@@ -78,11 +78,25 @@ struct VolumeCell {
   std::array<uint8_t, 6> v;
 };
 
+// A face of the mixed volume mesh between two classes or on the box: a triangle (n = 3) or a
+// planar quad (n = 4, cyclic), normal from `inner` into `outer` (kOutsideClass on the box).
+struct CellFace {
+  uint8_t n;
+  std::array<uint8_t, 4> v;
+  uint8_t inner;
+  uint8_t outer;
+};
+
 struct CubePieces {
   std::vector<SurfaceTri> surface;               // interfaces between classes inside the cube
   std::array<std::vector<SurfaceTri>, 6> box;    // pieces of cube face f = 2*axis + side
   std::vector<VolumeCell> mixed;                 // tetrahedra, prisms and pyramids
   std::vector<VolumeCell> pure;                  // the same space in tetrahedra only
+  // The faces of the mixed cells between classes, and on cube face f. They cover the same
+  // ground as `surface` and `box`, with each quad kept whole where it is a face of a prism or
+  // pyramid (the pure cells' faces are exactly `surface` and `box`).
+  std::vector<CellFace> mixed_interface;
+  std::array<std::vector<CellFace>, 6> mixed_box;
 };
 
 // A tetrahedron's face pieces, triangulated, each with its class; orientation unspecified.

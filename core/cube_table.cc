@@ -46,10 +46,25 @@ TableEntry::TableEntry(int parity, const std::array<uint8_t, 8>& partition) {
   auto cell_vertices = [](const VolumeCell& c) {
     return std::span<const uint8_t>(c.v.data(), static_cast<size_t>(c.type));
   };
+  auto face_vertices = [](const CellFace& f) { return std::span<const uint8_t>(f.v.data(), f.n); };
   surface = Append(pieces.surface, tri_vertices, &codes_, &tris_);
   for (int f = 0; f < 6; ++f) box[f] = Append(pieces.box[f], tri_vertices, &codes_, &tris_);
   mixed = Append(pieces.mixed, cell_vertices, &codes_, &cells_);
   pure = Append(pieces.pure, cell_vertices, &codes_, &cells_);
+  mixed_interface = Append(pieces.mixed_interface, face_vertices, &codes_, &faces_);
+  for (int f = 0; f < 6; ++f) mixed_box[f] = Append(pieces.mixed_box[f], face_vertices, &codes_, &faces_);
+  // The volume's codes: those of the mixed cells, with the classes using each.
+  volume_codes = mixed.codes;
+  volume_code_classes_.assign(mixed.codes.count, 0);
+  for (const VolumeCell& cell : pieces.mixed) {
+    for (int k = 0; k < static_cast<int>(cell.type); ++k) {
+      for (uint32_t n = 0; n < mixed.codes.count; ++n) {
+        if (codes_[mixed.codes.begin + n] == cell.v[k]) volume_code_classes_[n] |= 1 << cell.cls;
+      }
+    }
+    ++mixed_cells[cell.cls][cell.type == CellType::kTet ? 0 : cell.type == CellType::kPyramid ? 1 : 2];
+  }
+  for (const VolumeCell& cell : pieces.pure) ++pure_cells[cell.cls];
   num_classes = static_cast<uint8_t>(1 + *std::max_element(partition.begin(), partition.end()));
   for (int c = 7; c >= 0; --c) first_corner[partition[c]] = static_cast<uint8_t>(c);
   for (uint8_t code : codes(surface)) {

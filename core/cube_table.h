@@ -43,17 +43,31 @@ class TableEntry {
   std::span<const uint8_t> codes(const PieceRange& r) const {
     return {codes_.data() + r.codes.begin, r.codes.count};
   }
+  std::span<const uint8_t> codes(const Range& r) const { return {codes_.data() + r.begin, r.count}; }
   std::span<const SurfaceTri> tris(const PieceRange& r) const {
     return {tris_.data() + r.items.begin, r.items.count};
   }
   std::span<const VolumeCell> cells(const PieceRange& r) const {
     return {cells_.data() + r.items.begin, r.items.count};
   }
+  std::span<const CellFace> faces(const PieceRange& r) const {
+    return {faces_.data() + r.items.begin, r.items.count};
+  }
+  // For the codes of `volume_codes`: bit c set when a cell of class c uses the code.
+  std::span<const uint8_t> volume_code_classes() const { return volume_code_classes_; }
 
   PieceRange surface;              // interfaces inside the cube: tris()
   std::array<PieceRange, 6> box;   // cube face 2*axis + side: tris()
   PieceRange mixed;                // tetrahedra, pyramids, prisms: cells()
   PieceRange pure;                 // tetrahedra only: cells()
+  // The codes any cell uses (mixed and pure cells use the same vertices); see
+  // volume_code_classes().
+  Range volume_codes;
+  PieceRange mixed_interface;           // faces(), quads kept
+  std::array<PieceRange, 6> mixed_box;  // faces(), per cube face
+  // Cells per class: mixed [class][0 tets, 1 pyramids, 2 prisms], pure [class] (tetrahedra).
+  std::array<std::array<uint8_t, 3>, 8> mixed_cells = {};
+  std::array<uint8_t, 8> pure_cells = {};
   uint8_t num_classes = 1;
   // Surface codes whose position lies in the cube's own grid column (offset x, y < 12; this
   // includes the interior codes), by plane: [0] bottom (z = 0), [1] between, [2] top (z = 12).
@@ -68,6 +82,8 @@ class TableEntry {
   std::vector<uint8_t> codes_;
   std::vector<SurfaceTri> tris_;
   std::vector<VolumeCell> cells_;
+  std::vector<CellFace> faces_;
+  std::vector<uint8_t> volume_code_classes_;
 };
 
 class CubeTable {

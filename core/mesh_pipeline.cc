@@ -5,7 +5,7 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
-#include "core/interface_extraction.h"
+#include "core/mesh_extraction.h"
 #include "core/mode_downsample.h"
 #include "core/status_macros.h"
 #include "core/thread_pool.h"
@@ -32,11 +32,17 @@ absl::StatusOr<std::unique_ptr<MeshPipeline>> MeshPipeline::Create(
     p->downsampler_ =
         std::make_unique<ModeDownsampler>(p->cropped_geometry_, type, options.downsample);
   }
+  if (!options.surface && !options.volume) {
+    return absl::InvalidArgumentError("nothing to mesh: ask for the surface, the volume or both");
+  }
   SweepOptions sweep;
+  sweep.extract = ExtractOptionsFor(options);
   sweep.threads = ResolveThreadCount(options.threads);
   MMT_ASSIGN_OR_RETURN(p->sweep_, SlabSweep::Create(p->mesh_geometry_, type, sweep, sink, context));
   return p;
 }
+
+MeshPipeline::~MeshPipeline() = default;
 
 absl::Status MeshPipeline::AddSlice(SliceRef slice) {
   const int64_t k = input_slices_++;
@@ -70,6 +76,15 @@ absl::Status MeshPipeline::Finish() {
         "volume ended after %d of %d slices", input_slices_, input_geometry_.dims[2]));
   }
   return sweep_->Finish();
+}
+
+ExtractOptions ExtractOptionsFor(const MeshOptions& options) {
+  ExtractOptions e;
+  e.surface = options.surface;
+  e.volume = options.volume;
+  e.pure_tets = options.pure_tets;
+  e.excluded = LabelSet(options.exclude);
+  return e;
 }
 
 absl::StatusOr<LabelVolume> PrepareVolume(const LabelVolume& volume, const MeshOptions& options) {
@@ -118,9 +133,16 @@ absl::StatusOr<MeshResult> MeshVolume(const LabelVolume& volume, const MeshOptio
     MMT_ASSIGN_OR_RETURN(prepared, PrepareVolume(volume, options));
   }
   const LabelVolume& meshed = prepare ? prepared : volume;
+  if (!options.surface && !options.volume) {
+    return absl::InvalidArgumentError("nothing to mesh: ask for the surface, the volume or both");
+  }
+  MMT_ASSIGN_OR_RETURN(ExtractedMeshes meshes,
+                       ExtractMeshes(meshed, ExtractOptionsFor(options),
+                                     ResolveThreadCount(options.threads), context));
   MeshResult result;
   result.mesh_geometry = meshed.geometry();
-  MMT_ASSIGN_OR_RETURN(result.surface, ExtractInterfaceMesh(meshed, ResolveThreadCount(options.threads), context));
+  result.surface = std::move(meshes.surface);
+  result.volume = std::move(meshes.volume);
   return result;
 }
 

@@ -4,6 +4,7 @@
 
 #include <memory>
 #include <optional>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -12,6 +13,7 @@
 #include "core/label_volume.h"
 #include "core/mesh_sink.h"
 #include "core/slab_sweep.h"
+#include "core/volume_mesh.h"
 #include "core/volume_crop.h"
 
 namespace mmt {
@@ -20,7 +22,14 @@ struct MeshOptions {
   int threads = 0;               // 0: all hardware threads
   int downsample = 1;            // mode filter over K x K x K blocks
   std::optional<CropBox> crop;   // input voxel index box, applied before downsampling
+  bool surface = true;           // the interface mesh
+  bool volume = false;           // the region-tagged volume mesh
+  bool pure_tets = false;        // volume in tetrahedra only
+  std::vector<int32_t> exclude = {0};  // labels left out of the volume mesh
 };
+
+// The sweep's options for `options`.
+ExtractOptions ExtractOptionsFor(const MeshOptions& options);
 
 class MeshPipeline {
  public:
@@ -29,6 +38,8 @@ class MeshPipeline {
                                                               const MeshOptions& options,
                                                               MeshSink* sink,
                                                               const ExecutionContext* context);
+
+  ~MeshPipeline();
 
   // The grid that is meshed (after crop and downsampling).
   const VolumeGeometry& mesh_geometry() const { return mesh_geometry_; }
@@ -51,14 +62,15 @@ class MeshPipeline {
 
 struct MeshResult {
   VolumeGeometry mesh_geometry;
-  InterfaceMesh surface;
+  InterfaceMesh surface;  // when options.surface
+  VolumeMesh volume;      // when options.volume
 };
 
 // The volume that is meshed: `volume` cropped and downsampled as `options` ask (a copy only
 // when they ask for it).
 absl::StatusOr<LabelVolume> PrepareVolume(const LabelVolume& volume, const MeshOptions& options);
 
-// Meshes a volume held in memory (PrepareVolume, then ExtractInterfaceMesh).
+// Meshes a volume held in memory (PrepareVolume, then ExtractMeshes).
 absl::StatusOr<MeshResult> MeshVolume(const LabelVolume& volume, const MeshOptions& options,
                                       const ExecutionContext& context);
 

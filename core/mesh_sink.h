@@ -9,6 +9,7 @@
 #include "core/buffer.h"
 #include "core/grid_transform.h"
 #include "core/interface_mesh.h"
+#include "core/volume_mesh.h"
 
 namespace mmt {
 
@@ -19,46 +20,35 @@ struct PlaneVertex {
   GridPoint grid;
 };
 
-// The interface pieces of cube layer k (between slices k and k+1), numbered canonically:
-//   owned   vertices first made by this slab that are not on its top plane (for k = 0 this
-//           includes the bottom plane), in creation order: global ids first_vertex + n;
-//   top     vertices on the top plane (z = k + 1), sorted by plane key: global ids
+// The vertices one output (surface or volume) of cube layer k uses, numbered canonically:
+//   owned   first made by this slab and not on its top plane (for k = 0 this includes the bottom
+//           plane), in creation order: global ids first_vertex + n;
+//   top     on the top plane (z = k + 1), sorted by plane key: global ids
 //           first_vertex + owned.size() + n;
-//   bottom  vertices on the bottom plane (k > 0): the previous slab's top vertices, same set,
-//           same order: global ids bottom_first + n.
-// The numbering depends only on the volume, never on threads or scheduling. Triangles refer to
-// vertices by tagged references: (index << 2) | kind, kind 0 owned (index into owned), 1 top
-// (index in creation order, see top_rank), 2 bottom (index in creation order, see bottom_rank).
-struct SurfaceChunk {
+//   bottom  on the bottom plane (k > 0): the slab below's top vertices, same set, same order:
+//           global ids bottom_first + n.
+// The numbering depends only on the volume, never on threads or scheduling. Pieces refer to
+// vertices by tagged references (index << 2) | kind: kind kOwned indexes `owned`, kTop the top
+// vertices in creation order (see top_rank), kBottom the bottom ones (see bottom_rank).
+struct SlabVertices {
   static constexpr int32_t kOwned = 0, kTop = 1, kBottom = 2;
 
-  int64_t slab = 0;
   int64_t first_vertex = 0;
   int64_t bottom_first = 0;
-  int64_t first_triangle = 0;
-
   Buffer<GridPoint> owned;
-  Buffer<PlaneVertex> top;           // sorted by key once finalised
-  Buffer<uint32_t> top_rank;         // creation index -> index in `top`
-  Buffer<uint32_t> bottom_keys;      // creation order
-  Buffer<uint32_t> bottom_rank;      // creation index -> rank among the bottom keys
-  uint64_t top_hash = 0, bottom_hash = 0;  // of the sorted key sets (stitching check)
-  Buffer<Triangle> triangles;        // tagged references
-  Buffer<LabelPair> labels;          // per triangle
-  // Scratch for Finalize.
-  Buffer<PlaneVertex> sort_scratch;
-  std::vector<uint32_t> key_scratch;
+  Buffer<PlaneVertex> top;       // sorted by key once finalised
+  Buffer<uint32_t> top_rank;     // creation index -> index in `top`
+  Buffer<uint32_t> bottom_keys;  // creation order
+  Buffer<uint32_t> bottom_rank;  // creation index -> rank among the bottom keys
+  uint64_t top_hash = 0, bottom_hash = 0;  // of the key sets (stitching check)
 
-  // Orders the top vertices by key and fills the ranks and hashes (after extraction); plane
-  // keys are below `plane_keys`.
+  // Orders the top vertices by key and fills the ranks and hashes; keys are below `plane_keys`.
   void Finalize(size_t plane_keys);
   void Clear();
 
-  size_t num_new_vertices() const { return owned.size() + top.size(); }
+  size_t num_new() const { return owned.size() + top.size(); }
   // The n-th vertex first seen in this slab, in global id order.
-  const GridPoint& NewVertex(size_t n) const {
-    return n < owned.size() ? owned[n] : top[n - owned.size()].grid;
-  }
+  const GridPoint& New(size_t n) const { return n < owned.size() ? owned[n] : top[n - owned.size()].grid; }
   int32_t GlobalId(int32_t ref) const {
     const int32_t index = ref >> 2;
     switch (ref & 3) {
@@ -70,31 +60,74 @@ struct SurfaceChunk {
         return static_cast<int32_t>(bottom_first + bottom_rank[index]);
     }
   }
-  Triangle GlobalTriangle(size_t t) const {
-    const Triangle& r = triangles[t];
-    return {GlobalId(r[0]), GlobalId(r[1]), GlobalId(r[2])};
+  template <size_t N>
+  std::array<int32_t, N> Global(const std::array<int32_t, N>& refs) const {
+    std::array<int32_t, N> out;
+    for (size_t i = 0; i < N; ++i) out[i] = GlobalId(refs[i]);
+    return out;
   }
+
+ private:
+  Buffer<PlaneVertex> sort_scratch_;
+  std::vector<uint32_t> key_scratch_;
 };
 
-// Receives chunks from one thread, in slab order; a chunk is valid during the call only. A
-// non-OK status stops the sweep.
+// The interface pieces of cube layer k (between slices k and k+1).
+struct SurfaceChunk {
+  int64_t slab = 0;
+  int64_t first_triangle = 0;      // global index of triangles[0]
+  SlabVertices vertices;
+  Buffer<Triangle> triangles;      // tagged references
+  Buffer<LabelPair> labels;        // per triangle
+
+  Triangle GlobalTriangle(size_t t) const { return vertices.Global(triangles[t]); }
+  void Clear();
+};
+
+// The volume pieces of cube layer k; cells and faces as in VolumeMesh, by tagged reference.
+struct VolumeChunk {
+  int64_t slab = 0;
+  // Global index of the first of each kind of piece.
+  int64_t first_tet = 0, first_pyramid = 0, first_prism = 0, first_face_triangle = 0,
+          first_face_quad = 0;
+  SlabVertices vertices;
+  Buffer<Tetrahedron> tets;
+  Buffer<int32_t> tet_regions;
+  Buffer<Pyramid> pyramids;
+  Buffer<int32_t> pyramid_regions;
+  Buffer<Prism> prisms;
+  Buffer<int32_t> prism_regions;
+  Buffer<Triangle> face_triangles;
+  Buffer<LabelPair> face_triangle_labels;
+  Buffer<Quad> face_quads;
+  Buffer<LabelPair> face_quad_labels;
+
+  void Clear();
+};
+
+// Receives chunks from one thread, in slab order (for a slab, the surface chunk first); a chunk
+// is valid during the call only. A non-OK status stops the sweep.
 class MeshSink {
  public:
   virtual ~MeshSink() = default;
-  virtual absl::Status OnSurfaceChunk(const SurfaceChunk& chunk) = 0;
+  virtual absl::Status OnSurfaceChunk(const SurfaceChunk& chunk) { return absl::OkStatus(); }
+  virtual absl::Status OnVolumeChunk(const VolumeChunk& chunk) { return absl::OkStatus(); }
 };
 
-// Appends the chunks into one InterfaceMesh (the streaming counterpart of MeshVolume's direct
-// assembly; both give identical meshes).
-class InterfaceMeshBuilder final : public MeshSink {
+// Appends the chunks into one InterfaceMesh and one VolumeMesh (the streaming counterpart of
+// MeshVolume's direct assembly; both give identical meshes).
+class MeshBuilder final : public MeshSink {
  public:
-  explicit InterfaceMeshBuilder(const GridTransform& transform) : transform_(transform) {}
+  explicit MeshBuilder(const GridTransform& transform) : transform_(transform) {}
   absl::Status OnSurfaceChunk(const SurfaceChunk& chunk) override;
-  InterfaceMesh& mesh() { return mesh_; }
+  absl::Status OnVolumeChunk(const VolumeChunk& chunk) override;
+  InterfaceMesh& surface() { return surface_; }
+  VolumeMesh& volume() { return volume_; }
 
  private:
   GridTransform transform_;
-  InterfaceMesh mesh_;
+  InterfaceMesh surface_;
+  VolumeMesh volume_;
 };
 
 }  // namespace mmt

@@ -10,6 +10,7 @@
 
 #include "core/label_volume.h"
 #include "core/mesh_statistics.h"
+#include "core/volume_statistics.h"
 #include "core/volume_crop.h"
 
 namespace mmt {
@@ -23,7 +24,12 @@ struct MeshSummary {
   std::optional<CropBox> crop;
   int downsample = 1;
   int threads = 1;
+  bool has_surface = true;
   SurfaceStatistics surface;
+  bool has_volume = false;
+  bool pure_tets = false;
+  std::vector<int32_t> excluded;     // labels left out of the volume mesh
+  VolumeStatistics volume;
   // Seconds per phase, in the order they ran ("read_s", "extract_s", ...); "total_s" last.
   std::vector<std::pair<std::string, double>> timings;
 };

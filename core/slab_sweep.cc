@@ -1,6 +1,7 @@
 #include "core/slab_sweep.h"
 
 #include <algorithm>
+#include <type_traits>
 #include <atomic>
 #include <condition_variable>
 #include <deque>
@@ -22,7 +23,8 @@ namespace {
 struct SlabTask {
   int64_t k = 0;
   SliceRef lower, upper;
-  std::unique_ptr<SurfaceChunk> chunk;
+  std::unique_ptr<SurfaceChunk> surface;
+  std::unique_ptr<VolumeChunk> volume;
   bool reserved_label = false;  // slice k or k+1 holds kOutsideLabel
   bool done = false;
 };
@@ -40,6 +42,7 @@ class SlabSweep::Impl {
                                                        : 2 * options.threads),
         sink_(sink),
         context_(context),
+        options_(options),
         transform_(g) {
     if (threads_ > 1) pool_ = std::make_unique<ThreadPool>(threads_);
   }
@@ -62,7 +65,7 @@ class SlabSweep::Impl {
       task->k = k - 1;
       task->lower = std::move(previous_);
       task->upper = slice;
-      task->chunk = TakeChunk();
+      TakeChunks(task.get());
       SlabTask* t = task.get();
       {
         std::lock_guard<std::mutex> lock(mu_);
@@ -107,11 +110,14 @@ class SlabSweep::Impl {
       }
     }
     if (extractor == nullptr) {
-      extractor = std::make_unique<SlabExtractor>(geometry_.dims, type_, transform_.flips());
+      extractor = std::make_unique<SlabExtractor>(geometry_.dims, type_, transform_.flips(),
+                                                  options_.extract);
     }
     if (context_->CheckContinue().ok()) {
-      extractor->ExtractSurface(task->lower.data, task->upper.data, task->k, task->chunk.get());
-      task->chunk->Finalize(extractor->plane_keys());
+      extractor->Extract(task->lower.data, task->upper.data, task->k, task->surface.get(),
+                         task->volume.get());
+      if (task->surface) task->surface->vertices.Finalize(extractor->plane_keys());
+      if (task->volume) task->volume->vertices.Finalize(extractor->plane_keys());
       task->reserved_label = HoldsOutsideLabel(task->lower.data) ||
                              (task->k == geometry_.dims[2] - 2 && HoldsOutsideLabel(task->upper.data));
     }
@@ -157,22 +163,50 @@ class SlabSweep::Impl {
             "label %d is reserved for the outside of the volume (found in slice %d or %d)",
             kOutsideLabel, task->k, task->k + 1));
       }
-      MMT_RETURN_IF_ERROR(stitcher_.Stitch(task->chunk.get()));
-      MMT_RETURN_IF_ERROR(sink_->OnSurfaceChunk(*task->chunk));
+      if (task->surface) {
+        SurfaceChunk& c = *task->surface;
+        MMT_RETURN_IF_ERROR(surface_stitcher_.Stitch(task->k, &c.vertices));
+        c.first_triangle = triangles_;
+        triangles_ += static_cast<int64_t>(c.triangles.size());
+        MMT_RETURN_IF_ERROR(sink_->OnSurfaceChunk(c));
+      }
+      if (task->volume) {
+        VolumeChunk& c = *task->volume;
+        MMT_RETURN_IF_ERROR(volume_stitcher_.Stitch(task->k, &c.vertices));
+        c.first_tet = volume_pieces_.tets;
+        c.first_pyramid = volume_pieces_.pyramids;
+        c.first_prism = volume_pieces_.prisms;
+        c.first_face_triangle = volume_pieces_.face_triangles;
+        c.first_face_quad = volume_pieces_.face_quads;
+        volume_pieces_.tets += static_cast<int64_t>(c.tets.size());
+        volume_pieces_.pyramids += static_cast<int64_t>(c.pyramids.size());
+        volume_pieces_.prisms += static_cast<int64_t>(c.prisms.size());
+        volume_pieces_.face_triangles += static_cast<int64_t>(c.face_triangles.size());
+        volume_pieces_.face_quads += static_cast<int64_t>(c.face_quads.size());
+        MMT_RETURN_IF_ERROR(sink_->OnVolumeChunk(c));
+      }
       context_->ReportProgress("extract", static_cast<double>(task->k + 1) /
                                               static_cast<double>(geometry_.dims[2] - 1));
       std::lock_guard<std::mutex> lock(mu_);
-      free_chunks_.push_back(std::move(task->chunk));
+      if (task->surface) free_surface_.push_back(std::move(task->surface));
+      if (task->volume) free_volume_.push_back(std::move(task->volume));
     }
   }
 
-  // A chunk buffer, recycled from an earlier slab when possible (its memory is warm).
-  std::unique_ptr<SurfaceChunk> TakeChunk() {
+  // Chunk buffers, recycled from earlier slabs when possible (their memory is warm).
+  void TakeChunks(SlabTask* task) {
     std::lock_guard<std::mutex> lock(mu_);
-    if (free_chunks_.empty()) return std::make_unique<SurfaceChunk>();
-    auto c = std::move(free_chunks_.back());
-    free_chunks_.pop_back();
-    return c;
+    auto take = [](auto& free, auto& into) {
+      using Chunk = typename std::remove_reference_t<decltype(into)>::element_type;
+      if (free.empty()) {
+        into = std::make_unique<Chunk>();
+      } else {
+        into = std::move(free.back());
+        free.pop_back();
+      }
+    };
+    if (options_.extract.surface) take(free_surface_, task->surface);
+    if (options_.extract.volume) take(free_volume_, task->volume);
   }
 
   VolumeGeometry geometry_;
@@ -181,8 +215,11 @@ class SlabSweep::Impl {
   size_t max_in_flight_;
   MeshSink* sink_;
   const ExecutionContext* context_;
+  SweepOptions options_;
   GridTransform transform_;
-  SlabStitcher stitcher_;
+  SlabStitcher surface_stitcher_, volume_stitcher_;
+  int64_t triangles_ = 0;
+  SlabCounts volume_pieces_;
   absl::Status status_;
   int64_t slices_ = 0;
   SliceRef previous_;
@@ -191,7 +228,8 @@ class SlabSweep::Impl {
   std::condition_variable cv_;
   std::deque<std::unique_ptr<SlabTask>> tasks_;
   std::vector<std::unique_ptr<SlabExtractor>> free_extractors_;
-  std::vector<std::unique_ptr<SurfaceChunk>> free_chunks_;
+  std::vector<std::unique_ptr<SurfaceChunk>> free_surface_;
+  std::vector<std::unique_ptr<VolumeChunk>> free_volume_;
   std::unique_ptr<ThreadPool> pool_;  // last: destroyed first
 };
 

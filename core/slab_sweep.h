@@ -10,6 +10,7 @@
 #include "core/execution_context.h"
 #include "core/label_volume.h"
 #include "core/mesh_sink.h"
+#include "core/slab_extractor.h"
 
 namespace mmt {
 
@@ -22,13 +23,15 @@ struct SliceRef {
 };
 
 struct SweepOptions {
+  ExtractOptions extract;  // surface and/or volume
   int threads = 1;  // >= 1; slabs are extracted on this many threads
   // Bound on slabs queued or being extracted; AddSlice blocks beyond it. 0: 2 * threads.
   int max_slabs_in_flight = 0;
 };
 
-// Memory held: the slices of the slabs in flight, their pieces, and two planes of vertex ids.
-// Output is identical for every thread count.
+// Memory held: the slices of the slabs in flight and their pieces. For each slab the sink
+// receives the surface chunk, then the volume chunk (those asked for). Output is identical for
+// every thread count, and to MeshVolume's.
 class SlabSweep {
  public:
   static absl::StatusOr<std::unique_ptr<SlabSweep>> Create(const VolumeGeometry& geometry,

@@ -1,7 +1,7 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-add_library(mmt_test_support test_support.cc mesh_readers.cc)
+add_library(mmt_test_support test_support.cc mesh_readers.cc volume_support.cc)
 target_link_libraries(mmt_test_support PUBLIC mmt_core GTest::gtest)
 
 function(mmt_test name)
@@ -31,3 +31,6 @@ if(MMT_SYSTEM_PYTHON)
                    $<TARGET_FILE:mmt> ${CMAKE_CURRENT_BINARY_DIR}/independent_readers)
   set_tests_properties(independent_readers PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 endif()
+mmt_test(volume_mesh_test)
+mmt_test(volume_io_test mmt_io)
+mmt_test(element_quality_test)

@@ -177,5 +177,76 @@ TEST_F(Cli, ReportDescribesInputSurfaceAndTimings) {
   }
 }
 
+TEST_F(Cli, VolumeOptionsAreChecked) {
+  ASSERT_EQ(Mmt("phantom spheres " + P("s.nii.gz") + " --size 12").exit_code, 0);
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --volume mmc:" + P("m"), "--pure-tets");
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --volume " + P("v.node"), "--pure-tets");
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --surface " + P("a.vtu") + " --pure-tets", "--volume");
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --volume " + P("v.xyz"), "unknown format");
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --volume " + P("v.vtu") + " --exclude 1,x", "--exclude");
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --volume " + P("nodir/v.vtu"), "does not exist");
+  EXPECT_EQ(Files(), std::vector<std::string>{"s.nii.gz"});
+}
+
+TEST_F(Cli, VolumeFilesAreIdenticalForAnyThreadCount) {
+  ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 32").exit_code, 0);
+  struct Out {
+    std::string arg;
+    std::vector<std::string> files;
+    bool pure;
+  };
+  for (const Out& o : {Out{"v.vtu", {"v.vtu"}, false}, Out{"v.msh", {"v.msh"}, false},
+                       Out{"v.mesh", {"v.mesh"}, false},
+                       Out{"t.ele", {"t.node", "t.ele", "t.face"}, true},
+                       Out{"mmc:k", {"node_k.dat", "elem_k.dat"}, true}}) {
+    std::vector<std::string> first;
+    for (int threads : {1, 2, 7}) {
+      const std::string arg = o.arg.rfind("mmc:", 0) == 0 ? "mmc:" + P(o.arg.substr(4)) : P(o.arg);
+      const CommandResult r = Mmt(absl::StrCat("mesh ", P("m.nii.gz"), " -q --threads ", threads,
+                                               " --volume ", arg, o.pure ? " --pure-tets" : ""));
+      ASSERT_EQ(r.exit_code, 0) << r.err;
+      for (size_t f = 0; f < o.files.size(); ++f) {
+        const std::string bytes = testing::ReadFileBytes(P(o.files[f]));
+        ASSERT_GT(bytes.size(), 100u) << o.files[f];
+        if (threads == 1) {
+          first.push_back(bytes);
+        } else {
+          EXPECT_TRUE(bytes == first[f]) << o.files[f] << " differs at " << threads << " threads";
+        }
+      }
+    }
+  }
+}
+
+TEST_F(Cli, ReportDescribesTheVolume) {
+  ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 32").exit_code, 0);
+  const CommandResult r = Mmt("mesh " + P("m.nii.gz") + " --surface " + P("s.vtu") + " --volume " +
+                              P("v.vtu") + " --report " + P("r.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(testing::ReadFileBytes(P("r.json")));
+  const auto& v = j["volume"];
+  const int64_t elements = v["elements"].get<int64_t>();
+  EXPECT_GT(elements, 0);
+  EXPECT_EQ(v["elements_by_type"]["tetrahedra"].get<int64_t>() +
+                v["elements_by_type"]["pyramids"].get<int64_t>() +
+                v["elements_by_type"]["prisms"].get<int64_t>(),
+            elements);
+  EXPECT_EQ(v["excluded_labels"], nlohmann::json::array({0}));
+  EXPECT_EQ(v["regions"].size(), 8u);  // every tissue, no air
+  // Each region's volume equals what its surface encloses.
+  for (const auto& region : v["regions"]) {
+    for (const auto& s : j["surface"]["regions"]) {
+      if (s["label"] == region["label"]) {
+        EXPECT_NEAR(region["volume_mm3"].get<double>(), s["volume_mm3"].get<double>(),
+                    1e-9 * s["volume_mm3"].get<double>());
+      }
+    }
+  }
+  EXPECT_GT(v["min_dihedral_deg"].get<double>(), 9.0);
+  EXPECT_LT(v["max_dihedral_deg"].get<double>(), 161.0);
+  EXPECT_EQ(v["worst_element"]["location"].size(), 3u);
+  EXPECT_TRUE(j["timings"].contains("volume_s"));
+}
+
 }  // namespace
 }  // namespace mmt

@@ -39,6 +39,67 @@ def closed_and_outward(points, tris):
     return volume
 
 
+def det(points, cells, a, b, c, d):
+    p = points[cells]
+    return np.einsum("ij,ij->i", p[:, b] - p[:, a], np.cross(p[:, c] - p[:, a], p[:, d] - p[:, a]))
+
+
+def check_orientation(mesh, fmt, what):
+    """Every cell positive. meshio hands out wedges in Gmsh's order whatever the format (it
+    reorders VTK wedges, whose (0,1,2) normal points the other way), so one test fits all."""
+    for block in mesh.cells:
+        cells, kind = block.data, block.type
+        if kind == "tetra":
+            assert np.all(det(mesh.points, cells, 0, 1, 2, 3) > 0), f"{what}: a tetrahedron is inverted"
+        elif kind == "pyramid":
+            assert np.all(det(mesh.points, cells, 0, 1, 2, 4) > 0), f"{what}: a pyramid is inverted"
+        elif kind == "wedge":
+            assert np.all(det(mesh.points, cells, 0, 1, 2, 3) > 0), f"{what}: a prism is inverted"
+
+
+def check_volume(mmt, work, name, volume):
+    """Volume meshes in every format, read by meshio: the same cells and regions everywhere."""
+    reference = None
+    for mode in ("mixed", "pure"):
+        extra = ["--pure-tets"] if mode == "pure" else []
+        formats = ["vtu", "msh", "msh_binary", "mesh"] + (["ele"] if mode == "pure" else [])
+        for fmt in formats:
+            path = f"{work}/{name}_{mode}_vol.{fmt.replace('_binary', '')}"
+            args = ["--binary"] if fmt == "msh_binary" else []
+            run(mmt, "mesh", volume, "--volume", path, *extra, *args, "-q")
+            m = meshio.read(path if fmt != "ele" else path.replace(".ele", ".node"))
+            check_orientation(m, fmt, f"{name} {mode} {fmt}")
+            counts = {}
+            for b in m.cells:
+                if b.type in ("tetra", "pyramid", "wedge"):
+                    counts[b.type] = counts.get(b.type, 0) + len(b.data)
+            if fmt == "vtu":
+                regions = np.concatenate(m.cell_data["region"])
+            elif fmt.startswith("msh"):
+                names = {tag: n for n, (tag, dim) in m.field_data.items() if dim == 3}
+                regions = np.concatenate([[int(names[t][7:]) for t in tags]
+                                          for b, tags in zip(m.cells, m.cell_data["gmsh:physical"])
+                                          if b.type in ("tetra", "pyramid", "wedge")])
+                surfaces = sum(len(b.data) for b in m.cells if b.type in ("triangle", "quad"))
+                assert surfaces > 0, "no physical surfaces"
+            elif fmt == "mesh":
+                regions = np.concatenate([r for b, r in zip(m.cells, m.cell_data["medit:ref"])
+                                          if b.type in ("tetra", "pyramid", "wedge")])
+            else:
+                regions = np.concatenate(m.cell_data["tetgen:ref"])
+            regions = np.asarray(regions).reshape(-1)
+            key = (mode, tuple(sorted(counts.items())),
+                   tuple(map(tuple, np.unique(regions, return_counts=True))))
+            if fmt == "vtu":
+                reference = key
+            assert key == reference, (name, mode, fmt, key, reference)
+            assert 0 not in regions, "label 0 is excluded by default"
+            if mode == "pure":
+                assert set(counts) == {"tetra"}, counts
+        print(f"{name} volume ({mode}): {sum(counts.values())} cells {counts}, regions "
+              f"{sorted(set(regions))}: {', '.join(formats)} read back")
+
+
 def main():
     mmt, work = sys.argv[1], sys.argv[2]
     os.makedirs(work, exist_ok=True)
@@ -98,6 +159,7 @@ def main():
                     points, inverse = np.unique(points, axis=0, return_inverse=True)
                     t = inverse.reshape(-1)[t]
                 closed_and_outward(points.astype(float), t)
+        check_volume(mmt, work, name, volume)
         print(f"{name}: {len(vtu.points)} points, {len(tris)} triangles, "
               f"{len(set(map(tuple, labels)))} interfaces: vtu, vtk, ply, msh (ascii, binary) and "
               "region surfaces (ply, stl, obj, off) read back")

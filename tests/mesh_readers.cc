@@ -311,7 +311,7 @@ absl::StatusOr<ReadMesh> ReadMshFile(const std::string& path) {
       const int dim = Load<int32_t>(b, p), tag = Load<int32_t>(b, p + 4), type = Load<int32_t>(b, p + 8);
       const uint64_t n = Load<uint64_t>(b, p + 12);
       p += 20;
-      const int nodes = type == 2 ? 3 : type == 4 ? 4 : type == 6 ? 6 : type == 7 ? 5 : 0;
+      const int nodes = type == 2 ? 3 : type == 3 ? 4 : type == 4 ? 4 : type == 6 ? 6 : type == 7 ? 5 : 0;
       for (uint64_t e = 0; e < n; ++e) {
         p += 8;
         std::vector<int32_t> cell;
@@ -341,7 +341,7 @@ absl::StatusOr<ReadMesh> ReadMshFile(const std::string& path) {
       int dim, tag, type;
       size_t n;
       e >> dim >> tag >> type >> n;
-      const int nodes = type == 2 ? 3 : type == 4 ? 4 : type == 6 ? 6 : type == 7 ? 5 : 0;
+      const int nodes = type == 2 ? 3 : type == 3 ? 4 : type == 4 ? 4 : type == 6 ? 6 : type == 7 ? 5 : 0;
       for (size_t q = 0; q < n; ++q) {
         uint64_t etag, node;
         e >> etag;
@@ -423,6 +423,163 @@ absl::StatusOr<ReadMesh> ReadOffFile(const std::string& path) {
     m.cell_types.push_back(n);
   }
   if (!in) return Bad(path, "truncated");
+  return m;
+}
+
+namespace {
+
+// Text with '#' comments removed.
+std::string WithoutComments(const std::string& text) {
+  std::string out;
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line)) out += line.substr(0, line.find('#')) + "\n";
+  return out;
+}
+
+}  // namespace
+
+absl::StatusOr<ReadMesh> ReadMeditFile(const std::string& path) {
+  std::istringstream in(WithoutComments(ReadFileBytes(path)));
+  ReadMesh m;
+  std::string word;
+  in >> word;
+  if (word != "MeshVersionFormatted") return Bad(path, "not Medit");
+  int version;
+  in >> version;
+  while (in >> word && word != "End") {
+    if (word == "Dimension") {
+      int d;
+      in >> d;
+      if (d != 3) return Bad(path, "not 3-D");
+      continue;
+    }
+    size_t n;
+    in >> n;
+    if (word == "Vertices") {
+      for (size_t v = 0; v < n; ++v) {
+        Vec3 p;
+        int ref;
+        in >> p[0] >> p[1] >> p[2] >> ref;
+        m.points.push_back(p);
+      }
+      continue;
+    }
+    const int k = word == "Triangles" ? 3 : word == "Quadrilaterals" ? 4 : word == "Tetrahedra" ? 4
+                  : word == "Pyramids" ? 5 : word == "Prisms" ? 6 : 0;
+    if (k == 0) return Bad(path, "unknown section " + word);
+    const int type = word == "Triangles" ? 3 : word == "Quadrilaterals" ? 40 : word == "Tetrahedra" ? 4
+                     : word == "Pyramids" ? 5 : 6;  // 40: quad, to tell it from a tetrahedron
+    for (size_t c = 0; c < n; ++c) {
+      std::vector<int32_t> cell(k);
+      for (int32_t& v : cell) {
+        in >> v;
+        --v;
+      }
+      int32_t ref;
+      in >> ref;
+      m.cells.push_back(cell);
+      m.cell_types.push_back(type);
+      m.cell_data["ref"].push_back(ref);
+    }
+  }
+  if (word != "End" || !in) return Bad(path, "truncated");
+  return m;
+}
+
+absl::StatusOr<ReadMesh> ReadTetGenFiles(const std::string& node_path, const std::string& ele_path) {
+  ReadMesh m;
+  std::istringstream nodes(WithoutComments(ReadFileBytes(node_path)));
+  size_t n;
+  int dim, attrs, markers;
+  nodes >> n >> dim >> attrs >> markers;
+  if (dim != 3 || attrs != 0 || markers != 0) return Bad(node_path, "header");
+  for (size_t v = 0; v < n; ++v) {
+    size_t id;
+    Vec3 p;
+    nodes >> id >> p[0] >> p[1] >> p[2];
+    if (id != v + 1) return Bad(node_path, "nodes are not numbered 1..n");
+    m.points.push_back(p);
+  }
+  std::istringstream ele(WithoutComments(ReadFileBytes(ele_path)));
+  int per, region_attr;
+  ele >> n >> per >> region_attr;
+  if (per != 4 || region_attr != 1) return Bad(ele_path, "header");
+  for (size_t c = 0; c < n; ++c) {
+    size_t id;
+    std::vector<int32_t> cell(4);
+    int32_t region;
+    ele >> id;
+    for (int32_t& v : cell) {
+      ele >> v;
+      --v;
+    }
+    ele >> region;
+    m.cells.push_back(cell);
+    m.cell_types.push_back(4);
+    m.cell_data["ref"].push_back(region);
+  }
+  if (!nodes || !ele) return Bad(ele_path, "truncated");
+  return m;
+}
+
+absl::StatusOr<ReadMesh> ReadTetGenFaces(const std::string& face_path) {
+  ReadMesh m;
+  std::istringstream in(WithoutComments(ReadFileBytes(face_path)));
+  size_t n;
+  int markers;
+  in >> n >> markers;
+  if (markers != 1) return Bad(face_path, "header");
+  for (size_t f = 0; f < n; ++f) {
+    size_t id;
+    std::vector<int32_t> cell(3);
+    int32_t marker;
+    in >> id;
+    for (int32_t& v : cell) {
+      in >> v;
+      --v;
+    }
+    in >> marker;
+    m.cells.push_back(cell);
+    m.cell_types.push_back(3);
+    m.cell_data["ref"].push_back(marker);
+  }
+  if (!in) return Bad(face_path, "truncated");
+  return m;
+}
+
+absl::StatusOr<ReadMesh> ReadMmcFiles(const std::string& node_path, const std::string& elem_path) {
+  ReadMesh m;
+  std::istringstream nodes(ReadFileBytes(node_path));
+  int one;
+  size_t n;
+  nodes >> one >> n;
+  if (one != 1) return Bad(node_path, "header");
+  for (size_t v = 0; v < n; ++v) {
+    size_t id;
+    Vec3 p;
+    nodes >> id >> p[0] >> p[1] >> p[2];
+    if (id != v + 1) return Bad(node_path, "nodes are not numbered 1..n");
+    m.points.push_back(p);
+  }
+  std::istringstream elem(ReadFileBytes(elem_path));
+  elem >> one >> n;
+  if (one != 1) return Bad(elem_path, "header");
+  for (size_t c = 0; c < n; ++c) {
+    size_t id;
+    std::vector<int32_t> cell(4);
+    int32_t label;
+    elem >> id;
+    for (int32_t& v : cell) {
+      elem >> v;
+      --v;
+    }
+    elem >> label;
+    m.cells.push_back(cell);
+    m.cell_types.push_back(4);
+    m.cell_data["ref"].push_back(label);
+  }
+  if (!nodes || !elem) return Bad(elem_path, "truncated");
   return m;
 }
 

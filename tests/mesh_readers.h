@@ -31,6 +31,12 @@ absl::StatusOr<ReadMesh> ReadMshFile(const std::string& path);  // 4.1, ASCII or
 absl::StatusOr<ReadMesh> ReadStlFile(const std::string& path);  // binary; vertices merged
 absl::StatusOr<ReadMesh> ReadObjFile(const std::string& path);
 absl::StatusOr<ReadMesh> ReadOffFile(const std::string& path);
+// Volume formats: cell_data "ref" holds the Medit reference / TetGen attribute / MMC label;
+// cell_types the number of vertices (Medit, TetGen .ele: 4; faces in .face: 3).
+absl::StatusOr<ReadMesh> ReadMeditFile(const std::string& path);
+absl::StatusOr<ReadMesh> ReadTetGenFiles(const std::string& node_path, const std::string& ele_path);
+absl::StatusOr<ReadMesh> ReadTetGenFaces(const std::string& face_path);
+absl::StatusOr<ReadMesh> ReadMmcFiles(const std::string& node_path, const std::string& elem_path);
 
 }  // namespace mmt::testing
 

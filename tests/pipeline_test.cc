@@ -145,13 +145,13 @@ TEST(IncrementalSweep, StreamingAndInMemoryMeshesAreIdentical) {
     ExecutionContext context;
     const MeshResult direct = MeshVolume(v, MeshOptions{}, context).value();
     for (int threads : {1, 3}) {
-      InterfaceMeshBuilder sink{GridTransform(v.geometry())};
+      MeshBuilder sink{GridTransform(v.geometry())};
       MeshOptions o;
       o.threads = threads;
       auto p = MeshPipeline::Create(v.geometry(), v.type(), o, &sink, &context).value();
       for (int64_t k = 0; k < v.geometry().dims[2]; ++k) ASSERT_TRUE(p->AddSlice(SliceRef{v.slice(k), nullptr}).ok());
       ASSERT_TRUE(p->Finish().ok());
-      const InterfaceMesh& streamed = sink.mesh();
+      const InterfaceMesh& streamed = sink.surface();
       ASSERT_EQ(streamed.num_vertices(), direct.surface.num_vertices());
       ASSERT_EQ(streamed.num_triangles(), direct.surface.num_triangles());
       EXPECT_EQ(std::memcmp(streamed.positions.data(), direct.surface.positions.data(),
@@ -166,7 +166,7 @@ TEST(IncrementalSweep, StreamingAndInMemoryMeshesAreIdentical) {
 
 TEST(IncrementalSweep, TooFewOrTooManySlicesAreErrors) {
   const LabelVolume v = testing::RandomVolume({6, 6, 5}, {0, 1}, LabelType::kUint8, 3);
-  InterfaceMeshBuilder sink{GridTransform(v.geometry())};
+  MeshBuilder sink{GridTransform(v.geometry())};
   ExecutionContext context;
   auto p = MeshPipeline::Create(v.geometry(), v.type(), MeshOptions{}, &sink, &context).value();
   for (int k = 0; k < 3; ++k) ASSERT_TRUE(p->AddSlice(SliceRef{v.slice(k), nullptr}).ok());

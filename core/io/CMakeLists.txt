@@ -10,6 +10,7 @@ add_library(mmt_io
   report_json.cc
   spacing_guard.cc
   surface_writers.cc
+  volume_writers.cc
   vtk_writer.cc
 )
 find_package(ZLIB REQUIRED)

@@ -14,6 +14,7 @@ namespace mmt {
 
 // Gmsh element type codes.
 inline constexpr int kGmshTriangle = 2;
+inline constexpr int kGmshQuad = 3;
 inline constexpr int kGmshTetra = 4;
 inline constexpr int kGmshPrism = 6;
 inline constexpr int kGmshPyramid = 7;

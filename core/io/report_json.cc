@@ -51,13 +51,39 @@ std::string SummaryToJson(const MeshSummary& s) {
                   {"triangles", s.surface.triangles},
                   {"interfaces", s.surface.interfaces},
                   {"regions", regions}};
+  Json volume = nullptr;
+  if (s.has_volume) {
+    const VolumeStatistics& v = s.volume;
+    Json vregions = Json::array();
+    for (const VolumeRegionStatistics& r : v.regions) {
+      vregions.push_back({{"label", r.label}, {"elements", r.cells}, {"volume_mm3", r.volume_mm3}});
+    }
+    const char* kind = v.worst_kind == CellKind::kTet ? "tetrahedron"
+                       : v.worst_kind == CellKind::kPyramid ? "pyramid" : "prism";
+    volume = {{"pure_tets", s.pure_tets},
+              {"excluded_labels", s.excluded},
+              {"vertices", v.vertices},
+              {"elements", v.tets + v.pyramids + v.prisms},
+              {"elements_by_type", {{"tetrahedra", v.tets}, {"pyramids", v.pyramids}, {"prisms", v.prisms}}},
+              {"boundary_faces", {{"triangles", v.face_triangles}, {"quads", v.face_quads}}},
+              {"regions", vregions},
+              {"min_dihedral_deg", v.min_dihedral_deg},
+              {"max_dihedral_deg", v.max_dihedral_deg},
+              {"worst_element", v.worst_index < 0 ? Json(nullptr)
+                                                  : Json{{"type", kind},
+                                                         {"region", v.worst_region},
+                                                         {"location", v.worst_centroid},
+                                                         {"min_dihedral_deg", v.min_dihedral_deg}}},
+              {"simplified", false}};
+  }
   Json timings = Json::object();
   for (const auto& [name, seconds] : s.timings) timings[name] = seconds;
 
   Json out = {{"input", input},
               {"mesh_grid", grid},
               {"threads", s.threads},
-              {"surface", surface},
+              {"surface", s.has_surface ? surface : Json(nullptr)},
+              {"volume", volume},
               {"timings", timings}};
   return out.dump(2) + "\n";
 }
