@@ -1,3 +1,3 @@
-# Benchmarks (not tests): run bench/run_benchmarks.sh, which compares with VTK in the same run.
-add_executable(surface_bench surface_bench.cc)
-target_link_libraries(surface_bench PRIVATE mmt_core mmt_io)
+# Benchmarks (not tests): bench/run_benchmarks.sh compares with VTK and CGAL in the same run.
+add_executable(mesh_bench mesh_bench.cc)
+target_link_libraries(mesh_bench PRIVATE mmt_core mmt_io)

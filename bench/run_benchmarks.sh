@@ -1,5 +1,6 @@
 #!/bin/sh
-# Benchmarks against the anchors of DESIGN.md section 5, measured in the same run.
+# Benchmarks against the anchors of DESIGN.md section 5, measured in the same run:
+#   surfaces against VTK's vtkDiscreteFlyingEdges3D, volume meshes against CGAL Mesh_3.
 #   bench/run_benchmarks.sh [BUILD_DIR]    (default: build)
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
@@ -7,6 +8,11 @@ build=${1:-$here/../build}
 data=$here/../../shared/data
 mkdir -p "$build/bench-data"
 "$build/client/mmt" phantom mouse "$build/bench-data/mouse256.nii.gz" --size 256 -q
+"$build/client/mmt" phantom mouse "$build/bench-data/mouse128.nii.gz" --size 128 -q
 volumes="$build/bench-data/mouse256.nii.gz"
 [ -f "$data/mcxlab_colin27.nii.gz" ] && volumes="$volumes $data/mcxlab_colin27.nii.gz"
+echo "== surfaces"
 /usr/bin/python3 "$here/surface_vs_vtk.py" "$build" $volumes
+echo
+echo "== volume meshes"
+/usr/bin/python3 "$here/volume_vs_cgal.py" "$build" $volumes --cgal "$build/bench-data/mouse128.nii.gz"

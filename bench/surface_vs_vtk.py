@@ -40,7 +40,7 @@ def vtk_seconds(image, labels, threads, repeat):
 
 def main():
     build, volumes = sys.argv[1], sys.argv[2:]
-    bench = f"{build}/bench/surface_bench"
+    bench = f"{build}/bench/mesh_bench"
     print(f"VTK {vtk.vtkVersion.GetVTKVersion()} SMP backend {vtk.vtkSMPTools.GetBackend()}")
     for path in volumes:
         image = read_with_vtk_types(path)
