@@ -43,6 +43,23 @@ int main(int argc, char** argv) {
                        "Mesh only the voxel index box x0:x1,y0:y1,z0:z1 (half-open; empty bounds "
                        "mean the volume's ends)");
   mesh_cmd->add_flag("--binary", mesh.binary, "Binary Gmsh .msh output (surface and volume)");
+  mesh_cmd->add_option("--smooth", mesh.smooth, "Smoothing iterations (surface, and volume if asked)")
+      ->capture_default_str();
+  mesh_cmd->add_option("--smooth-method", mesh.smooth_method, "taubin (no shrinkage) or laplacian")
+      ->capture_default_str();
+  mesh_cmd->add_option("--lambda", mesh.lambda, "Smoothing step factor")->capture_default_str();
+  mesh_cmd->add_option("--mu", mesh.mu, "Taubin's second step factor (negative)")->capture_default_str();
+  mesh_cmd->add_option("--simplify", mesh.simplify,
+                       "Keep these fractions of the surface's triangles, e.g. 0.1 or 0.5,0.2,0.05 "
+                       "(one surface per fraction, the fraction in its name)");
+  mesh_cmd->add_option("--max-error", mesh.max_error,
+                       "Stop simplifying before the surface moves further than this (mm)");
+  mesh_cmd->add_option("--min-angle", mesh.min_angle,
+                       "Refuse collapses that make triangles with a smaller angle (degrees)")
+      ->capture_default_str();
+  mesh_cmd->add_option("--smooth-after", mesh.smooth_after,
+                       "Smoothing iterations on each simplified surface")
+      ->capture_default_str();
   mesh_cmd->add_flag("-q,--quiet", mesh.quiet, "No summary on stdout");
 
   mmt::PhantomCommandOptions phantom;

@@ -1,5 +1,6 @@
 #include "client/mesh_command.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -15,6 +16,8 @@
 #include "core/io/report_json.h"
 #include "core/io/surface_writers.h"
 #include "core/io/volume_writers.h"
+#include "core/surface_simplification.h"
+#include "core/surface_smoothing.h"
 #include "core/volume_statistics.h"
 #include "core/mesh_pipeline.h"
 #include "core/mesh_statistics.h"
@@ -43,6 +46,36 @@ absl::StatusOr<std::vector<int32_t>> ParseLabelList(const std::string& text) {
     out.push_back(v);
   }
   return out;
+}
+
+// "0.5,0.2" -> {0.5, 0.2}, each in (0, 1], distinct.
+absl::StatusOr<std::vector<double>> ParseFractions(const std::string& text) {
+  std::vector<double> out;
+  if (text.empty()) return out;
+  for (absl::string_view part : absl::StrSplit(text, ',')) {
+    double f;
+    if (!absl::SimpleAtod(part, &f) || !(f > 0 && f <= 1)) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "--simplify '%s' must be fractions of the triangles to keep, in (0, 1], e.g. 0.5,0.2",
+          text));
+    }
+    if (std::find(out.begin(), out.end(), f) != out.end()) {
+      return absl::InvalidArgumentError(absl::StrFormat("--simplify '%s' repeats a fraction", text));
+    }
+    out.push_back(f);
+  }
+  return out;
+}
+
+// OUT with the fraction before its extension: mouse.vtu -> mouse_0.2.vtu, regions -> regions_0.2.
+std::string WithFraction(const std::string& path, double fraction) {
+  const std::string tag = absl::StrFormat("_%g", fraction);
+  const std::filesystem::path p(path);
+  const std::string name = p.filename().string();
+  const size_t dot = name.find('.');
+  const std::string stem = dot == std::string::npos ? name : name.substr(0, dot);
+  const std::string ext = dot == std::string::npos ? "" : name.substr(dot);
+  return (p.parent_path() / (stem + tag + ext)).string();
 }
 
 // Checks an output path before any work: known format, existing writable directory.
@@ -92,6 +125,25 @@ absl::Status Validate(const MeshCommandOptions& o) {
     if (absl::Status s = CheckOutputPath(o.report); !s.ok()) return s;
   }
   if (o.threads < 0) return absl::InvalidArgumentError("--threads must be 0 (all cores) or more");
+  if (o.smooth < 0 || o.smooth_after < 0) {
+    return absl::InvalidArgumentError("--smooth and --smooth-after take a number of iterations >= 0");
+  }
+  if (o.smooth_method != "taubin" && o.smooth_method != "laplacian") {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "--smooth-method '%s' must be taubin or laplacian", o.smooth_method));
+  }
+  if (!(o.lambda > 0 && o.lambda <= 1)) return absl::InvalidArgumentError("--lambda must be in (0, 1]");
+  if (!(o.mu < 0 && o.mu > -1)) return absl::InvalidArgumentError("--mu must be in (-1, 0)");
+  if (absl::Status s = ParseFractions(o.simplify).status(); !s.ok()) return s;
+  if (o.max_error < 0) return absl::InvalidArgumentError("--max-error must be a positive distance in mm");
+  if ((!o.simplify.empty() || o.max_error > 0) && o.surface.empty() && o.region_surfaces.empty()) {
+    return absl::InvalidArgumentError(
+        "--simplify and --max-error apply to surfaces (volume meshes are not simplified): add "
+        "--surface FILE or --region-surfaces DIR");
+  }
+  if (o.smooth_after > 0 && o.simplify.empty() && o.max_error == 0) {
+    return absl::InvalidArgumentError("--smooth-after smooths the simplified surface: add --simplify or --max-error");
+  }
   if (o.downsample < 1) return absl::InvalidArgumentError("--downsample must be 1 or more");
   return ParseLabelList(o.exclude).status();
 }
@@ -135,7 +187,12 @@ void PrintSummary(const MeshSummary& s, const MeshCommandOptions& o) {
   std::printf("timings ");
   for (const auto& [name, seconds] : s.timings) std::printf(" %s %.3f", name.c_str(), seconds);
   std::printf("\n");
-  if (!o.surface.empty()) std::printf("wrote    %s\n", o.surface.c_str());
+  for (const SimplifiedSummary& l : s.simplified) {
+    std::printf("simplified to %g: %ld vertices, %ld triangles, largest collapse error %.4f mm%s%s\n",
+                l.fraction, static_cast<long>(l.surface.vertices), static_cast<long>(l.surface.triangles),
+                l.max_error_mm, l.surface_path.empty() ? "" : ": ", l.surface_path.c_str());
+  }
+  if (!o.surface.empty() && s.simplified.size() <= 1) std::printf("wrote    %s\n", o.surface.c_str());
   if (!o.region_surfaces.empty()) {
     std::printf("wrote    %zu region surfaces in %s\n", s.surface.regions.size(),
                 o.region_surfaces.c_str());
@@ -183,7 +240,8 @@ absl::Status Run(const MeshCommandOptions& o) {
   MeshOptions mesh_options;
   mesh_options.threads = o.threads;
   mesh_options.downsample = o.downsample;
-  mesh_options.surface = !o.surface.empty() || !o.region_surfaces.empty();
+  // Smoothing a volume mesh moves its interface vertices with the surface: make both.
+  mesh_options.surface = !o.surface.empty() || !o.region_surfaces.empty() || o.smooth > 0;
   mesh_options.volume = !o.volume.empty();
   mesh_options.pure_tets = o.pure_tets;
   mesh_options.exclude = *ParseLabelList(o.exclude);
@@ -204,25 +262,97 @@ absl::Status Run(const MeshCommandOptions& o) {
   if (!result.ok()) return result.status();
   summary.mesh_geometry = result->mesh_geometry;
   const Clock::time_point extract_done = Clock::now();
+  double smooth_s = 0, simplify_s = 0;
+  SmoothingOptions smoothing;
+  smoothing.method = o.smooth_method == "laplacian" ? SmoothingMethod::kLaplacian : SmoothingMethod::kTaubin;
+  smoothing.lambda = o.lambda;
+  smoothing.mu = o.mu;
+  smoothing.threads = summary.threads;
+  if (o.smooth > 0) {
+    smoothing.iterations = o.smooth;
+    SmoothingReport smoothed;
+    if (absl::Status s = SmoothMeshes(result->mesh_geometry, smoothing, context, &result->surface,
+                                      o.volume.empty() ? nullptr : &result->volume, &smoothed);
+        !s.ok()) {
+      return s;
+    }
+    summary.smoothing_limited_moves = smoothed.limited_moves;
+  }
+  const Clock::time_point smooth_done = Clock::now();
+  smooth_s = Seconds(extract_done, smooth_done);
 
   progress.Update("measuring", -1);
+  summary.has_surface = !o.surface.empty() || !o.region_surfaces.empty();
   if (summary.has_surface) summary.surface = ComputeSurfaceStatistics(result->surface, summary.threads);
   const Clock::time_point stats_done = Clock::now();
   if (summary.has_volume) summary.volume = ComputeVolumeStatistics(result->volume, summary.threads);
   const Clock::time_point volume_done = Clock::now();
 
+  // Simplified levels of the surface, all from this one extraction.
+  const std::vector<double> fractions = *ParseFractions(o.simplify);
+  std::vector<SimplifyLevel> levels;
+  if (!fractions.empty() || o.max_error > 0) {
+    const Clock::time_point t0 = Clock::now();
+    SimplifyOptions simplify;
+    simplify.fractions = fractions;
+    if (o.max_error > 0) simplify.max_error_mm = o.max_error;
+    simplify.min_angle_deg = o.min_angle;
+    absl::StatusOr<std::vector<SimplifyLevel>> made =
+        SimplifyInterfaceMesh(result->surface, result->mesh_geometry, simplify, context,
+                              summary.threads);
+    if (!made.ok()) return made.status();
+    levels = std::move(made).value();
+    const Clock::time_point t1 = Clock::now();
+    simplify_s = Seconds(t0, t1);
+    if (o.smooth_after > 0) {
+      smoothing.iterations = o.smooth_after;
+      for (SimplifyLevel& level : levels) {
+        if (absl::Status s = SmoothMeshes(result->mesh_geometry, smoothing, context, &level.mesh,
+                                          nullptr, nullptr);
+            !s.ok()) {
+          return s;
+        }
+      }
+      smooth_s += Seconds(t1, Clock::now());
+    }
+    for (const SimplifyLevel& level : levels) {
+      SimplifiedSummary s;
+      s.fraction = level.fraction;
+      s.max_error_mm = level.max_error_mm;
+      s.surface = ComputeSurfaceStatistics(level.mesh, summary.threads);
+      s.surface_path = o.surface.empty() || levels.size() == 1 ? o.surface : WithFraction(o.surface, level.fraction);
+      summary.simplified.push_back(s);
+    }
+  }
+  const Clock::time_point simplified_done = Clock::now();
+
   WrittenFiles written;
   progress.Update("writing", -1);
-  if (!o.surface.empty()) {
-    if (absl::Status s = WriteInterfaceMesh(o.surface, result->surface, o.binary); !s.ok()) return s;
-    written.Add(o.surface);
-  }
-  if (!o.region_surfaces.empty()) {
-    const RegionFormat format = *ParseRegionFormat(o.region_format);
-    absl::StatusOr<std::vector<std::string>> paths =
-        WriteRegionSurfaces(o.region_surfaces, result->surface, format);
-    if (!paths.ok()) return paths.status();
-    for (const std::string& p : *paths) written.Add(p);
+  // The surfaces written: the extracted one, or each simplified level.
+  auto write_surfaces = [&](const InterfaceMesh& mesh, const std::string& surface,
+                            const std::string& regions) -> absl::Status {
+    if (!surface.empty()) {
+      if (absl::Status s = WriteInterfaceMesh(surface, mesh, o.binary); !s.ok()) return s;
+      written.Add(surface);
+    }
+    if (!regions.empty()) {
+      absl::StatusOr<std::vector<std::string>> paths =
+          WriteRegionSurfaces(regions, mesh, *ParseRegionFormat(o.region_format));
+      if (!paths.ok()) return paths.status();
+      for (const std::string& p : *paths) written.Add(p);
+    }
+    return absl::OkStatus();
+  };
+  if (levels.empty()) {
+    if (absl::Status s = write_surfaces(result->surface, o.surface, o.region_surfaces); !s.ok()) return s;
+  } else {
+    for (const SimplifyLevel& level : levels) {
+      const bool one = levels.size() == 1;
+      const std::string surface = o.surface.empty() || one ? o.surface : WithFraction(o.surface, level.fraction);
+      const std::string regions = o.region_surfaces.empty() || one ? o.region_surfaces
+                                                                   : WithFraction(o.region_surfaces, level.fraction);
+      if (absl::Status s = write_surfaces(level.mesh, surface, regions); !s.ok()) return s;
+    }
   }
   if (!o.volume.empty()) {
     if (absl::Status s = WriteVolumeMesh(o.volume, result->volume, o.binary); !s.ok()) return s;
@@ -233,9 +363,11 @@ absl::Status Run(const MeshCommandOptions& o) {
 
   summary.timings = {{"read_s", Seconds(start, read_done)},
                      {"extract_s", Seconds(read_done, extract_done)},
-                     {"statistics_s", Seconds(extract_done, stats_done)}};
+                     {"smooth_s", smooth_s},
+                     {"statistics_s", Seconds(smooth_done, stats_done)}};
   if (summary.has_volume) summary.timings.push_back({"volume_s", Seconds(stats_done, volume_done)});
-  summary.timings.push_back({"write_s", Seconds(volume_done, write_done)});
+  summary.timings.push_back({"simplify_s", simplify_s});
+  summary.timings.push_back({"write_s", Seconds(simplified_done, write_done)});
   summary.timings.push_back({"total_s", Seconds(start, Clock::now())});
   if (!o.report.empty()) {
     if (absl::Status s = WriteSummaryJson(o.report, summary); !s.ok()) return s;

@@ -21,6 +21,13 @@ struct MeshCommandOptions {
   int downsample = 1;
   std::string crop;               // "x0:x1,y0:y1,z0:z1", or empty
   bool binary = false;            // binary Gmsh output
+  int smooth = 0;                 // smoothing iterations before simplification
+  std::string smooth_method = "taubin";
+  double lambda = 0.5, mu = -0.53;
+  int smooth_after = 0;           // iterations on each simplified surface
+  std::string simplify;           // kept fractions "0.5,0.2", or empty
+  double max_error = 0.0;         // mm; 0: no bound
+  double min_angle = 5.0;         // degrees
   bool quiet = false;             // no summary on stdout
 };
 

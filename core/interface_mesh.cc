@@ -53,4 +53,20 @@ std::vector<RegionSurface> ExtractRegionSurfaces(const InterfaceMesh& mesh) {
   return out;
 }
 
+VertexTriangles IncidentTriangles(const InterfaceMesh& mesh) {
+  const size_t nv = mesh.num_vertices();
+  VertexTriangles out;
+  out.start.assign(nv + 1, 0);
+  for (const Triangle& tri : mesh.triangles) {
+    for (int32_t v : tri) ++out.start[v + 1];
+  }
+  for (size_t v = 0; v < nv; ++v) out.start[v + 1] += out.start[v];
+  out.triangles.resize(out.start[nv]);
+  std::vector<int32_t> fill(out.start.begin(), out.start.end() - 1);
+  for (size_t t = 0; t < mesh.num_triangles(); ++t) {
+    for (int32_t v : mesh.triangles[t]) out.triangles[fill[v]++] = static_cast<int32_t>(t);
+  }
+  return out;
+}
+
 }  // namespace mmt

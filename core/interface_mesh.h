@@ -45,6 +45,13 @@ struct RegionSurface {
   std::vector<int32_t> source_vertex;  // per vertex: its index in the interface mesh
 };
 
+// The triangles around each vertex (CSR): those of vertex v are
+// triangles[start[v] .. start[v + 1]), in increasing order.
+struct VertexTriangles {
+  std::vector<int32_t> start, triangles;
+};
+VertexTriangles IncidentTriangles(const InterfaceMesh& mesh);
+
 // Labels of the regions in the mesh (every label but kOutsideLabel), sorted.
 std::vector<int32_t> RegionLabels(const InterfaceMesh& mesh);
 

@@ -8,15 +8,11 @@
 #include "absl/container/flat_hash_set.h"
 #include "core/label_volume.h"
 #include "core/thread_pool.h"
+#include "core/vec3.h"
 
 namespace mmt {
 namespace {
 
-Vec3 Sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-Vec3 Cross(const Vec3& a, const Vec3& b) {
-  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-}
-double Dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 
 Vec3 BoundingBoxCentre(std::span<const Vec3> positions) {
   if (positions.empty()) return {0, 0, 0};
@@ -218,18 +214,9 @@ SurfaceStatistics ComputeSurfaceStatistics(const InterfaceMesh& mesh, int thread
 
   // Vertex -> triangle incidence (CSR).
   const size_t nv = mesh.num_vertices();
-  std::vector<int32_t> start(nv + 1, 0);
-  for (const Triangle& tri : mesh.triangles) {
-    for (int32_t v : tri) ++start[v + 1];
-  }
-  for (size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
-  std::vector<int32_t> incident(start[nv]);
-  {
-    std::vector<int32_t> fill(start.begin(), start.end() - 1);
-    for (size_t t = 0; t < mesh.num_triangles(); ++t) {
-      for (int32_t v : mesh.triangles[t]) incident[fill[v]++] = static_cast<int32_t>(t);
-    }
-  }
+  const VertexTriangles around = IncidentTriangles(mesh);
+  const std::vector<int32_t>& start = around.start;
+  const std::vector<int32_t>& incident = around.triangles;
 
   // Topology, per vertex, in parallel over vertex blocks; integer counts sum in any order.
   std::vector<std::vector<TopologyCounts>> per_thread(threads, std::vector<TopologyCounts>(regions));

@@ -15,6 +15,14 @@
 
 namespace mmt {
 
+// A simplified level of the surface.
+struct SimplifiedSummary {
+  double fraction = 1.0;
+  double max_error_mm = 0.0;
+  std::string surface_path;  // where it was written, if a surface file was asked for
+  SurfaceStatistics surface;
+};
+
 struct MeshSummary {
   std::string input_path;
   VolumeGeometry input_geometry;
@@ -30,6 +38,8 @@ struct MeshSummary {
   bool pure_tets = false;
   std::vector<int32_t> excluded;     // labels left out of the volume mesh
   VolumeStatistics volume;
+  int64_t smoothing_limited_moves = 0;     // vertex steps scaled back to keep elements valid
+  std::vector<SimplifiedSummary> simplified;
   // Seconds per phase, in the order they ran ("read_s", "extract_s", ...); "total_s" last.
   std::vector<std::pair<std::string, double>> timings;
 };

@@ -6,17 +6,13 @@
 #include <map>
 
 #include "core/thread_pool.h"
+#include "core/vec3.h"
 
 namespace mmt {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-Vec3 Sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-Vec3 Cross(const Vec3& a, const Vec3& b) {
-  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-}
-double Dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 
 // Faces as outward cycles, per cell kind (this library's convention), and the pairs of faces
 // meeting at each edge.
@@ -86,13 +82,24 @@ double CellVolume6(CellKind kind, std::span<const Vec3> v) {
   auto tet = [&](int a, int b, int c, int d) {
     return Dot(Cross(Sub(v[b], v[a]), Sub(v[c], v[a])), Sub(v[d], v[a]));
   };
+  // Quad faces are bilinear (straight edges): their share of the volume is the mean of their
+  // two triangulations', so that two cells sharing a warped quad add up exactly.
   switch (kind) {
     case CellKind::kTet:
       return tet(0, 1, 2, 3);
     case CellKind::kPyramid:
-      return tet(0, 1, 2, 4) + tet(0, 2, 3, 4);
-    case CellKind::kPrism:
-      return tet(0, 1, 2, 3) + tet(1, 2, 3, 4) + tet(2, 3, 4, 5);
+      return 0.5 * (tet(0, 1, 2, 4) + tet(0, 2, 3, 4) + tet(0, 1, 3, 4) + tet(1, 2, 3, 4));
+    case CellKind::kPrism: {
+      // Divergence theorem with outward faces, origin at vertex 0: sum of det over faces.
+      auto det = [&](int a, int b, int c) {
+        const Vec3 pa = Sub(v[a], v[0]), pb = Sub(v[b], v[0]), pc = Sub(v[c], v[0]);
+        return Dot(pa, Cross(pb, pc));
+      };
+      auto quad = [&](int a, int b, int c, int d) {
+        return 0.5 * (det(a, b, c) + det(a, c, d) + det(a, b, d) + det(b, c, d));
+      };
+      return det(3, 4, 5) + quad(0, 1, 4, 3) + quad(1, 2, 5, 4) + quad(2, 0, 3, 5);  // bottom: 0
+    }
   }
   return 0.0;
 }

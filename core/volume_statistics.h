@@ -17,7 +17,7 @@ enum class CellKind : uint8_t { kTet = 4, kPyramid = 5, kPrism = 6 };
 // Smallest and largest dihedral angle (degrees) between adjacent faces of a cell given by its
 // vertex positions in this library's cell convention (see VolumeMesh).
 std::array<double, 2> DihedralRange(CellKind kind, std::span<const Vec3> vertices);
-// 6 x signed volume of the cell (positive when positively oriented).
+// 6 x signed volume of the cell (positive when positively oriented), quad faces bilinear.
 double CellVolume6(CellKind kind, std::span<const Vec3> vertices);
 
 struct VolumeRegionStatistics {

@@ -83,7 +83,9 @@ TEST_F(VolumeFiles, VtuCellsRegionsAndVtkWedgeOrder) {
       ASSERT_EQ(r.cell_types[c], expected);
     }
     ExpectCells(m, r, r.cell_data.at("region"), true, pure ? "vtu pure" : "vtu mixed");
-    if (!pure) EXPECT_FALSE(m.prisms.empty());
+    if (!pure) {
+      EXPECT_FALSE(m.prisms.empty());
+    }
   }
 }
 
@@ -109,7 +111,9 @@ TEST_F(VolumeFiles, MshPhysicalVolumesAndSurfaces) {
       ASSERT_EQ(name.rfind("region_", 0), 0u) << name;
       labels.push_back(std::stoi(name.substr(7)));
       cells.cells.push_back(r.cells[c]);
-      if (std::stoi(name.substr(7)) >= 1) EXPECT_EQ(r.physical[c], labels.back());  // tag = label
+      if (std::stoi(name.substr(7)) >= 1) {
+        EXPECT_EQ(r.physical[c], labels.back());  // tag = label
+      }
     }
     ExpectCells(m, cells, labels, false, binary ? "msh binary" : "msh ascii");
     std::map<std::vector<int32_t>, std::string> expected;

@@ -8,11 +8,12 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_format.h"
 #include "core/mesh_statistics.h"
+#include "core/volume_statistics.h"
+#include "core/vec3.h"
 
 namespace mmt::testing {
 namespace {
 
-Vec3 Sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
 
 // The faces of a cell as outward cycles (this library's cell conventions).
 std::vector<std::vector<int32_t>> CellFaces(const int32_t* v, int n) {
@@ -214,10 +215,9 @@ std::string CheckAgreesWithSurface(const VolumeMesh& m, const InterfaceMesh& s,
   // Region volumes: cells against the surface's enclosed volume.
   std::map<int32_t, double> cell_volume;
   ForEachCell(m, [&](const int32_t* v, int n, int32_t region) {
-    for (const auto& t : CellTets(v, n)) {
-      cell_volume[region] +=
-          Tet6(m.positions[t[0]], m.positions[t[1]], m.positions[t[2]], m.positions[t[3]]) / 6;
-    }
+    Vec3 p[6];
+    for (int k = 0; k < n; ++k) p[k] = m.positions[v[k]];
+    cell_volume[region] += CellVolume6(static_cast<CellKind>(n), std::span<const Vec3>(p, n)) / 6;
   });
   const SurfaceStatistics stats = ComputeSurfaceStatistics(s);
   for (const RegionStatistics& r : stats.regions) {

@@ -16,6 +16,20 @@ Json GeometryJson(const VolumeGeometry& g) {
               {"direction", g.direction}};
 }
 
+Json RegionsJson(const std::vector<RegionStatistics>& regions) {
+  Json out = Json::array();
+  for (const RegionStatistics& r : regions) {
+    out.push_back({{"label", r.label},
+                   {"triangles", r.triangles},
+                   {"area_mm2", r.area_mm2},
+                   {"volume_mm3", r.volume_mm3},
+                   {"open_edges", r.open_edges},
+                   {"nonmanifold_edges", r.nonmanifold_edges},
+                   {"nonmanifold_vertices", r.nonmanifold_vertices}});
+  }
+  return out;
+}
+
 }  // namespace
 
 std::string SummaryToJson(const MeshSummary& s) {
@@ -37,16 +51,7 @@ std::string SummaryToJson(const MeshSummary& s) {
     grid["crop"] = nullptr;
   }
 
-  Json regions = Json::array();
-  for (const RegionStatistics& r : s.surface.regions) {
-    regions.push_back({{"label", r.label},
-                       {"triangles", r.triangles},
-                       {"area_mm2", r.area_mm2},
-                       {"volume_mm3", r.volume_mm3},
-                       {"open_edges", r.open_edges},
-                       {"nonmanifold_edges", r.nonmanifold_edges},
-                       {"nonmanifold_vertices", r.nonmanifold_vertices}});
-  }
+  const Json regions = RegionsJson(s.surface.regions);
   Json surface = {{"vertices", s.surface.vertices},
                   {"triangles", s.surface.triangles},
                   {"interfaces", s.surface.interfaces},
@@ -76,6 +81,16 @@ std::string SummaryToJson(const MeshSummary& s) {
                                                          {"min_dihedral_deg", v.min_dihedral_deg}}},
               {"simplified", false}};
   }
+  Json simplified = Json::array();
+  for (const SimplifiedSummary& l : s.simplified) {
+    const Json lregions = RegionsJson(l.surface.regions);
+    simplified.push_back({{"fraction", l.fraction},
+                          {"file", l.surface_path},
+                          {"vertices", l.surface.vertices},
+                          {"triangles", l.surface.triangles},
+                          {"max_collapse_error_mm", l.max_error_mm},
+                          {"regions", lregions}});
+  }
   Json timings = Json::object();
   for (const auto& [name, seconds] : s.timings) timings[name] = seconds;
 
@@ -83,6 +98,8 @@ std::string SummaryToJson(const MeshSummary& s) {
               {"mesh_grid", grid},
               {"threads", s.threads},
               {"surface", s.has_surface ? surface : Json(nullptr)},
+              {"smoothing_limited_moves", s.smoothing_limited_moves},
+              {"simplified", simplified},
               {"volume", volume},
               {"timings", timings}};
   return out.dump(2) + "\n";

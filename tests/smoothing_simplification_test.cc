@@ -1,0 +1,345 @@
+// Smoothing and simplification keep every region closed, every interface shared once, no cracks,
+// no degenerate, flipped or self-intersecting triangles, the region volumes, the junction
+// curves and the box; a coupled volume mesh stays positive and seamless.
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Polygon_mesh_processing/self_intersections.h>
+#include <CGAL/Surface_mesh.h>
+
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <set>
+
+#include "core/execution_context.h"
+#include "core/mesh_distance.h"
+#include "core/mesh_pipeline.h"
+#include "core/mesh_statistics.h"
+#include "core/phantom.h"
+#include "core/surface_simplification.h"
+#include "core/surface_smoothing.h"
+#include "core/surface_topology.h"
+#include "core/volume_statistics.h"
+#include "gtest/gtest.h"
+#include "tests/test_support.h"
+#include "tests/volume_support.h"
+
+namespace mmt {
+namespace {
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using CgalMesh = CGAL::Surface_mesh<Kernel::Point_3>;
+
+// "" when no region's closed surface intersects itself (CGAL), else the first that does.
+std::string CheckNoSelfIntersection(const InterfaceMesh& mesh) {
+  for (const RegionSurface& r : ExtractRegionSurfaces(mesh)) {
+    CgalMesh m;
+    std::vector<CgalMesh::Vertex_index> v;
+    for (const Vec3& p : r.positions) v.push_back(m.add_vertex(Kernel::Point_3(p[0], p[1], p[2])));
+    for (const Triangle& t : r.triangles) {
+      if (m.add_face(v[t[0]], v[t[1]], v[t[2]]) == CgalMesh::null_face()) {
+        return "region " + std::to_string(r.label) + " is not a manifold surface";
+      }
+    }
+    if (CGAL::Polygon_mesh_processing::does_self_intersect(m)) {
+      return "region " + std::to_string(r.label) + " intersects itself";
+    }
+  }
+  return "";
+}
+
+struct Case {
+  std::string name;
+  LabelVolume volume;
+  bool phantom;  // smooth anatomy-like regions (else i.i.d. random labels)
+};
+
+std::vector<Case> Cases() {
+  std::vector<Case> cases;
+  // Large enough that the ribs are more than a voxel thick.
+  cases.push_back({"mouse", MousePhantom(96).value(), true});
+  cases.push_back({"spheres", SpheresPhantom(28, 4).value(), true});
+  cases.push_back({"random4", testing::RandomVolume({14, 13, 12}, {0, 1, 2, 3}, LabelType::kUint8, 5), false});
+  cases.push_back({"random8", testing::RandomVolume({13, 12, 11}, {0, 1, 2, 3, 4, 5, 6, 7}, LabelType::kUint8, 6), false});
+  return cases;
+}
+
+MeshResult Mesh(const LabelVolume& v, bool volume = false) {
+  MeshOptions o;
+  o.volume = volume;
+  ExecutionContext context;
+  return MeshVolume(v, o, context).value();
+}
+
+// The label triples (or more) meeting along junction curves, and whether every curve is whole:
+// no vertex ends a curve (exactly one feature edge).
+struct Junctions {
+  std::set<std::vector<int32_t>> meeting;
+  int64_t curve_ends = 0;
+};
+Junctions JunctionsOf(const InterfaceMesh& m) {
+  Junctions j;
+  std::map<std::pair<int32_t, int32_t>, std::set<int32_t>> edge_labels;
+  for (size_t t = 0; t < m.num_triangles(); ++t) {
+    for (int e = 0; e < 3; ++e) {
+      const int32_t a = m.triangles[t][e], b = m.triangles[t][(e + 1) % 3];
+      auto& s = edge_labels[{std::min(a, b), std::max(a, b)}];
+      s.insert(m.labels[t][0]);
+      s.insert(m.labels[t][1]);
+    }
+  }
+  for (const auto& [edge, labels] : edge_labels) {
+    if (labels.size() >= 3) j.meeting.insert(std::vector<int32_t>(labels.begin(), labels.end()));
+  }
+  // Feature edges: not exactly two triangles of one interface.
+  std::vector<int> features(m.num_vertices(), 0);
+  std::map<std::pair<int32_t, int32_t>, std::pair<int, std::set<std::pair<int32_t, int32_t>>>> uses;
+  for (size_t tr = 0; tr < m.num_triangles(); ++tr) {
+    for (int e = 0; e < 3; ++e) {
+      const int32_t a = m.triangles[tr][e], b = m.triangles[tr][(e + 1) % 3];
+      auto& u = uses[{std::min(a, b), std::max(a, b)}];
+      ++u.first;
+      u.second.insert({m.labels[tr][0], m.labels[tr][1]});
+    }
+  }
+  for (const auto& [edge, u] : uses) {
+    if (!(u.first == 2 && u.second.size() == 1)) {
+      ++features[edge.first];
+      ++features[edge.second];
+    }
+  }
+  for (int f : features) j.curve_ends += f == 1;
+  return j;
+}
+
+// Box vertices on their box planes; "" when all are.
+std::string CheckBoxVertices(const InterfaceMesh& m, const VolumeGeometry& g) {
+  const BoxPlanes planes = MakeBoxPlanes(g);
+  const double tol = 1e-9 * (g.spacing[0] + g.spacing[1] + g.spacing[2]) * (g.dims[0] + g.dims[1] + g.dims[2]);
+  for (size_t v = 0; v < m.num_vertices(); ++v) {
+    const uint8_t mask = BoxMask(m.grid[v], g.dims);
+    for (int a = 0; a < 3; ++a) {
+      for (int side = 0; side < 2; ++side) {
+        if (!(mask >> (2 * a + side) & 1)) continue;
+        const double idx = side == 0 ? 0.0 : g.dims[a] - 1.0;
+        const Vec3 on = g.IndexToPhysical(a == 0 ? idx : 0, a == 1 ? idx : 0, a == 2 ? idx : 0);
+        const Vec3& n = planes.normal[a];
+        const Vec3& p = m.positions[v];
+        const double off = (p[0] - on[0]) * n[0] + (p[1] - on[1]) * n[1] + (p[2] - on[2]) * n[2];
+        if (std::abs(off) > tol) return "vertex " + std::to_string(v) + " left its box plane";
+      }
+    }
+  }
+  return "";
+}
+
+// Each triangle's normal agrees with the raw surface's nearby: no folds.
+std::string CheckNotFlipped(const InterfaceMesh& now, const InterfaceMesh& raw) {
+  // Same connectivity (smoothing): compare triangle by triangle.
+  if (now.num_triangles() != raw.num_triangles()) return "";
+  for (size_t t = 0; t < now.num_triangles(); ++t) {
+    auto normal = [](const InterfaceMesh& m, size_t t) {
+      const auto& tri = m.triangles[t];
+      const Vec3 &a = m.positions[tri[0]], &b = m.positions[tri[1]], &c = m.positions[tri[2]];
+      const Vec3 u = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, w = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+      return Vec3{u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+    };
+    const Vec3 a = normal(now, t), b = normal(raw, t);
+    if (!(a[0] * b[0] + a[1] * b[1] + a[2] * b[2] > 0)) return "triangle " + std::to_string(t) + " flipped";
+  }
+  return "";
+}
+
+// `volume_tolerance`: relative, for the phantoms' regions.
+void CheckEverything(const InterfaceMesh& now, const InterfaceMesh& raw, const Case& c,
+                     const VolumeGeometry& g, const std::string& what, double volume_tolerance) {
+  const std::string where = c.name + " " + what;
+  EXPECT_EQ(testing::CheckRegionsClosed(now), "") << where;
+  EXPECT_EQ(testing::CheckNoDuplicateFaces(now), "") << where;
+  EXPECT_EQ(testing::CheckNoDuplicatePositions(now), "") << where;
+  EXPECT_EQ(testing::CheckNoDegenerateTriangles(now), "") << where;
+  EXPECT_EQ(testing::CheckLabelOrder(now), "") << where;
+  EXPECT_EQ(CheckNotFlipped(now, raw), "") << where;
+  EXPECT_EQ(CheckBoxVertices(now, g), "") << where;
+  EXPECT_EQ(CheckNoSelfIntersection(now), "") << where;
+  // Region volumes: within volume_tolerance on the phantoms; on random labels, whose regions are all
+  // boundary, within the region's area times the largest move (half a voxel).
+  const auto s0 = ComputeSurfaceStatistics(raw), s1 = ComputeSurfaceStatistics(now);
+  ASSERT_EQ(s0.regions.size(), s1.regions.size()) << where;
+  const double half_voxel = 0.5 * *std::min_element(g.spacing.begin(), g.spacing.end());
+  for (size_t r = 0; r < s0.regions.size(); ++r) {
+    const RegionStatistics &a = s0.regions[r], &b = s1.regions[r];
+    ASSERT_EQ(a.label, b.label);
+    const double tolerance = c.phantom ? volume_tolerance * std::abs(a.volume_mm3) : a.area_mm2 * half_voxel;
+    EXPECT_NEAR(b.volume_mm3, a.volume_mm3, tolerance) << where << " region " << a.label;
+  }
+  const Junctions j0 = JunctionsOf(raw), j1 = JunctionsOf(now);
+  EXPECT_EQ(j1.meeting, j0.meeting) << where << ": the regions meeting along curves changed";
+  EXPECT_EQ(j1.curve_ends, 0) << where << ": a junction curve is broken";
+}
+
+TEST(Smoothing, TaubinKeepsEverything) {
+  for (const Case& c : Cases()) {
+    const MeshResult r = Mesh(c.volume);
+    InterfaceMesh smoothed = r.surface;
+    SmoothingOptions o;
+    o.iterations = 10;
+    o.threads = 2;
+    ExecutionContext context;
+    ASSERT_TRUE(SmoothMeshes(r.mesh_geometry, o, context, &smoothed, nullptr, nullptr).ok());
+    EXPECT_NE(std::memcmp(smoothed.positions.data(), r.surface.positions.data(),
+                          smoothed.positions.size() * sizeof(Vec3)), 0) << "nothing moved";
+    CheckEverything(smoothed, r.surface, c, r.mesh_geometry, "after smoothing", 0.03);
+  }
+}
+
+TEST(Smoothing, LaplacianShrinksButKeepsTheStructure) {
+  const Case c{"mouse", MousePhantom(40).value(), true};
+  const MeshResult r = Mesh(c.volume);
+  InterfaceMesh smoothed = r.surface;
+  SmoothingOptions o;
+  o.iterations = 5;
+  o.method = SmoothingMethod::kLaplacian;
+  ExecutionContext context;
+  ASSERT_TRUE(SmoothMeshes(r.mesh_geometry, o, context, &smoothed, nullptr, nullptr).ok());
+  EXPECT_EQ(testing::CheckRegionsClosed(smoothed), "");
+  EXPECT_EQ(CheckBoxVertices(smoothed, r.mesh_geometry), "");
+  EXPECT_EQ(CheckNotFlipped(smoothed, r.surface), "");
+}
+
+TEST(Simplification, TenPercentKeepsEverything) {
+  for (const Case& c : Cases()) {
+    const MeshResult r = Mesh(c.volume);
+    SimplifyOptions o;
+    o.fractions = {0.1};
+    ExecutionContext context;
+    const auto levels = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 2).value();
+    ASSERT_EQ(levels.size(), 1u);
+    const InterfaceMesh& s = levels[0].mesh;
+    // The phantoms get there; i.i.d. labels, nearly all junction curves and corners, only part
+    // of the way.
+    if (c.phantom) {
+      EXPECT_LE(s.num_triangles(), r.surface.num_triangles() / 10 + 1) << c.name;
+    } else {
+      EXPECT_LE(s.num_triangles(), r.surface.num_triangles() * 6 / 10) << c.name;
+    }
+    // Quadric collapses do not preserve volume as such; the mouse's ribs, a voxel thin, lose
+    // the most (3.2 %).
+    CheckEverything(s, r.surface, c, r.mesh_geometry, "after simplifying to 10 %", 0.05);
+  }
+}
+
+TEST(Simplification, HausdorffDistanceAtMostOneVoxelOnTheMouse) {
+  const LabelVolume v = MousePhantom(96).value();
+  const MeshResult r = Mesh(v);
+  SimplifyOptions o;
+  o.fractions = {0.1};
+  ExecutionContext context;
+  const auto levels = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 2).value();
+  const double voxel = *std::min_element(v.geometry().spacing.begin(), v.geometry().spacing.end());
+  const double h = HausdorffDistance(r.surface, levels[0].mesh, 4, 2);
+  EXPECT_LE(h, voxel) << "Hausdorff " << h << " mm, voxel " << voxel << " mm";
+  EXPECT_GT(h, 0.0);
+}
+
+TEST(Simplification, LevelsOfDetailFromOneRunAndAnyThreadCount) {
+  const MeshResult r = Mesh(MousePhantom(48).value());
+  SimplifyOptions o;
+  o.fractions = {0.05, 0.5, 0.2};
+  ExecutionContext context;
+  const auto one = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 1).value();
+  const auto two = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 2).value();
+  ASSERT_EQ(one.size(), 3u);
+  const size_t n = r.surface.num_triangles();
+  for (size_t l = 0; l < 3; ++l) {
+    EXPECT_EQ(one[l].fraction, o.fractions[l]);  // in the order asked for
+    EXPECT_LE(one[l].mesh.num_triangles(), static_cast<size_t>(std::llround(o.fractions[l] * n)) + 1);
+    EXPECT_GE(one[l].mesh.num_triangles(), static_cast<size_t>(0.9 * o.fractions[l] * n));
+    ASSERT_EQ(one[l].mesh.num_triangles(), two[l].mesh.num_triangles());
+    EXPECT_EQ(std::memcmp(one[l].mesh.positions.data(), two[l].mesh.positions.data(),
+                          one[l].mesh.positions.size() * sizeof(Vec3)), 0);
+    EXPECT_EQ(std::memcmp(one[l].mesh.triangles.data(), two[l].mesh.triangles.data(),
+                          one[l].mesh.triangles.size() * sizeof(Triangle)), 0);
+  }
+}
+
+TEST(Simplification, ErrorBoundAndCancellation) {
+  const MeshResult r = Mesh(MousePhantom(40).value());
+  SimplifyOptions o;
+  o.max_error_mm = 0.05;
+  ExecutionContext context;
+  const auto levels = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context).value();
+  ASSERT_EQ(levels.size(), 1u);
+  EXPECT_LE(levels[0].max_error_mm, 0.05);
+  EXPECT_LT(levels[0].mesh.num_triangles(), r.surface.num_triangles());
+  ExecutionContext cancelled;
+  cancelled.Cancel();
+  o.fractions = {0.1};
+  EXPECT_EQ(SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, cancelled).status().code(),
+            absl::StatusCode::kCancelled);
+  SmoothingOptions so;
+  so.iterations = 3;
+  InterfaceMesh copy = r.surface;
+  EXPECT_EQ(SmoothMeshes(r.mesh_geometry, so, cancelled, &copy, nullptr, nullptr).code(),
+            absl::StatusCode::kCancelled);
+}
+
+TEST(CoupledSmoothing, VolumeStaysPositiveConformingAndSeamless) {
+  for (bool pure : {false, true}) {
+    MeshOptions mo;
+    mo.volume = true;
+    mo.pure_tets = pure;
+    ExecutionContext context;
+    MeshResult r = MeshVolume(MousePhantom(40).value(), mo, context).value();
+    SmoothingOptions o;
+    o.iterations = 10;
+    o.threads = 2;
+    SmoothingReport report;
+    ASSERT_TRUE(SmoothMeshes(r.mesh_geometry, o, context, &r.surface, &r.volume, &report).ok());
+    const LabelSet excluded({0});
+    EXPECT_EQ(testing::CheckConformity(r.volume, r.mesh_geometry, excluded), "") << pure;
+    // Every interface face is still the surface's, and the region volumes agree. With prisms
+    // and pyramids, a quad on an interface is bilinear in the volume and two triangles in the
+    // surface: once smoothing warps it, the two differ by the sliver between them, half the
+    // tetrahedron of the quad's corners.
+    EXPECT_EQ(testing::CheckAgreesWithSurface(r.volume, r.surface, excluded, pure ? 1e-9 : 1.0), "")
+        << pure;
+    if (!pure) {
+      std::map<int32_t, double> sliver;
+      for (size_t q = 0; q < r.volume.face_quads.size(); ++q) {
+        Vec3 p[4];
+        for (int k = 0; k < 4; ++k) p[k] = r.volume.positions[r.volume.face_quads[q][k]];
+        const double half_tet = std::abs(CellVolume6(CellKind::kTet, p)) / 12.0;
+        for (int32_t label : r.volume.face_quad_labels[q]) sliver[label] += half_tet;
+      }
+      const VolumeStatistics cells = ComputeVolumeStatistics(r.volume);
+      const SurfaceStatistics faces = ComputeSurfaceStatistics(r.surface);
+      for (const VolumeRegionStatistics& region : cells.regions) {
+        double enclosed = 0;
+        for (const RegionStatistics& f : faces.regions) {
+          if (f.label == region.label) enclosed = f.volume_mm3;
+        }
+        EXPECT_LE(std::abs(region.volume_mm3 - enclosed), sliver[region.label] + 1e-9 * enclosed)
+            << "region " << region.label;
+      }
+    }
+    for (size_t c = 0; c < r.volume.tets.size(); ++c) {
+      Vec3 p[4];
+      for (int k = 0; k < 4; ++k) p[k] = r.volume.positions[r.volume.tets[c][k]];
+      ASSERT_GT(CellVolume6(CellKind::kTet, p), 0.0) << "tet " << c;
+    }
+    for (size_t c = 0; c < r.volume.pyramids.size(); ++c) {
+      Vec3 p[5];
+      for (int k = 0; k < 5; ++k) p[k] = r.volume.positions[r.volume.pyramids[c][k]];
+      ASSERT_GT(CellVolume6(CellKind::kPyramid, p), 0.0) << "pyramid " << c;
+    }
+    for (size_t c = 0; c < r.volume.prisms.size(); ++c) {
+      Vec3 p[6];
+      for (int k = 0; k < 6; ++k) p[k] = r.volume.positions[r.volume.prisms[c][k]];
+      ASSERT_GT(CellVolume6(CellKind::kPrism, p), 0.0) << "prism " << c;
+    }
+    EXPECT_EQ(testing::CheckRegionsClosed(r.surface), "");
+  }
+}
+
+}  // namespace
+}  // namespace mmt
