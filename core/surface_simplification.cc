@@ -26,6 +26,8 @@ using Quadric = OpenMesh::Geometry::QuadricT<double>;
 constexpr double kPi = 3.14159265358979323846;
 // Weight of the planes that hold a junction curve in place, relative to face planes.
 constexpr double kCurveWeight = 10.0;
+// Collapses checked at once, at most.
+constexpr size_t kBatch = 256;
 
 
 double Evaluate(const Quadric& q, const Vec3& p) {
@@ -85,14 +87,64 @@ int PlaneAxes(uint8_t box) {
 struct Candidate {
   double cost;       // squared RMS distance (mm^2)
   int32_t from, to;  // `from` merges into `to`
+  Vec3 p;            // where the merged vertex goes
+  // Equal costs (flat parts) in an order scattered over the mesh, not vertex order, which
+  // follows the sweep: neighbours in the order would touch each other and fill batches badly.
+  uint32_t Scatter() const {
+    uint64_t h = (static_cast<uint64_t>(static_cast<uint32_t>(from)) << 32) | static_cast<uint32_t>(to);
+    h *= 0x9E3779B97F4A7C15ull;
+    return static_cast<uint32_t>(h >> 32);
+  }
   bool operator<(const Candidate& o) const {
     if (cost != o.cost) return cost < o.cost;
+    const uint32_t a = Scatter(), b = o.Scatter();
+    if (a != b) return a < b;
     if (from != o.from) return from < o.from;
     return to < o.to;
   }
 };
 
 class Simplifier {
+  // Input vertices and the triangles that are to carry them: (input vertex, triangle).
+  using Pending = std::vector<std::pair<int32_t, int32_t>>;
+  struct StarTriangle {
+    int32_t id;
+    Triangle ids;
+    PlanarTriangle tri;  // after the collapse
+    Box3 box;
+    bool changed;  // moved or renamed
+  };
+  struct AfterTriangle {
+    int32_t id;
+    std::array<Vec3, 3> corners;
+  };
+  // What one worker needs to check collapses.
+  struct Scratch {
+    std::vector<int32_t> lists[4];
+    std::vector<std::array<int32_t, 2>> sig[4];
+    std::vector<StarTriangle> star;
+    std::vector<AfterTriangle> after;
+    std::vector<uint32_t> mark;  // per triangle: == stamp when in the star, or seen
+    uint32_t stamp = 0;
+  };
+  // Coarse cells of space claimed by the collapses of one batch: collapses whose claims are
+  // disjoint read and write disjoint parts of the mesh, so checking them all against the state
+  // before the batch and applying them in order is the same as doing one after the other.
+  struct Claims {
+    Vec3 origin{};
+    double inverse_cell = 1.0;
+    int64_t n[3] = {1, 1, 1};
+    std::vector<uint32_t> stamp;  // per cell: the batch that claimed it
+    uint32_t batch = 0;
+  };
+  struct Slot {
+    int32_t from, to;
+    Vec3 p;
+    double cost;
+    bool valid;
+    Pending pending;
+  };
+
  public:
   Simplifier(const InterfaceMesh& mesh, const VolumeGeometry& geometry, const SimplifyOptions& options)
       : in_(mesh),
@@ -113,7 +165,6 @@ class Simplifier {
         carried_head_(mesh.num_triangles(), -1),
         carried_next_(mesh.num_vertices(), -1),
         alive_triangles_(static_cast<int64_t>(mesh.num_triangles())),
-        star_mark_(mesh.num_triangles(), 0),
         box_(mesh.num_triangles()) {
     for (size_t t = 0; t < tris_.size(); ++t) {
       for (int32_t v : tris_[t]) tris_of_[v].push_back(static_cast<int32_t>(t));
@@ -171,6 +222,10 @@ class Simplifier {
     auto target_of = [&](size_t l) { return static_cast<int64_t>(std::llround(fractions[l] * initial)); };
     std::vector<Candidate> candidates;
     std::vector<uint32_t> locked_pass(pos_.size(), 0);
+    WorkerTeam team(std::max(1, threads));
+    scratch_.resize(team.size());
+    for (Scratch& s : scratch_) s.mark.assign(tris_.size(), 0);
+    std::vector<Slot> batch;
     for (uint32_t pass = 1; level < fractions.size(); ++pass) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       // Every edge's cheapest allowed collapse, from the current mesh.
@@ -189,26 +244,68 @@ class Simplifier {
       std::sort(candidates.begin(), candidates.begin() + take);
       if (candidates.front().cost > max_cost) break;
       size_t collapsed = 0;
-      for (size_t c = 0; c < candidates.size() && collapsed < limit; ++c) {
-        if (c == take) std::sort(candidates.begin() + take, candidates.end());
-        const Candidate& k = candidates[c];
-        if (k.cost > max_cost) break;
-        // A vertex takes part in one collapse per pass.
-        if (locked_pass[k.from] == pass || locked_pass[k.to] == pass) continue;
-        if (!vertex_alive_[k.from] || !vertex_alive_[k.to]) continue;
-        Vec3 p;
-        double cost;
-        if (!Place(k.from, k.to, &p, &cost) || cost > max_cost || !Valid(k.from, k.to, p)) continue;
-        Collapse(k.from, k.to, p);
-        if (grid_.added() > grid_.built()) RebuildGrid();
-        locked_pass[k.to] = pass;
-        ++collapsed;
-        max_error_ = std::max(max_error_, std::sqrt(std::max(0.0, cost)));
-        while (level < fractions.size() && alive_triangles_ <= target_of(level)) {
-          levels.push_back(Snapshot(options_.fractions.empty() ? 1.0 : fractions[level]));
-          ++level;
+      bool stop = false, exhausted = false;
+      std::vector<size_t> retry, deferred;  // candidates that overlapped a batch, in order
+      for (size_t c = 0; !stop && (retry.size() > 0 || (!exhausted && c < candidates.size()));) {
+        MMT_RETURN_IF_ERROR(context.CheckContinue());
+        // A batch: candidates in order whose claims are disjoint; those that overlap it wait
+        // for the next batch, ahead of new ones. Which candidate goes into which batch depends
+        // on the mesh only, not on the number of threads.
+        ++claims_.batch;
+        batch.clear();
+        deferred.clear();
+        // 0: drop it, 1: in the batch, 2: wait.
+        auto consider = [&](size_t index) {
+          const Candidate& k = candidates[index];
+          // A vertex takes part in one collapse per pass.
+          if (locked_pass[k.from] == pass || locked_pass[k.to] == pass ||
+              !vertex_alive_[k.from] || !vertex_alive_[k.to]) {
+            return 0;
+          }
+          // Neither end has changed since the pass began (else it would be locked, or gone):
+          // the placement found then holds.
+          if (!Claim(k.from, k.to, k.p)) return 2;
+          batch.emplace_back();
+          Slot& slot = batch.back();
+          slot.from = k.from;
+          slot.to = k.to;
+          slot.p = k.p;
+          slot.cost = k.cost;
+          return 1;
+        };
+        for (size_t index : retry) {
+          if (batch.size() == kBatch || consider(index) == 2) deferred.push_back(index);
         }
-        if (level == fractions.size()) break;
+        for (size_t scanned = 0; !exhausted && c < candidates.size() && batch.size() < kBatch &&
+                                 scanned < 4 * kBatch;
+             ++scanned, ++c) {
+          if (c == take) std::sort(candidates.begin() + take, candidates.end());
+          if (candidates[c].cost > max_cost) {
+            exhausted = true;
+            break;
+          }
+          if (consider(c) == 2) deferred.push_back(c);
+        }
+        retry.swap(deferred);
+        team.Run(static_cast<int64_t>(batch.size()), [&](int worker, int64_t i) {
+          Slot& slot = batch[i];
+          slot.valid = Valid(slot.from, slot.to, slot.p, scratch_[worker], &slot.pending);
+        });
+        for (const Slot& slot : batch) {
+          if (!slot.valid) continue;
+          Collapse(slot.from, slot.to, slot.p, slot.pending);
+          if (grid_.added() > grid_.built()) RebuildGrid();
+          locked_pass[slot.to] = pass;
+          max_error_ = std::max(max_error_, std::sqrt(std::max(0.0, slot.cost)));
+          while (level < fractions.size() && alive_triangles_ <= target_of(level)) {
+            levels.push_back(Snapshot(options_.fractions.empty() ? 1.0 : fractions[level]));
+            ++level;
+          }
+          if (level == fractions.size() || ++collapsed == limit) {
+            stop = true;
+            break;
+          }
+        }
       }
       context.ReportProgress("simplify",
                              static_cast<double>(initial - alive_triangles_) /
@@ -274,18 +371,17 @@ class Simplifier {
         Neighbours(static_cast<int32_t>(v), &nbrs);
         for (int32_t w : nbrs) {
           if (w < v) continue;
-          Vec3 p;
+          Vec3 pa, pb;
           double ca = 0, cb = 0;
           const int32_t a = static_cast<int32_t>(v);
           // With the same freedom at both ends the placement is symmetric: one evaluation.
           const bool same = topology_.role[a] == topology_.role[w] && topology_.box[a] == topology_.box[w];
-          const bool ab = Place(a, w, &p, &ca);
-          const bool ba = same ? ab : Place(w, a, &p, &cb);
+          const bool ab = Place(a, w, &pa, &ca);
+          const bool ba = same ? ab : Place(w, a, &pb, &cb);
           if (same) cb = ca;
           if (!ab && !ba) continue;
           const bool use_ab = ab && (!ba || ca <= cb);
-          parts[b].push_back(use_ab ? Candidate{ca, static_cast<int32_t>(v), w}
-                                    : Candidate{cb, w, static_cast<int32_t>(v)});
+          parts[b].push_back(use_ab ? Candidate{ca, a, w, pa} : Candidate{cb, w, a, pb});
         }
       }
       return absl::OkStatus();
@@ -398,9 +494,13 @@ class Simplifier {
   }
 
   // Link condition and geometry of u (and v) moving to p.
-  bool Valid(int32_t u, int32_t v, const Vec3& p) {
+  // Reads the mesh only: several workers check collapses at once, each with its own scratch.
+  // `pending`: what Collapse must do with the input vertices the changed triangles carry.
+  bool Valid(int32_t u, int32_t v, const Vec3& p, Scratch& scratch, Pending* pending) const {
     // Link: the common neighbours of u and v are exactly the apexes of their shared triangles.
-    std::vector<int32_t>&nu = scratch_[0], &nv = scratch_[1], &common = scratch_[2], &apex = scratch_[3];
+    std::vector<int32_t>&nu = scratch.lists[0], &nv = scratch.lists[1], &common = scratch.lists[2],
+                        &apex = scratch.lists[3];
+    auto& sig = scratch.sig;
     Neighbours(u, &nu);
     Neighbours(v, &nv);
     common.clear();
@@ -437,15 +537,15 @@ class Simplifier {
     // look exactly like the feature edge among them (two feature edges may not merge), or like
     // the patch edges they were. Other edges of u move to v unchanged.
     for (int32_t w : apex) {
-      Signature(u, w, -1, &sig_[0]);
-      Signature(v, w, -1, &sig_[1]);
-      const bool fu = !IsPatchEdge(sig_[0]), fv = !IsPatchEdge(sig_[1]);
+      Signature(u, w, -1, &sig[0]);
+      Signature(v, w, -1, &sig[1]);
+      const bool fu = !IsPatchEdge(sig[0]), fv = !IsPatchEdge(sig[1]);
       if (fu && fv) return false;
-      Signature(u, w, v, &sig_[2]);
-      Signature(v, w, u, &sig_[3]);
-      sig_[2].insert(sig_[2].end(), sig_[3].begin(), sig_[3].end());
-      std::sort(sig_[2].begin(), sig_[2].end());
-      if (sig_[2] != sig_[fv ? 1 : 0]) return false;
+      Signature(u, w, v, &sig[2]);
+      Signature(v, w, u, &sig[3]);
+      sig[2].insert(sig[2].end(), sig[3].begin(), sig[3].end());
+      std::sort(sig[2].begin(), sig[2].end());
+      if (sig[2] != sig[fv ? 1 : 0]) return false;
     }
     // The surviving triangles around u and v: not flipped, no new sliver.
     auto check = [&](int32_t moving, int32_t other) {
@@ -465,20 +565,21 @@ class Simplifier {
       }
       return true;
     };
-    return check(u, v) && (p == pos_[v] || check(v, u)) && StaysClose(u, v, p) &&
-           IntersectionFree(u, v, p);
+    return check(u, v) && (p == pos_[v] || check(v, u)) && StaysClose(u, v, p, scratch, pending) &&
+           IntersectionFree(u, v, p, scratch);
   }
 
   // Whether every input vertex that the triangles around u and v carry is within
   // max_distance_ of one of the triangles around v after the collapse; the carriers it finds
-  // go to pending_, for Collapse. Each input vertex is carried by one triangle, initially one
+  // go to `pending`, for Collapse. Each input vertex is carried by one triangle, initially one
   // of its own, and is checked again whenever that triangle changes: the bound holds at every
   // step for every input vertex.
-  bool StaysClose(int32_t u, int32_t v, const Vec3& p) {
-    pending_.clear();
+  bool StaysClose(int32_t u, int32_t v, const Vec3& p, Scratch& scratch, Pending* pending) const {
+    pending->clear();
     if (!std::isfinite(max_distance2_)) return true;
     // The triangles around v after the collapse, with their new corners.
-    after_.clear();
+    std::vector<AfterTriangle>& after = scratch.after;
+    after.clear();
     for (int32_t side : {u, v}) {
       const int32_t other = side == u ? v : u;
       for (int32_t t : tris_of_[side]) {
@@ -486,7 +587,7 @@ class Simplifier {
         if (tri[0] == other || tri[1] == other || tri[2] == other) continue;
         std::array<Vec3, 3> c;
         for (int k = 0; k < 3; ++k) c[k] = tri[k] == u || tri[k] == v ? p : pos_[tri[k]];
-        after_.push_back({t, c});
+        after.push_back({t, c});
       }
     }
     auto distance2 = [&](const Vec3& q, const std::array<Vec3, 3>& c) {
@@ -499,14 +600,14 @@ class Simplifier {
           const Vec3& q = in_.positions[o];
           // Its own triangle first, when it stays.
           int32_t carrier = -1;
-          for (const AfterTriangle& a : after_) {
+          for (const AfterTriangle& a : after) {
             if (a.id == t && distance2(q, a.corners) <= max_distance2_) carrier = t;
           }
-          for (size_t k = 0; carrier < 0 && k < after_.size(); ++k) {
-            if (distance2(q, after_[k].corners) <= max_distance2_) carrier = after_[k].id;
+          for (size_t k = 0; carrier < 0 && k < after.size(); ++k) {
+            if (distance2(q, after[k].corners) <= max_distance2_) carrier = after[k].id;
           }
           if (carrier < 0) return false;
-          pending_.push_back({o, carrier});
+          pending->push_back({o, carrier});
         }
       }
     }
@@ -514,27 +615,55 @@ class Simplifier {
   }
 
   // Hands the input vertices carried around u and v to the carriers StaysClose found.
-  void MoveCarried(int32_t u, int32_t v) {
+  void MoveCarried(int32_t u, int32_t v, const Pending& pending) {
     if (!std::isfinite(max_distance2_)) return;
     for (int32_t side : {u, v}) {
       for (int32_t t : tris_of_[side]) carried_head_[t] = -1;
     }
-    for (const auto& [o, t] : pending_) {
+    for (const auto& [o, t] : pending) {
       carried_next_[o] = carried_head_[t];
       carried_head_[t] = o;
     }
   }
 
+  // Whether u and v lie inside one patch that is flat around them, before and after the
+  // collapse (every triangle's normal the same, within the tolerance). Then the triangles
+  // around v after it, all facing the same way, tile the same polygon as those around u and v
+  // before (the link of the disc is unchanged and the new fan winds once around p): the
+  // surface covers the same points, so it cannot meet anything new.
+  bool FlatInPlace(int32_t u, int32_t v, const std::vector<StarTriangle>& star) const {
+    if (topology_.role[u] != VertexRole::kPatch || topology_.role[v] != VertexRole::kPatch) {
+      return false;
+    }
+    if (star.empty() || star[0].tri.degenerate) return false;
+    const Vec3& n = star[0].tri.normal;
+    constexpr double kSame = 1e-12;  // 1 - cos of the largest angle between normals
+    for (const StarTriangle& s : star) {
+      if (s.tri.degenerate || Dot(s.tri.normal, n) < 1.0 - kSame) return false;
+    }
+    for (int32_t side : {u, v}) {
+      for (int32_t t : tris_of_[side]) {
+        const Triangle& tri = tris_[t];
+        const Vec3 m = Cross(Sub(pos_[tri[1]], pos_[tri[0]]), Sub(pos_[tri[2]], pos_[tri[0]]));
+        const double len = Norm(m);
+        if (!(Dot(m, n) >= (1.0 - kSame) * len) || len == 0) return false;
+      }
+    }
+    return true;
+  }
+
   // Whether the triangles around v after the collapse meet each other or any other triangle
   // only in shared vertices and edges.
-  bool IntersectionFree(int32_t u, int32_t v, const Vec3& p) {
-    ++stamp_;
-    star_.clear();
+  bool IntersectionFree(int32_t u, int32_t v, const Vec3& p, Scratch& scratch) const {
+    const uint32_t stamp = ++scratch.stamp;
+    std::vector<uint32_t>& mark = scratch.mark;
+    std::vector<StarTriangle>& star = scratch.star;
+    star.clear();
     const bool moves = p != pos_[v];
     for (int32_t from : {u, v}) {
       const int32_t other = from == u ? v : u;
       for (int32_t t : tris_of_[from]) {
-        star_mark_[t] = stamp_;  // also the triangles that go
+        mark[t] = stamp;  // also the triangles that go
         const Triangle& tri = tris_[t];
         if (tri[0] == other || tri[1] == other || tri[2] == other) continue;
         // v's own triangles keep their shape when v stays.
@@ -546,18 +675,19 @@ class Simplifier {
         }
         s.box = Box3::Of(corners);
         s.tri = MakePlanarTriangle(corners, tolerance_);
-        star_.push_back(s);
+        star.push_back(s);
       }
     }
-    for (size_t i = 0; i < star_.size(); ++i) {
-      for (size_t j = i + 1; j < star_.size(); ++j) {
-        if (!star_[i].changed && !star_[j].changed) continue;
-        if (Intersect(star_[i].ids, star_[i].tri, star_[j].ids, star_[j].tri)) return false;
+    if (FlatInPlace(u, v, star)) return true;
+    for (size_t i = 0; i < star.size(); ++i) {
+      for (size_t j = i + 1; j < star.size(); ++j) {
+        if (!star[i].changed && !star[j].changed) continue;
+        if (Intersect(star[i].ids, star[i].tri, star[j].ids, star[j].tri)) return false;
       }
     }
     // Every other triangle near the star, once.
     Box3 near{p, p};
-    for (const StarTriangle& t : star_) {
+    for (const StarTriangle& t : star) {
       if (!t.changed) continue;
       for (int k = 0; k < 3; ++k) {
         near.lo[k] = std::min(near.lo[k], t.box.lo[k]);
@@ -569,19 +699,19 @@ class Simplifier {
     bool hit = false;
     grid_.ForEach(near, [&](const TriangleGrid::Entry& entry) {
       const int32_t t = entry.id;
-      if (hit || star_mark_[t] == stamp_ || !tri_alive_[t]) return;
+      if (hit || mark[t] == stamp || !tri_alive_[t]) return;
       // The entry's box, perhaps an old one: the triangle has an entry with its current box
       // too, so this one may only be used to skip, not to mark it seen.
       bool near_any = false;
-      for (const StarTriangle& st : star_) near_any |= st.changed && entry.Overlaps(st.box);
+      for (const StarTriangle& st : star) near_any |= st.changed && entry.Overlaps(st.box);
       if (!near_any) return;
-      star_mark_[t] = stamp_;  // seen
+      mark[t] = stamp;  // seen
       const Triangle& tri = tris_[t];
       const std::array<Vec3, 3> corners = {pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]};
       Box3 box = Box3::Of(corners);
       box.Grow(slack);
       const PlanarTriangle other = MakePlanarTriangle(corners, tolerance_);
-      for (const StarTriangle& st : star_) {
+      for (const StarTriangle& st : star) {
         if (st.changed && st.box.Overlaps(box) && Intersect(st.ids, st.tri, tri, other)) {
           hit = true;
           return;
@@ -615,6 +745,48 @@ class Simplifier {
     return TrianglesIntersect(pa, ia, pb, ib, shared, tolerance_);
   }
 
+  // Claims the cells around the collapse of u into v at p: everything it reads or writes lies
+  // in the box of p and the vertices of the triangles around u and v. False when another
+  // collapse of the batch claimed one of them.
+  bool Claim(int32_t u, int32_t v, const Vec3& p) {
+    Box3 box{p, p};
+    for (int32_t side : {u, v}) {
+      for (int32_t t : tris_of_[side]) {
+        for (int32_t w : tris_[t]) {
+          for (int k = 0; k < 3; ++k) {
+            box.lo[k] = std::min(box.lo[k], pos_[w][k]);
+            box.hi[k] = std::max(box.hi[k], pos_[w][k]);
+          }
+        }
+      }
+    }
+    box.Grow(4 * tolerance_);
+    int64_t lo[3], hi[3];
+    for (int k = 0; k < 3; ++k) {
+      const double top = static_cast<double>(claims_.n[k] - 1);
+      lo[k] = static_cast<int64_t>(
+          std::clamp((box.lo[k] - claims_.origin[k]) * claims_.inverse_cell, 0.0, top));
+      hi[k] = static_cast<int64_t>(
+          std::clamp((box.hi[k] - claims_.origin[k]) * claims_.inverse_cell, 0.0, top));
+    }
+    auto cell = [&](int64_t x, int64_t y, int64_t z) {
+      return (z * claims_.n[1] + y) * claims_.n[0] + x;
+    };
+    for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+      for (int64_t y = lo[1]; y <= hi[1]; ++y) {
+        for (int64_t x = lo[0]; x <= hi[0]; ++x) {
+          if (claims_.stamp[cell(x, y, z)] == claims_.batch) return false;
+        }
+      }
+    }
+    for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+      for (int64_t y = lo[1]; y <= hi[1]; ++y) {
+        for (int64_t x = lo[0]; x <= hi[0]; ++x) claims_.stamp[cell(x, y, z)] = claims_.batch;
+      }
+    }
+    return true;
+  }
+
   // The grid for this pass: cells about as large as the triangles are now.
   void RebuildGrid() {
     std::vector<int32_t> ids;
@@ -634,6 +806,22 @@ class Simplifier {
     }
     const double cell = ids.empty() || extent <= 0 ? 1.0 : 1.5 * extent / static_cast<double>(ids.size());
     grid_.Build(bounds, cell, 2 * static_cast<int64_t>(ids.size()) + 1, ids, boxes);
+    // Claim cells twice as large, at most one per triangle; the stamps start afresh.
+    double claim = 2 * cell;
+    for (;;) {
+      int64_t total = 1;
+      for (int k = 0; k < 3; ++k) {
+        claims_.n[k] = std::max<int64_t>(
+            1, static_cast<int64_t>(std::ceil((bounds.hi[k] - bounds.lo[k]) / claim)));
+        total *= claims_.n[k];
+      }
+      if (total <= static_cast<int64_t>(ids.size()) + 1) break;
+      claim *= 1.25;
+    }
+    claims_.origin = bounds.lo;
+    claims_.inverse_cell = 1.0 / claim;
+    claims_.stamp.assign(claims_.n[0] * claims_.n[1] * claims_.n[2], 0);
+    claims_.batch = 0;
   }
   void GridInsert(int32_t t) {
     box_[t] = Box3::Of({pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]});
@@ -642,8 +830,8 @@ class Simplifier {
 
 
   // After Valid(u, v, p).
-  void Collapse(int32_t u, int32_t v, const Vec3& p) {
-    MoveCarried(u, v);
+  void Collapse(int32_t u, int32_t v, const Vec3& p, const Pending& pending) {
+    MoveCarried(u, v, pending);
     for (int32_t t : tris_of_[u]) {
       Triangle& tri = tris_[t];
       if (tri[0] == v || tri[1] == v || tri[2] == v) {
@@ -716,28 +904,11 @@ class Simplifier {
   // Input vertices carried by each triangle (intrusive lists: head per triangle, next per
   // input vertex), and what a pending collapse would change.
   std::vector<int32_t> carried_head_, carried_next_;
-  struct AfterTriangle {
-    int32_t id;
-    std::array<Vec3, 3> corners;
-  };
-  std::vector<AfterTriangle> after_;
-  std::vector<std::pair<int32_t, int32_t>> pending_;  // (input vertex, carrier)
   int64_t alive_triangles_;
   double max_error_ = 0.0;
-  std::vector<int32_t> scratch_[4];
-  std::vector<std::array<int32_t, 2>> sig_[4];
-  // Intersection tests: the star of a collapse, stamps over triangles, the pass's grid.
-  struct StarTriangle {
-    int32_t id;
-    Triangle ids;
-    PlanarTriangle tri;  // after the collapse
-    Box3 box;
-    bool changed;  // moved or renamed
-  };
-  std::vector<StarTriangle> star_;
-  std::vector<uint32_t> star_mark_;  // == stamp_: in the current collapse's star, or seen
-  uint32_t stamp_ = 0;
-  TriangleGrid grid_;
+  std::vector<Scratch> scratch_;  // per worker
+  TriangleGrid grid_;  // of the alive triangles, for the intersection tests
+  Claims claims_;
   std::vector<Box3> box_;  // per triangle: its current bounding box
 };
 

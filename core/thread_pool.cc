@@ -63,6 +63,60 @@ absl::Status ParallelFor(int threads, int64_t n,
   return first_error;
 }
 
+WorkerTeam::WorkerTeam(int threads) {
+  for (int w = 1; w < threads; ++w) helpers_.emplace_back([this, w] { Help(w); });
+}
+
+WorkerTeam::~WorkerTeam() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    stopping_ = true;
+  }
+  start_.notify_all();
+  for (std::thread& t : helpers_) t.join();
+}
+
+void WorkerTeam::Items(int worker) {
+  for (int64_t i = next_++; i < n_; i = next_++) (*body_)(worker, i);
+}
+
+void WorkerTeam::Help(int worker) {
+  uint64_t seen = 0;
+  for (;;) {
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      start_.wait(lock, [&] { return stopping_ || generation_ != seen; });
+      if (stopping_) return;
+      seen = generation_;
+    }
+    Items(worker);
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      --busy_;
+    }
+    done_.notify_one();
+  }
+}
+
+void WorkerTeam::Run(int64_t n, const std::function<void(int worker, int64_t i)>& body) {
+  if (helpers_.empty() || n <= 1) {
+    for (int64_t i = 0; i < n; ++i) body(0, i);
+    return;
+  }
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    body_ = &body;
+    n_ = n;
+    next_ = 0;
+    busy_ = static_cast<int>(helpers_.size());
+    ++generation_;
+  }
+  start_.notify_all();
+  Items(0);
+  std::unique_lock<std::mutex> lock(mu_);
+  done_.wait(lock, [&] { return busy_ == 0; });
+}
+
 int ResolveThreadCount(int requested) {
   if (requested > 0) return requested;
   return std::max(1u, std::thread::hardware_concurrency());

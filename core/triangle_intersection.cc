@@ -1,12 +1,12 @@
 #include "core/triangle_intersection.h"
-#include "core/vec3.h"
 
 #include <algorithm>
 #include <cmath>
 
+#include "core/vec3.h"
+
 namespace mmt {
 namespace {
-
 
 using Vec2 = std::array<double, 2>;
 // A triangle's corners in the order a test wants them.
@@ -45,14 +45,56 @@ class Predicates {
     return PointInTriangle2(Project(x, drop), Project(t, drop));
   }
 
-  // Two triangles in one plane (normal n), no vertex shared.
+  // Two triangles in one plane (normal n) with the common vertex a[0] == b[0]: they meet
+  // elsewhere exactly when their angular sectors at it overlap or touch along a ray.
+  bool CoplanarSectors(const Tri& a, const Tri& b, const Vec3& n) const {
+    const int drop = DominantAxis(n);
+    const Vec2 w = Project(*a[0], drop);
+    Vec2 a1 = Project(*a[1], drop), a2 = Project(*a[2], drop);
+    Vec2 b1 = Project(*b[1], drop), b2 = Project(*b[2], drop);
+    // Both counter-clockwise (sectors under half a turn: the triangles are not degenerate).
+    if (Orient2(w, a1, a2) < 0) std::swap(a1, a2);
+    if (Orient2(w, b1, b2) < 0) std::swap(b1, b2);
+    auto inside = [&](const Vec2& r, const Vec2& s1, const Vec2& s2) {
+      return Sign(Orient2(w, s1, r)) >= 0 && Sign(Orient2(w, r, s2)) >= 0;
+    };
+    return inside(b1, a1, a2) || inside(b2, a1, a2) || inside(a1, b1, b2) || inside(a2, b1, b2);
+  }
+
+  // Two triangles in one plane (normal n), no vertex shared: a vertex of one in the other,
+  // or two edges crossing, from one table of orientations.
   bool CoplanarTriangles(const Tri& a, const Tri& b, const Vec3& n) const {
     const int drop = DominantAxis(n);
-    const std::array<Vec2, 3> a2 = Project(a, drop), b2 = Project(b, drop);
+    std::array<Vec2, 3> p = Project(a, drop), q = Project(b, drop);
+    if (Orient2(p[0], p[1], p[2]) < 0) std::swap(p[1], p[2]);
+    if (Orient2(q[0], q[1], q[2]) < 0) std::swap(q[1], q[2]);
+    int sp[3][3], sq[3][3];  // sp[i][k]: side of q[k] from p's edge i (p[i] -> p[i + 1])
     for (int i = 0; i < 3; ++i) {
-      if (SegmentTriangle2(a2[i], a2[(i + 1) % 3], b2)) return true;
+      for (int k = 0; k < 3; ++k) {
+        sp[i][k] = Sign(Orient2(p[i], p[(i + 1) % 3], q[k]));
+        sq[i][k] = Sign(Orient2(q[i], q[(i + 1) % 3], p[k]));
+      }
     }
-    return PointInTriangle2(b2[0], a2);
+    for (int k = 0; k < 3; ++k) {
+      if (sp[0][k] >= 0 && sp[1][k] >= 0 && sp[2][k] >= 0) return true;  // q[k] in p
+      if (sq[0][k] >= 0 && sq[1][k] >= 0 && sq[2][k] >= 0) return true;  // p[k] in q
+    }
+    for (int i = 0; i < 3; ++i) {
+      const int i1 = (i + 1) % 3;
+      for (int j = 0; j < 3; ++j) {
+        const int j1 = (j + 1) % 3;
+        if (sp[i][j] * sp[i][j1] > 0 || sq[j][i] * sq[j][i1] > 0) continue;
+        if (sp[i][j] != 0 || sp[i][j1] != 0) return true;
+        // Collinear: crossing when their extents overlap.
+        bool apart = false;
+        for (int c = 0; c < 2; ++c) {
+          apart |= std::max(p[i][c], p[i1][c]) < std::min(q[j][c], q[j1][c]) - eps_ ||
+                   std::max(q[j][c], q[j1][c]) < std::min(p[i][c], p[i1][c]) - eps_;
+        }
+        if (!apart) return true;
+      }
+    }
+    return false;
   }
 
   double eps() const { return eps_; }
@@ -148,6 +190,10 @@ bool TrianglesIntersect(const PlanarTriangle& pa, const int ia[3], const PlanarT
     return Dot(Cross(a1, Sub(*b[2], *a[0])), Cross(a1, a2)) >= 0.0;
   }
   if (shared == 1) {
+    if (std::abs(da[1]) <= e && std::abs(da[2]) <= e && std::abs(db[1]) <= e &&
+        std::abs(db[2]) <= e) {
+      return pred.CoplanarSectors(a, b, na);
+    }
     // Meeting beyond the common vertex means an opposite edge reaching the other triangle.
     return pred.SegmentTriangle(*a[1], *a[2], da[1], da[2], b, nb) ||
            pred.SegmentTriangle(*b[1], *b[2], db[1], db[2], a, na);
