@@ -1,6 +1,7 @@
 #!/bin/sh
 # Benchmarks against the anchors of DESIGN.md section 5, measured in the same run:
-#   surfaces against VTK's vtkDiscreteFlyingEdges3D, volume meshes against CGAL Mesh_3.
+#   surfaces against VTK's vtkDiscreteFlyingEdges3D, volume meshes against CGAL Mesh_3,
+#   smoothing and simplification against VTK's windowed sinc and quadric decimation.
 #   bench/run_benchmarks.sh [BUILD_DIR]    (default: build)
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
@@ -16,3 +17,9 @@ echo "== surfaces"
 echo
 echo "== volume meshes"
 /usr/bin/python3 "$here/volume_vs_cgal.py" "$build" $volumes --cgal "$build/bench-data/mouse128.nii.gz"
+echo
+echo "== smoothing and simplification"
+/usr/bin/python3 "$here/smooth_simplify_vs_vtk.py" "$build" "$build/bench-data/mouse128.nii.gz"
+[ -f "$data/mcxlab_colin27.nii.gz" ] &&
+  /usr/bin/python3 "$here/smooth_simplify_vs_vtk.py" "$build" "$data/mcxlab_colin27.nii.gz" --downsample 2
+exit 0

@@ -54,6 +54,9 @@ int main(int argc, char** argv) {
                        "(one surface per fraction, the fraction in its name)");
   mesh_cmd->add_option("--max-error", mesh.max_error,
                        "Stop simplifying before the surface moves further than this (mm)");
+  mesh_cmd->add_option("--max-distance", mesh.max_distance,
+                       "Keep every vertex of the extracted surface within this distance of the "
+                       "simplified one (mm; default half the smallest voxel spacing)");
   mesh_cmd->add_option("--min-angle", mesh.min_angle,
                        "Refuse collapses that make triangles with a smaller angle (degrees)")
       ->capture_default_str();

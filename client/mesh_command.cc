@@ -135,7 +135,13 @@ absl::Status Validate(const MeshCommandOptions& o) {
   if (!(o.lambda > 0 && o.lambda <= 1)) return absl::InvalidArgumentError("--lambda must be in (0, 1]");
   if (!(o.mu < 0 && o.mu > -1)) return absl::InvalidArgumentError("--mu must be in (-1, 0)");
   if (absl::Status s = ParseFractions(o.simplify).status(); !s.ok()) return s;
-  if (o.max_error < 0) return absl::InvalidArgumentError("--max-error must be a positive distance in mm");
+  if (!(o.max_error >= 0)) return absl::InvalidArgumentError("--max-error must be a positive distance in mm");
+  if (!(o.max_distance >= 0)) {
+    return absl::InvalidArgumentError("--max-distance must be a positive distance in mm");
+  }
+  if (!(o.min_angle >= 0 && o.min_angle < 60)) {
+    return absl::InvalidArgumentError("--min-angle must be in [0, 60) degrees");
+  }
   if ((!o.simplify.empty() || o.max_error > 0) && o.surface.empty() && o.region_surfaces.empty()) {
     return absl::InvalidArgumentError(
         "--simplify and --max-error apply to surfaces (volume meshes are not simplified): add "
@@ -194,8 +200,15 @@ void PrintSummary(const MeshSummary& s, const MeshCommandOptions& o) {
   }
   if (!o.surface.empty() && s.simplified.size() <= 1) std::printf("wrote    %s\n", o.surface.c_str());
   if (!o.region_surfaces.empty()) {
-    std::printf("wrote    %zu region surfaces in %s\n", s.surface.regions.size(),
-                o.region_surfaces.c_str());
+    if (s.simplified.size() <= 1) {
+      std::printf("wrote    %zu region surfaces in %s\n", s.surface.regions.size(),
+                  o.region_surfaces.c_str());
+    } else {
+      for (const SimplifiedSummary& l : s.simplified) {
+        std::printf("wrote    %zu region surfaces in %s\n", l.surface.regions.size(),
+                    WithFraction(o.region_surfaces, l.fraction).c_str());
+      }
+    }
   }
   if (!o.volume.empty()) {
     for (const std::string& f : VolumeFilesOfPath(o.volume)) std::printf("wrote    %s\n", f.c_str());
@@ -297,6 +310,7 @@ absl::Status Run(const MeshCommandOptions& o) {
     simplify.fractions = fractions;
     if (o.max_error > 0) simplify.max_error_mm = o.max_error;
     simplify.min_angle_deg = o.min_angle;
+    if (o.max_distance > 0) simplify.max_distance_mm = o.max_distance;
     absl::StatusOr<std::vector<SimplifyLevel>> made =
         SimplifyInterfaceMesh(result->surface, result->mesh_geometry, simplify, context,
                               summary.threads);

@@ -28,6 +28,7 @@ struct MeshCommandOptions {
   std::string simplify;           // kept fractions "0.5,0.2", or empty
   double max_error = 0.0;         // mm; 0: no bound
   double min_angle = 5.0;         // degrees
+  double max_distance = 0.0;      // mm; 0: half the smallest voxel spacing
   bool quiet = false;             // no summary on stdout
 };
 

@@ -146,10 +146,11 @@ class Simplifier {
   };
 
  public:
-  Simplifier(const InterfaceMesh& mesh, const VolumeGeometry& geometry, const SimplifyOptions& options)
+  Simplifier(const InterfaceMesh& mesh, const VolumeGeometry& geometry, const SimplifyOptions& options,
+             int threads)
       : in_(mesh),
         options_(options),
-        topology_(AnalyseTopology(mesh, geometry.dims)),
+        topology_(AnalyseTopology(mesh, geometry.dims, threads)),
         planes_(MakeBoxPlanes(geometry)),
         pos_(mesh.positions.begin(), mesh.positions.end()),
         tris_(mesh.triangles.begin(), mesh.triangles.end()),
@@ -570,7 +571,8 @@ class Simplifier {
   }
 
   // Whether every input vertex that the triangles around u and v carry is within
-  // max_distance_ of one of the triangles around v after the collapse; the carriers it finds
+  // max_distance_ of one of the triangles around v after the collapse, and v within
+  // max_distance_ of the input surface; the carriers it finds
   // go to `pending`, for Collapse. Each input vertex is carried by one triangle, initially one
   // of its own, and is checked again whenever that triangle changes: the bound holds at every
   // step for every input vertex.
@@ -611,7 +613,20 @@ class Simplifier {
         }
       }
     }
-    return true;
+    // And the other way: where the merged vertex goes lies within max_distance_ of the input
+    // surface, near the input vertices the region carries (when it moves at all).
+    if (p == pos_[v]) return true;
+    const VertexTriangles& input = topology_.triangles_around;
+    for (const auto& [o, t] : *pending) {
+      for (int32_t k = input.start[o]; k < input.start[o + 1]; ++k) {
+        const Triangle& tri = in_.triangles[input.triangles[k]];
+        if (PointTriangleDistance2(p, in_.positions[tri[0]], in_.positions[tri[1]],
+                                   in_.positions[tri[2]]) <= max_distance2_) {
+          return true;
+        }
+      }
+    }
+    return false;
   }
 
   // Hands the input vertices carried around u and v to the carriers StaysClose found.
@@ -928,7 +943,7 @@ absl::StatusOr<std::vector<SimplifyLevel>> SimplifyInterfaceMesh(const Interface
   if (!(options.max_error_mm > 0.0)) {
     return absl::InvalidArgumentError("the simplification error bound must be positive");
   }
-  Simplifier s(mesh, geometry, options);
+  Simplifier s(mesh, geometry, options, threads);
   return s.Run(context, threads);
 }
 

@@ -22,8 +22,9 @@ struct SimplifyOptions {
   // to the planes of the triangles it replaces, mm).
   double max_error_mm = std::numeric_limits<double>::infinity();
   // Refuse collapses after which a vertex of the input mesh would lie further than this from
-  // the simplified surface (mm; the distance to the triangles around the vertex it was merged
-  // into, an upper bound). Negative: half the smallest voxel spacing. Infinity: no bound.
+  // the simplified surface, or a vertex of the simplified mesh further from the input surface
+  // (mm; distances to nearby triangles, upper bounds of the true ones). Negative: half the
+  // smallest voxel spacing. Infinity: no bound.
   double max_distance_mm = -1.0;
   // Refuse collapses that leave a triangle with a smaller angle than this, unless the triangle
   // was already worse.

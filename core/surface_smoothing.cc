@@ -1,7 +1,6 @@
 #include "core/surface_smoothing.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <vector>
 
@@ -66,7 +65,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   if (options.iterations <= 0) return absl::OkStatus();
   const int threads = std::max(1, options.threads);
   const size_t ns = surface->num_vertices();
-  const SurfaceTopology topology = AnalyseTopology(*surface, geometry.dims);
+  const SurfaceTopology topology = AnalyseTopology(*surface, geometry.dims, threads);
   const BoxPlanes planes = MakeBoxPlanes(geometry);
 
   Vertices vx;
@@ -125,27 +124,37 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         n.erase(std::unique(n.begin(), n.end()), n.end());
       }
     }
-    for (size_t u = 0; u < nu; ++u) {
-      if (u < ns) {
-        switch (topology.role[u]) {
-          case VertexRole::kPatch:
-            vx.neighbours.insert(vx.neighbours.end(),
-                                 topology.neighbours.begin() + topology.neighbour_start[u],
-                                 topology.neighbours.begin() + topology.neighbour_start[u + 1]);
-            break;
-          case VertexRole::kCurve:
-            vx.neighbours.push_back(topology.curve_neighbours[u][0]);
-            vx.neighbours.push_back(topology.curve_neighbours[u][1]);
-            break;
-          case VertexRole::kCorner:
-            break;
-        }
-      } else {
-        const auto& n = volume_neighbours[u - ns];
-        vx.neighbours.insert(vx.neighbours.end(), n.begin(), n.end());
+    // Counts, then the lists in place (in parallel: each vertex writes its own range).
+    auto count = [&](size_t u) -> int32_t {
+      if (u >= ns) return static_cast<int32_t>(volume_neighbours[u - ns].size());
+      switch (topology.role[u]) {
+        case VertexRole::kPatch:
+          return topology.neighbour_start[u + 1] - topology.neighbour_start[u];
+        case VertexRole::kCurve:
+          return 2;
+        case VertexRole::kCorner:
+          return 0;
       }
-      vx.start[u + 1] = static_cast<int32_t>(vx.neighbours.size());
-    }
+      return 0;
+    };
+    for (size_t u = 0; u < nu; ++u) vx.start[u + 1] = vx.start[u] + count(u);
+    vx.neighbours.resize(vx.start[nu]);
+    ParallelFor(threads, (static_cast<int64_t>(nu) + 65535) / 65536, [&](int, int64_t b) {
+      for (size_t u = b * 65536; u < std::min<size_t>(nu, (b + 1) * 65536); ++u) {
+        int32_t* out = vx.neighbours.data() + vx.start[u];
+        if (u >= ns) {
+          const auto& n = volume_neighbours[u - ns];
+          std::copy(n.begin(), n.end(), out);
+        } else if (topology.role[u] == VertexRole::kPatch) {
+          std::copy(topology.neighbours.begin() + topology.neighbour_start[u],
+                    topology.neighbours.begin() + topology.neighbour_start[u + 1], out);
+        } else if (topology.role[u] == VertexRole::kCurve) {
+          out[0] = topology.curve_neighbours[u][0];
+          out[1] = topology.curve_neighbours[u][1];
+        }
+      }
+      return absl::OkStatus();
+    }).IgnoreError();
   }
 
   // What the steps must keep: each triangle's original orientation and a share of its area,
@@ -153,15 +162,18 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   const size_t nt = surface->num_triangles();
   std::vector<std::array<float, 3>> normal0(nt);
   std::vector<float> area0(nt);
-  for (size_t t = 0; t < nt; ++t) {
-    const Triangle& tri = surface->triangles[t];
-    const Vec3 n = Cross(Sub(vx.position[tri[1]], vx.position[tri[0]]),
-                         Sub(vx.position[tri[2]], vx.position[tri[0]]));
-    const double len = std::sqrt(Dot(n, n));
-    normal0[t] = {static_cast<float>(n[0] / len), static_cast<float>(n[1] / len),
-                  static_cast<float>(n[2] / len)};
-    area0[t] = static_cast<float>(len);
-  }
+  ParallelFor(threads, (static_cast<int64_t>(nt) + 65535) / 65536, [&](int, int64_t b) {
+    for (size_t t = b * 65536; t < std::min<size_t>(nt, (b + 1) * 65536); ++t) {
+      const Triangle& tri = surface->triangles[t];
+      const Vec3 n = Cross(Sub(vx.position[tri[1]], vx.position[tri[0]]),
+                           Sub(vx.position[tri[2]], vx.position[tri[0]]));
+      const double len = std::sqrt(Dot(n, n));
+      normal0[t] = {static_cast<float>(n[0] / len), static_cast<float>(n[1] / len),
+                    static_cast<float>(n[2] / len)};
+      area0[t] = static_cast<float>(len);
+    }
+    return absl::OkStatus();
+  }).IgnoreError();
   std::vector<float> volume0(cells.size());
   auto unified = [&](int32_t volume_vertex) { return vx.from_volume[volume_vertex]; };
   for (size_t c = 0; c < cells.size(); ++c) {
@@ -169,13 +181,62 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         MinTet6(cells[c].v, cells[c].n, [&](int32_t v) { return vx.position[unified(v)]; }));
   }
 
-  std::vector<Vec3> d(nu);
+  // Elements around each vertex (CSR), to check again only those whose corners moved back:
+  // triangle t, or cell nt + c. Without a volume, the topology's triangles around each vertex.
+  std::vector<int32_t> own_start, own_elements;
+  if (volume != nullptr) {
+    own_start.assign(nu + 1, 0);
+    auto each_element = [&](auto&& f) {
+      for (size_t t = 0; t < nt; ++t) {
+        for (int32_t v : surface->triangles[t]) f(v, static_cast<int32_t>(t));
+      }
+      for (size_t c = 0; c < cells.size(); ++c) {
+        for (int k = 0; k < cells[c].n; ++k) f(unified(cells[c].v[k]), static_cast<int32_t>(nt + c));
+      }
+    };
+    each_element([&](int32_t v, int32_t) { ++own_start[v + 1]; });
+    for (size_t v = 0; v < nu; ++v) own_start[v + 1] += own_start[v];
+    own_elements.resize(own_start[nu]);
+    std::vector<int32_t> fill(own_start.begin(), own_start.end() - 1);
+    each_element([&](int32_t v, int32_t e) { own_elements[fill[v]++] = e; });
+  }
+  const std::vector<int32_t>& element_start =
+      volume != nullptr ? own_start : topology.triangles_around.start;
+  const std::vector<int32_t>& elements =
+      volume != nullptr ? own_elements : topology.triangles_around.triangles;
+
+  std::vector<Vec3> d(nu), next(nu);  // a step's move, and where it takes the vertex
   std::vector<float> scale(nu);
-  std::vector<std::atomic<uint8_t>> offending(nu);
+  // Whether element e (a triangle, or cell e - nt) would be spoilt at the `next` positions.
+  auto spoilt = [&](int64_t e) {
+    if (e < static_cast<int64_t>(nt)) {
+      const Triangle& tri = surface->triangles[e];
+      const Vec3& p0 = next[tri[0]];
+      const Vec3 n = Cross(Sub(next[tri[1]], p0), Sub(next[tri[2]], p0));
+      const double along = n[0] * normal0[e][0] + n[1] * normal0[e][1] + n[2] * normal0[e][2];
+      return !(along > 0.05 * area0[e]);  // flipped, or shrunk to a sliver of its area
+    }
+    const Cell& cell = cells[e - nt];
+    return !(MinTet6(cell.v, cell.n, [&](int32_t v) { return next[unified(v)]; }) >
+             0.05 * volume0[e - nt]);
+  };
+  auto corners = [&](int64_t e, auto&& f) {
+    if (e < static_cast<int64_t>(nt)) {
+      for (int32_t v : surface->triangles[e]) f(v);
+    } else {
+      const Cell& cell = cells[e - nt];
+      for (int k = 0; k < cell.n; ++k) f(unified(cell.v[k]));
+    }
+  };
+  WorkerTeam team(threads);
   constexpr int64_t kBlock = 8192;
   const int64_t vblocks = (static_cast<int64_t>(nu) + kBlock - 1) / kBlock;
-  const int64_t tblocks = (static_cast<int64_t>(nt) + kBlock - 1) / kBlock;
-  const int64_t cblocks = (static_cast<int64_t>(cells.size()) + kBlock - 1) / kBlock;
+  const int64_t ne = static_cast<int64_t>(nt + cells.size());
+  const int64_t eblocks = (ne + kBlock - 1) / kBlock;
+  std::vector<std::vector<int32_t>> block_offenders(eblocks);
+  std::vector<int32_t> offenders, to_check;
+  std::vector<uint32_t> checked(ne, 0);  // == round stamp: queued in this round
+  uint32_t round_stamp = 0;
   std::vector<double> weights;
   for (int i = 0; i < options.iterations; ++i) {
     weights.push_back(options.lambda);
@@ -186,75 +247,68 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     MMT_RETURN_IF_ERROR(context.CheckContinue());
     const double w = weights[step];
     // The step's moves, from the current positions (all vertices at once).
-    ParallelFor(threads, vblocks, [&](int, int64_t b) {
+    team.Run(vblocks, [&](int, int64_t b) {
       for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
         const int32_t s = vx.start[u], e = vx.start[u + 1];
+        const Vec3& p = vx.position[u];
         scale[u] = 1.0f;
-        offending[u].store(0, std::memory_order_relaxed);
         if (s == e) {
           d[u] = {0, 0, 0};
+          next[u] = p;
           continue;
         }
         Vec3 mean = {0, 0, 0};
         for (int32_t k = s; k < e; ++k) {
           for (int a = 0; a < 3; ++a) mean[a] += vx.position[vx.neighbours[k]][a];
         }
-        const Vec3& p = vx.position[u];
-        const Vec3 m = {w * (mean[0] / (e - s) - p[0]), w * (mean[1] / (e - s) - p[1]),
-                        w * (mean[2] / (e - s) - p[2])};
-        d[u] = planes.Project(m, vx.box[u]);
+        const double inv = 1.0 / (e - s);
+        Vec3 m = {w * (mean[0] * inv - p[0]), w * (mean[1] * inv - p[1]), w * (mean[2] * inv - p[2])};
+        if (vx.box[u] != 0) m = planes.Project(m, vx.box[u]);
+        d[u] = m;
+        next[u] = Add(p, m);
       }
-      return absl::OkStatus();
-    }).IgnoreError();
-    // Scale back the moves of the vertices of elements the step would spoil, until none is.
-    auto moved = [&](int32_t u) {
-      const Vec3& p = vx.position[u];
-      const float s = scale[u];
-      return Vec3{p[0] + s * d[u][0], p[1] + s * d[u][1], p[2] + s * d[u][2]};
-    };
+    });
+    // Scale back the moves of the corners of elements the step would spoil, until none is:
+    // all elements in the first round, then those around a vertex that moved back.
+    team.Run(eblocks, [&](int, int64_t b) {
+      std::vector<int32_t>& out = block_offenders[b];
+      out.clear();
+      for (int64_t e = b * kBlock; e < std::min(ne, (b + 1) * kBlock); ++e) {
+        if (spoilt(e)) corners(e, [&](int32_t v) { out.push_back(v); });
+      }
+    });
+    offenders.clear();
+    for (const auto& part : block_offenders) offenders.insert(offenders.end(), part.begin(), part.end());
     for (int round = 0;; ++round) {
-      std::atomic<bool> any{false};
-      ParallelFor(threads, tblocks, [&](int, int64_t b) {
-        for (int64_t t = b * kBlock; t < std::min<int64_t>(nt, (b + 1) * kBlock); ++t) {
-          const Triangle& tri = surface->triangles[t];
-          const Vec3 p0 = moved(tri[0]);
-          const Vec3 n = Cross(Sub(moved(tri[1]), p0), Sub(moved(tri[2]), p0));
-          const double along = n[0] * normal0[t][0] + n[1] * normal0[t][1] + n[2] * normal0[t][2];
-          if (!(along > 0.05 * area0[t])) {  // flipped, or shrunk to a sliver of its area
-            for (int32_t v : tri) offending[v].store(1, std::memory_order_relaxed);
-            any.store(true, std::memory_order_relaxed);
-          }
-        }
-        return absl::OkStatus();
-      }).IgnoreError();
-      ParallelFor(threads, cblocks, [&](int, int64_t b) {
-        for (int64_t c = b * kBlock; c < std::min<int64_t>(cells.size(), (b + 1) * kBlock); ++c) {
-          const Cell& cell = cells[c];
-          if (!(MinTet6(cell.v, cell.n, [&](int32_t v) { return moved(unified(v)); }) >
-                0.05 * volume0[c])) {
-            for (int k = 0; k < cell.n; ++k) offending[unified(cell.v[k])].store(1, std::memory_order_relaxed);
-            any.store(true, std::memory_order_relaxed);
-          }
-        }
-        return absl::OkStatus();
-      }).IgnoreError();
-      if (!any.load()) break;
+      std::sort(offenders.begin(), offenders.end());
+      offenders.erase(std::unique(offenders.begin(), offenders.end()), offenders.end());
       // Halve for a few rounds, then give up on the vertex's move (the previous state is valid,
       // so this ends: every round with a spoilt element stops a vertex that still moves).
-      for (size_t u = 0; u < nu; ++u) {
-        if (offending[u].load(std::memory_order_relaxed) && scale[u] > 0) {
-          scale[u] = round < 4 ? scale[u] * 0.5f : 0.0f;
-          ++limited;
+      bool any = false;
+      for (int32_t u : offenders) {
+        if (scale[u] == 0) continue;
+        scale[u] = round < 4 ? scale[u] * 0.5f : 0.0f;
+        next[u] = Add(vx.position[u], Scale(d[u], scale[u]));
+        ++limited;
+        any = true;
+      }
+      if (!any) break;
+      ++round_stamp;
+      to_check.clear();
+      for (int32_t u : offenders) {
+        for (int32_t k = element_start[u]; k < element_start[u + 1]; ++k) {
+          const int32_t e = elements[k];
+          if (checked[e] == round_stamp) continue;
+          checked[e] = round_stamp;
+          to_check.push_back(e);
         }
-        offending[u].store(0, std::memory_order_relaxed);
+      }
+      offenders.clear();
+      for (int32_t e : to_check) {
+        if (spoilt(e)) corners(e, [&](int32_t v) { offenders.push_back(v); });
       }
     }
-    ParallelFor(threads, vblocks, [&](int, int64_t b) {
-      for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
-        vx.position[u] = moved(static_cast<int32_t>(u));
-      }
-      return absl::OkStatus();
-    }).IgnoreError();
+    vx.position.swap(next);  // next is rewritten whole by the next step
     context.ReportProgress("smooth", static_cast<double>(step + 1) / weights.size());
   }
   // Back into the meshes.

@@ -1,4 +1,5 @@
 #include "core/surface_topology.h"
+#include "core/thread_pool.h"
 #include "core/vec3.h"
 
 #include <algorithm>
@@ -49,54 +50,77 @@ uint8_t BoxMask(const GridPoint& g, const std::array<int64_t, 3>& dims) {
   return mask;
 }
 
-SurfaceTopology AnalyseTopology(const InterfaceMesh& mesh, const std::array<int64_t, 3>& dims) {
-  const size_t nv = mesh.num_vertices();
+SurfaceTopology AnalyseTopology(const InterfaceMesh& mesh, const std::array<int64_t, 3>& dims,
+                                int threads) {
+  const int64_t nv = static_cast<int64_t>(mesh.num_vertices());
   SurfaceTopology t;
   t.role.assign(nv, VertexRole::kPatch);
   t.box.resize(nv);
-  for (size_t v = 0; v < nv; ++v) t.box[v] = BoxMask(mesh.grid[v], dims);
   t.curve_neighbours.assign(nv, {-1, -1});
-
-  // Vertex -> triangles.
-  const VertexTriangles around = IncidentTriangles(mesh);
-  const std::vector<int32_t>& start = around.start;
-  const std::vector<int32_t>& incident = around.triangles;
+  t.triangles_around = IncidentTriangles(mesh);
+  const std::vector<int32_t>& start = t.triangles_around.start;
+  const std::vector<int32_t>& incident = t.triangles_around.triangles;
   // Per vertex: its edges (v, w) with the triangles using them; feature edges decide the role.
+  // In blocks of vertices, each with its own list of neighbours, joined in block order.
+  constexpr int64_t kBlock = 16384;
+  const int64_t blocks = (nv + kBlock - 1) / kBlock;
+  std::vector<std::vector<int32_t>> neighbours(blocks);
+  std::vector<int64_t> feature_edges(blocks, 0);
   t.neighbour_start.assign(nv + 1, 0);
-  struct End {
-    int32_t w;
-    int32_t triangle;
-  };
-  std::vector<End> ends;
-  std::vector<int32_t> features;
-  for (size_t v = 0; v < nv; ++v) {
-    ends.clear();
-    for (int32_t k = start[v]; k < start[v + 1]; ++k) {
-      const Triangle& tri = mesh.triangles[incident[k]];
-      for (int32_t w : tri) {
-        if (w != static_cast<int32_t>(v)) ends.push_back({w, incident[k]});
+  ParallelFor(threads, blocks, [&](int, int64_t b) {
+    struct End {
+      int32_t w;
+      int32_t triangle;
+    };
+    std::vector<End> ends;
+    std::vector<int32_t> features;
+    std::vector<int32_t>& out = neighbours[b];
+    for (int64_t v = b * kBlock; v < std::min(nv, (b + 1) * kBlock); ++v) {
+      t.box[v] = BoxMask(mesh.grid[v], dims);
+      ends.clear();
+      for (int32_t k = start[v]; k < start[v + 1]; ++k) {
+        const Triangle& tri = mesh.triangles[incident[k]];
+        for (int32_t w : tri) {
+          if (w != v) ends.push_back({w, incident[k]});
+        }
       }
+      // A dozen or so: insertion sort.
+      for (size_t i = 1; i < ends.size(); ++i) {
+        const End x = ends[i];
+        size_t j = i;
+        for (; j > 0 && (ends[j - 1].w > x.w || (ends[j - 1].w == x.w && ends[j - 1].triangle > x.triangle)); --j) {
+          ends[j] = ends[j - 1];
+        }
+        ends[j] = x;
+      }
+      features.clear();
+      int32_t count = 0;
+      for (size_t e = 0; e < ends.size();) {
+        size_t f = e;
+        while (f < ends.size() && ends[f].w == ends[e].w) ++f;
+        const bool patch =
+            f - e == 2 && mesh.labels[ends[e].triangle] == mesh.labels[ends[e + 1].triangle];
+        if (!patch) features.push_back(ends[e].w);
+        out.push_back(ends[e].w);
+        ++count;
+        e = f;
+      }
+      t.neighbour_start[v + 1] = count;
+      if (features.size() == 2) {
+        t.role[v] = VertexRole::kCurve;
+        t.curve_neighbours[v] = {features[0], features[1]};
+      } else if (!features.empty()) {
+        t.role[v] = VertexRole::kCorner;
+      }
+      for (int32_t w : features) feature_edges[b] += w > v;
     }
-    std::sort(ends.begin(), ends.end(), [](const End& a, const End& b) {
-      return a.w != b.w ? a.w < b.w : a.triangle < b.triangle;
-    });
-    features.clear();
-    for (size_t e = 0; e < ends.size();) {
-      size_t f = e;
-      while (f < ends.size() && ends[f].w == ends[e].w) ++f;
-      const bool patch = f - e == 2 && mesh.labels[ends[e].triangle] == mesh.labels[ends[e + 1].triangle];
-      if (!patch) features.push_back(ends[e].w);
-      t.neighbours.push_back(ends[e].w);
-      e = f;
-    }
-    t.neighbour_start[v + 1] = static_cast<int32_t>(t.neighbours.size());
-    if (features.size() == 2) {
-      t.role[v] = VertexRole::kCurve;
-      t.curve_neighbours[v] = {features[0], features[1]};
-    } else if (!features.empty()) {
-      t.role[v] = VertexRole::kCorner;
-    }
-    for (int32_t w : features) t.feature_edges += static_cast<size_t>(w) > v;
+    return absl::OkStatus();
+  }).IgnoreError();
+  for (int64_t v = 0; v < nv; ++v) t.neighbour_start[v + 1] += t.neighbour_start[v];
+  t.neighbours.reserve(t.neighbour_start[nv]);
+  for (int64_t b = 0; b < blocks; ++b) {
+    t.neighbours.insert(t.neighbours.end(), neighbours[b].begin(), neighbours[b].end());
+    t.feature_edges += feature_edges[b];
   }
   return t;
 }

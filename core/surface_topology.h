@@ -31,13 +31,15 @@ struct SurfaceTopology {
   std::vector<VertexRole> role;                      // per vertex
   std::vector<uint8_t> box;                          // per vertex: BoxMask of its grid point
   std::vector<std::array<int32_t, 2>> curve_neighbours;  // kCurve vertices: along the curve
-  // Distinct neighbours of each vertex (CSR).
+  // Distinct neighbours of each vertex (CSR), in increasing order.
   std::vector<int32_t> neighbour_start, neighbours;
+  VertexTriangles triangles_around;
   int64_t feature_edges = 0;
 };
 
-// `grid`: the geometry the mesh was extracted on (its grid points index it).
-SurfaceTopology AnalyseTopology(const InterfaceMesh& mesh, const std::array<int64_t, 3>& dims);
+// `dims`: of the grid the mesh was extracted on (its grid points index it).
+SurfaceTopology AnalyseTopology(const InterfaceMesh& mesh, const std::array<int64_t, 3>& dims,
+                                int threads = 1);
 
 }  // namespace mmt
 

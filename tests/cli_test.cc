@@ -248,5 +248,78 @@ TEST_F(Cli, ReportDescribesTheVolume) {
   EXPECT_TRUE(j["timings"].contains("volume_s"));
 }
 
+TEST_F(Cli, SmoothingAndSimplificationOptionsAreChecked) {
+  ASSERT_EQ(Mmt("phantom spheres " + P("s.nii.gz") + " --size 12").exit_code, 0);
+  const std::string base = "mesh " + P("s.nii.gz") + " --surface " + P("a.vtu") + " ";
+  ExpectOneLineError(base + "--smooth -1", "--smooth");
+  ExpectOneLineError(base + "--smooth 2 --smooth-method wiggle", "taubin or laplacian");
+  ExpectOneLineError(base + "--smooth 2 --lambda 0", "--lambda");
+  ExpectOneLineError(base + "--smooth 2 --lambda nan", "--lambda");
+  ExpectOneLineError(base + "--smooth 2 --mu 0.2", "--mu");
+  ExpectOneLineError(base + "--simplify 0", "--simplify");
+  ExpectOneLineError(base + "--simplify 1.5", "--simplify");
+  ExpectOneLineError(base + "--simplify 0.5,abc", "--simplify");
+  ExpectOneLineError(base + "--simplify 0.5,0.5", "repeats");
+  ExpectOneLineError(base + "--simplify 0.5 --max-error -1", "--max-error");
+  ExpectOneLineError(base + "--simplify 0.5 --max-distance -1", "--max-distance");
+  ExpectOneLineError(base + "--simplify 0.5 --min-angle 70", "--min-angle");
+  ExpectOneLineError(base + "--smooth-after 3", "--simplify");
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --volume " + P("v.vtu") + " --simplify 0.5",
+                     "apply to surfaces");
+  EXPECT_EQ(Files(), std::vector<std::string>{"s.nii.gz"});
+}
+
+TEST_F(Cli, LevelsOfDetailFromOneRun) {
+  ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 40").exit_code, 0);
+  ASSERT_EQ(Mmt("mesh " + P("m.nii.gz") + " -q --surface " + P("raw.vtu") + " --report " +
+                P("raw.json")).exit_code, 0);
+  const CommandResult r =
+      Mmt("mesh " + P("m.nii.gz") + " --surface " + P("s.vtu") + " --region-surfaces " +
+          P("regions") + " --smooth 3 --simplify 0.5,0.2 --smooth-after 2 --report " + P("r.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* f : {"s_0.5.vtu", "s_0.2.vtu", "regions_0.5/region_1.stl", "regions_0.2/region_8.stl"}) {
+    EXPECT_TRUE(fs::exists(P(f))) << f;
+  }
+  EXPECT_FALSE(fs::exists(P("s.vtu")));
+  const nlohmann::json raw = nlohmann::json::parse(testing::ReadFileBytes(P("raw.json")));
+  const nlohmann::json j = nlohmann::json::parse(testing::ReadFileBytes(P("r.json")));
+  const int64_t triangles = raw["surface"]["triangles"].get<int64_t>();
+  ASSERT_EQ(j["simplified"].size(), 2u);
+  for (const auto& level : j["simplified"]) {
+    const double f = level["fraction"].get<double>();
+    EXPECT_LE(level["triangles"].get<int64_t>(), std::llround(f * triangles) + 1);
+    EXPECT_GE(level["triangles"].get<int64_t>(), std::llround(0.9 * f * triangles));
+    EXPECT_EQ(level["file"].get<std::string>(), P(f == 0.5 ? "s_0.5.vtu" : "s_0.2.vtu"));
+    for (const auto& region : level["regions"]) {
+      EXPECT_EQ(region["open_edges"].get<int64_t>(), 0);
+      EXPECT_EQ(region["nonmanifold_edges"].get<int64_t>(), 0);
+    }
+  }
+  EXPECT_GT(j["timings"]["smooth_s"].get<double>(), 0.0);
+  EXPECT_GT(j["timings"]["simplify_s"].get<double>(), 0.0);
+  EXPECT_TRUE(j.contains("smoothing_limited_moves"));
+}
+
+TEST_F(Cli, SmoothedAndSimplifiedFilesAreIdenticalForAnyThreadCount) {
+  ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 36").exit_code, 0);
+  std::string first_surface, first_volume;
+  for (int threads : {1, 2, 7}) {
+    const CommandResult r = Mmt(absl::StrCat(
+        "mesh ", P("m.nii.gz"), " -q --threads ", threads, " --surface ", P("s.vtu"),
+        " --volume ", P("v.vtu"), " --smooth 4 --simplify 0.3 --smooth-after 2"));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const std::string surface = testing::ReadFileBytes(P("s.vtu"));
+    const std::string volume = testing::ReadFileBytes(P("v.vtu"));
+    ASSERT_GT(surface.size(), 1000u);
+    if (threads == 1) {
+      first_surface = surface;
+      first_volume = volume;
+    } else {
+      EXPECT_TRUE(surface == first_surface) << threads << " threads";
+      EXPECT_TRUE(volume == first_volume) << threads << " threads";
+    }
+  }
+}
+
 }  // namespace
 }  // namespace mmt
