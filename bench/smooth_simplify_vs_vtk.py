@@ -69,9 +69,9 @@ def main():
             raw_path = os.path.join(tmp, "raw.vtu")
             r = mmt(build, volume, raw_path, os.path.join(tmp, "raw.json"), extra)
             raw = read_surface(raw_path)
-            spacing = r["input"]["spacing"]
+            spacing = r["mesh_grid"]["spacing"]  # after downsampling
             print(f"\n{os.path.basename(volume)} {' '.join(extra)}: {raw.GetNumberOfCells()} "
-                  f"triangles, voxel {' x '.join(f'{s:g}' for s in spacing)} mm")
+                  f"triangles, meshed voxel {' x '.join(f'{s:g}' for s in spacing)} mm")
 
             sm = mmt(build, volume, os.path.join(tmp, "smooth.vtu"), os.path.join(tmp, "s.json"),
                      extra + ["--smooth", "10"])
