@@ -4,7 +4,7 @@
 set -eu
 cd "$(dirname "$0")/.."
 ./deploy/install-deps.sh
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DMMT_BUILD_TESTS=OFF -DMMT_BUILD_BENCH=OFF
 cmake --build build --parallel "$(nproc)" --target mmt
 mkdir -p build/demo
 ./build/client/mmt phantom mouse build/demo/mouse.nii.gz
