@@ -19,6 +19,8 @@ find_package(Threads REQUIRED)
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
 add_subdirectory(core)
+add_subdirectory(proto)
+add_subdirectory(server)
 add_subdirectory(client)
 if(MMT_BUILD_TESTS)
   enable_testing()

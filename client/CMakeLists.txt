@@ -5,8 +5,9 @@ add_library(mmt_client_commands
   mesh_command.cc
   phantom_command.cc
   progress_bar.cc
+  remote_mesh.cc
 )
-target_link_libraries(mmt_client_commands PUBLIC mmt_core mmt_io spdlog::spdlog)
+target_link_libraries(mmt_client_commands PUBLIC mmt_core mmt_io mmt_wire spdlog::spdlog)
 
 add_executable(mmt main.cc)
 target_link_libraries(mmt PRIVATE mmt_client_commands CLI11::CLI11)

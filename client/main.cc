@@ -64,6 +64,19 @@ int main(int argc, char** argv) {
                        "Smoothing iterations on each simplified surface")
       ->capture_default_str();
   mesh_cmd->add_flag("-q,--quiet", mesh.quiet, "No summary on stdout");
+  mesh_cmd->add_option("--server", mesh.server,
+                       "Mesh on an mmt-server at HOST:PORT (same options, same files)");
+  mesh_cmd->add_option("--deadline", mesh.deadline,
+                       "With --server: give up after this many seconds (0: never)")
+      ->capture_default_str();
+  mesh_cmd->add_option("--retries", mesh.retries,
+                       "With --server: retries when it is unavailable or full")
+      ->capture_default_str();
+  mesh_cmd->add_option("--codec", mesh.codec, "With --server: upload compression, none|deflate|zstd")
+      ->capture_default_str();
+  mesh_cmd->add_option("--chunk-kib", mesh.chunk_kib,
+                       "With --server: largest response message, KiB")
+      ->capture_default_str();
 
   mmt::PhantomCommandOptions phantom;
   CLI::App* phantom_cmd = app.add_subcommand("phantom", "Write a synthetic label volume");

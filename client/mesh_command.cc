@@ -16,6 +16,8 @@
 #include "core/io/report_json.h"
 #include "core/io/surface_writers.h"
 #include "core/io/volume_writers.h"
+#include "client/remote_mesh.h"
+#include "core/mesh_job.h"
 #include "core/surface_simplification.h"
 #include "core/surface_smoothing.h"
 #include "core/volume_statistics.h"
@@ -65,6 +67,14 @@ absl::StatusOr<std::vector<double>> ParseFractions(const std::string& text) {
     out.push_back(f);
   }
   return out;
+}
+
+absl::StatusOr<v1::Codec> ParseCodec(const std::string& name) {
+  if (name == "none") return v1::CODEC_NONE;
+  if (name == "deflate") return v1::CODEC_DEFLATE;
+  if (name == "zstd") return v1::CODEC_ZSTD;
+  return absl::InvalidArgumentError(
+      absl::StrFormat("--codec '%s' must be none, deflate or zstd", name));
 }
 
 // OUT with the fraction before its extension: mouse.vtu -> mouse_0.2.vtu, regions -> regions_0.2.
@@ -151,6 +161,16 @@ absl::Status Validate(const MeshCommandOptions& o) {
     return absl::InvalidArgumentError("--smooth-after smooths the simplified surface: add --simplify or --max-error");
   }
   if (o.downsample < 1) return absl::InvalidArgumentError("--downsample must be 1 or more");
+  if (absl::Status s = ParseCodec(o.codec).status(); !s.ok()) return s;
+  if (!o.server.empty() && o.server.find(':') == std::string::npos) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("--server '%s' must be HOST:PORT", o.server));
+  }
+  if (o.deadline < 0 || std::isnan(o.deadline)) {
+    return absl::InvalidArgumentError("--deadline must be a positive number of seconds");
+  }
+  if (o.retries < 0) return absl::InvalidArgumentError("--retries must be 0 or more");
+  if (o.chunk_kib < 64) return absl::InvalidArgumentError("--chunk-kib must be 64 or more");
   return ParseLabelList(o.exclude).status();
 }
 
@@ -232,6 +252,40 @@ class WrittenFiles {
   bool committed_ = false;
 };
 
+// What the flags ask for, in the core's terms (flags already validated).
+absl::StatusOr<MeshJobOptions> JobOptionsFromFlags(const MeshCommandOptions& o,
+                                                   const VolumeGeometry& input) {
+  MeshJobOptions job;
+  MeshOptions& m = job.mesh;
+  m.threads = o.threads;
+  m.downsample = o.downsample;
+  // Smoothing a volume mesh moves its interface vertices with the surface: make both.
+  m.surface = !o.surface.empty() || !o.region_surfaces.empty() || o.smooth > 0;
+  m.volume = !o.volume.empty();
+  m.pure_tets = o.pure_tets;
+  m.exclude = *ParseLabelList(o.exclude);
+  if (!o.crop.empty()) {
+    absl::StatusOr<CropBox> box = ParseCropBox(o.crop, input.dims);
+    if (!box.ok()) return box.status();
+    m.crop = *box;
+  }
+  job.smoothing.method = o.smooth_method == "laplacian" ? SmoothingMethod::kLaplacian : SmoothingMethod::kTaubin;
+  job.smoothing.lambda = o.lambda;
+  job.smoothing.mu = o.mu;
+  job.smoothing.iterations = o.smooth;
+  const std::vector<double> fractions = *ParseFractions(o.simplify);
+  if (!fractions.empty() || o.max_error > 0) {
+    SimplifyOptions simplify;
+    simplify.fractions = fractions;
+    if (o.max_error > 0) simplify.max_error_mm = o.max_error;
+    simplify.min_angle_deg = o.min_angle;
+    if (o.max_distance > 0) simplify.max_distance_mm = o.max_distance;
+    job.simplify = simplify;
+  }
+  job.smooth_after = o.smooth_after;
+  return job;
+}
+
 absl::Status Run(const MeshCommandOptions& o) {
   const Clock::time_point start = Clock::now();
   if (absl::Status s = Validate(o); !s.ok()) return s;
@@ -250,93 +304,71 @@ absl::Status Run(const MeshCommandOptions& o) {
       CountLabels(volume->bytes().data(), volume->type(), volume->geometry().voxel_count());
   const Clock::time_point read_done = Clock::now();
 
-  MeshOptions mesh_options;
-  mesh_options.threads = o.threads;
-  mesh_options.downsample = o.downsample;
-  // Smoothing a volume mesh moves its interface vertices with the surface: make both.
-  mesh_options.surface = !o.surface.empty() || !o.region_surfaces.empty() || o.smooth > 0;
-  mesh_options.volume = !o.volume.empty();
-  mesh_options.pure_tets = o.pure_tets;
-  mesh_options.exclude = *ParseLabelList(o.exclude);
-  summary.has_surface = mesh_options.surface;
-  summary.has_volume = mesh_options.volume;
+  absl::StatusOr<MeshJobOptions> job = JobOptionsFromFlags(o, volume->geometry());
+  if (!job.ok()) return job.status();
+  summary.has_surface = !o.surface.empty() || !o.region_surfaces.empty();
+  summary.has_volume = job->mesh.volume;
   summary.pure_tets = o.pure_tets;
-  summary.excluded = mesh_options.exclude;
-  if (!o.crop.empty()) {
-    absl::StatusOr<CropBox> box = ParseCropBox(o.crop, volume->geometry().dims);
-    if (!box.ok()) return box.status();
-    mesh_options.crop = *box;
-    summary.crop = *box;
-  }
-  ExecutionContext context;
-  context.set_progress_callback(
-      [&progress](std::string_view phase, double f) { progress.Update(phase, f); });
-  absl::StatusOr<MeshResult> result = MeshVolume(*volume, mesh_options, context);
-  if (!result.ok()) return result.status();
-  summary.mesh_geometry = result->mesh_geometry;
-  const Clock::time_point extract_done = Clock::now();
-  double smooth_s = 0, simplify_s = 0;
-  SmoothingOptions smoothing;
-  smoothing.method = o.smooth_method == "laplacian" ? SmoothingMethod::kLaplacian : SmoothingMethod::kTaubin;
-  smoothing.lambda = o.lambda;
-  smoothing.mu = o.mu;
-  smoothing.threads = summary.threads;
-  if (o.smooth > 0) {
-    smoothing.iterations = o.smooth;
-    SmoothingReport smoothed;
-    if (absl::Status s = SmoothMeshes(result->mesh_geometry, smoothing, context, &result->surface,
-                                      o.volume.empty() ? nullptr : &result->volume, &smoothed);
-        !s.ok()) {
-      return s;
+  summary.excluded = job->mesh.exclude;
+  summary.crop = job->mesh.crop;
+  absl::StatusOr<MeshResult> result;
+  absl::StatusOr<RefinedMeshes> refined;
+  std::optional<SurfaceStatistics> remote_surface;  // the extracted surface, when not sent
+  Clock::time_point extract_done;
+  if (o.server.empty()) {
+    ExecutionContext context;
+    context.set_progress_callback(
+        [&progress](std::string_view phase, double f) { progress.Update(phase, f); });
+    result = MeshVolume(*volume, job->mesh, context);
+    if (!result.ok()) return result.status();
+    extract_done = Clock::now();
+    refined = RefineMeshes(*job, context, &*result);
+    if (!refined.ok()) return refined.status();
+  } else {
+    RemoteOptions remote;
+    remote.server = o.server;
+    remote.deadline_s = o.deadline;
+    remote.retries = o.retries;
+    remote.codec = *ParseCodec(o.codec);
+    remote.chunk_bytes = static_cast<uint32_t>(o.chunk_kib) << 10;
+    absl::StatusOr<RemoteMeshes> meshes = MeshRemotely(
+        *volume, *job, remote, [&progress](std::string_view phase, double f) { progress.Update(phase, f); },
+        [&progress](const std::string& line) {
+          progress.Clear();
+          spdlog::warn("{}", line);
+        });
+    if (!meshes.ok()) return meshes.status();
+    extract_done = Clock::now();
+    if (job->simplify.has_value() && summary.has_surface) {
+      absl::StatusOr<SurfaceStatistics> s = SurfaceStatisticsFromJson(meshes->server_report);
+      if (!s.ok()) return s.status();
+      remote_surface = *s;
     }
-    summary.smoothing_limited_moves = smoothed.limited_moves;
+    result = std::move(meshes->result);
+    refined = std::move(meshes->refined);
+    summary.server_timings = meshes->server_timings;
   }
+  summary.mesh_geometry = result->mesh_geometry;
+  summary.smoothing_limited_moves = refined->smoothing_limited_moves;
+  const double smooth_s = refined->smooth_s, simplify_s = refined->simplify_s;
   const Clock::time_point smooth_done = Clock::now();
-  smooth_s = Seconds(extract_done, smooth_done);
 
   progress.Update("measuring", -1);
-  summary.has_surface = !o.surface.empty() || !o.region_surfaces.empty();
-  if (summary.has_surface) summary.surface = ComputeSurfaceStatistics(result->surface, summary.threads);
+  if (summary.has_surface) {
+    summary.surface = remote_surface.has_value() ? *remote_surface
+                                                 : ComputeSurfaceStatistics(result->surface, summary.threads);
+  }
   const Clock::time_point stats_done = Clock::now();
   if (summary.has_volume) summary.volume = ComputeVolumeStatistics(result->volume, summary.threads);
   const Clock::time_point volume_done = Clock::now();
-
-  // Simplified levels of the surface, all from this one extraction.
-  const std::vector<double> fractions = *ParseFractions(o.simplify);
-  std::vector<SimplifyLevel> levels;
-  if (!fractions.empty() || o.max_error > 0) {
-    const Clock::time_point t0 = Clock::now();
-    SimplifyOptions simplify;
-    simplify.fractions = fractions;
-    if (o.max_error > 0) simplify.max_error_mm = o.max_error;
-    simplify.min_angle_deg = o.min_angle;
-    if (o.max_distance > 0) simplify.max_distance_mm = o.max_distance;
-    absl::StatusOr<std::vector<SimplifyLevel>> made =
-        SimplifyInterfaceMesh(result->surface, result->mesh_geometry, simplify, context,
-                              summary.threads);
-    if (!made.ok()) return made.status();
-    levels = std::move(made).value();
-    const Clock::time_point t1 = Clock::now();
-    simplify_s = Seconds(t0, t1);
-    if (o.smooth_after > 0) {
-      smoothing.iterations = o.smooth_after;
-      for (SimplifyLevel& level : levels) {
-        if (absl::Status s = SmoothMeshes(result->mesh_geometry, smoothing, context, &level.mesh,
-                                          nullptr, nullptr);
-            !s.ok()) {
-          return s;
-        }
-      }
-      smooth_s += Seconds(t1, Clock::now());
-    }
-    for (const SimplifyLevel& level : levels) {
-      SimplifiedSummary s;
-      s.fraction = level.fraction;
-      s.max_error_mm = level.max_error_mm;
-      s.surface = ComputeSurfaceStatistics(level.mesh, summary.threads);
-      s.surface_path = o.surface.empty() || levels.size() == 1 ? o.surface : WithFraction(o.surface, level.fraction);
-      summary.simplified.push_back(s);
-    }
+  const std::vector<SimplifyLevel>& levels = refined->levels;
+  for (const SimplifyLevel& level : levels) {
+    SimplifiedSummary s;
+    s.fraction = level.fraction;
+    s.max_error_mm = level.max_error_mm;
+    s.surface = ComputeSurfaceStatistics(level.mesh, summary.threads);
+    s.surface_path = o.surface.empty() || levels.size() == 1 ? o.surface : WithFraction(o.surface, level.fraction);
+    summary.simplified.push_back(s);
   }
   const Clock::time_point simplified_done = Clock::now();
 
@@ -375,8 +407,10 @@ absl::Status Run(const MeshCommandOptions& o) {
   const Clock::time_point write_done = Clock::now();
   progress.Clear();
 
+  // Remote: the whole call (upload, meshing, download) as remote_s; the server's own phases
+  // under server_timings.
   summary.timings = {{"read_s", Seconds(start, read_done)},
-                     {"extract_s", Seconds(read_done, extract_done)},
+                     {o.server.empty() ? "extract_s" : "remote_s", Seconds(read_done, extract_done)},
                      {"smooth_s", smooth_s},
                      {"statistics_s", Seconds(smooth_done, stats_done)}};
   if (summary.has_volume) summary.timings.push_back({"volume_s", Seconds(stats_done, volume_done)});

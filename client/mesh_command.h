@@ -30,6 +30,12 @@ struct MeshCommandOptions {
   double min_angle = 5.0;         // degrees
   double max_distance = 0.0;      // mm; 0: half the smallest voxel spacing
   bool quiet = false;             // no summary on stdout
+  // Remote meshing on an mmt-server (empty: in this process).
+  std::string server;             // host:port
+  double deadline = 0;            // seconds for the whole run; 0: none
+  int retries = 4;                // on UNAVAILABLE, or RESOURCE_EXHAUSTED from a full server
+  std::string codec = "zstd";     // of the uploaded slices: none, deflate, zstd
+  int chunk_kib = 1024;           // largest response message, KiB
 };
 
 // Runs the command; returns the process exit code (0 success, 1 failure with a one-line error

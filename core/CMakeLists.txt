@@ -4,6 +4,7 @@ add_library(mmt_core
   cube_table.cc
   mesh_distance.cc
   mesh_extraction.cc
+  mesh_job.cc
   interface_mesh.cc
   label_volume.cc
   mesh_pipeline.cc

@@ -116,7 +116,13 @@ absl::Status ValidateGeometry(const VolumeGeometry& g) {
           absl::StrFormat("origin along %c is %g: it must be finite", kAxis[a], g.origin[a]));
     }
   }
-  // dims <= 2^24 each, so the product fits in int64 without overflow.
+  // dims <= 2^24 each: the product of two fits in int64; bound the third against it.
+  constexpr int64_t kMaxVoxels = int64_t{1} << 48;
+  if (g.dims[0] * g.dims[1] > kMaxVoxels / g.dims[2]) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "volume of %dx%dx%d voxels is too large: at most 2^48 voxels", g.dims[0], g.dims[1],
+        g.dims[2]));
+  }
   for (double d : g.direction) {
     if (!std::isfinite(d)) {
       return absl::InvalidArgumentError("direction matrix holds a non-finite entry");

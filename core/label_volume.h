@@ -53,7 +53,7 @@ struct VolumeGeometry {
   friend bool operator==(const VolumeGeometry&, const VolumeGeometry&) = default;
 };
 
-// OK when the geometry can be meshed: every dim in [2, kMaxDim], voxel count without overflow,
+// OK when the geometry can be meshed: every dim in [2, kMaxDim], at most 2^48 voxels,
 // finite positive spacing, finite origin, a non-singular finite direction matrix.
 absl::Status ValidateGeometry(const VolumeGeometry& geometry);
 

@@ -12,6 +12,19 @@
 
 namespace mmt {
 
+absl::StatusOr<VolumeGeometry> MeshedGeometry(const VolumeGeometry& input, const MeshOptions& options) {
+  MMT_RETURN_IF_ERROR(ValidateGeometry(input));
+  VolumeGeometry g = input;
+  if (options.crop.has_value()) {
+    MMT_ASSIGN_OR_RETURN(g, CroppedGeometry(input, *options.crop));
+    MMT_RETURN_IF_ERROR(ValidateGeometry(g));
+  }
+  if (options.downsample != 1) {
+    MMT_ASSIGN_OR_RETURN(g, DownsampledGeometry(g, options.downsample));
+  }
+  return g;
+}
+
 absl::StatusOr<std::unique_ptr<MeshPipeline>> MeshPipeline::Create(
     const VolumeGeometry& input, LabelType type, const MeshOptions& options, MeshSink* sink,
     const ExecutionContext* context) {

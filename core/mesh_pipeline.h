@@ -28,6 +28,9 @@ struct MeshOptions {
   std::vector<int32_t> exclude = {0};  // labels left out of the volume mesh
 };
 
+// The grid that is meshed: `input` cropped and downsampled as `options` ask.
+absl::StatusOr<VolumeGeometry> MeshedGeometry(const VolumeGeometry& input, const MeshOptions& options);
+
 // The sweep's options for `options`.
 ExtractOptions ExtractOptionsFor(const MeshOptions& options);
 

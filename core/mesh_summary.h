@@ -33,6 +33,9 @@ struct MeshSummary {
   int downsample = 1;
   int threads = 1;
   bool has_surface = true;
+  // False when only counts are known (a server streaming meshes it never holds whole): the
+  // per-region measures, interfaces and element quality are then unknown (null in JSON).
+  bool measured = true;
   SurfaceStatistics surface;
   bool has_volume = false;
   bool pure_tets = false;
@@ -42,6 +45,8 @@ struct MeshSummary {
   std::vector<SimplifiedSummary> simplified;
   // Seconds per phase, in the order they ran ("read_s", "extract_s", ...); "total_s" last.
   std::vector<std::pair<std::string, double>> timings;
+  // When a server did the meshing: its phases, as it reported them.
+  std::vector<std::pair<std::string, double>> server_timings;
 };
 
 }  // namespace mmt

@@ -1,18 +1,24 @@
+# mmt_report: the JSON report and atomic file output (no image library, for the server too).
 # mmt_io: image files (through ITK) and mesh files. No gRPC.
 find_package(nlohmann_json REQUIRED)
 find_package(ITK REQUIRED COMPONENTS ITKIOImageBase ITKIONIFTI ITKIONRRD ITKIOMeta)
 
-add_library(mmt_io
+add_library(mmt_report
   atomic_file.cc
-  gmsh_writer.cc
-  image_io.cc
   output_file.cc
   report_json.cc
+)
+target_link_libraries(mmt_report PUBLIC mmt_core PRIVATE nlohmann_json::nlohmann_json)
+
+add_library(mmt_io
+  gmsh_writer.cc
+  image_io.cc
   spacing_guard.cc
   surface_writers.cc
   volume_writers.cc
   vtk_writer.cc
 )
 find_package(ZLIB REQUIRED)
-target_link_libraries(mmt_io PUBLIC mmt_core PRIVATE ${ITK_LIBRARIES} nlohmann_json::nlohmann_json ZLIB::ZLIB)
+target_link_libraries(mmt_io PUBLIC mmt_core mmt_report
+                      PRIVATE ${ITK_LIBRARIES} nlohmann_json::nlohmann_json ZLIB::ZLIB)
 target_include_directories(mmt_io SYSTEM PRIVATE ${ITK_INCLUDE_DIRS})

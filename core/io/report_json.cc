@@ -51,11 +51,11 @@ std::string SummaryToJson(const MeshSummary& s) {
     grid["crop"] = nullptr;
   }
 
-  const Json regions = RegionsJson(s.surface.regions);
+  const Json unknown = nullptr;
   Json surface = {{"vertices", s.surface.vertices},
                   {"triangles", s.surface.triangles},
-                  {"interfaces", s.surface.interfaces},
-                  {"regions", regions}};
+                  {"interfaces", s.measured ? Json(s.surface.interfaces) : unknown},
+                  {"regions", s.measured ? RegionsJson(s.surface.regions) : unknown}};
   Json volume = nullptr;
   if (s.has_volume) {
     const VolumeStatistics& v = s.volume;
@@ -71,10 +71,10 @@ std::string SummaryToJson(const MeshSummary& s) {
               {"elements", v.tets + v.pyramids + v.prisms},
               {"elements_by_type", {{"tetrahedra", v.tets}, {"pyramids", v.pyramids}, {"prisms", v.prisms}}},
               {"boundary_faces", {{"triangles", v.face_triangles}, {"quads", v.face_quads}}},
-              {"regions", vregions},
-              {"min_dihedral_deg", v.min_dihedral_deg},
-              {"max_dihedral_deg", v.max_dihedral_deg},
-              {"worst_element", v.worst_index < 0 ? Json(nullptr)
+              {"regions", s.measured ? vregions : unknown},
+              {"min_dihedral_deg", s.measured ? Json(v.min_dihedral_deg) : unknown},
+              {"max_dihedral_deg", s.measured ? Json(v.max_dihedral_deg) : unknown},
+              {"worst_element", !s.measured || v.worst_index < 0 ? Json(nullptr)
                                                   : Json{{"type", kind},
                                                          {"region", v.worst_region},
                                                          {"location", v.worst_centroid},
@@ -102,7 +102,39 @@ std::string SummaryToJson(const MeshSummary& s) {
               {"simplified", simplified},
               {"volume", volume},
               {"timings", timings}};
+  if (!s.server_timings.empty()) {
+    Json server = Json::object();
+    for (const auto& [name, seconds] : s.server_timings) server[name] = seconds;
+    out["server_timings"] = server;
+  }
   return out.dump(2) + "\n";
+}
+
+absl::StatusOr<SurfaceStatistics> SurfaceStatisticsFromJson(const std::string& report) {
+  const Json j = Json::parse(report, nullptr, false);
+  if (j.is_discarded() || !j.contains("surface") || !j["surface"].is_object()) {
+    return absl::DataLossError("the report holds no surface");
+  }
+  const Json& s = j["surface"];
+  SurfaceStatistics out;
+  if (!s.value("vertices", Json()).is_number() || !s.value("regions", Json()).is_array()) {
+    return absl::DataLossError("the report's surface has no measures");
+  }
+  out.vertices = s["vertices"].get<int64_t>();
+  out.triangles = s["triangles"].get<int64_t>();
+  out.interfaces = s["interfaces"].get<int64_t>();
+  for (const Json& r : s["regions"]) {
+    RegionStatistics region;
+    region.label = r["label"].get<int32_t>();
+    region.triangles = r["triangles"].get<int64_t>();
+    region.area_mm2 = r["area_mm2"].get<double>();
+    region.volume_mm3 = r["volume_mm3"].get<double>();
+    region.open_edges = r["open_edges"].get<int64_t>();
+    region.nonmanifold_edges = r["nonmanifold_edges"].get<int64_t>();
+    region.nonmanifold_vertices = r["nonmanifold_vertices"].get<int64_t>();
+    out.regions.push_back(region);
+  }
+  return out;
 }
 
 absl::Status WriteSummaryJson(const std::string& path, const MeshSummary& summary) {

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
 #include "core/mesh_summary.h"
 
 namespace mmt {
@@ -14,6 +15,10 @@ namespace mmt {
 // triangles, interfaces, regions [{label, triangles, area_mm2, volume_mm3, open_edges,
 // nonmanifold_edges, nonmanifold_vertices}]}, timings {read_s, extract_s, write_s, total_s, ...}.
 std::string SummaryToJson(const MeshSummary& summary);
+
+// The "surface" section of such a report, back (for a client that did not receive the
+// extracted surface itself); DataLoss when it is missing or unmeasured.
+absl::StatusOr<SurfaceStatistics> SurfaceStatisticsFromJson(const std::string& report);
 
 absl::Status WriteSummaryJson(const std::string& path, const MeshSummary& summary);
 

@@ -1,0 +1,191 @@
+#include "client/remote_mesh.h"
+
+#include <grpcpp/grpcpp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "mmt/v1/mesh_service.grpc.pb.h"
+#include "proto/mesh_messages.h"
+#include "proto/slab_codec.h"
+#include "proto/status_conversion.h"
+
+namespace mmt {
+namespace {
+
+using Clock = std::chrono::system_clock;
+
+struct Attempt {
+  absl::Status status;
+  bool retryable = false;
+  double retry_after_s = 0;
+  RemoteMeshes meshes;
+};
+
+// One call: upload while a second thread reads.
+Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const VolumeRequest& request,
+             const RemoteOptions& o, std::optional<Clock::time_point> deadline,
+             const std::function<void(std::string_view, double)>& progress) {
+  Attempt a;
+  grpc::ClientContext context;
+  if (deadline.has_value()) context.set_deadline(*deadline);
+  std::unique_ptr<grpc::ClientReaderWriter<v1::MeshRequest, v1::MeshResponse>> stream =
+      stub->Mesh(&context);
+
+  MeshAssembler assembler;
+  v1::Summary summary;
+  bool have_summary = false;
+  absl::Status read_error;
+  std::thread reader([&] {
+    v1::MeshResponse r;
+    while (stream->Read(&r)) {
+      if (r.has_progress()) {
+        if (progress) progress(r.progress().phase(), r.progress().fraction());
+      } else if (r.has_summary()) {
+        summary = std::move(*r.mutable_summary());
+        have_summary = true;
+      } else if (absl::Status s = assembler.Add(r); !s.ok()) {
+        read_error = s;
+        context.TryCancel();
+        return;
+      }
+    }
+  });
+
+  // Header, then slabs of whole slices, about slab_bytes each.
+  v1::MeshRequest header;
+  *header.mutable_header() = MakeVolumeHeader(request);
+  bool writing = stream->Write(header);
+  const VolumeGeometry& g = volume.geometry();
+  const size_t slice_bytes = static_cast<size_t>(g.dims[0] * g.dims[1]) * LabelTypeSize(volume.type());
+  const int64_t per_slab = std::max<int64_t>(1, static_cast<int64_t>(o.slab_bytes / slice_bytes));
+  const std::string_view bytes(reinterpret_cast<const char*>(volume.bytes().data()), volume.bytes().size());
+  for (int64_t k = 0; writing && k < g.dims[2]; k += per_slab) {
+    const int64_t n = std::min(per_slab, g.dims[2] - k);
+    absl::StatusOr<std::string> data = CompressSlab(request.codec, bytes.substr(k * slice_bytes, n * slice_bytes));
+    if (!data.ok()) {
+      a.status = data.status();
+      context.TryCancel();
+      writing = false;
+      break;
+    }
+    v1::MeshRequest m;
+    v1::Slab* slab = m.mutable_slab();
+    slab->set_first_slice(k);
+    slab->set_slice_count(static_cast<int32_t>(n));
+    slab->set_data(*std::move(data));
+    writing = stream->Write(m);  // false: the server has ended the call (its status says why)
+    if (progress) progress("upload", static_cast<double>(k + n) / static_cast<double>(g.dims[2]));
+  }
+  if (writing) stream->WritesDone();
+  reader.join();
+  const grpc::Status status = stream->Finish();
+  if (!a.status.ok()) return a;
+  if (!read_error.ok()) {
+    a.status = read_error;
+    return a;
+  }
+  if (!status.ok()) {
+    a.status = FromGrpcStatus(status);
+    a.retryable = status.error_code() == grpc::StatusCode::UNAVAILABLE;
+    const auto& trailers = context.GetServerTrailingMetadata();
+    const auto hint = trailers.find(kRetryAfterMetadata);
+    if (status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED && hint != trailers.end()) {
+      a.retryable = true;
+      a.retry_after_s = std::atof(std::string(hint->second.data(), hint->second.size()).c_str()) / 1000.0;
+    }
+    return a;
+  }
+  if (!have_summary) {
+    a.status = absl::DataLossError("the server ended the call without a summary");
+    return a;
+  }
+  // The meshes as a local run holds them.
+  auto& surfaces = assembler.surfaces();
+  RemoteMeshes& m = a.meshes;
+  if (request.job.simplify.has_value()) {
+    const std::vector<double>& fractions = request.job.simplify->fractions;
+    for (int i = 0; i < summary.levels_size(); ++i) {
+      SimplifyLevel level;
+      level.fraction = summary.levels(i).fraction();
+      level.max_error_mm = summary.levels(i).max_collapse_error_mm();
+      level.mesh = std::move(surfaces[i + 1]);
+      m.refined.levels.push_back(std::move(level));
+    }
+    if (m.refined.levels.size() != std::max<size_t>(1, fractions.size())) {
+      a.status = absl::DataLossError(absl::StrFormat(
+          "the server sent %d surface levels, %d were asked for", m.refined.levels.size(),
+          std::max<size_t>(1, fractions.size())));
+      return a;
+    }
+  } else if (request.job.mesh.surface) {
+    m.result.surface = std::move(surfaces[0]);
+  }
+  m.result.volume = std::move(assembler.volume());
+  m.refined.smoothing_limited_moves = summary.smoothing_limited_moves();
+  for (const v1::Timing& t : summary.timings()) {
+    m.server_timings.push_back({t.name(), t.seconds()});
+    if (t.name() == "smooth_s") m.refined.smooth_s = t.seconds();
+    if (t.name() == "simplify_s") m.refined.simplify_s = t.seconds();
+  }
+  m.server_report = summary.report_json();
+  return a;
+}
+
+}  // namespace
+
+absl::StatusOr<RemoteMeshes> MeshRemotely(const LabelVolume& volume, const MeshJobOptions& job,
+                                          const RemoteOptions& o,
+                                          const std::function<void(std::string_view, double)>& progress,
+                                          const std::function<void(const std::string&)>& note) {
+  VolumeRequest request;
+  request.geometry = volume.geometry();
+  request.type = volume.type();
+  request.codec = o.codec;
+  request.job = job;
+  request.max_chunk_bytes = o.chunk_bytes;
+  absl::StatusOr<VolumeGeometry> meshed = MeshedGeometry(volume.geometry(), job.mesh);
+  if (!meshed.ok()) return meshed.status();
+
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(64 << 20);
+  args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 30000);
+  args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10000);
+  std::shared_ptr<grpc::Channel> channel =
+      grpc::CreateCustomChannel(o.server, grpc::InsecureChannelCredentials(), args);
+  std::unique_ptr<v1::MeshService::Stub> stub = v1::MeshService::NewStub(channel);
+  std::optional<Clock::time_point> deadline;
+  if (o.deadline_s > 0) {
+    deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.deadline_s));
+  }
+  for (int attempt = 0;; ++attempt) {
+    Attempt a = Call(stub.get(), volume, request, o, deadline, progress);
+    if (a.status.ok()) {
+      a.meshes.result.mesh_geometry = *meshed;
+      a.meshes.attempts = attempt + 1;
+      return std::move(a.meshes);
+    }
+    const bool time_left = !deadline.has_value() || Clock::now() < *deadline;
+    if (!a.retryable || attempt >= o.retries || !time_left) {
+      return absl::Status(a.status.code(), absl::StrCat("server ", o.server, ": ",
+                                                        absl::StatusCodeToString(a.status.code()),
+                                                        ": ", a.status.message()));
+    }
+    // Exponential backoff from 0.25 s, at most 10 s, no sooner than the server suggests.
+    double wait = std::max(a.retry_after_s, std::min(10.0, 0.25 * std::pow(2.0, attempt)));
+    if (deadline.has_value()) {
+      wait = std::min(wait, std::chrono::duration<double>(*deadline - Clock::now()).count());
+    }
+    if (note) {
+      note(absl::StrFormat("server %s: %s (%s); retrying in %.2f s", o.server,
+                           absl::StatusCodeToString(a.status.code()), a.status.message(), wait));
+    }
+    std::this_thread::sleep_for(std::chrono::duration<double>(std::max(0.0, wait)));
+  }
+}
+
+}  // namespace mmt

@@ -1,0 +1,47 @@
+// Meshing on an mmt-server: the volume goes up in compressed slabs, the meshes come back and
+// are rebuilt exactly as a local run makes them.
+#ifndef MMT_CLIENT_REMOTE_MESH_H_
+#define MMT_CLIENT_REMOTE_MESH_H_
+
+#include <functional>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/label_volume.h"
+#include "core/mesh_job.h"
+#include "core/mesh_pipeline.h"
+#include "mmt/v1/mesh_service.pb.h"
+#include "proto/request_messages.h"
+
+namespace mmt {
+
+struct RemoteOptions {
+  std::string server;        // host:port
+  double deadline_s = 0;     // for the whole run, retries included; 0: none
+  int retries = 4;           // after UNAVAILABLE, or RESOURCE_EXHAUSTED from a full server
+  v1::Codec codec = v1::CODEC_ZSTD;
+  uint32_t chunk_bytes = kDefaultChunkBytes;   // largest response message wanted
+  size_t slab_bytes = 4 << 20;                 // uncompressed labels per request message, about
+};
+
+struct RemoteMeshes {
+  MeshResult result;        // the extracted (and smoothed) surface, the volume
+  RefinedMeshes refined;    // simplified levels, moves limited, the server's timings
+  std::vector<std::pair<std::string, double>> server_timings;
+  std::string server_report;  // the server's JSON report
+  int attempts = 1;
+};
+
+// `progress(phase, fraction)` gets the server's progress (and "upload"); `note` a line per
+// retry. Errors: the server's status, with "server HOST: " in front.
+absl::StatusOr<RemoteMeshes> MeshRemotely(const LabelVolume& volume, const MeshJobOptions& job,
+                                          const RemoteOptions& options,
+                                          const std::function<void(std::string_view, double)>& progress,
+                                          const std::function<void(const std::string&)>& note);
+
+}  // namespace mmt
+
+#endif  // MMT_CLIENT_REMOTE_MESH_H_

@@ -1,0 +1,106 @@
+#include "core/mesh_job.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "absl/strings/str_format.h"
+#include "core/thread_pool.h"
+
+namespace mmt {
+namespace {
+
+double SecondsSince(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+
+}  // namespace
+
+absl::Status ValidateMeshJobOptions(const MeshJobOptions& o) {
+  if (o.mesh.downsample < 1) return absl::InvalidArgumentError("downsample must be 1 or more");
+  if (!o.mesh.surface && !o.mesh.volume) {
+    return absl::InvalidArgumentError("nothing to make: ask for the surface, the volume or both");
+  }
+  if (o.mesh.pure_tets && !o.mesh.volume) {
+    return absl::InvalidArgumentError("pure tetrahedra apply to the volume mesh: ask for it");
+  }
+  const SmoothingOptions& s = o.smoothing;
+  if (s.iterations < 0 || o.smooth_after < 0) {
+    return absl::InvalidArgumentError("smoothing iterations must be 0 or more");
+  }
+  if (!(s.lambda > 0 && s.lambda <= 1)) {
+    return absl::InvalidArgumentError(absl::StrFormat("lambda %g must be in (0, 1]", s.lambda));
+  }
+  if (!(s.mu < 0 && s.mu > -1)) {
+    return absl::InvalidArgumentError(absl::StrFormat("mu %g must be in (-1, 0)", s.mu));
+  }
+  if (o.simplify.has_value()) {
+    const SimplifyOptions& f = *o.simplify;
+    if (!o.mesh.surface) return absl::InvalidArgumentError("simplification applies to the surface: ask for it");
+    if (f.fractions.empty() && !std::isfinite(f.max_error_mm)) {
+      return absl::InvalidArgumentError("simplification needs fractions, a largest error, or both");
+    }
+    for (size_t i = 0; i < f.fractions.size(); ++i) {
+      if (!(f.fractions[i] > 0 && f.fractions[i] <= 1)) {
+        return absl::InvalidArgumentError(
+            absl::StrFormat("simplification fraction %g must be in (0, 1]", f.fractions[i]));
+      }
+      for (size_t j = 0; j < i; ++j) {
+        if (f.fractions[j] == f.fractions[i]) {
+          return absl::InvalidArgumentError(
+              absl::StrFormat("simplification fraction %g is repeated", f.fractions[i]));
+        }
+      }
+    }
+    if (!(f.max_error_mm > 0)) return absl::InvalidArgumentError("the largest error must be positive");
+    if (!(f.min_angle_deg >= 0 && f.min_angle_deg < 60)) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("smallest angle %g must be in [0, 60) degrees", f.min_angle_deg));
+    }
+    if (std::isnan(f.max_distance_mm)) return absl::InvalidArgumentError("the largest distance is NaN");
+  } else if (o.smooth_after > 0) {
+    return absl::InvalidArgumentError("smoothing after simplification needs simplification");
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<RefinedMeshes> RefineMeshes(const MeshJobOptions& options,
+                                           const ExecutionContext& context, MeshResult* result) {
+  RefinedMeshes out;
+  const int threads = ResolveThreadCount(options.mesh.threads);
+  SmoothingOptions smoothing = options.smoothing;
+  smoothing.threads = threads;
+  auto t0 = std::chrono::steady_clock::now();
+  if (smoothing.iterations > 0) {
+    SmoothingReport report;
+    VolumeMesh* volume = result->volume.num_cells() > 0 ? &result->volume : nullptr;
+    if (absl::Status s = SmoothMeshes(result->mesh_geometry, smoothing, context, &result->surface,
+                                      volume, &report);
+        !s.ok()) {
+      return s;
+    }
+    out.smoothing_limited_moves = report.limited_moves;
+  }
+  out.smooth_s = SecondsSince(t0);
+  if (!options.simplify.has_value()) return out;
+  t0 = std::chrono::steady_clock::now();
+  absl::StatusOr<std::vector<SimplifyLevel>> levels = SimplifyInterfaceMesh(
+      result->surface, result->mesh_geometry, *options.simplify, context, threads);
+  if (!levels.ok()) return levels.status();
+  out.levels = std::move(levels).value();
+  out.simplify_s = SecondsSince(t0);
+  if (options.smooth_after > 0) {
+    t0 = std::chrono::steady_clock::now();
+    smoothing.iterations = options.smooth_after;
+    for (SimplifyLevel& level : out.levels) {
+      if (absl::Status s =
+              SmoothMeshes(result->mesh_geometry, smoothing, context, &level.mesh, nullptr, nullptr);
+          !s.ok()) {
+        return s;
+      }
+    }
+    out.smooth_s += SecondsSince(t0);
+  }
+  return out;
+}
+
+}  // namespace mmt

@@ -1,0 +1,474 @@
+#include "server/mesh_call.h"
+
+#include <chrono>
+#include <utility>
+
+#include "absl/strings/str_format.h"
+#include "core/grid_transform.h"
+#include "core/io/report_json.h"
+#include "core/mesh_job.h"
+#include "core/mesh_pipeline.h"
+#include "core/mesh_statistics.h"
+#include "core/status_macros.h"
+#include "core/volume_statistics.h"
+#include "proto/slab_codec.h"
+#include "proto/status_conversion.h"
+#include "spdlog/spdlog.h"
+
+namespace mmt {
+namespace {
+
+// Slabs received and not yet meshed, at most: beyond, reading pauses (so the client's
+// writes wait, by HTTP/2 flow control).
+constexpr size_t kInboxSlabs = 4;
+// Responses queued behind the one being written, at most, in multiples of the chunk bound.
+constexpr size_t kOutboxChunks = 4;
+
+double Seconds(absl::Duration d) { return absl::ToDoubleSeconds(d); }
+
+// Chunks of a streaming sweep, straight to the encoder; counts what went.
+class StreamingSink final : public MeshSink {
+ public:
+  explicit StreamingSink(MeshEncoder* encoder) : encoder_(encoder) {}
+  void set_transform(const GridTransform& t) { transform_.emplace(t); }
+
+  absl::Status OnSurfaceChunk(const SurfaceChunk& c) override {
+    surface_vertices = c.vertices.first_vertex + static_cast<int64_t>(c.vertices.num_new());
+    surface_triangles += static_cast<int64_t>(c.triangles.size());
+    return encoder_->SurfaceChunk(c, *transform_);
+  }
+  absl::Status OnVolumeChunk(const VolumeChunk& c) override {
+    volume.vertices = c.vertices.first_vertex + static_cast<int64_t>(c.vertices.num_new());
+    volume.tets += static_cast<int64_t>(c.tets.size());
+    volume.pyramids += static_cast<int64_t>(c.pyramids.size());
+    volume.prisms += static_cast<int64_t>(c.prisms.size());
+    volume.face_triangles += static_cast<int64_t>(c.face_triangles.size());
+    volume.face_quads += static_cast<int64_t>(c.face_quads.size());
+    return encoder_->VolumeChunk(c, *transform_);
+  }
+
+  int64_t surface_vertices = 0, surface_triangles = 0;
+  VolumeStatistics volume;
+
+ private:
+  MeshEncoder* encoder_;
+  std::optional<GridTransform> transform_;
+};
+
+// Whole meshes, for smoothing or simplification; the transform is known once the pipeline is.
+class WholeSink final : public MeshSink {
+ public:
+  void Start(const GridTransform& t) { builder_.emplace(t); }
+  absl::Status OnSurfaceChunk(const SurfaceChunk& c) override { return builder_->OnSurfaceChunk(c); }
+  absl::Status OnVolumeChunk(const VolumeChunk& c) override { return builder_->OnVolumeChunk(c); }
+  MeshBuilder& builder() { return *builder_; }
+
+ private:
+  std::optional<MeshBuilder> builder_;
+};
+
+}  // namespace
+
+MeshCall::MeshCall(grpc::CallbackServerContext* context, const CallEnvironment* env)
+    : context_(context), env_(env), id_((*env->next_request_id)++), start_(absl::Now()) {
+  ++*env_->active_calls;
+  StartNextRead();
+}
+
+void MeshCall::StartNextRead() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (finishing_) return;
+    ++starting_read_;
+  }
+  StartRead(&incoming_);
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    --starting_read_;
+  }
+  cv_.notify_all();
+}
+
+void MeshCall::FinishOnce(const grpc::Status& status) {
+  {
+    std::unique_lock<std::mutex> lock(mu_);
+    if (finishing_) return;
+    finishing_ = true;
+    // No read may start once Finish has been called.
+    cv_.wait(lock, [&] { return starting_read_ == 0; });
+  }
+  Finish(status);
+}
+
+void MeshCall::OnReadDone(bool ok) {
+  if (!ok) {  // the client half-closed, or the call is over
+    bool job;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      upload_ended_ = true;
+      job = have_header_;
+    }
+    cv_.notify_all();
+    if (!job) {
+      FinishOnce(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                              "the request stream ended before the volume header"));
+    }
+    return;
+  }
+  received_bytes_ += static_cast<int64_t>(incoming_.ByteSizeLong());
+  bool first;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    first = !have_header_;
+  }
+  if (first) {
+    absl::Status refused = Admit();
+    if (!refused.ok()) {
+      env_->log->warn("request {} from {}: refused: {}", id_, context_->peer(),
+                      std::string(refused.message()));
+      FinishOnce(ToGrpcStatus(refused));
+      return;
+    }
+    StartNextRead();
+    return;
+  }
+  // After the header: slabs only.
+  absl::Status bad;
+  if (incoming_.has_header()) {
+    bad = absl::InvalidArgumentError("the volume header was sent twice");
+  } else if (!incoming_.has_slab()) {
+    bad = absl::InvalidArgumentError("a request holds neither a header nor a slab");
+  }
+  bool resume = true;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (!bad.ok()) {
+      upload_error_ = bad;
+      upload_ended_ = true;
+      resume = false;
+    } else {
+      inbox_.push_back(std::move(*incoming_.mutable_slab()));
+      if (inbox_.size() >= kInboxSlabs) {
+        read_paused_ = true;
+        resume = false;
+      }
+    }
+  }
+  cv_.notify_all();
+  if (resume) StartNextRead();
+}
+
+absl::Status MeshCall::Admit() {
+  if (env_->draining->load()) {
+    return absl::UnavailableError("the server is shutting down; try another or retry later");
+  }
+  if (!incoming_.has_header()) {
+    return absl::InvalidArgumentError("the first request must be the volume header, not a slab");
+  }
+  absl::StatusOr<VolumeRequest> request = ParseVolumeHeader(incoming_.header());
+  if (!request.ok()) return request.status();
+  const VolumeGeometry& g = request->geometry;
+  const int64_t voxels = g.voxel_count();
+  if (voxels > env_->limits.max_voxels) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "the volume has %d voxels (%dx%dx%d), more than this server's --max-voxels %d", voxels,
+        g.dims[0], g.dims[1], g.dims[2], env_->limits.max_voxels));
+  }
+  request_ = *std::move(request);
+  request_.job.mesh.threads = env_->job_threads;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    have_header_ = true;
+  }
+  absl::Status submitted = env_->scheduler->Submit([this] { Job(); });
+  if (!submitted.ok()) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      have_header_ = false;  // no job: this side finishes
+    }
+    context_->AddTrailingMetadata(
+        kRetryAfterMetadata,
+        std::to_string(absl::ToInt64Milliseconds(env_->scheduler->RetryHint())));
+    return submitted;
+  }
+  env_->log->info("request {} from {}: {}x{}x{} {} voxels, surface {} volume {}{}, queued", id_,
+                  context_->peer(), g.dims[0], g.dims[1], g.dims[2], LabelTypeName(request_.type),
+                  request_.job.mesh.surface, request_.job.mesh.volume,
+                  NeedsWholeMesh(request_.job) ? " (whole mesh: smoothing or simplification)" : "");
+  return absl::OkStatus();
+}
+
+void MeshCall::OnWriteDone(bool ok) {
+  std::optional<grpc::Status> finish;
+  {
+    std::unique_lock<std::mutex> lock(mu_);
+    if (!ok) {  // the stream is gone: drop the rest
+      broken_ = true;
+      outbox_.clear();
+      outbox_bytes_ = 0;
+    }
+    if (!outbox_.empty()) {
+      outgoing_ = std::move(outbox_.front());
+      outbox_.pop_front();
+      outbox_bytes_ -= outgoing_.ByteSizeLong();
+      lock.unlock();
+      cv_.notify_all();
+      StartWrite(&outgoing_);
+      return;
+    }
+    write_in_flight_ = false;
+    finish = finish_;
+  }
+  cv_.notify_all();
+  if (finish.has_value()) FinishOnce(*finish);
+}
+
+void MeshCall::OnCancel() {
+  cancelled_ = true;
+  cv_.notify_all();
+}
+
+void MeshCall::OnDone() {
+  --*env_->active_calls;
+  delete this;
+}
+
+absl::Status MeshCall::Send(v1::MeshResponse response) {
+  const size_t size = response.ByteSizeLong();
+  sent_bytes_ += static_cast<int64_t>(size);
+  if (sent_bytes_ > env_->limits.max_output_bytes) {
+    return absl::ResourceExhaustedError(absl::StrFormat(
+        "the meshes exceed this server's --max-output-bytes %d", env_->limits.max_output_bytes));
+  }
+  std::unique_lock<std::mutex> lock(mu_);
+  const size_t limit = kOutboxChunks * request_.max_chunk_bytes;
+  cv_.wait(lock, [&] { return Stopped() || outbox_bytes_ < limit; });
+  if (cancelled_) return absl::CancelledError("the client cancelled the call");
+  if (broken_) return absl::UnavailableError("the response stream broke");
+  if (!write_in_flight_) {
+    write_in_flight_ = true;
+    outgoing_ = std::move(response);
+    lock.unlock();
+    StartWrite(&outgoing_);
+    return absl::OkStatus();
+  }
+  outbox_bytes_ += size;
+  outbox_.push_back(std::move(response));
+  return absl::OkStatus();
+}
+
+void MeshCall::FinishAfterWrites(absl::Status status) {
+  const grpc::Status g = ToGrpcStatus(status);
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (!status.ok()) {
+      outbox_.clear();
+      outbox_bytes_ = 0;
+    }
+    if (write_in_flight_) {
+      finish_ = g;  // OnWriteDone finishes once the last write is done
+      return;
+    }
+  }
+  FinishOnce(g);
+}
+
+absl::StatusOr<std::optional<v1::Slab>> MeshCall::NextSlab() {
+  std::unique_lock<std::mutex> lock(mu_);
+  cv_.wait(lock, [&] { return Stopped() || !inbox_.empty() || upload_ended_; });
+  if (cancelled_) return absl::CancelledError("the client cancelled the call");
+  if (!inbox_.empty()) {
+    std::optional<v1::Slab> slab(std::move(inbox_.front()));
+    inbox_.pop_front();
+    const bool resume = read_paused_;
+    read_paused_ = false;
+    lock.unlock();
+    if (resume) StartNextRead();
+    return slab;
+  }
+  if (!upload_error_.ok()) return upload_error_;
+  return std::optional<v1::Slab>();
+}
+
+void MeshCall::Job() {
+  const absl::Status status = RunJob();
+  const double seconds = Seconds(absl::Now() - start_);
+  if (status.ok()) {
+    env_->log->info("request {} from {}: done in {:.3f} s, {} bytes in, {} bytes out", id_,
+                    context_->peer(), seconds, received_bytes_, sent_bytes_);
+  } else {
+    env_->log->warn("request {} from {}: {} after {:.3f} s: {}", id_, context_->peer(),
+                    absl::StatusCodeToString(status.code()), seconds, std::string(status.message()));
+  }
+  FinishAfterWrites(status);
+}
+
+absl::Status MeshCall::RunJob() {
+  if (Stopped()) return absl::CancelledError("the call was cancelled before its job started");
+  const absl::Time job_start = absl::Now();
+  const VolumeRequest& r = request_;
+  ExecutionContext context;
+  context.set_cancel_predicate([this] { return Stopped(); });
+  if (context_->deadline() != std::chrono::system_clock::time_point::max()) {
+    context.set_deadline(absl::FromChrono(context_->deadline()));
+  }
+  std::string last_phase;
+  absl::Time last_progress = absl::InfinitePast();
+  context.set_progress_callback([&](std::string_view phase, double fraction) {
+    const absl::Time now = absl::Now();
+    if (phase == last_phase && now - last_progress < absl::Milliseconds(100) && fraction < 1) return;
+    last_phase = std::string(phase);
+    last_progress = now;
+    v1::MeshResponse p;
+    p.mutable_progress()->set_phase(last_phase);
+    p.mutable_progress()->set_fraction(fraction);
+    Send(std::move(p)).IgnoreError();  // a stopped call shows at the next check
+  });
+
+  MeshEncoder encoder(this, r.max_chunk_bytes);
+  const bool whole = NeedsWholeMesh(r.job);
+  StreamingSink streaming(&encoder);
+  WholeSink whole_sink;
+  MeshSink* sink = whole ? static_cast<MeshSink*>(&whole_sink) : &streaming;
+  absl::StatusOr<std::unique_ptr<MeshPipeline>> pipeline =
+      MeshPipeline::Create(r.geometry, r.type, r.job.mesh, sink, &context);
+  if (!pipeline.ok()) return pipeline.status();
+  const GridTransform transform((*pipeline)->mesh_geometry());
+  streaming.set_transform(transform);
+  whole_sink.Start(transform);
+
+  // The upload, meshed as it comes.
+  const int64_t nz = r.geometry.dims[2];
+  const int64_t slice_voxels = r.geometry.dims[0] * r.geometry.dims[1];
+  const size_t slice_bytes = static_cast<size_t>(slice_voxels) * LabelTypeSize(r.type);
+  LabelCounts labels;
+  for (int64_t next = 0; next < nz;) {
+    MMT_RETURN_IF_ERROR(context.CheckContinue());
+    absl::StatusOr<std::optional<v1::Slab>> slab = NextSlab();
+    if (!slab.ok()) return slab.status();
+    if (!slab->has_value()) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("the upload ended after %d of the volume's %d slices", next, nz));
+    }
+    const v1::Slab& s = **slab;
+    if (s.first_slice() != next) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "a slab starts at slice %d where slice %d was due (slices go in order, each once)",
+          s.first_slice(), next));
+    }
+    if (s.slice_count() < 1 || s.slice_count() > nz - next) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "a slab of %d slices at slice %d does not fit the volume's %d slices", s.slice_count(),
+          next, nz));
+    }
+    auto data = std::make_shared<std::string>();
+    if (absl::Status d = DecompressSlab(r.codec, s.data(), s.slice_count() * slice_bytes, data.get());
+        !d.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("slab at slice %d: %s", next, std::string(d.message())));
+    }
+    MergeLabelCounts(CountLabels(reinterpret_cast<const uint8_t*>(data->data()), r.type,
+                                 s.slice_count() * slice_voxels),
+                     &labels);
+    if (static_cast<int64_t>(labels.size()) > env_->limits.max_labels) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "the volume has more than %d labels, this server's --max-labels",
+          env_->limits.max_labels));
+    }
+    for (int32_t i = 0; i < s.slice_count(); ++i) {
+      SliceRef slice;
+      slice.data = reinterpret_cast<const uint8_t*>(data->data()) + i * slice_bytes;
+      slice.keep_alive = data;
+      MMT_RETURN_IF_ERROR((*pipeline)->AddSlice(slice));
+    }
+    next += s.slice_count();
+    context.ReportProgress("upload", static_cast<double>(next) / static_cast<double>(nz));
+  }
+  MMT_RETURN_IF_ERROR((*pipeline)->Finish());
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (!inbox_.empty()) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("a slab came after the volume's last slice (%d)", nz - 1));
+    }
+    if (!upload_error_.ok()) return upload_error_;
+  }
+  const absl::Time extracted = absl::Now();
+
+  MeshSummary summary;
+  summary.input_path = "(uploaded)";
+  summary.input_geometry = r.geometry;
+  summary.label_type = r.type;
+  summary.input_labels = labels;
+  summary.mesh_geometry = (*pipeline)->mesh_geometry();
+  summary.crop = r.job.mesh.crop;
+  summary.downsample = r.job.mesh.downsample;
+  summary.threads = r.job.mesh.threads;
+  summary.has_surface = r.job.mesh.surface;
+  summary.has_volume = r.job.mesh.volume;
+  summary.pure_tets = r.job.mesh.pure_tets;
+  summary.excluded = r.job.mesh.exclude;
+  summary.timings.push_back({"extract_s", Seconds(extracted - job_start)});
+  v1::MeshResponse done;
+  v1::Summary* out = done.mutable_summary();
+  if (whole) {
+    MeshResult result;
+    result.mesh_geometry = (*pipeline)->mesh_geometry();
+    result.surface = std::move(whole_sink.builder().surface());
+    result.volume = std::move(whole_sink.builder().volume());
+    absl::StatusOr<RefinedMeshes> refined = RefineMeshes(r.job, context, &result);
+    if (!refined.ok()) return refined.status();
+    summary.smoothing_limited_moves = refined->smoothing_limited_moves;
+    summary.timings.push_back({"smooth_s", refined->smooth_s});
+    summary.timings.push_back({"simplify_s", refined->simplify_s});
+    const absl::Time measuring = absl::Now();
+    if (summary.has_surface) summary.surface = ComputeSurfaceStatistics(result.surface, summary.threads);
+    if (summary.has_volume) summary.volume = ComputeVolumeStatistics(result.volume, summary.threads);
+    for (const SimplifyLevel& level : refined->levels) {
+      SimplifiedSummary s;
+      s.fraction = level.fraction;
+      s.max_error_mm = level.max_error_mm;
+      s.surface = ComputeSurfaceStatistics(level.mesh, summary.threads);
+      summary.simplified.push_back(s);
+      v1::LevelSummary* l = out->add_levels();
+      l->set_fraction(level.fraction);
+      l->set_vertices(static_cast<int64_t>(level.mesh.num_vertices()));
+      l->set_triangles(static_cast<int64_t>(level.mesh.num_triangles()));
+      l->set_max_collapse_error_mm(level.max_error_mm);
+    }
+    summary.timings.push_back({"statistics_s", Seconds(absl::Now() - measuring)});
+    const absl::Time sending = absl::Now();
+    if (refined->levels.empty()) {
+      if (r.job.mesh.surface) MMT_RETURN_IF_ERROR(encoder.Surface(0, result.surface));
+    } else {
+      for (size_t i = 0; i < refined->levels.size(); ++i) {
+        MMT_RETURN_IF_ERROR(encoder.Surface(static_cast<int32_t>(i + 1), refined->levels[i].mesh));
+      }
+    }
+    if (r.job.mesh.volume) MMT_RETURN_IF_ERROR(encoder.Volume(result.volume));
+    summary.timings.push_back({"send_s", Seconds(absl::Now() - sending)});
+  } else {
+    summary.measured = false;
+    summary.surface.vertices = streaming.surface_vertices;
+    summary.surface.triangles = streaming.surface_triangles;
+    summary.volume = streaming.volume;
+  }
+  summary.timings.push_back({"total_s", Seconds(absl::Now() - job_start)});
+  out->set_report_json(SummaryToJson(summary));
+  out->set_surface_vertices(summary.simplified.empty() ? summary.surface.vertices
+                                                       : summary.simplified.back().surface.vertices);
+  out->set_surface_triangles(summary.simplified.empty() ? summary.surface.triangles
+                                                        : summary.simplified.back().surface.triangles);
+  out->set_volume_vertices(summary.volume.vertices);
+  out->set_volume_cells(summary.volume.tets + summary.volume.pyramids + summary.volume.prisms);
+  out->set_smoothing_limited_moves(summary.smoothing_limited_moves);
+  for (const auto& [name, seconds] : summary.timings) {
+    v1::Timing* t = out->add_timings();
+    t->set_name(name);
+    t->set_seconds(seconds);
+  }
+  out->set_response_bytes(sent_bytes_);
+  return Send(std::move(done));
+}
+
+}  // namespace mmt

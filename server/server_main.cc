@@ -1,0 +1,64 @@
+// mmt-server: the meshing service. Flags only here; everything else in mmt_service.
+#include <signal.h>
+
+#include <cstdio>
+#include <string>
+
+#include "CLI/CLI.hpp"
+#include "absl/time/clock.h"
+#include "server/mesh_server.h"
+#include "spdlog/spdlog.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"mmt-server: multiregional marching tetrahedra as a gRPC service (mmt.v1.MeshService)"};
+  mmt::ServerOptions o;
+  double drain_timeout = 30, keepalive = 30;
+  std::string log_level = "info";
+  app.add_option("--listen", o.listen, "Address to listen on, host:port")->capture_default_str();
+  app.add_option("--workers", o.workers, "Jobs meshed at once (0: the cores)")->capture_default_str();
+  app.add_option("--max-queue", o.max_queue, "Jobs waiting for a worker, at most")->capture_default_str();
+  app.add_option("--job-threads", o.job_threads,
+                 "Meshing threads per job (0: cores / workers)")->capture_default_str();
+  app.add_option("--max-voxels", o.limits.max_voxels, "Largest volume accepted, voxels")
+      ->capture_default_str();
+  app.add_option("--max-labels", o.limits.max_labels, "Most distinct labels accepted")
+      ->capture_default_str();
+  app.add_option("--max-output-bytes", o.limits.max_output_bytes,
+                 "Most response bytes per call")->capture_default_str();
+  app.add_option("--max-request-bytes", o.max_request_bytes, "Largest request message, bytes")
+      ->capture_default_str();
+  app.add_option("--drain-timeout", drain_timeout,
+                 "On SIGTERM, seconds to let calls in flight finish before cancelling them")
+      ->capture_default_str();
+  app.add_option("--keepalive", keepalive, "Seconds between keepalive pings on idle connections")
+      ->capture_default_str();
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+
+  spdlog::set_level(spdlog::level::from_str(log_level));
+  spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
+  o.keepalive_time = absl::Seconds(keepalive);
+  if (o.workers < 0 || o.job_threads < 0 || o.limits.max_voxels <= 0 || o.limits.max_labels <= 0 ||
+      o.limits.max_output_bytes <= 0 || drain_timeout < 0 || keepalive <= 0) {
+    spdlog::error("negative or zero limits are not allowed (see --help)");
+    return 2;
+  }
+
+  // SIGTERM and SIGINT go to this thread's sigwait, not to a handler.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  absl::StatusOr<std::unique_ptr<mmt::MeshServer>> server = mmt::MeshServer::Start(o);
+  if (!server.ok()) {
+    spdlog::error("{}", std::string(server.status().message()));
+    return 1;
+  }
+  int signal = 0;
+  sigwait(&signals, &signal);
+  spdlog::info("{}: draining for up to {} s", signal == SIGTERM ? "SIGTERM" : "SIGINT", drain_timeout);
+  (*server)->Stop(absl::Now() + absl::Seconds(drain_timeout));
+  return 0;
+}
