@@ -141,7 +141,8 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
 absl::StatusOr<RemoteMeshes> MeshRemotely(const LabelVolume& volume, const MeshJobOptions& job,
                                           const RemoteOptions& o,
                                           const std::function<void(std::string_view, double)>& progress,
-                                          const std::function<void(const std::string&)>& note) {
+                                          const std::function<void(const std::string&)>& note,
+                                          std::shared_ptr<grpc::Channel> channel) {
   VolumeRequest request;
   request.geometry = volume.geometry();
   request.type = volume.type();
@@ -155,8 +156,9 @@ absl::StatusOr<RemoteMeshes> MeshRemotely(const LabelVolume& volume, const MeshJ
   args.SetMaxReceiveMessageSize(64 << 20);
   args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 30000);
   args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10000);
-  std::shared_ptr<grpc::Channel> channel =
-      grpc::CreateCustomChannel(o.server, grpc::InsecureChannelCredentials(), args);
+  if (channel == nullptr) {
+    channel = grpc::CreateCustomChannel(o.server, grpc::InsecureChannelCredentials(), args);
+  }
   std::unique_ptr<v1::MeshService::Stub> stub = v1::MeshService::NewStub(channel);
   std::optional<Clock::time_point> deadline;
   if (o.deadline_s > 0) {

@@ -9,6 +9,8 @@
 #include <utility>
 #include <vector>
 
+#include <grpcpp/channel.h>
+
 #include "absl/status/statusor.h"
 #include "core/label_volume.h"
 #include "core/mesh_job.h"
@@ -37,10 +39,12 @@ struct RemoteMeshes {
 
 // `progress(phase, fraction)` gets the server's progress (and "upload"); `note` a line per
 // retry. Errors: the server's status, with "server HOST: " in front.
+// `channel`: to use instead of one to options.server (an in-process channel, in tests).
 absl::StatusOr<RemoteMeshes> MeshRemotely(const LabelVolume& volume, const MeshJobOptions& job,
                                           const RemoteOptions& options,
                                           const std::function<void(std::string_view, double)>& progress,
-                                          const std::function<void(const std::string&)>& note);
+                                          const std::function<void(const std::string&)>& note,
+                                          std::shared_ptr<grpc::Channel> channel = nullptr);
 
 }  // namespace mmt
 

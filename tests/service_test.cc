@@ -1,0 +1,489 @@
+// The meshing service, in-process and on a real loopback port: remote meshes equal local ones
+// byte for byte, streaming is real, malformed streams end with INVALID_ARGUMENT, cancellation
+// and deadlines free the worker, a full server refuses at once, concurrent clients succeed,
+// draining shows in health.
+#include <grpcpp/grpcpp.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstring>
+#include <thread>
+
+#include "client/remote_mesh.h"
+#include "core/mesh_job.h"
+#include "core/mesh_pipeline.h"
+#include "core/phantom.h"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "gtest/gtest.h"
+#include "mmt/v1/mesh_service.grpc.pb.h"
+#include "proto/request_messages.h"
+#include "proto/slab_codec.h"
+#include "proto/status_conversion.h"
+#include "server/mesh_server.h"
+#include "spdlog/sinks/null_sink.h"
+#include "spdlog/spdlog.h"
+#include "tests/test_support.h"
+
+namespace mmt {
+namespace {
+
+using Stream = grpc::ClientReaderWriter<v1::MeshRequest, v1::MeshResponse>;
+
+std::unique_ptr<MeshServer> StartServer(int workers, int max_queue, bool port = false,
+                                        CallLimits limits = {}) {
+  ServerOptions o;
+  o.listen = port ? "127.0.0.1:0" : "";
+  o.workers = workers;
+  o.max_queue = max_queue;
+  o.job_threads = 2;
+  o.limits = limits;
+  o.log = std::make_shared<spdlog::logger>("test", std::make_shared<spdlog::sinks::null_sink_mt>());
+  absl::StatusOr<std::unique_ptr<MeshServer>> s = MeshServer::Start(o);
+  EXPECT_TRUE(s.ok()) << s.status();
+  return std::move(s).value();
+}
+
+template <typename T>
+bool SameBytes(const Buffer<T>& a, const Buffer<T>& b) {
+  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
+}
+
+bool SameSurface(const InterfaceMesh& a, const InterfaceMesh& b) {
+  return SameBytes(a.positions, b.positions) && SameBytes(a.triangles, b.triangles) &&
+         SameBytes(a.labels, b.labels);
+}
+
+bool SameVolume(const VolumeMesh& a, const VolumeMesh& b) {
+  return SameBytes(a.positions, b.positions) && SameBytes(a.tets, b.tets) &&
+         SameBytes(a.tet_regions, b.tet_regions) && SameBytes(a.pyramids, b.pyramids) &&
+         SameBytes(a.pyramid_regions, b.pyramid_regions) && SameBytes(a.prisms, b.prisms) &&
+         SameBytes(a.prism_regions, b.prism_regions) && SameBytes(a.face_triangles, b.face_triangles) &&
+         SameBytes(a.face_triangle_labels, b.face_triangle_labels) && SameBytes(a.face_quads, b.face_quads) &&
+         SameBytes(a.face_quad_labels, b.face_quad_labels);
+}
+
+MeshJobOptions Job(bool volume, int smooth, std::vector<double> simplify = {}) {
+  MeshJobOptions job;
+  job.mesh.threads = 1;
+  job.mesh.surface = true;
+  job.mesh.volume = volume;
+  job.smoothing.iterations = smooth;
+  if (!simplify.empty()) {
+    SimplifyOptions s;
+    s.fractions = simplify;
+    job.simplify = s;
+  }
+  return job;
+}
+
+absl::StatusOr<RemoteMeshes> Remote(std::shared_ptr<grpc::Channel> channel, const LabelVolume& v,
+                                    const MeshJobOptions& job, uint32_t chunk = kDefaultChunkBytes) {
+  RemoteOptions o;
+  o.server = "in-process";
+  o.chunk_bytes = chunk;
+  o.retries = 0;
+  return MeshRemotely(v, job, o, nullptr, nullptr, channel);
+}
+
+// Header and slabs of one slice each, uncompressed.
+v1::MeshRequest Header(const LabelVolume& v, const MeshJobOptions& job, uint32_t chunk = 0) {
+  VolumeRequest r;
+  r.geometry = v.geometry();
+  r.type = v.type();
+  r.codec = v1::CODEC_NONE;
+  r.job = job;
+  r.max_chunk_bytes = chunk == 0 ? kDefaultChunkBytes : chunk;
+  v1::MeshRequest m;
+  *m.mutable_header() = MakeVolumeHeader(r);
+  return m;
+}
+
+v1::MeshRequest Slice(const LabelVolume& v, int64_t k) {
+  const size_t bytes = static_cast<size_t>(v.geometry().dims[0] * v.geometry().dims[1]) * LabelTypeSize(v.type());
+  v1::MeshRequest m;
+  m.mutable_slab()->set_first_slice(k);
+  m.mutable_slab()->set_slice_count(1);
+  m.mutable_slab()->set_data(std::string(reinterpret_cast<const char*>(v.bytes().data()) + k * bytes, bytes));
+  return m;
+}
+
+// Sends `requests`, then ends the upload; the final status.
+grpc::Status Exchange(std::shared_ptr<grpc::Channel> channel, const std::vector<v1::MeshRequest>& requests,
+                      grpc::ClientContext* context = nullptr) {
+  grpc::ClientContext own;
+  if (context == nullptr) context = &own;
+  auto stub = v1::MeshService::NewStub(channel);
+  std::unique_ptr<Stream> stream = stub->Mesh(context);
+  std::thread reader([&] {
+    v1::MeshResponse r;
+    while (stream->Read(&r)) {
+    }
+  });
+  for (const v1::MeshRequest& r : requests) {
+    if (!stream->Write(r)) break;
+  }
+  stream->WritesDone();
+  reader.join();
+  return stream->Finish();
+}
+
+class Service : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    mouse_ = new LabelVolume(MousePhantom(48).value());
+  }
+  static void TearDownTestSuite() { delete mouse_; }
+  static LabelVolume* mouse_;
+};
+LabelVolume* Service::mouse_ = nullptr;
+
+TEST_F(Service, RemoteMeshesEqualLocalOnesByteForByte) {
+  auto server = StartServer(2, 4, /*port=*/true);
+  const auto loopback = grpc::CreateChannel("127.0.0.1:" + std::to_string(server->port()),
+                                            grpc::InsecureChannelCredentials());
+  struct Case {
+    const char* name;
+    MeshJobOptions job;
+  };
+  MeshJobOptions pure = Job(true, 0);
+  pure.mesh.pure_tets = true;
+  for (const Case& c : {Case{"surface+volume", Job(true, 0)}, Case{"pure", pure},
+                        Case{"smoothed", Job(true, 3)}, Case{"simplified", Job(false, 2, {0.5, 0.2})}}) {
+    ExecutionContext context;
+    MeshResult local = MeshVolume(*mouse_, c.job.mesh, context).value();
+    RefinedMeshes refined = RefineMeshes(c.job, context, &local).value();
+    for (auto channel : {server->InProcessChannel(), loopback}) {
+      // A small chunk bound, so that meshes span many blocks.
+      absl::StatusOr<RemoteMeshes> remote = Remote(channel, *mouse_, c.job, 64 << 10);
+      ASSERT_TRUE(remote.ok()) << c.name << ": " << remote.status();
+      if (refined.levels.empty()) {
+        EXPECT_TRUE(SameSurface(remote->result.surface, local.surface)) << c.name;
+      } else {
+        ASSERT_EQ(remote->refined.levels.size(), refined.levels.size());
+        for (size_t l = 0; l < refined.levels.size(); ++l) {
+          EXPECT_TRUE(SameSurface(remote->refined.levels[l].mesh, refined.levels[l].mesh)) << c.name << l;
+          EXPECT_EQ(remote->refined.levels[l].max_error_mm, refined.levels[l].max_error_mm);
+        }
+      }
+      EXPECT_TRUE(SameVolume(remote->result.volume, local.volume)) << c.name;
+      EXPECT_EQ(remote->refined.smoothing_limited_moves, refined.smoothing_limited_moves);
+      EXPECT_FALSE(remote->server_report.empty());
+    }
+  }
+}
+
+TEST_F(Service, StreamingIsReal) {
+  auto server = StartServer(1, 0);
+  const LabelVolume big = SpheresPhantom(80, 4).value();  // its surface is many chunks
+  MeshJobOptions job = Job(false, 0);
+  grpc::ClientContext context;
+  auto stub = v1::MeshService::NewStub(server->InProcessChannel());
+  std::unique_ptr<Stream> stream = stub->Mesh(&context);
+  std::atomic<int> blocks{0};
+  int64_t triangles = 0;
+  std::thread reader([&] {
+    v1::MeshResponse r;
+    while (stream->Read(&r)) {
+      if (r.has_surface_triangles()) {
+        ++blocks;
+        triangles += static_cast<int64_t>(r.surface_triangles().vertices().size() / 12);
+        EXPECT_LE(r.ByteSizeLong(), 64u << 10);
+      }
+    }
+  });
+  ASSERT_TRUE(stream->Write(Header(big, job, 64 << 10)));
+  const int64_t nz = big.geometry().dims[2];
+  int64_t sent_before_first_block = -1;
+  for (int64_t k = 0; k < nz; ++k) {
+    if (k == nz - 1) {
+      // Wait (a while) for a block before sending the last slice.
+      for (int i = 0; i < 500 && blocks.load() == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      if (blocks.load() > 0) sent_before_first_block = k;
+    }
+    ASSERT_TRUE(stream->Write(Slice(big, k)));
+  }
+  stream->WritesDone();
+  reader.join();
+  ASSERT_TRUE(stream->Finish().ok());
+  EXPECT_EQ(sent_before_first_block, nz - 1) << "no mesh came back before the upload ended";
+  ExecutionContext local_context;
+  const MeshResult local = MeshVolume(big, job.mesh, local_context).value();
+  EXPECT_EQ(triangles, static_cast<int64_t>(local.surface.num_triangles()));
+  EXPECT_GT(blocks.load(), 10);
+}
+
+TEST_F(Service, MalformedStreamsEndWithInvalidArgument) {
+  auto server = StartServer(1, 2);
+  auto channel = server->InProcessChannel();
+  const LabelVolume small = SpheresPhantom(8, 3).value();
+  const MeshJobOptions job = Job(false, 0);
+  const v1::MeshRequest header = Header(small, job);
+  struct Case {
+    const char* name;
+    std::vector<v1::MeshRequest> requests;
+    const char* message;
+  };
+  std::vector<Case> cases;
+  cases.push_back({"empty stream", {}, "ended before the volume header"});
+  cases.push_back({"no header", {Slice(small, 0)}, "first request must be the volume header"});
+  cases.push_back({"header twice", {header, header}, "header was sent twice"});
+  cases.push_back({"out of order", {header, Slice(small, 1)}, "where slice 0 was due"});
+  {
+    v1::MeshRequest short_slab = Slice(small, 0);
+    short_slab.mutable_slab()->mutable_data()->pop_back();
+    cases.push_back({"wrong byte count", {header, short_slab}, "its slices need"});
+  }
+  {
+    v1::MeshRequest h = header;
+    h.mutable_header()->set_dims(0, int64_t{1} << 24);
+    h.mutable_header()->set_dims(1, int64_t{1} << 24);
+    h.mutable_header()->set_dims(2, int64_t{1} << 24);
+    cases.push_back({"dims overflow", {h}, "too large"});
+  }
+  {
+    v1::MeshRequest h = header;
+    h.mutable_header()->set_label_type(static_cast<v1::LabelType>(99));
+    cases.push_back({"unknown label type", {h}, "label type"});
+  }
+  cases.push_back({"upload ends early", {header, Slice(small, 0), Slice(small, 1)}, "ended after 2 of"});
+  {
+    v1::MeshRequest h = header;
+    h.mutable_header()->set_codec(v1::CODEC_ZSTD);
+    v1::MeshRequest junk = Slice(small, 0);
+    cases.push_back({"corrupt zstd", {h, junk}, "zstd"});
+  }
+  {
+    std::vector<v1::MeshRequest> all = {header};
+    for (int64_t k = 0; k < small.geometry().dims[2]; ++k) all.push_back(Slice(small, k));
+    v1::MeshRequest extra = Slice(small, 0);
+    extra.mutable_slab()->set_first_slice(small.geometry().dims[2]);
+    all.push_back(extra);
+    cases.push_back({"slab after the last", all, "after the volume's last slice"});
+  }
+  {
+    v1::MeshRequest h = header;
+    h.mutable_header()->mutable_options()->mutable_smoothing()->set_lambda(2);
+    cases.push_back({"bad option", {h}, "lambda"});
+  }
+  for (const Case& c : cases) {
+    const grpc::Status s = Exchange(channel, c.requests);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << c.name << ": " << s.error_message();
+    EXPECT_NE(s.error_message().find(c.message), std::string::npos) << c.name << ": " << s.error_message();
+  }
+  // The server is still there and well.
+  EXPECT_TRUE(Remote(channel, small, job).ok());
+}
+
+// Opens a call that holds its worker: header and one slice, then nothing.
+struct HeldCall {
+  grpc::ClientContext context;
+  std::unique_ptr<v1::MeshService::Stub> stub;
+  std::unique_ptr<Stream> stream;
+  std::thread reader;
+  grpc::Status status;
+
+  HeldCall(std::shared_ptr<grpc::Channel> channel, const LabelVolume& v, const MeshJobOptions& job) {
+    stub = v1::MeshService::NewStub(channel);
+    stream = stub->Mesh(&context);
+    reader = std::thread([this] {
+      v1::MeshResponse r;
+      while (stream->Read(&r)) {
+      }
+    });
+    stream->Write(Header(v, job));
+    stream->Write(Slice(v, 0));
+  }
+  grpc::Status Cancel() {
+    context.TryCancel();
+    reader.join();
+    return stream->Finish();
+  }
+};
+
+void WaitForRunning(MeshServer* server, int calls) {
+  for (int i = 0; i < 500 && server->active_calls() < calls; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+}
+
+// Whether the server gets down to `calls` calls alive within a few seconds.
+bool WaitForCalls(MeshServer* server, int calls) {
+  for (int i = 0; i < 500 && server->active_calls() != calls; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return server->active_calls() == calls;
+}
+
+TEST_F(Service, CancellationAndDeadlineFreeTheWorker) {
+  auto server = StartServer(1, 0);
+  auto channel = server->InProcessChannel();
+  const MeshJobOptions job = Job(true, 0);
+  {
+    HeldCall held(channel, *mouse_, job);
+    WaitForRunning(server.get(), 1);
+    EXPECT_EQ(held.Cancel().error_code(), grpc::StatusCode::CANCELLED);
+  }
+  // The client sees CANCELLED at once; the server's job then stops and frees the one worker.
+  ASSERT_TRUE(WaitForCalls(server.get(), 0));
+  absl::StatusOr<RemoteMeshes> next = Remote(channel, *mouse_, job);
+  EXPECT_TRUE(next.ok()) << next.status();
+  {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(300));
+    // The upload stops after one slice: the job waits until the deadline ends it.
+    const grpc::Status s = [&] {
+      auto stub = v1::MeshService::NewStub(channel);
+      std::unique_ptr<Stream> stream = stub->Mesh(&context);
+      stream->Write(Header(*mouse_, job));
+      stream->Write(Slice(*mouse_, 0));
+      v1::MeshResponse r;
+      while (stream->Read(&r)) {
+      }
+      return stream->Finish();
+    }();
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << s.error_message();
+  }
+  ASSERT_TRUE(WaitForCalls(server.get(), 0));
+  next = Remote(channel, *mouse_, job);
+  EXPECT_TRUE(next.ok()) << next.status();
+}
+
+TEST_F(Service, AFullServerRefusesAtOnceWithARetryHint) {
+  auto server = StartServer(1, 0);
+  auto channel = server->InProcessChannel();
+  const MeshJobOptions job = Job(false, 0);
+  HeldCall held(channel, *mouse_, job);
+  WaitForRunning(server.get(), 1);
+  grpc::ClientContext context;
+  const auto start = std::chrono::steady_clock::now();
+  const grpc::Status s = Exchange(channel, {Header(*mouse_, job)}, &context);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << s.error_message();
+  EXPECT_NE(s.error_message().find("--max-queue"), std::string::npos) << s.error_message();
+  EXPECT_LT(seconds, 2.0);
+  const auto& trailers = context.GetServerTrailingMetadata();
+  EXPECT_NE(trailers.find(kRetryAfterMetadata), trailers.end());
+  held.Cancel();
+}
+
+TEST_F(Service, LimitsNameTheFlag) {
+  CallLimits limits;
+  limits.max_voxels = 1000;
+  auto server = StartServer(1, 0, false, limits);
+  grpc::Status s = Exchange(server->InProcessChannel(), {Header(*mouse_, Job(false, 0))});
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("--max-voxels"), std::string::npos) << s.error_message();
+
+  limits = CallLimits();
+  limits.max_labels = 3;
+  server = StartServer(1, 0, false, limits);
+  absl::StatusOr<RemoteMeshes> r = Remote(server->InProcessChannel(), *mouse_, Job(false, 0));
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(r.status().message().find("--max-labels"), std::string::npos) << r.status();
+
+  limits = CallLimits();
+  limits.max_output_bytes = 100000;
+  server = StartServer(1, 0, false, limits);
+  r = Remote(server->InProcessChannel(), *mouse_, Job(false, 0));
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(r.status().message().find("--max-output-bytes"), std::string::npos) << r.status();
+}
+
+TEST_F(Service, EightConcurrentClientsAllSucceed) {
+  auto server = StartServer(2, 8, /*port=*/true);
+  const std::string address = "127.0.0.1:" + std::to_string(server->port());
+  const MeshJobOptions job = Job(true, 0);
+  ExecutionContext context;
+  const MeshResult local = MeshVolume(*mouse_, job.mesh, context).value();
+  std::vector<std::thread> clients;
+  std::atomic<int> good{0};
+  for (int c = 0; c < 8; ++c) {
+    clients.emplace_back([&] {
+      RemoteOptions o;
+      o.server = address;
+      o.retries = 0;
+      absl::StatusOr<RemoteMeshes> r = MeshRemotely(*mouse_, job, o, nullptr, nullptr);
+      if (r.ok() && SameSurface(r->result.surface, local.surface) && SameVolume(r->result.volume, local.volume)) {
+        ++good;
+      } else if (!r.ok()) {
+        ADD_FAILURE() << r.status();
+      }
+    });
+  }
+  for (std::thread& t : clients) t.join();
+  EXPECT_EQ(good.load(), 8);
+}
+
+TEST_F(Service, HealthIsNotServingWhileDraining) {
+  auto server = StartServer(1, 1);
+  auto channel = server->InProcessChannel();
+  auto health = grpc::health::v1::Health::NewStub(channel);
+  auto check = [&](const std::string& service) {
+    grpc::ClientContext context;
+    grpc::health::v1::HealthCheckRequest request;
+    request.set_service(service);
+    grpc::health::v1::HealthCheckResponse response;
+    EXPECT_TRUE(health->Check(&context, request, &response).ok());
+    return response.status();
+  };
+  EXPECT_EQ(check(""), grpc::health::v1::HealthCheckResponse::SERVING);
+  EXPECT_EQ(check("mmt.v1.MeshService"), grpc::health::v1::HealthCheckResponse::SERVING);
+  HeldCall held(channel, *mouse_, Job(false, 0));
+  WaitForRunning(server.get(), 1);
+  server->BeginDrain();
+  EXPECT_EQ(check(""), grpc::health::v1::HealthCheckResponse::NOT_SERVING);
+  EXPECT_EQ(check("mmt.v1.MeshService"), grpc::health::v1::HealthCheckResponse::NOT_SERVING);
+  // New work is refused while the call in flight goes on.
+  const grpc::Status refused = Exchange(channel, {Header(*mouse_, Job(false, 0))});
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::UNAVAILABLE);
+  EXPECT_TRUE(WaitForCalls(server.get(), 1));
+  held.Cancel();
+  server->Stop(absl::Now() + absl::Seconds(5));
+}
+
+// The command line against a real port: the same files as a local run, the report's
+// measures the same, one clear line for a server that is not there.
+TEST_F(Service, CommandLineRemoteRunWritesTheSameFiles) {
+  auto server = StartServer(2, 4, /*port=*/true);
+  const std::string dir = testing::MakeTempDir("service_cli");
+  const std::string input = dir + "/m.nii.gz";
+  auto run = [](const std::string& args) {
+    return std::system((std::string(MMT_BINARY) + " " + args + " -q 2>" + "/dev/null").c_str());
+  };
+  ASSERT_EQ(run("phantom mouse " + input + " --size 32"), 0);
+  const std::string remote = " --server 127.0.0.1:" + std::to_string(server->port());
+  for (const std::string& options : {std::string(""), std::string(" --smooth 2 --pure-tets"),
+                                     std::string(" --simplify 0.3")}) {
+    for (const char* where : {"local", "remote"}) {
+      const std::string out = dir + "/" + where;
+      ASSERT_EQ(run("mesh " + input + " --surface " + out + ".vtu --volume " + out + "_v.msh" +
+                    " --region-surfaces " + out + "_regions --report " + out + ".json" + options +
+                    (std::string(where) == "remote" ? remote : "")),
+                0)
+          << where << options;
+    }
+    EXPECT_EQ(testing::ReadFileBytes(dir + "/local.vtu"), testing::ReadFileBytes(dir + "/remote.vtu")) << options;
+    EXPECT_EQ(testing::ReadFileBytes(dir + "/local_v.msh"), testing::ReadFileBytes(dir + "/remote_v.msh")) << options;
+    EXPECT_EQ(testing::ReadFileBytes(dir + "/local_regions/region_5.stl"),
+              testing::ReadFileBytes(dir + "/remote_regions/region_5.stl")) << options;
+    // The reports agree but for timings and the files' names.
+    auto measures = [](const std::string& path) {
+      std::string j = testing::ReadFileBytes(path);
+      j = j.substr(0, j.find("\"timings\""));
+      for (size_t at; (at = j.find("remote.vtu")) != std::string::npos;) j.replace(at, 6, "local");
+      return j;
+    };
+    EXPECT_TRUE(measures(dir + "/local.json") == measures(dir + "/remote.json")) << options;
+  }
+  const std::string err = dir + "/err.txt";
+  const int code = std::system((std::string(MMT_BINARY) + " mesh " + input + " --surface " + dir +
+                                "/x.vtu --server 127.0.0.1:1 --retries 0 2>" + err).c_str());
+  EXPECT_NE(code, 0);
+  const std::string message = testing::ReadFileBytes(err);
+  EXPECT_EQ(std::count(message.begin(), message.end(), '\n'), 1) << message;
+  EXPECT_NE(message.find("UNAVAILABLE"), std::string::npos) << message;
+}
+
+}  // namespace
+}  // namespace mmt
