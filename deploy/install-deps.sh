@@ -9,7 +9,8 @@ packages="build-essential cmake pkg-config git ca-certificates
   libspdlog-dev libopenmesh-dev libinsighttoolkit5-dev libcli11-dev nlohmann-json3-dev
   zlib1g-dev libzstd-dev libgtest-dev libgmock-dev libbenchmark-dev"
 if [ "${1:-}" = "--test" ]; then
-  packages="$packages libcgal-dev python3 python3-numpy python3-meshio python3-vtk9"
+  packages="$packages libcgal-dev python3 python3-numpy python3-meshio python3-vtk9
+    python3-grpcio python3-grpc-tools python3-nibabel"
 fi
 sudo=""
 if [ "$(id -u)" != 0 ]; then

@@ -1,5 +1,6 @@
 #include "proto/request_messages.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -113,8 +114,8 @@ absl::StatusOr<VolumeRequest> ParseVolumeHeader(const v1::VolumeHeader& h) {
   if (!v1::Smoothing::Method_IsValid(sm.method())) {
     return absl::InvalidArgumentError("options: unknown smoothing method");
   }
-  if (sm.has_lambda()) job.smoothing.lambda = sm.lambda();
-  if (sm.has_mu()) job.smoothing.mu = sm.mu();
+  if (sm.lambda() != 0) job.smoothing.lambda = sm.lambda();
+  if (sm.mu() != 0) job.smoothing.mu = sm.mu();
   if (o.has_simplification()) {
     const v1::Simplification& si = o.simplification();
     SimplifyOptions simplify;
@@ -124,7 +125,7 @@ absl::StatusOr<VolumeRequest> ParseVolumeHeader(const v1::VolumeHeader& h) {
     if (si.max_distance_mm() < 0 || std::isnan(si.max_distance_mm())) {
       return absl::InvalidArgumentError("options: max_distance_mm must be 0 or more");
     }
-    if (si.has_min_angle_deg()) simplify.min_angle_deg = si.min_angle_deg();
+    if (si.min_angle_deg() != 0) simplify.min_angle_deg = std::max(0.0, si.min_angle_deg());
     job.smooth_after = si.smooth_after();
     if (!simplify.fractions.empty() || si.max_error_mm() != 0) job.simplify = simplify;
   }
@@ -179,7 +180,7 @@ v1::VolumeHeader MakeVolumeHeader(const VolumeRequest& r) {
     for (double f : job.simplify->fractions) si->add_fractions(f);
     if (std::isfinite(job.simplify->max_error_mm)) si->set_max_error_mm(job.simplify->max_error_mm);
     if (job.simplify->max_distance_mm > 0) si->set_max_distance_mm(job.simplify->max_distance_mm);
-    si->set_min_angle_deg(job.simplify->min_angle_deg);
+    si->set_min_angle_deg(job.simplify->min_angle_deg > 0 ? job.simplify->min_angle_deg : -1);
     si->set_smooth_after(job.smooth_after);
   }
   o->set_max_chunk_bytes(r.max_chunk_bytes);

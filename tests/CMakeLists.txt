@@ -31,6 +31,15 @@ if(MMT_SYSTEM_PYTHON)
                    $<TARGET_FILE:mmt> ${CMAKE_CURRENT_BINARY_DIR}/independent_readers)
   set_tests_properties(independent_readers PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 endif()
+if(MMT_SYSTEM_PYTHON)
+  # The Python example client (client/python) against a real server process.
+  add_test(NAME python_client
+           COMMAND ${MMT_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python_client_check.py
+                   $<TARGET_FILE:mmt> $<TARGET_FILE:mmt-server>
+                   ${PROJECT_SOURCE_DIR}/client/python/mesh_client.py
+                   ${CMAKE_CURRENT_BINARY_DIR}/python_client)
+  set_tests_properties(python_client PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()
 mmt_test(volume_mesh_test)
 mmt_test(volume_io_test mmt_io)
 mmt_test(element_quality_test)

@@ -1,0 +1,89 @@
+#!/usr/bin/python3
+"""The Python example client against a real mmt-server process: it meshes a NIfTI file, and
+its meshes are the command line's (same triangles, same positions, same labels).
+
+Usage: python_client_check.py MMT MMT_SERVER CLIENT_PY WORK_DIR. Exit 77 (skip) when
+grpcio, grpc-tools, nibabel or vtk are missing.
+"""
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+try:
+    import grpc  # noqa: F401
+    import grpc_tools  # noqa: F401
+    import nibabel  # noqa: F401
+    import numpy as np
+    import vtk
+    from vtk.util import numpy_support
+except ImportError as e:
+    print(f"skipping: {e}")
+    sys.exit(77)
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def read_grid(path):
+    reader = vtk.vtkXMLUnstructuredGridReader() if path.endswith(".vtu") else vtk.vtkUnstructuredGridReader()
+    reader.SetFileName(path)
+    reader.Update()
+    return reader.GetOutput()
+
+
+def main():
+    mmt, server_binary, client, work = sys.argv[1:5]
+    os.makedirs(work, exist_ok=True)
+    volume = os.path.join(work, "mouse.nii.gz")
+    subprocess.run([mmt, "phantom", "mouse", volume, "--size", "40", "-q"], check=True)
+    port = free_port()
+    server = subprocess.Popen([server_binary, "--listen", f"127.0.0.1:{port}", "--workers", "1"],
+                              stderr=subprocess.PIPE, text=True)
+    try:
+        out = os.path.join(work, "py")
+        for attempt in range(50):  # until the server listens
+            r = subprocess.run([sys.executable, client, f"127.0.0.1:{port}", volume, out, "--volume"],
+                               capture_output=True, text=True)
+            if r.returncode == 0 or "UNAVAILABLE" not in r.stderr:
+                break
+            time.sleep(0.1)
+        if r.returncode != 0:
+            sys.exit(f"client failed: {r.stderr}")
+        print(r.stdout, end="")
+        local = os.path.join(work, "local")
+        subprocess.run([mmt, "mesh", volume, "--surface", local + ".vtu", "--volume", local + "_v.vtu",
+                        "--pure-tets", "-q"], check=True)
+        a, b = read_grid(out + "_surface.vtk"), read_grid(local + ".vtu")
+        pa = numpy_support.vtk_to_numpy(a.GetPoints().GetData())
+        pb = numpy_support.vtk_to_numpy(b.GetPoints().GetData())
+        assert pa.shape == pb.shape, (pa.shape, pb.shape)
+        assert np.array_equal(pa, pb), "surface positions differ from the command line's"
+        la = numpy_support.vtk_to_numpy(a.GetCellData().GetArray("labels"))
+        lb = numpy_support.vtk_to_numpy(b.GetCellData().GetArray("labels"))
+        assert np.array_equal(la, lb), "triangle labels differ"
+        va, vb = read_grid(out + "_volume.vtk"), read_grid(local + "_v.vtu")
+        assert va.GetNumberOfCells() == vb.GetNumberOfCells(), (va.GetNumberOfCells(), vb.GetNumberOfCells())
+        ra = numpy_support.vtk_to_numpy(va.GetCellData().GetArray("region"))
+        rb = numpy_support.vtk_to_numpy(vb.GetCellData().GetArray("region"))
+        assert np.array_equal(ra.ravel(), rb.ravel()), "cell regions differ"
+        print(f"python client: {a.GetNumberOfCells()} triangles and {va.GetNumberOfCells()} tetrahedra, "
+              "as the command line makes them")
+    finally:
+        server.send_signal(signal.SIGTERM)
+        try:
+            code = server.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            sys.exit("mmt-server did not stop on SIGTERM")
+    if code != 0:
+        sys.exit(f"mmt-server exited with {code} on SIGTERM: {server.stderr.read()}")
+
+
+if __name__ == "__main__":
+    main()
