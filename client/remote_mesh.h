@@ -26,7 +26,7 @@ struct RemoteOptions {
   int retries = 4;           // after UNAVAILABLE, or RESOURCE_EXHAUSTED from a full server
   v1::Codec codec = v1::CODEC_ZSTD;
   uint32_t chunk_bytes = kDefaultChunkBytes;   // largest response message wanted
-  size_t slab_bytes = 4 << 20;                 // uncompressed labels per request message, about
+  size_t slab_bytes = 1 << 20;                 // uncompressed labels per request message, about
 };
 
 struct RemoteMeshes {

@@ -51,6 +51,7 @@ absl::StatusOr<std::unique_ptr<MeshPipeline>> MeshPipeline::Create(
   SweepOptions sweep;
   sweep.extract = ExtractOptionsFor(options);
   sweep.threads = ResolveThreadCount(options.threads);
+  sweep.max_slabs_in_flight = options.max_slabs_in_flight;
   MMT_ASSIGN_OR_RETURN(p->sweep_, SlabSweep::Create(p->mesh_geometry_, type, sweep, sink, context));
   return p;
 }

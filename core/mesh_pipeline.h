@@ -26,6 +26,7 @@ struct MeshOptions {
   bool volume = false;           // the region-tagged volume mesh
   bool pure_tets = false;        // volume in tetrahedra only
   std::vector<int32_t> exclude = {0};  // labels left out of the volume mesh
+  int max_slabs_in_flight = 0;   // streaming: slabs queued or meshing at once; 0: 2 x threads
 };
 
 // The grid that is meshed: `input` cropped and downsampled as `options` ask.

@@ -35,7 +35,27 @@ void AppendVertices(const SlabVertices& v, const GridTransform& transform, Buffe
   }
 }
 
+template <typename... B>
+size_t Reserved(const B&... buffers) {
+  return ((buffers.capacity() * sizeof(typename B::value_type)) + ...);
+}
+
 }  // namespace
+
+size_t SlabVertices::ReservedBytes() const {
+  return Reserved(owned, top, top_rank, bottom_keys, bottom_rank, sort_scratch_) +
+         key_scratch_.capacity() * sizeof(uint32_t);
+}
+
+size_t SurfaceChunk::ReservedBytes() const {
+  return vertices.ReservedBytes() + Reserved(triangles, labels);
+}
+
+size_t VolumeChunk::ReservedBytes() const {
+  return vertices.ReservedBytes() +
+         Reserved(tets, tet_regions, pyramids, pyramid_regions, prisms, prism_regions,
+                  face_triangles, face_triangle_labels, face_quads, face_quad_labels);
+}
 
 void SlabVertices::Finalize(size_t plane_keys) {
   PlaneRanks ranks;

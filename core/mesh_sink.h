@@ -45,6 +45,7 @@ struct SlabVertices {
   // Orders the top vertices by key and fills the ranks and hashes; keys are below `plane_keys`.
   void Finalize(size_t plane_keys);
   void Clear();
+  size_t ReservedBytes() const;  // memory held by the buffers, used or not
 
   size_t num_new() const { return owned.size() + top.size(); }
   // The n-th vertex first seen in this slab, in global id order.
@@ -82,6 +83,7 @@ struct SurfaceChunk {
 
   Triangle GlobalTriangle(size_t t) const { return vertices.Global(triangles[t]); }
   void Clear();
+  size_t ReservedBytes() const;
 };
 
 // The volume pieces of cube layer k; cells and faces as in VolumeMesh, by tagged reference.
@@ -103,6 +105,7 @@ struct VolumeChunk {
   Buffer<LabelPair> face_quad_labels;
 
   void Clear();
+  size_t ReservedBytes() const;
 };
 
 // Receives chunks from one thread, in slab order (for a slab, the surface chunk first); a chunk

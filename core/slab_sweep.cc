@@ -20,6 +20,10 @@ namespace mmt {
 
 namespace {
 
+// Chunks that grew beyond this (a slab holding a whole box face, say) are freed after use
+// rather than kept for the next slab.
+constexpr size_t kRecycledChunkBytes = size_t{8} << 20;
+
 struct SlabTask {
   int64_t k = 0;
   SliceRef lower, upper;
@@ -187,9 +191,17 @@ class SlabSweep::Impl {
       }
       context_->ReportProgress("extract", static_cast<double>(task->k + 1) /
                                               static_cast<double>(geometry_.dims[2] - 1));
+      // Recycled, unless a rare big slab (a box face, say) made them large: their memory
+      // would stay held for the rest of the sweep.
       std::lock_guard<std::mutex> lock(mu_);
-      if (task->surface) free_surface_.push_back(std::move(task->surface));
-      if (task->volume) free_volume_.push_back(std::move(task->volume));
+      if (task->surface && task->surface->ReservedBytes() <= kRecycledChunkBytes) {
+        free_surface_.push_back(std::move(task->surface));
+      }
+      if (task->volume && task->volume->ReservedBytes() <= kRecycledChunkBytes) {
+        free_volume_.push_back(std::move(task->volume));
+      }
+      task->surface.reset();
+      task->volume.reset();
     }
   }
 

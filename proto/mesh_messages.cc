@@ -20,46 +20,12 @@ std::string Bytes(const T* data, size_t n) {
   return std::string(reinterpret_cast<const char*>(data), n * sizeof(T));
 }
 
-template <typename T>
-absl::Status Unpack(const std::string& bytes, size_t per_item, const char* what, std::vector<T>* out) {
-  if (bytes.size() % (per_item * sizeof(T)) != 0) {
-    return absl::DataLossError(absl::StrFormat("server sent %s of %d bytes, not whole items", what,
-                                               bytes.size()));
-  }
-  out->resize(bytes.size() / sizeof(T));
-  std::memcpy(out->data(), bytes.data(), bytes.size());
-  return absl::OkStatus();
-}
-
 absl::Status InOrder(int64_t first, size_t have, const char* what) {
   if (first != static_cast<int64_t>(have)) {
     return absl::DataLossError(
         absl::StrFormat("server sent %s from %d, expected %d", what, first, have));
   }
   return absl::OkStatus();
-}
-
-absl::Status Known(const std::vector<int32_t>& ids, size_t vertices, const char* what) {
-  for (int32_t id : ids) {
-    if (id < 0 || static_cast<size_t>(id) >= vertices) {
-      return absl::DataLossError(
-          absl::StrFormat("server sent %s using vertex %d before sending it", what, id));
-    }
-  }
-  return absl::OkStatus();
-}
-
-template <typename T, size_t N>
-void AppendArrays(Buffer<std::array<T, N>>* to, const std::vector<T>& flat) {
-  const size_t n = flat.size() / N;
-  const size_t at = to->size();
-  to->resize(at + n);
-  std::memcpy(to->data() + at, flat.data(), flat.size() * sizeof(T));
-}
-
-template <typename T>
-void AppendFlat(Buffer<T>* to, const std::vector<T>& flat) {
-  to->insert(to->end(), flat.begin(), flat.end());
 }
 
 }  // namespace
@@ -168,130 +134,181 @@ absl::Status MeshEncoder::Volume(const VolumeMesh& m) {
 }
 
 absl::Status MeshEncoder::SurfaceChunk(const mmt::SurfaceChunk& c, const GridTransform& transform) {
+  // In message-sized batches, so that a big slab costs no full copy.
   const SlabVertices& v = c.vertices;
-  positions_.resize(v.num_new());
-  for (size_t n = 0; n < v.num_new(); ++n) positions_[n] = transform(v.New(n));
-  if (absl::Status s = Vertices(true, 0, v.first_vertex, positions_.data(), positions_.size()); !s.ok()) {
-    return s;
+  const size_t per_vertex = PerMessage(sizeof(Vec3));
+  for (size_t n = 0; n < v.num_new(); n += per_vertex) {
+    const size_t m = std::min(per_vertex, v.num_new() - n);
+    positions_.resize(m);
+    for (size_t i = 0; i < m; ++i) positions_[i] = transform(v.New(n + i));
+    if (absl::Status s = Vertices(true, 0, v.first_vertex + static_cast<int64_t>(n), positions_.data(), m);
+        !s.ok()) {
+      return s;
+    }
   }
-  std::vector<Triangle> global(c.triangles.size());
-  for (size_t t = 0; t < c.triangles.size(); ++t) global[t] = c.GlobalTriangle(t);
-  return Triangles(0, c.first_triangle, global.data(), c.labels.data(), global.size());
+  const size_t per_triangle = PerMessage(sizeof(Triangle) + sizeof(LabelPair));
+  std::vector<Triangle> global;
+  for (size_t n = 0; n < c.triangles.size(); n += per_triangle) {
+    const size_t m = std::min(per_triangle, c.triangles.size() - n);
+    global.resize(m);
+    for (size_t i = 0; i < m; ++i) global[i] = c.GlobalTriangle(n + i);
+    if (absl::Status s = Triangles(0, c.first_triangle + static_cast<int64_t>(n), global.data(),
+                                   c.labels.data() + n, m);
+        !s.ok()) {
+      return s;
+    }
+  }
+  return absl::OkStatus();
 }
 
 absl::Status MeshEncoder::VolumeChunk(const mmt::VolumeChunk& c, const GridTransform& transform) {
   const SlabVertices& v = c.vertices;
-  positions_.resize(v.num_new());
-  for (size_t n = 0; n < v.num_new(); ++n) positions_[n] = transform(v.New(n));
-  if (absl::Status s = Vertices(false, 0, v.first_vertex, positions_.data(), positions_.size()); !s.ok()) {
-    return s;
+  const size_t per_vertex = PerMessage(sizeof(Vec3));
+  for (size_t n = 0; n < v.num_new(); n += per_vertex) {
+    const size_t m = std::min(per_vertex, v.num_new() - n);
+    positions_.resize(m);
+    for (size_t i = 0; i < m; ++i) positions_[i] = transform(v.New(n + i));
+    if (absl::Status s = Vertices(false, 0, v.first_vertex + static_cast<int64_t>(n), positions_.data(), m);
+        !s.ok()) {
+      return s;
+    }
   }
-  auto global = [&](const auto& refs) {
+  // Cells and faces of one kind, globalised a message at a time; `send` encodes a batch.
+  auto batches = [&](const auto& refs, int64_t first, size_t item_bytes, auto&& send) -> absl::Status {
     using Array = typename std::decay_t<decltype(refs)>::value_type;
-    std::vector<Array> out(refs.size());
-    for (size_t i = 0; i < refs.size(); ++i) out[i] = v.Global(refs[i]);
-    return out;
+    const size_t per = PerMessage(item_bytes);
+    std::vector<Array> global;
+    for (size_t n = 0; n < refs.size(); n += per) {
+      const size_t m = std::min(per, refs.size() - n);
+      global.resize(m);
+      for (size_t i = 0; i < m; ++i) global[i] = v.Global(refs[n + i]);
+      if (absl::Status s = send(first + static_cast<int64_t>(n), global.data(), n, m); !s.ok()) return s;
+    }
+    return absl::OkStatus();
   };
-  const auto tets = global(c.tets);
-  if (absl::Status s = Cells(v1::CELL_TYPE_TETRAHEDRON, c.first_tet, tets.data(), c.tet_regions.data(), tets.size());
-      !s.ok()) {
+  auto cells = [&](v1::CellType type, const auto& refs, const Buffer<int32_t>& regions, int64_t first) {
+    using Array = typename std::decay_t<decltype(refs)>::value_type;
+    return batches(refs, first, sizeof(Array) + sizeof(int32_t),
+                   [&](int64_t at, const Array* g, size_t n, size_t m) {
+                     return Cells(type, at, g, regions.data() + n, m);
+                   });
+  };
+  auto faces = [&](const auto& refs, const Buffer<LabelPair>& labels, int64_t first) {
+    using Array = typename std::decay_t<decltype(refs)>::value_type;
+    return batches(refs, first, sizeof(Array) + sizeof(LabelPair),
+                   [&](int64_t at, const Array* g, size_t n, size_t m) {
+                     return Faces(at, g, labels.data() + n, m);
+                   });
+  };
+  if (absl::Status s = cells(v1::CELL_TYPE_TETRAHEDRON, c.tets, c.tet_regions, c.first_tet); !s.ok()) return s;
+  if (absl::Status s = cells(v1::CELL_TYPE_PYRAMID, c.pyramids, c.pyramid_regions, c.first_pyramid); !s.ok()) {
     return s;
   }
-  const auto pyramids = global(c.pyramids);
-  if (absl::Status s = Cells(v1::CELL_TYPE_PYRAMID, c.first_pyramid, pyramids.data(),
-                             c.pyramid_regions.data(), pyramids.size());
-      !s.ok()) {
+  if (absl::Status s = cells(v1::CELL_TYPE_PRISM, c.prisms, c.prism_regions, c.first_prism); !s.ok()) return s;
+  if (absl::Status s = faces(c.face_triangles, c.face_triangle_labels, c.first_face_triangle); !s.ok()) {
     return s;
   }
-  const auto prisms = global(c.prisms);
-  if (absl::Status s = Cells(v1::CELL_TYPE_PRISM, c.first_prism, prisms.data(), c.prism_regions.data(),
-                             prisms.size());
-      !s.ok()) {
-    return s;
-  }
-  const auto faces = global(c.face_triangles);
-  if (absl::Status s = Faces(c.first_face_triangle, faces.data(), c.face_triangle_labels.data(), faces.size());
-      !s.ok()) {
-    return s;
-  }
-  const auto quads = global(c.face_quads);
-  return Faces(c.first_face_quad, quads.data(), c.face_quad_labels.data(), quads.size());
+  return faces(c.face_quads, c.face_quad_labels, c.first_face_quad);
 }
 
+namespace {
+
+// Appends `bytes` (whole items of `per_item` values of T) to `to`, an array of such items or
+// of T; DataLoss when they do not divide evenly. Returns the items appended, through `items`.
+template <typename Item>
+absl::Status AppendBytes(const std::string& bytes, const char* what, Buffer<Item>* to, size_t* items) {
+  if (bytes.size() % sizeof(Item) != 0) {
+    return absl::DataLossError(
+        absl::StrFormat("server sent %s of %d bytes, not whole items", what, bytes.size()));
+  }
+  *items = bytes.size() / sizeof(Item);
+  const size_t at = to->size();
+  to->resize(at + *items);
+  if (*items > 0) std::memcpy(to->data() + at, bytes.data(), bytes.size());
+  return absl::OkStatus();
+}
+
+// The vertex ids of the last `items` entries of `to` all below `vertices`.
+template <size_t N>
+absl::Status Known(const Buffer<std::array<int32_t, N>>& to, size_t items, size_t vertices, const char* what) {
+  for (size_t i = to.size() - items; i < to.size(); ++i) {
+    for (int32_t id : to[i]) {
+      if (id < 0 || static_cast<size_t>(id) >= vertices) {
+        return absl::DataLossError(
+            absl::StrFormat("server sent %s using vertex %d before sending it", what, id));
+      }
+    }
+  }
+  return absl::OkStatus();
+}
+
+// A block of items and their per-item data (labels or regions), appended together.
+template <size_t N, typename Data>
+absl::Status AppendElements(const std::string& ids, const std::string& data, size_t vertices,
+                            const char* what, Buffer<std::array<int32_t, N>>* to, Buffer<Data>* to_data) {
+  size_t n = 0, m = 0;
+  const size_t before = to->size(), data_before = to_data->size();
+  if (absl::Status s = AppendBytes(ids, what, to, &n); !s.ok()) return s;
+  if (absl::Status s = AppendBytes(data, what, to_data, &m); !s.ok()) return s;
+  if (n != m) {
+    to->resize(before);
+    to_data->resize(data_before);
+    return absl::DataLossError(absl::StrFormat("server sent %s with %d ids and %d labels", what, n, m));
+  }
+  return Known(*to, n, vertices, what);
+}
+
+}  // namespace
+
 absl::Status MeshAssembler::Add(const v1::MeshResponse& r) {
-  std::vector<double> reals;
-  std::vector<int32_t> ids, more;
+  size_t n = 0;
   switch (r.kind_case()) {
     case v1::MeshResponse::kSurfaceVertices: {
       const auto& b = r.surface_vertices();
       InterfaceMesh& m = surfaces_[b.level()];
       if (absl::Status s = InOrder(b.first_vertex(), m.num_vertices(), "surface vertices"); !s.ok()) return s;
-      if (absl::Status s = Unpack(b.positions(), 3, "surface vertices", &reals); !s.ok()) return s;
-      AppendArrays(&m.positions, reals);
-      return absl::OkStatus();
+      return AppendBytes(b.positions(), "surface vertices", &m.positions, &n);
     }
     case v1::MeshResponse::kSurfaceTriangles: {
       const auto& b = r.surface_triangles();
       InterfaceMesh& m = surfaces_[b.level()];
       if (absl::Status s = InOrder(b.first_triangle(), m.num_triangles(), "surface triangles"); !s.ok()) return s;
-      if (absl::Status s = Unpack(b.vertices(), 3, "surface triangles", &ids); !s.ok()) return s;
-      if (absl::Status s = Unpack(b.labels(), 2, "triangle labels", &more); !s.ok()) return s;
-      if (more.size() / 2 != ids.size() / 3) return absl::DataLossError("server sent triangles and labels that differ in number");
-      if (absl::Status s = Known(ids, m.num_vertices(), "a triangle"); !s.ok()) return s;
-      AppendArrays(&m.triangles, ids);
-      AppendArrays(&m.labels, more);
-      return absl::OkStatus();
+      return AppendElements(b.vertices(), b.labels(), m.num_vertices(), "triangles", &m.triangles, &m.labels);
     }
     case v1::MeshResponse::kVolumeVertices: {
       const auto& b = r.volume_vertices();
       if (absl::Status s = InOrder(b.first_vertex(), volume_.num_vertices(), "volume vertices"); !s.ok()) return s;
-      if (absl::Status s = Unpack(b.positions(), 3, "volume vertices", &reals); !s.ok()) return s;
-      AppendArrays(&volume_.positions, reals);
-      return absl::OkStatus();
+      return AppendBytes(b.positions(), "volume vertices", &volume_.positions, &n);
     }
     case v1::MeshResponse::kVolumeCells: {
       const auto& b = r.volume_cells();
-      const size_t corners = b.type() == v1::CELL_TYPE_TETRAHEDRON ? 4
-                             : b.type() == v1::CELL_TYPE_PYRAMID   ? 5
-                             : b.type() == v1::CELL_TYPE_PRISM     ? 6
-                                                                   : 0;
-      if (corners == 0) return absl::DataLossError("server sent cells of an unknown type");
-      const size_t have = corners == 4 ? volume_.tets.size() : corners == 5 ? volume_.pyramids.size()
-                                                                            : volume_.prisms.size();
-      if (absl::Status s = InOrder(b.first_cell(), have, "cells"); !s.ok()) return s;
-      if (absl::Status s = Unpack(b.vertices(), corners, "cells", &ids); !s.ok()) return s;
-      if (absl::Status s = Unpack(b.regions(), 1, "cell regions", &more); !s.ok()) return s;
-      if (more.size() != ids.size() / corners) return absl::DataLossError("server sent cells and regions that differ in number");
-      if (absl::Status s = Known(ids, volume_.num_vertices(), "a cell"); !s.ok()) return s;
-      if (corners == 4) {
-        AppendArrays(&volume_.tets, ids);
-        AppendFlat(&volume_.tet_regions, more);
-      } else if (corners == 5) {
-        AppendArrays(&volume_.pyramids, ids);
-        AppendFlat(&volume_.pyramid_regions, more);
-      } else {
-        AppendArrays(&volume_.prisms, ids);
-        AppendFlat(&volume_.prism_regions, more);
+      VolumeMesh& v = volume_;
+      switch (b.type()) {
+        case v1::CELL_TYPE_TETRAHEDRON:
+          if (absl::Status s = InOrder(b.first_cell(), v.tets.size(), "tetrahedra"); !s.ok()) return s;
+          return AppendElements(b.vertices(), b.regions(), v.num_vertices(), "tetrahedra", &v.tets, &v.tet_regions);
+        case v1::CELL_TYPE_PYRAMID:
+          if (absl::Status s = InOrder(b.first_cell(), v.pyramids.size(), "pyramids"); !s.ok()) return s;
+          return AppendElements(b.vertices(), b.regions(), v.num_vertices(), "pyramids", &v.pyramids,
+                                &v.pyramid_regions);
+        case v1::CELL_TYPE_PRISM:
+          if (absl::Status s = InOrder(b.first_cell(), v.prisms.size(), "prisms"); !s.ok()) return s;
+          return AppendElements(b.vertices(), b.regions(), v.num_vertices(), "prisms", &v.prisms, &v.prism_regions);
+        default:
+          return absl::DataLossError("server sent cells of an unknown type");
       }
-      return absl::OkStatus();
     }
     case v1::MeshResponse::kVolumeFaces: {
       const auto& b = r.volume_faces();
-      const size_t corners = b.quads() ? 4 : 3;
-      const size_t have = b.quads() ? volume_.face_quads.size() : volume_.face_triangles.size();
-      if (absl::Status s = InOrder(b.first_face(), have, "faces"); !s.ok()) return s;
-      if (absl::Status s = Unpack(b.vertices(), corners, "faces", &ids); !s.ok()) return s;
-      if (absl::Status s = Unpack(b.labels(), 2, "face labels", &more); !s.ok()) return s;
-      if (more.size() / 2 != ids.size() / corners) return absl::DataLossError("server sent faces and labels that differ in number");
-      if (absl::Status s = Known(ids, volume_.num_vertices(), "a face"); !s.ok()) return s;
+      VolumeMesh& v = volume_;
       if (b.quads()) {
-        AppendArrays(&volume_.face_quads, ids);
-        AppendArrays(&volume_.face_quad_labels, more);
-      } else {
-        AppendArrays(&volume_.face_triangles, ids);
-        AppendArrays(&volume_.face_triangle_labels, more);
+        if (absl::Status s = InOrder(b.first_face(), v.face_quads.size(), "face quads"); !s.ok()) return s;
+        return AppendElements(b.vertices(), b.labels(), v.num_vertices(), "face quads", &v.face_quads,
+                              &v.face_quad_labels);
       }
-      return absl::OkStatus();
+      if (absl::Status s = InOrder(b.first_face(), v.face_triangles.size(), "face triangles"); !s.ok()) return s;
+      return AppendElements(b.vertices(), b.labels(), v.num_vertices(), "face triangles", &v.face_triangles,
+                            &v.face_triangle_labels);
     }
     default:
       return absl::OkStatus();  // progress and summary are not mesh

@@ -20,9 +20,9 @@ namespace {
 
 // Slabs received and not yet meshed, at most: beyond, reading pauses (so the client's
 // writes wait, by HTTP/2 flow control).
-constexpr size_t kInboxSlabs = 4;
+constexpr size_t kInboxSlabs = 2;
 // Responses queued behind the one being written, at most, in multiples of the chunk bound.
-constexpr size_t kOutboxChunks = 4;
+constexpr size_t kOutboxChunks = 2;
 
 double Seconds(absl::Duration d) { return absl::ToDoubleSeconds(d); }
 
@@ -176,6 +176,8 @@ absl::Status MeshCall::Admit() {
   }
   request_ = *std::move(request);
   request_.job.mesh.threads = env_->job_threads;
+  // Streaming: one slab waiting per meshing thread, no more (the server's memory is the point).
+  request_.job.mesh.max_slabs_in_flight = env_->job_threads + 1;
   {
     std::lock_guard<std::mutex> lock(mu_);
     have_header_ = true;

@@ -1,0 +1,119 @@
+#!/usr/bin/python3
+"""The meshing service on loopback, against in-process runs in the same run.
+
+Usage: service_bench.py BUILD_DIR [--repeat N]
+  latency:    `mmt mesh` of the 256x192x256 mouse with --server (mmt-server --workers 1
+              --job-threads 2) against the same command in-process (--threads 2); best of N;
+              the whole command (read, mesh, statistics, write), and the meshing alone
+              (remote_s: upload, server, download; against extract_s);
+  memory:     the server's peak RSS (VmHWM) over a streamed surface-only job on a 512^3 uint8
+              volume (nested spheres), against the volume's size, and its RSS when idle;
+  throughput: 8 jobs (the mouse at 128x96x128) from 1 client one after the other, then from 4
+              clients at once (bench/service_load: uploads, reads and drops, so that the
+              clients cost little CPU), on mmt-server's defaults (--workers = cores, one meshing
+              thread per job); jobs per second, ratio.
+"""
+import json
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Server:
+    def __init__(self, build, *flags):
+        self.port = free_port()
+        self.process = subprocess.Popen([f"{build}/server/mmt-server", "--listen", f"127.0.0.1:{self.port}",
+                                         "--log-level", "warn", *flags])
+        time.sleep(0.5)
+
+    def address(self):
+        return f"127.0.0.1:{self.port}"
+
+    def rss(self, field):
+        with open(f"/proc/{self.process.pid}/status") as f:
+            for line in f:
+                if line.startswith(field):
+                    return int(line.split()[1]) * 1024
+        return 0
+
+    def stop(self):
+        self.process.terminate()
+        self.process.wait(timeout=60)
+
+
+def mmt(build, *args):
+    t0 = time.perf_counter()
+    subprocess.run([f"{build}/client/mmt", *args], check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def report(path):
+    with open(path) as f:
+        return json.load(f)
+
+
+def main():
+    build = sys.argv[1]
+    repeat = int(sys.argv[sys.argv.index("--repeat") + 1]) if "--repeat" in sys.argv else 5
+    tmp = tempfile.mkdtemp(prefix="mmt_service_bench_")
+    mouse256, mouse128, spheres = (os.path.join(tmp, n) for n in ("m256.nii.gz", "m128.nii.gz", "s512.nii.gz"))
+    mmt(build, "phantom", "mouse", mouse256, "--size", "256", "-q")
+    mmt(build, "phantom", "mouse", mouse128, "--size", "128", "-q")
+    mmt(build, "phantom", "spheres", spheres, "--size", "512", "-q")
+    out = os.path.join(tmp, "s.vtu")
+    rep = os.path.join(tmp, "r.json")
+
+    print("== latency: mouse 256x192x256, surface")
+    server = Server(build, "--workers", "1", "--job-threads", "2")
+    local, remote = [], []
+    for _ in range(repeat):
+        t = mmt(build, "mesh", mouse256, "--surface", out, "--report", rep, "--threads", "2", "-q")
+        local.append((t, report(rep)["timings"]["extract_s"]))
+        t = mmt(build, "mesh", mouse256, "--surface", out, "--report", rep, "--server", server.address(), "-q")
+        remote.append((t, report(rep)["timings"]["remote_s"]))
+    (lt, le), (rt, re) = min(local), min(remote)
+    print(f"  whole command: in-process {lt:.3f} s, remote {rt:.3f} s: ratio {rt / lt:.2f}")
+    print(f"  meshing alone: in-process {min(x[1] for x in local):.3f} s (extract_s), "
+          f"remote {min(x[1] for x in remote):.3f} s (remote_s): ratio "
+          f"{min(x[1] for x in remote) / min(x[1] for x in local):.2f}")
+
+    print("== memory: spheres 512^3 uint8 (134 MB), streamed surface-only job")
+    idle = server.rss("VmRSS")
+    server.stop()
+    server = Server(build, "--workers", "1", "--job-threads", "2")
+    idle = server.rss("VmRSS")
+    mmt(build, "mesh", spheres, "--surface", os.path.join(tmp, "s512.ply"), "--server", server.address(), "-q")
+    peak = server.rss("VmHWM")
+    size = 512 ** 3
+    print(f"  server peak RSS {peak / 2**20:.1f} MiB = {peak / size:.2f} of the volume "
+          f"({size / 2**20:.0f} MiB); idle {idle / 2**20:.1f} MiB, so the job added "
+          f"{(peak - idle) / 2**20:.1f} MiB = {(peak - idle) / size:.2f}")
+    server.stop()
+
+    server = Server(build)
+    for title, flags in (("surface and volume (transfer-bound: ~0.1 GB of mesh per job)", ["--volume"]),
+                         ("surface, 10 Taubin iterations (compute-bound)", ["--smooth", "10"])):
+        print(f"== throughput: 8 jobs, mouse 128x96x128, {title}")
+        runs = {}
+        for clients in (1, 4):
+            r = subprocess.run([f"{build}/bench/service_load", server.address(), mouse128, "--clients",
+                                str(clients), "--jobs", "8", *flags], check=True,
+                               capture_output=True, text=True)
+            runs[clients] = json.loads(r.stdout)
+        print(f"  1 client: {runs[1]['jobs_per_s']:.2f} jobs/s; 4 clients: {runs[4]['jobs_per_s']:.2f} "
+              f"jobs/s; ratio {runs[4]['jobs_per_s'] / runs[1]['jobs_per_s']:.2f} (on {os.cpu_count()} "
+              "cores, mmt-server defaults: a worker per core, one meshing thread per job)")
+    server.stop()
+
+
+if __name__ == "__main__":
+    main()
