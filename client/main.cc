@@ -74,6 +74,12 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   mesh_cmd->add_option("--codec", mesh.codec, "With --server: upload compression, none|deflate|zstd")
       ->capture_default_str();
+  mesh_cmd->add_flag("--tls", mesh.tls, "With --server: TLS (the system's CAs, or --tls-ca)");
+  mesh_cmd->add_option("--tls-ca", mesh.tls_ca, "With --tls: the CA that signed the server (PEM)");
+  mesh_cmd->add_option("--tls-cert", mesh.tls_cert, "With --tls: a client certificate (PEM)");
+  mesh_cmd->add_option("--tls-key", mesh.tls_key, "With --tls: the client certificate's key (PEM)");
+  mesh_cmd->add_option("--token-file", mesh.token_file,
+                       "With --server: a file holding the bearer token (default: $MMT_TOKEN)");
   mesh_cmd->add_option("--chunk-kib", mesh.chunk_kib,
                        "With --server: largest response message, KiB")
       ->capture_default_str();

@@ -1,10 +1,14 @@
 #include "client/mesh_command.h"
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <optional>
+#include <sstream>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
@@ -171,6 +175,12 @@ absl::Status Validate(const MeshCommandOptions& o) {
   }
   if (o.retries < 0) return absl::InvalidArgumentError("--retries must be 0 or more");
   if (o.chunk_kib < 64) return absl::InvalidArgumentError("--chunk-kib must be 64 or more");
+  if ((o.tls || !o.tls_ca.empty() || !o.tls_cert.empty() || !o.token_file.empty()) && o.server.empty()) {
+    return absl::InvalidArgumentError("--tls, --tls-ca, --tls-cert and --token-file go with --server");
+  }
+  if (o.tls_cert.empty() != o.tls_key.empty()) {
+    return absl::InvalidArgumentError("--tls-cert and --tls-key go together");
+  }
   return ParseLabelList(o.exclude).status();
 }
 
@@ -252,6 +262,32 @@ class WrittenFiles {
   bool committed_ = false;
 };
 
+// The TLS files and the token the flags name (the token from $MMT_TOKEN when no file is given).
+absl::Status ReadRemoteSecrets(const MeshCommandOptions& o, RemoteOptions* remote) {
+  auto read = [](const std::string& path, const char* flag, std::string* out) -> absl::Status {
+    if (path.empty()) return absl::OkStatus();
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return absl::NotFoundError(absl::StrFormat("%s: cannot read '%s'", flag, path));
+    std::ostringstream text;
+    text << in.rdbuf();
+    *out = text.str();
+    return absl::OkStatus();
+  };
+  remote->tls = o.tls;
+  if (absl::Status s = read(o.tls_ca, "--tls-ca", &remote->tls_ca); !s.ok()) return s;
+  if (absl::Status s = read(o.tls_cert, "--tls-cert", &remote->tls_cert); !s.ok()) return s;
+  if (absl::Status s = read(o.tls_key, "--tls-key", &remote->tls_key); !s.ok()) return s;
+  if (!o.token_file.empty()) {
+    if (absl::Status s = read(o.token_file, "--token-file", &remote->token); !s.ok()) return s;
+  } else if (const char* env = std::getenv("MMT_TOKEN"); env != nullptr) {
+    remote->token = env;
+  }
+  while (!remote->token.empty() && std::isspace(static_cast<unsigned char>(remote->token.back()))) {
+    remote->token.pop_back();
+  }
+  return absl::OkStatus();
+}
+
 // What the flags ask for, in the core's terms (flags already validated).
 absl::StatusOr<MeshJobOptions> JobOptionsFromFlags(const MeshCommandOptions& o,
                                                    const VolumeGeometry& input) {
@@ -331,6 +367,8 @@ absl::Status Run(const MeshCommandOptions& o) {
     remote.retries = o.retries;
     remote.codec = *ParseCodec(o.codec);
     remote.chunk_bytes = static_cast<uint32_t>(o.chunk_kib) << 10;
+    absl::Status read = ReadRemoteSecrets(o, &remote);
+    if (!read.ok()) return read;
     absl::StatusOr<RemoteMeshes> meshes = MeshRemotely(
         *volume, *job, remote, [&progress](std::string_view phase, double f) { progress.Update(phase, f); },
         [&progress](const std::string& line) {

@@ -36,6 +36,9 @@ struct MeshCommandOptions {
   int retries = 4;                // on UNAVAILABLE, or RESOURCE_EXHAUSTED from a full server
   std::string codec = "zstd";     // of the uploaded slices: none, deflate, zstd
   int chunk_kib = 1024;           // largest response message, KiB
+  bool tls = false;               // TLS to the server
+  std::string tls_ca, tls_cert, tls_key;  // PEM paths: the server's CA; a client certificate
+  std::string token_file;         // a file holding the bearer token (else $MMT_TOKEN)
 };
 
 // Runs the command; returns the process exit code (0 success, 1 failure with a one-line error

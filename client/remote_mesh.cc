@@ -33,6 +33,7 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
   Attempt a;
   grpc::ClientContext context;
   if (deadline.has_value()) context.set_deadline(*deadline);
+  if (!o.token.empty()) context.AddMetadata("authorization", "Bearer " + o.token);
   std::unique_ptr<grpc::ClientReaderWriter<v1::MeshRequest, v1::MeshResponse>> stream =
       stub->Mesh(&context);
 
@@ -157,7 +158,15 @@ absl::StatusOr<RemoteMeshes> MeshRemotely(const LabelVolume& volume, const MeshJ
   args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 30000);
   args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10000);
   if (channel == nullptr) {
-    channel = grpc::CreateCustomChannel(o.server, grpc::InsecureChannelCredentials(), args);
+    std::shared_ptr<grpc::ChannelCredentials> credentials = grpc::InsecureChannelCredentials();
+    if (o.tls) {
+      grpc::SslCredentialsOptions ssl;
+      ssl.pem_root_certs = o.tls_ca;
+      ssl.pem_private_key = o.tls_key;
+      ssl.pem_cert_chain = o.tls_cert;
+      credentials = grpc::SslCredentials(ssl);
+    }
+    channel = grpc::CreateCustomChannel(o.server, credentials, args);
   }
   std::unique_ptr<v1::MeshService::Stub> stub = v1::MeshService::NewStub(channel);
   std::optional<Clock::time_point> deadline;

@@ -27,6 +27,11 @@ struct RemoteOptions {
   v1::Codec codec = v1::CODEC_ZSTD;
   uint32_t chunk_bytes = kDefaultChunkBytes;   // largest response message wanted
   size_t slab_bytes = 1 << 20;                 // uncompressed labels per request message, about
+  // TLS: on with `tls`; the CA that signed the server (empty: the system's roots); a client
+  // certificate and key when the server asks for one. PEM contents, not paths.
+  bool tls = false;
+  std::string tls_ca, tls_cert, tls_key;
+  std::string token;  // sent as "authorization: Bearer TOKEN" when not empty
 };
 
 struct RemoteMeshes {

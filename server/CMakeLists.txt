@@ -4,6 +4,7 @@ find_package(CLI11 REQUIRED)
 find_library(GRPCPP_REFLECTION grpc++_reflection REQUIRED)
 
 add_library(mmt_service
+  access_control.cc
   job_scheduler.cc
   mesh_call.cc
   mesh_server.cc

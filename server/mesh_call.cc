@@ -72,6 +72,26 @@ class WholeSink final : public MeshSink {
 MeshCall::MeshCall(grpc::CallbackServerContext* context, const CallEnvironment* env)
     : context_(context), env_(env), id_((*env->next_request_id)++), start_(absl::Now()) {
   ++*env_->active_calls;
+  if (env_->tokens != nullptr) {
+    const auto& metadata = context_->client_metadata();
+    const auto it = metadata.find("authorization");
+    const std::string_view value =
+        it == metadata.end() ? std::string_view() : std::string_view(it->second.data(), it->second.size());
+    absl::StatusOr<const User*> user = env_->tokens->Authenticate(value);
+    if (!user.ok()) {
+      env_->log->warn("request {} from {}: {}", id_, context_->peer(), std::string(user.status().message()));
+      FinishOnce(ToGrpcStatus(user.status()));
+      return;
+    }
+    if (absl::Status quota = env_->quotas->Acquire(**user); !quota.ok()) {
+      env_->log->warn("request {} from {} (user {}): {}", id_, context_->peer(), (*user)->name,
+                      std::string(quota.message()));
+      context_->AddTrailingMetadata(kRetryAfterMetadata, "1000");
+      FinishOnce(ToGrpcStatus(quota));
+      return;
+    }
+    user_ = *user;
+  }
   StartNextRead();
 }
 
@@ -193,8 +213,8 @@ absl::Status MeshCall::Admit() {
         std::to_string(absl::ToInt64Milliseconds(env_->scheduler->RetryHint())));
     return submitted;
   }
-  env_->log->info("request {} from {}: {}x{}x{} {} voxels, surface {} volume {}{}, queued", id_,
-                  context_->peer(), g.dims[0], g.dims[1], g.dims[2], LabelTypeName(request_.type),
+  env_->log->info("request {} from {}{}: {}x{}x{} {} voxels, surface {} volume {}{}, queued", id_,
+                  context_->peer(), user_ == nullptr ? "" : " (user " + user_->name + ")", g.dims[0], g.dims[1], g.dims[2], LabelTypeName(request_.type),
                   request_.job.mesh.surface, request_.job.mesh.volume,
                   NeedsWholeMesh(request_.job) ? " (whole mesh: smoothing or simplification)" : "");
   return absl::OkStatus();
@@ -231,6 +251,7 @@ void MeshCall::OnCancel() {
 }
 
 void MeshCall::OnDone() {
+  if (user_ != nullptr) env_->quotas->Release(*user_);
   --*env_->active_calls;
   delete this;
 }

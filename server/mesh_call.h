@@ -19,6 +19,7 @@
 #include "mmt/v1/mesh_service.grpc.pb.h"
 #include "proto/mesh_messages.h"
 #include "proto/request_messages.h"
+#include "server/access_control.h"
 #include "server/job_scheduler.h"
 #include "spdlog/logger.h"
 
@@ -40,6 +41,8 @@ struct CallEnvironment {
   std::atomic<uint64_t>* next_request_id = nullptr;
   std::atomic<int>* active_calls = nullptr;  // MeshCalls alive
   std::atomic<bool>* draining = nullptr;     // new calls are refused
+  const TokenTable* tokens = nullptr;        // null: no authentication
+  UserQuotas* quotas = nullptr;
 };
 
 class MeshCall final : public grpc::ServerBidiReactor<v1::MeshRequest, v1::MeshResponse>,
@@ -75,6 +78,7 @@ class MeshCall final : public grpc::ServerBidiReactor<v1::MeshRequest, v1::MeshR
   grpc::CallbackServerContext* const context_;
   const CallEnvironment* const env_;
   const uint64_t id_;
+  const User* user_ = nullptr;  // authenticated, holding a slot of their quota
   const absl::Time start_;
   VolumeRequest request_;  // parsed from the header
   v1::MeshRequest incoming_;

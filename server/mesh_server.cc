@@ -4,6 +4,8 @@
 #include <grpcpp/health_check_service_interface.h>
 
 #include <algorithm>
+#include <fstream>
+#include <sstream>
 #include <thread>
 
 #include "absl/strings/str_format.h"
@@ -11,6 +13,18 @@
 #include "spdlog/spdlog.h"
 
 namespace mmt {
+
+namespace {
+
+absl::StatusOr<std::string> ReadFile(const std::string& path, const char* flag) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return absl::NotFoundError(absl::StrFormat("%s: cannot read '%s'", flag, path));
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+}  // namespace
 
 class MeshServer::Service final : public v1::MeshService::CallbackService {
  public:
@@ -38,13 +52,38 @@ absl::StatusOr<std::unique_ptr<MeshServer>> MeshServer::Start(const ServerOption
   s->env_.next_request_id = &s->next_request_id_;
   s->env_.active_calls = &s->active_calls_;
   s->env_.draining = &s->draining_;
+  if (!options.tokens_file.empty()) {
+    absl::StatusOr<std::unique_ptr<TokenTable>> tokens = TokenTable::Load(options.tokens_file);
+    if (!tokens.ok()) return tokens.status();
+    s->tokens_ = *std::move(tokens);
+    s->env_.tokens = s->tokens_.get();
+    s->env_.quotas = &s->quotas_;
+  }
   s->service_ = std::make_unique<Service>(&s->env_);
+  std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();
+  if (!options.tls_cert.empty() || !options.tls_key.empty()) {
+    absl::StatusOr<std::string> cert = ReadFile(options.tls_cert, "--tls-cert");
+    if (!cert.ok()) return cert.status();
+    absl::StatusOr<std::string> key = ReadFile(options.tls_key, "--tls-key");
+    if (!key.ok()) return key.status();
+    grpc::SslServerCredentialsOptions ssl;
+    ssl.pem_key_cert_pairs.push_back({*key, *cert});
+    if (!options.tls_client_ca.empty()) {
+      absl::StatusOr<std::string> ca = ReadFile(options.tls_client_ca, "--tls-client-ca");
+      if (!ca.ok()) return ca.status();
+      ssl.pem_root_certs = *ca;
+      ssl.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;
+    }
+    credentials = grpc::SslServerCredentials(ssl);
+  } else if (!options.tls_client_ca.empty()) {
+    return absl::InvalidArgumentError("--tls-client-ca needs --tls-cert and --tls-key");
+  }
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   if (!options.listen.empty()) {
-    builder.AddListeningPort(options.listen, grpc::InsecureServerCredentials(), &s->port_);
+    builder.AddListeningPort(options.listen, credentials, &s->port_);
   }
   builder.RegisterService(s->service_.get());
   builder.SetMaxReceiveMessageSize(options.max_request_bytes);
@@ -64,14 +103,16 @@ absl::StatusOr<std::unique_ptr<MeshServer>> MeshServer::Start(const ServerOption
   grpc::HealthCheckServiceInterface* health = s->server_->GetHealthCheckService();
   health->SetServingStatus(true);
   health->SetServingStatus(v1::MeshService::service_full_name(), true);
-  s->env_.log->info("serving on {} ({} workers, {} meshing threads per job, queue {})",
+  s->env_.log->info("serving on {}{}{} ({} workers, {} meshing threads per job, queue {})",
                     options.listen.empty() ? "in-process" : absl::StrFormat("port %d", s->port_),
-                    workers, s->env_.job_threads, options.max_queue);
+                    options.tls_cert.empty() ? "" : " with TLS",
+                    s->tokens_ == nullptr ? "" : ", bearer tokens required", workers,
+                    s->env_.job_threads, options.max_queue);
   return s;
 }
 
 MeshServer::~MeshServer() {
-  if (!stopped_) Stop(absl::Now());
+  if (server_ != nullptr && !stopped_) Stop(absl::Now());
 }
 
 std::shared_ptr<grpc::Channel> MeshServer::InProcessChannel() {

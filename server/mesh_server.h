@@ -26,6 +26,9 @@ struct ServerOptions {
   absl::Duration keepalive_time = absl::Seconds(30);    // pings on idle connections
   absl::Duration keepalive_timeout = absl::Seconds(10);
   std::shared_ptr<spdlog::logger> log;  // default: spdlog's default logger
+  // TLS: PEM files. With a client CA, clients must present a certificate it signed.
+  std::string tls_cert, tls_key, tls_client_ca;
+  std::string tokens_file;  // "TOKEN USER QUOTA" lines; empty: no authentication
 };
 
 class MeshServer {
@@ -49,6 +52,8 @@ class MeshServer {
 
   ServerOptions options_;
   std::unique_ptr<JobScheduler> scheduler_;
+  std::unique_ptr<TokenTable> tokens_;
+  UserQuotas quotas_;
   std::atomic<uint64_t> next_request_id_{1};
   std::atomic<int> active_calls_{0};
   std::atomic<bool> draining_{false};

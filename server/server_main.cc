@@ -32,6 +32,12 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--keepalive", keepalive, "Seconds between keepalive pings on idle connections")
       ->capture_default_str();
+  app.add_option("--tls-cert", o.tls_cert, "TLS: the server's certificate chain (PEM)");
+  app.add_option("--tls-key", o.tls_key, "TLS: the server's private key (PEM)");
+  app.add_option("--tls-client-ca", o.tls_client_ca,
+                 "TLS: require client certificates signed by this CA (PEM)");
+  app.add_option("--tokens", o.tokens_file,
+                 "Require bearer tokens: a file of 'TOKEN USER QUOTA' lines (quota: calls at once)");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
