@@ -2,14 +2,17 @@
 find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
 find_library(GRPCPP_REFLECTION grpc++_reflection REQUIRED)
+find_package(prometheus-cpp REQUIRED)
 
 add_library(mmt_service
   access_control.cc
   job_scheduler.cc
   mesh_call.cc
   mesh_server.cc
+  service_metrics.cc
 )
-target_link_libraries(mmt_service PUBLIC mmt_wire mmt_report spdlog::spdlog ${GRPCPP_REFLECTION})
+target_link_libraries(mmt_service PUBLIC mmt_wire mmt_report spdlog::spdlog ${GRPCPP_REFLECTION}
+                      PRIVATE prometheus-cpp::pull prometheus-cpp::core)
 
 add_executable(mmt-server server_main.cc)
 target_link_libraries(mmt-server PRIVATE mmt_service CLI11::CLI11)

@@ -114,6 +114,11 @@ void MeshCall::FinishOnce(const grpc::Status& status) {
     std::unique_lock<std::mutex> lock(mu_);
     if (finishing_) return;
     finishing_ = true;
+    if (env_->metrics != nullptr) {
+      env_->metrics->RequestEnded(FromGrpcStatus(status));
+      env_->metrics->BytesReceived(received_bytes_.load());
+      env_->metrics->BytesSent(sent_bytes_.load());
+    }
     // No read may start once Finish has been called.
     cv_.wait(lock, [&] { return starting_read_ == 0; });
   }
@@ -213,6 +218,7 @@ absl::Status MeshCall::Admit() {
         std::to_string(absl::ToInt64Milliseconds(env_->scheduler->RetryHint())));
     return submitted;
   }
+  if (env_->metrics != nullptr) env_->metrics->JobQueued();
   env_->log->info("request {} from {}{}: {}x{}x{} {} voxels, surface {} volume {}{}, queued", id_,
                   context_->peer(), user_ == nullptr ? "" : " (user " + user_->name + ")", g.dims[0], g.dims[1], g.dims[2], LabelTypeName(request_.type),
                   request_.job.mesh.surface, request_.job.mesh.volume,
@@ -314,11 +320,13 @@ absl::StatusOr<std::optional<v1::Slab>> MeshCall::NextSlab() {
 }
 
 void MeshCall::Job() {
+  if (env_->metrics != nullptr) env_->metrics->JobStarted();
   const absl::Status status = RunJob();
   const double seconds = Seconds(absl::Now() - start_);
+  if (env_->metrics != nullptr) env_->metrics->JobEnded(seconds);
   if (status.ok()) {
     env_->log->info("request {} from {}: done in {:.3f} s, {} bytes in, {} bytes out", id_,
-                    context_->peer(), seconds, received_bytes_, sent_bytes_);
+                    context_->peer(), seconds, received_bytes_.load(), sent_bytes_.load());
   } else {
     env_->log->warn("request {} from {}: {} after {:.3f} s: {}", id_, context_->peer(),
                     absl::StatusCodeToString(status.code()), seconds, std::string(status.message()));
@@ -405,16 +413,16 @@ absl::Status MeshCall::RunJob() {
       MMT_RETURN_IF_ERROR((*pipeline)->AddSlice(slice));
     }
     next += s.slice_count();
+    if (env_->metrics != nullptr) env_->metrics->Voxels(s.slice_count() * slice_voxels);
     context.ReportProgress("upload", static_cast<double>(next) / static_cast<double>(nz));
   }
   MMT_RETURN_IF_ERROR((*pipeline)->Finish());
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (!inbox_.empty()) {
-      return absl::InvalidArgumentError(
-          absl::StrFormat("a slab came after the volume's last slice (%d)", nz - 1));
-    }
-    if (!upload_error_.ok()) return upload_error_;
+  // The request stream ends after the last slice.
+  absl::StatusOr<std::optional<v1::Slab>> after = NextSlab();
+  if (!after.ok()) return after.status();
+  if (after->has_value()) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("a slab came after the volume's last slice (%d)", nz - 1));
   }
   const absl::Time extracted = absl::Now();
 
@@ -490,7 +498,13 @@ absl::Status MeshCall::RunJob() {
     t->set_name(name);
     t->set_seconds(seconds);
   }
-  out->set_response_bytes(sent_bytes_);
+  out->set_response_bytes(sent_bytes_.load());
+  if (env_->metrics != nullptr) {
+    int64_t elements = out->volume_cells();
+    for (const SimplifiedSummary& l : summary.simplified) elements += l.surface.triangles;
+    if (summary.simplified.empty()) elements += summary.surface.triangles;
+    env_->metrics->Elements(elements);
+  }
   return Send(std::move(done));
 }
 

@@ -21,6 +21,7 @@
 #include "proto/request_messages.h"
 #include "server/access_control.h"
 #include "server/job_scheduler.h"
+#include "server/service_metrics.h"
 #include "spdlog/logger.h"
 
 namespace mmt {
@@ -43,6 +44,7 @@ struct CallEnvironment {
   std::atomic<bool>* draining = nullptr;     // new calls are refused
   const TokenTable* tokens = nullptr;        // null: no authentication
   UserQuotas* quotas = nullptr;
+  ServiceMetrics* metrics = nullptr;         // null: none
 };
 
 class MeshCall final : public grpc::ServerBidiReactor<v1::MeshRequest, v1::MeshResponse>,
@@ -84,8 +86,8 @@ class MeshCall final : public grpc::ServerBidiReactor<v1::MeshRequest, v1::MeshR
   v1::MeshRequest incoming_;
   v1::MeshResponse outgoing_;
   std::atomic<bool> cancelled_{false}, broken_{false};
-  int64_t sent_bytes_ = 0;       // job thread only
-  int64_t received_bytes_ = 0;   // reactor only
+  std::atomic<int64_t> sent_bytes_{0};      // written by the job
+  std::atomic<int64_t> received_bytes_{0};  // written by the reactor
 
   std::mutex mu_;
   std::condition_variable cv_;

@@ -59,6 +59,12 @@ absl::StatusOr<std::unique_ptr<MeshServer>> MeshServer::Start(const ServerOption
     s->env_.tokens = s->tokens_.get();
     s->env_.quotas = &s->quotas_;
   }
+  if (!options.metrics_address.empty()) {
+    absl::StatusOr<std::unique_ptr<ServiceMetrics>> metrics = ServiceMetrics::Start(options.metrics_address);
+    if (!metrics.ok()) return metrics.status();
+    s->metrics_ = *std::move(metrics);
+    s->env_.metrics = s->metrics_.get();
+  }
   s->service_ = std::make_unique<Service>(&s->env_);
   std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();
   if (!options.tls_cert.empty() || !options.tls_key.empty()) {

@@ -29,6 +29,7 @@ struct ServerOptions {
   // TLS: PEM files. With a client CA, clients must present a certificate it signed.
   std::string tls_cert, tls_key, tls_client_ca;
   std::string tokens_file;  // "TOKEN USER QUOTA" lines; empty: no authentication
+  std::string metrics_address;  // Prometheus /metrics on host:port (port 0 picks); empty: none
 };
 
 class MeshServer {
@@ -40,6 +41,7 @@ class MeshServer {
   int port() const { return port_; }  // the bound port, 0 for in-process only
   std::shared_ptr<grpc::Channel> InProcessChannel();
   int active_calls() const { return active_calls_.load(); }
+  int metrics_port() const { return metrics_ == nullptr ? 0 : metrics_->port(); }
 
   // Health turns NOT_SERVING and new Mesh calls are refused (UNAVAILABLE); calls in flight go on.
   void BeginDrain();
@@ -53,6 +55,7 @@ class MeshServer {
   ServerOptions options_;
   std::unique_ptr<JobScheduler> scheduler_;
   std::unique_ptr<TokenTable> tokens_;
+  std::unique_ptr<ServiceMetrics> metrics_;
   UserQuotas quotas_;
   std::atomic<uint64_t> next_request_id_{1};
   std::atomic<int> active_calls_{0};

@@ -38,6 +38,8 @@ int main(int argc, char** argv) {
                  "TLS: require client certificates signed by this CA (PEM)");
   app.add_option("--tokens", o.tokens_file,
                  "Require bearer tokens: a file of 'TOKEN USER QUOTA' lines (quota: calls at once)");
+  app.add_option("--metrics", o.metrics_address,
+                 "Serve Prometheus metrics at http://HOST:PORT/metrics (e.g. 0.0.0.0:9464)");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 

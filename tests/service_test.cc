@@ -2,7 +2,11 @@
 // byte for byte, streaming is real, malformed streams end with INVALID_ARGUMENT, cancellation
 // and deadlines free the worker, a full server refuses at once, concurrent clients succeed,
 // draining shows in health.
+#include <arpa/inet.h>
 #include <grpcpp/grpcpp.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <chrono>
@@ -30,8 +34,9 @@ namespace {
 using Stream = grpc::ClientReaderWriter<v1::MeshRequest, v1::MeshResponse>;
 
 std::unique_ptr<MeshServer> StartServer(int workers, int max_queue, bool port = false,
-                                        CallLimits limits = {}) {
+                                        CallLimits limits = {}, bool metrics = false) {
   ServerOptions o;
+  if (metrics) o.metrics_address = "127.0.0.1:0";
   o.listen = port ? "127.0.0.1:0" : "";
   o.workers = workers;
   o.max_queue = max_queue;
@@ -483,6 +488,44 @@ TEST_F(Service, CommandLineRemoteRunWritesTheSameFiles) {
   const std::string message = testing::ReadFileBytes(err);
   EXPECT_EQ(std::count(message.begin(), message.end(), '\n'), 1) << message;
   EXPECT_NE(message.find("UNAVAILABLE"), std::string::npos) << message;
+}
+
+// GET http://127.0.0.1:port/metrics, the body.
+std::string FetchMetrics(int port) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_port = htons(static_cast<uint16_t>(port));
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (connect(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address)) != 0) {
+    close(fd);
+    return "";
+  }
+  const std::string request = "GET /metrics HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n";
+  (void)!write(fd, request.data(), request.size());
+  std::string response;
+  char buffer[4096];
+  for (ssize_t n; (n = read(fd, buffer, sizeof(buffer))) > 0;) response.append(buffer, n);
+  close(fd);
+  return response;
+}
+
+TEST_F(Service, MetricsCountRequestsBytesAndElements) {
+  auto server = StartServer(1, 0, false, {}, /*metrics=*/true);
+  ASSERT_GT(server->metrics_port(), 0);
+  ASSERT_TRUE(Remote(server->InProcessChannel(), *mouse_, Job(true, 0)).ok());
+  EXPECT_EQ(Exchange(server->InProcessChannel(), {}).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  const std::string m = FetchMetrics(server->metrics_port());
+  EXPECT_NE(m.find("mmt_requests_total{code=\"OK\"} 1"), std::string::npos) << m;
+  EXPECT_NE(m.find("mmt_requests_total{code=\"INVALID_ARGUMENT\"} 1"), std::string::npos) << m;
+  EXPECT_NE(m.find("mmt_voxels_total " + std::to_string(mouse_->geometry().voxel_count())), std::string::npos) << m;
+  EXPECT_NE(m.find("mmt_active_jobs 0"), std::string::npos) << m;
+  EXPECT_NE(m.find("mmt_job_seconds_count 1"), std::string::npos) << m;
+  for (const std::string name : {"mmt_elements_total ", "mmt_bytes_received_total ", "mmt_bytes_sent_total "}) {
+    const size_t at = m.find("\n" + name);  // the sample, not its # HELP line
+    ASSERT_NE(at, std::string::npos) << name;
+    EXPECT_GT(std::stod(m.substr(at + 1 + name.size())), 0.0) << name;
+  }
 }
 
 }  // namespace
