@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
+#include "core/cube_table.h"
 #include "core/mesh_extraction.h"
 #include "core/mode_downsample.h"
 #include "core/status_macros.h"
@@ -158,6 +159,11 @@ absl::StatusOr<MeshResult> MeshVolume(const LabelVolume& volume, const MeshOptio
   result.surface = std::move(meshes.surface);
   result.volume = std::move(meshes.volume);
   return result;
+}
+
+void BuildAllCubeCases() {
+  const cube::CubeTable& table = cube::CubeTable::Get();
+  for (int i = 0; i < 2 * cube::kNumPartitions; ++i) table.entry(i);
 }
 
 }  // namespace mmt

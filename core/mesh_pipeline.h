@@ -35,6 +35,12 @@ absl::StatusOr<VolumeGeometry> MeshedGeometry(const VolumeGeometry& input, const
 // The sweep's options for `options`.
 ExtractOptions ExtractOptionsFor(const MeshOptions& options);
 
+// Builds now every entry of the cube-case table, which meshing otherwise builds on first use
+// of each corner-label partition (2 x 4140 entries, about 30 MiB, a quarter of a second). A
+// long-running process calls it at start: its footprint then stays flat as new cases appear,
+// and the entries sit together instead of scattered among the pages jobs free.
+void BuildAllCubeCases();
+
 class MeshPipeline {
  public:
   static absl::StatusOr<std::unique_ptr<MeshPipeline>> Create(const VolumeGeometry& input,

@@ -6,6 +6,7 @@ find_package(prometheus-cpp REQUIRED)
 
 add_library(mmt_service
   access_control.cc
+  idle_memory_release.cc
   job_scheduler.cc
   mesh_call.cc
   mesh_server.cc

@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "absl/strings/str_format.h"
+#include "core/mesh_pipeline.h"
 #include "core/thread_pool.h"
 #include "spdlog/spdlog.h"
 
@@ -41,6 +42,7 @@ class MeshServer::Service final : public v1::MeshService::CallbackService {
 absl::StatusOr<std::unique_ptr<MeshServer>> MeshServer::Start(const ServerOptions& options) {
   std::unique_ptr<MeshServer> s(new MeshServer());
   s->options_ = options;
+  BuildAllCubeCases();  // a flat footprint from the start
   const int cores = ResolveThreadCount(0);
   const int workers = options.workers > 0 ? options.workers : cores;
   if (options.max_queue < 0) return absl::InvalidArgumentError("--max-queue must be 0 or more");
@@ -106,6 +108,13 @@ absl::StatusOr<std::unique_ptr<MeshServer>> MeshServer::Start(const ServerOption
   if (s->server_ == nullptr || (!options.listen.empty() && s->port_ == 0)) {
     return absl::UnavailableError(absl::StrFormat("cannot listen on %s", options.listen));
   }
+  MeshServer* const server = s.get();
+  s->memory_release_ = std::make_unique<IdleMemoryRelease>(
+      [server] {
+        const JobScheduler::Load load = server->scheduler_->load();
+        return server->active_calls_.load() == 0 && load.running == 0 && load.queued == 0;
+      },
+      [server] { return server->next_request_id_.load(); });
   grpc::HealthCheckServiceInterface* health = s->server_->GetHealthCheckService();
   health->SetServingStatus(true);
   health->SetServingStatus(v1::MeshService::service_full_name(), true);
@@ -138,6 +147,7 @@ void MeshServer::BeginDrain() {
 void MeshServer::Stop(absl::Time deadline) {
   if (stopped_) return;
   stopped_ = true;
+  memory_release_.reset();
   BeginDrain();
   while (active_calls_.load() > 0 && absl::Now() < deadline) absl::SleepFor(absl::Milliseconds(20));
   const int left = active_calls_.load();

@@ -11,6 +11,7 @@
 
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
+#include "server/idle_memory_release.h"
 #include "server/job_scheduler.h"
 #include "server/mesh_call.h"
 
@@ -63,6 +64,7 @@ class MeshServer {
   CallEnvironment env_;
   std::unique_ptr<Service> service_;
   std::unique_ptr<grpc::Server> server_;
+  std::unique_ptr<IdleMemoryRelease> memory_release_;  // reads scheduler_ and active_calls_
   int port_ = 0;
   bool stopped_ = false;
 };

@@ -1,4 +1,5 @@
 // mmt-server: the meshing service. Flags only here; everything else in mmt_service.
+#include <malloc.h>
 #include <signal.h>
 
 #include <cstdio>
@@ -10,6 +11,10 @@
 #include "spdlog/spdlog.h"
 
 int main(int argc, char** argv) {
+  // Blocks of 256 KiB and more (mesh buffers, slabs) come from mmap and go back to the system
+  // when freed; glibc's default threshold grows with the largest block freed, which leaves a
+  // long-running server holding its busiest moment's heap, fragmented. No measurable cost.
+  mallopt(M_MMAP_THRESHOLD, 256 << 10);
   CLI::App app{"mmt-server: multiregional marching tetrahedra as a gRPC service (mmt.v1.MeshService)"};
   mmt::ServerOptions o;
   double drain_timeout = 30, keepalive = 30;
