@@ -45,12 +45,16 @@ int main(int argc, char** argv) {
                  "Require bearer tokens: a file of 'TOKEN USER QUOTA' lines (quota: calls at once)");
   app.add_option("--metrics", o.metrics_address,
                  "Serve Prometheus metrics at http://HOST:PORT/metrics (e.g. 0.0.0.0:9464)");
+  int metrics_port = -1;
+  app.add_option("--metrics-port", metrics_port, "Same as --metrics 0.0.0.0:PORT")
+      ->excludes("--metrics");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   spdlog::set_level(spdlog::level::from_str(log_level));
   spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
   o.keepalive_time = absl::Seconds(keepalive);
+  if (metrics_port >= 0) o.metrics_address = "0.0.0.0:" + std::to_string(metrics_port);
   if (o.workers < 0 || o.job_threads < 0 || o.limits.max_voxels <= 0 || o.limits.max_labels <= 0 ||
       o.limits.max_output_bytes <= 0 || drain_timeout < 0 || keepalive <= 0) {
     spdlog::error("negative or zero limits are not allowed (see --help)");
