@@ -2,6 +2,7 @@ find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 
 add_library(mmt_client_commands
+  health_command.cc
   mesh_command.cc
   phantom_command.cc
   progress_bar.cc

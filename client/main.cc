@@ -3,6 +3,7 @@
 
 #include "CLI/CLI.hpp"
 #include "client/mesh_command.h"
+#include "client/health_command.h"
 #include "client/phantom_command.h"
 #include "spdlog/sinks/stdout_color_sinks.h"
 #include "spdlog/spdlog.h"
@@ -97,6 +98,16 @@ int main(int argc, char** argv) {
   phantom_cmd->add_option("--seed", phantom.seed, "Random seed")->capture_default_str();
   phantom_cmd->add_flag("-q,--quiet", phantom.quiet, "No summary on stdout");
 
+  mmt::HealthCommandOptions health;
+  CLI::App* health_cmd = app.add_subcommand("health", "A server's health (exit 0 when SERVING)");
+  health_cmd->add_option("--server", health.server, "HOST:PORT")->required();
+  health_cmd->add_option("--service", health.service,
+                         "'' (overall; NOT_SERVING while draining), mmt.v1.MeshService, or liveness")
+      ->capture_default_str();
+  health_cmd->add_option("--timeout", health.timeout_s, "Seconds")->capture_default_str();
+  health_cmd->add_flag("--tls", health.tls, "TLS (the system's CAs, or --tls-ca)");
+  health_cmd->add_option("--tls-ca", health.tls_ca, "With --tls: the CA that signed the server (PEM)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -110,5 +121,6 @@ int main(int argc, char** argv) {
   }
   if (mesh_cmd->parsed()) return mmt::RunMeshCommand(mesh);
   if (phantom_cmd->parsed()) return mmt::RunPhantomCommand(phantom);
+  if (health_cmd->parsed()) return mmt::RunHealthCommand(health);
   return 2;
 }

@@ -139,6 +139,24 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
 
 }  // namespace
 
+std::shared_ptr<grpc::Channel> MakeChannel(const RemoteOptions& o) {
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(64 << 20);
+  args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 30000);
+  args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10000);
+  // A name with several addresses (a headless Service): calls spread over all of them.
+  args.SetLoadBalancingPolicyName("round_robin");
+  std::shared_ptr<grpc::ChannelCredentials> credentials = grpc::InsecureChannelCredentials();
+  if (o.tls) {
+    grpc::SslCredentialsOptions ssl;
+    ssl.pem_root_certs = o.tls_ca;
+    ssl.pem_private_key = o.tls_key;
+    ssl.pem_cert_chain = o.tls_cert;
+    credentials = grpc::SslCredentials(ssl);
+  }
+  return grpc::CreateCustomChannel(o.server, credentials, args);
+}
+
 absl::StatusOr<RemoteMeshes> MeshRemotely(const LabelVolume& volume, const MeshJobOptions& job,
                                           const RemoteOptions& o,
                                           const std::function<void(std::string_view, double)>& progress,
@@ -153,21 +171,7 @@ absl::StatusOr<RemoteMeshes> MeshRemotely(const LabelVolume& volume, const MeshJ
   absl::StatusOr<VolumeGeometry> meshed = MeshedGeometry(volume.geometry(), job.mesh);
   if (!meshed.ok()) return meshed.status();
 
-  grpc::ChannelArguments args;
-  args.SetMaxReceiveMessageSize(64 << 20);
-  args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 30000);
-  args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10000);
-  if (channel == nullptr) {
-    std::shared_ptr<grpc::ChannelCredentials> credentials = grpc::InsecureChannelCredentials();
-    if (o.tls) {
-      grpc::SslCredentialsOptions ssl;
-      ssl.pem_root_certs = o.tls_ca;
-      ssl.pem_private_key = o.tls_key;
-      ssl.pem_cert_chain = o.tls_cert;
-      credentials = grpc::SslCredentials(ssl);
-    }
-    channel = grpc::CreateCustomChannel(o.server, credentials, args);
-  }
+  if (channel == nullptr) channel = MakeChannel(o);
   std::unique_ptr<v1::MeshService::Stub> stub = v1::MeshService::NewStub(channel);
   std::optional<Clock::time_point> deadline;
   if (o.deadline_s > 0) {

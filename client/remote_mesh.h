@@ -42,6 +42,9 @@ struct RemoteMeshes {
   int attempts = 1;
 };
 
+// A channel to options.server with its TLS settings.
+std::shared_ptr<grpc::Channel> MakeChannel(const RemoteOptions& options);
+
 // `progress(phase, fraction)` gets the server's progress (and "upload"); `note` a line per
 // retry. Errors: the server's status, with "server HOST: " in front.
 // `channel`: to use instead of one to options.server (an in-process channel, in tests).

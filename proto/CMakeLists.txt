@@ -25,6 +25,7 @@ add_library(mmt_wire
   mesh_messages.cc
   request_messages.cc
   slab_codec.cc
+  slab_stream.cc
   status_conversion.cc
 )
 target_include_directories(mmt_wire PUBLIC ${PROJECT_SOURCE_DIR})

@@ -12,6 +12,7 @@
 #include "core/status_macros.h"
 #include "core/volume_statistics.h"
 #include "proto/slab_codec.h"
+#include "proto/slab_stream.h"
 #include "proto/status_conversion.h"
 #include "spdlog/spdlog.h"
 
@@ -369,68 +370,39 @@ absl::Status MeshCall::RunJob() {
   whole_sink.Start(transform);
 
   // The upload, meshed as it comes.
-  const int64_t nz = r.geometry.dims[2];
-  const int64_t slice_voxels = r.geometry.dims[0] * r.geometry.dims[1];
-  const size_t slice_bytes = static_cast<size_t>(slice_voxels) * LabelTypeSize(r.type);
-  LabelCounts labels;
-  for (int64_t next = 0; next < nz;) {
+  SlabStream upload(r, env_->limits.max_labels);
+  while (!upload.complete()) {
     MMT_RETURN_IF_ERROR(context.CheckContinue());
     absl::StatusOr<std::optional<v1::Slab>> slab = NextSlab();
     if (!slab.ok()) return slab.status();
-    if (!slab->has_value()) {
-      return absl::InvalidArgumentError(
-          absl::StrFormat("the upload ended after %d of the volume's %d slices", next, nz));
-    }
-    const v1::Slab& s = **slab;
-    if (s.first_slice() != next) {
-      return absl::InvalidArgumentError(absl::StrFormat(
-          "a slab starts at slice %d where slice %d was due (slices go in order, each once)",
-          s.first_slice(), next));
-    }
-    if (s.slice_count() < 1 || s.slice_count() > nz - next) {
-      return absl::InvalidArgumentError(absl::StrFormat(
-          "a slab of %d slices at slice %d does not fit the volume's %d slices", s.slice_count(),
-          next, nz));
-    }
-    auto data = std::make_shared<std::string>();
-    if (absl::Status d = DecompressSlab(r.codec, s.data(), s.slice_count() * slice_bytes, data.get());
-        !d.ok()) {
-      return absl::InvalidArgumentError(
-          absl::StrFormat("slab at slice %d: %s", next, std::string(d.message())));
-    }
-    MergeLabelCounts(CountLabels(reinterpret_cast<const uint8_t*>(data->data()), r.type,
-                                 s.slice_count() * slice_voxels),
-                     &labels);
-    if (static_cast<int64_t>(labels.size()) > env_->limits.max_labels) {
-      return absl::InvalidArgumentError(absl::StrFormat(
-          "the volume has more than %d labels, this server's --max-labels",
-          env_->limits.max_labels));
-    }
-    for (int32_t i = 0; i < s.slice_count(); ++i) {
+    if (!slab->has_value()) return upload.CheckComplete();
+    absl::StatusOr<std::shared_ptr<const std::string>> data = upload.Accept(**slab);
+    if (!data.ok()) return data.status();
+    const int32_t count = (*slab)->slice_count();
+    for (int32_t i = 0; i < count; ++i) {
       SliceRef slice;
-      slice.data = reinterpret_cast<const uint8_t*>(data->data()) + i * slice_bytes;
-      slice.keep_alive = data;
+      slice.data = reinterpret_cast<const uint8_t*>((*data)->data()) + i * upload.slice_bytes();
+      slice.keep_alive = *data;
       MMT_RETURN_IF_ERROR((*pipeline)->AddSlice(slice));
     }
-    next += s.slice_count();
-    if (env_->metrics != nullptr) env_->metrics->Voxels(s.slice_count() * slice_voxels);
-    context.ReportProgress("upload", static_cast<double>(next) / static_cast<double>(nz));
+    if (env_->metrics != nullptr) {
+      env_->metrics->Voxels(count * r.geometry.dims[0] * r.geometry.dims[1]);
+    }
+    context.ReportProgress("upload", static_cast<double>(upload.next_slice()) /
+                                         static_cast<double>(upload.slices()));
   }
   MMT_RETURN_IF_ERROR((*pipeline)->Finish());
   // The request stream ends after the last slice.
   absl::StatusOr<std::optional<v1::Slab>> after = NextSlab();
   if (!after.ok()) return after.status();
-  if (after->has_value()) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("a slab came after the volume's last slice (%d)", nz - 1));
-  }
+  if (after->has_value()) return upload.Accept(**after).status();
   const absl::Time extracted = absl::Now();
 
   MeshSummary summary;
   summary.input_path = "(uploaded)";
   summary.input_geometry = r.geometry;
   summary.label_type = r.type;
-  summary.input_labels = labels;
+  summary.input_labels = upload.labels();
   summary.mesh_geometry = (*pipeline)->mesh_geometry();
   summary.crop = r.job.mesh.crop;
   summary.downsample = r.job.mesh.downsample;

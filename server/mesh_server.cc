@@ -118,6 +118,9 @@ absl::StatusOr<std::unique_ptr<MeshServer>> MeshServer::Start(const ServerOption
   grpc::HealthCheckServiceInterface* health = s->server_->GetHealthCheckService();
   health->SetServingStatus(true);
   health->SetServingStatus(v1::MeshService::service_full_name(), true);
+  // Liveness: SERVING for as long as the process serves, through the drain (a liveness probe
+  // must not kill a draining server); "" and the service turn NOT_SERVING when it drains.
+  health->SetServingStatus(kLivenessService, true);
   s->env_.log->info("serving on {}{}{} ({} workers, {} meshing threads per job, queue {})",
                     options.listen.empty() ? "in-process" : absl::StrFormat("port %d", s->port_),
                     options.tls_cert.empty() ? "" : " with TLS",
@@ -139,8 +142,8 @@ std::shared_ptr<grpc::Channel> MeshServer::InProcessChannel() {
 void MeshServer::BeginDrain() {
   if (draining_.exchange(true)) return;
   grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService();
-  health->SetServingStatus(false);
-  health->SetServingStatus(v1::MeshService::service_full_name(), false);
+  health->SetServingStatus(false);  // every name, liveness too: set that one back
+  health->SetServingStatus(kLivenessService, true);
   env_.log->info("draining: {} calls in flight", active_calls_.load());
 }
 

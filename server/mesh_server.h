@@ -17,6 +17,9 @@
 
 namespace mmt {
 
+// The health service name that stays SERVING while draining (for liveness probes).
+inline constexpr char kLivenessService[] = "liveness";
+
 struct ServerOptions {
   std::string listen = "0.0.0.0:50051";  // host:port; port 0 picks one; "" in-process only
   int workers = 0;      // jobs meshed at once; 0: the hardware threads

@@ -53,3 +53,6 @@ mmt_test(security_test mmt_service mmt_client_commands)
 mmt_test(load_test mmt_wire)
 target_compile_definitions(load_test PRIVATE MMT_SERVER_BINARY="$<TARGET_FILE:mmt-server>")
 add_dependencies(load_test mmt-server)
+# The container image (deploy/build-image.sh) where buildah is present; label "image".
+add_test(NAME image_build COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/image_build_check.sh)
+set_tests_properties(image_build PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 3600 LABELS image RUN_SERIAL TRUE)

@@ -34,6 +34,20 @@
 namespace mmt {
 namespace {
 
+// Sanitizers' allocators keep freed memory (quarantine) and ignore malloc_trim: the server's
+// memory is reported, not checked, in sanitized builds.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr bool kSanitized = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+constexpr bool kSanitized = true;
+#else
+constexpr bool kSanitized = false;
+#endif
+#else
+constexpr bool kSanitized = false;
+#endif
+
 int FreePort() {
   // The kernel's choice for port 0, released again: good enough for a test.
   const int fd = socket(AF_INET, SOCK_STREAM, 0);
@@ -260,12 +274,12 @@ TEST(LoadTest, SixteenClientsTwoHundredRequests) {
   // keeps resident; the peak is some 50 times that margin.
   constexpr int64_t kMarginKib = 32 * 1024;
   int64_t final_rss = StatusKib(server.pid(), "VmRSS:");
-  for (int i = 0; i < 50 && final_rss >= baseline + kMarginKib; ++i) {
+  for (int i = 0; i < 50 && !kSanitized && final_rss >= baseline + kMarginKib; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     final_rss = StatusKib(server.pid(), "VmRSS:");
   }
   const int64_t peak = StatusKib(server.pid(), "VmHWM:");
-  EXPECT_LT(final_rss, baseline + kMarginKib) << "baseline " << baseline << " KiB";
+  if (!kSanitized) EXPECT_LT(final_rss, baseline + kMarginKib) << "baseline " << baseline << " KiB";
   std::ostringstream figures;
   figures << "load: " << kRequests << " requests from " << kClients << " clients in " << seconds << " s;";
   for (const auto& [status, n] : by_status) figures << " " << status << " " << n;

@@ -420,7 +420,7 @@ TEST_F(Service, EightConcurrentClientsAllSucceed) {
   EXPECT_EQ(good.load(), 8);
 }
 
-TEST_F(Service, HealthIsNotServingWhileDraining) {
+TEST_F(Service, HealthIsNotServingWhileDrainingButLive) {
   auto server = StartServer(1, 1);
   auto channel = server->InProcessChannel();
   auto health = grpc::health::v1::Health::NewStub(channel);
@@ -434,11 +434,13 @@ TEST_F(Service, HealthIsNotServingWhileDraining) {
   };
   EXPECT_EQ(check(""), grpc::health::v1::HealthCheckResponse::SERVING);
   EXPECT_EQ(check("mmt.v1.MeshService"), grpc::health::v1::HealthCheckResponse::SERVING);
+  EXPECT_EQ(check(kLivenessService), grpc::health::v1::HealthCheckResponse::SERVING);
   HeldCall held(channel, *mouse_, Job(false, 0));
   WaitForRunning(server.get(), 1);
   server->BeginDrain();
   EXPECT_EQ(check(""), grpc::health::v1::HealthCheckResponse::NOT_SERVING);
   EXPECT_EQ(check("mmt.v1.MeshService"), grpc::health::v1::HealthCheckResponse::NOT_SERVING);
+  EXPECT_EQ(check(kLivenessService), grpc::health::v1::HealthCheckResponse::SERVING);
   // New work is refused while the call in flight goes on.
   const grpc::Status refused = Exchange(channel, {Header(*mouse_, Job(false, 0))});
   EXPECT_EQ(refused.error_code(), grpc::StatusCode::UNAVAILABLE);

@@ -57,7 +57,7 @@ class RandomVolumes : public ::testing::TestWithParam<RandomCase> {};
 TEST_P(RandomVolumes, InterfaceMeshIsClosedSeamlessAndFillsTheBox) {
   const RandomCase c = GetParam();
   std::vector<int32_t> labels;
-  for (int n = 0; n < c.labels; ++n) labels.push_back(c.first_label + n * c.step);
+  for (int n = 0; n < c.labels; ++n) labels.push_back(static_cast<int32_t>(int64_t{c.first_label} + int64_t{n} * c.step));
   for (uint64_t seed : {1, 2}) {
     const LabelVolume v = RandomVolume({13 + static_cast<int64_t>(seed), 11, 9}, labels, c.type, seed);
     const MeshResult r = Mesh(v);

@@ -1,0 +1,71 @@
+#!/bin/sh
+# Builds the mmt image with buildah and smoke-tests it without a container engine.
+#   deploy/build-image.sh [TAG]        (default mmt:latest; run as root)
+# 1. A Debian 12 base image, localhost/mmt-debian:12, made with debootstrap from the package
+#    mirror (no registry needed), unless it exists. MMT_BASE=IMAGE uses another base instead;
+#    MMT_ROOTFS_TAR=FILE imports a tar of a debootstrap root instead of running debootstrap.
+# 2. buildah bud --isolation chroot with deploy/Dockerfile.
+# 3. The smoke test: mount the image, run its server from its root with chroot as the image's
+#    user, mesh a phantom through it with the image's CLI, check the meshes, stop the server
+#    with SIGTERM (it must exit 0), and print the image size.
+set -eu
+cd "$(dirname "$0")/.."
+tag=${1:-mmt:latest}
+mirror=${MMT_MIRROR:-http://deb.debian.org/debian}
+base=${MMT_BASE:-localhost/mmt-debian:12}
+port=${MMT_SMOKE_PORT:-50651}
+
+if [ "$(id -u)" != 0 ]; then echo "build-image.sh: run as root (buildah, chroot)" >&2; exit 1; fi
+for tool in buildah chroot; do
+  command -v $tool >/dev/null 2>&1 || { echo "build-image.sh: $tool is missing" >&2; exit 1; }
+done
+
+if [ -z "${MMT_BASE:-}" ] && ! buildah inspect --type image "$base" >/dev/null 2>&1; then
+  echo "== base image $base"
+  rootfs=$(mktemp -d)
+  if [ -n "${MMT_ROOTFS_TAR:-}" ]; then
+    tar -C "$rootfs" -xf "$MMT_ROOTFS_TAR"
+  else
+    command -v debootstrap >/dev/null 2>&1 || { echo "build-image.sh: debootstrap is missing" >&2; exit 1; }
+    debootstrap --variant=minbase bookworm "$rootfs" "$mirror"
+  fi
+  rm -rf "$rootfs/var/cache/apt/archives/"*.deb "$rootfs/var/lib/apt/lists/"*
+  ctr=$(buildah from scratch)
+  mnt=$(buildah mount "$ctr")
+  tar -C "$rootfs" -cf - . | tar -C "$mnt" -xf -
+  buildah umount "$ctr" >/dev/null
+  buildah config --cmd /bin/bash --env LANG=C.UTF-8 "$ctr"
+  buildah commit --quiet "$ctr" "$base" >/dev/null
+  buildah rm "$ctr" >/dev/null
+  rm -rf "$rootfs"
+fi
+
+echo "== image $tag (base $base)"
+buildah bud --isolation chroot --layers=false --build-arg BASE="$base" -f deploy/Dockerfile -t "$tag" .
+
+echo "== smoke test"
+ctr=$(buildah from "$tag")
+mnt=$(buildah mount "$ctr")
+server=""
+cleanup() {
+  [ -n "$server" ] && kill "$server" 2>/dev/null || true
+  umount "$mnt/proc" "$mnt/dev" 2>/dev/null || true
+  buildah umount "$ctr" >/dev/null 2>&1 || true
+  buildah rm "$ctr" >/dev/null 2>&1 || true
+}
+trap cleanup EXIT
+mount -t proc proc "$mnt/proc"
+mount --bind /dev "$mnt/dev"
+as_user="chroot --userspec=10001:10001 $mnt env HOME=/work"
+$as_user /usr/local/bin/mmt-server --listen "127.0.0.1:$port" --workers 2 &
+server=$!
+$as_user /usr/local/bin/mmt phantom mouse /work/mouse.nii.gz
+$as_user /usr/local/bin/mmt mesh /work/mouse.nii.gz --server "127.0.0.1:$port" --retries 8 \
+  --surface /work/mouse.vtu --volume /work/mouse_volume.vtu --report /work/report.json
+test -s "$mnt/work/mouse.vtu" && test -s "$mnt/work/mouse_volume.vtu"
+grep -q '"volume"' "$mnt/work/report.json"
+kill -TERM "$server"
+wait "$server"
+server=""
+echo "server stopped cleanly"
+echo "== $tag: $(buildah images --format '{{.Size}}' "$tag") (runtime stage)"

@@ -1,0 +1,99 @@
+# mmt on Kubernetes (1.27+ for gRPC probes): kubectl apply -f deploy/kubernetes/mmt.yaml
+# The image: deploy/build-image.sh, pushed to your registry (edit `image:` below).
+#
+# Sizing. A pod meshes --workers jobs at once and queues --max-queue more (queued jobs hold
+# only their request). Memory per running job, measured on the mouse phantom (bench/): a
+# streamed surface or volume needs about 0.3 byte per voxel plus the slabs in flight; a job
+# with smoothing or simplification holds the whole mesh, up to about 40 bytes per voxel for a
+# volume mesh of a busy segmentation. With --max-voxels 134217728 (512^3) and 2 workers the
+# worst case is 2 x 134M x 40 B = 10.7 GB: hence the 12 GiB limit. Lower --max-voxels (or
+# --workers) and the limit together. CPU: each job uses --job-threads (cores / workers).
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: mmt
+  labels: {app.kubernetes.io/name: mmt}
+spec:
+  replicas: 2
+  selector:
+    matchLabels: {app.kubernetes.io/name: mmt}
+  template:
+    metadata:
+      labels: {app.kubernetes.io/name: mmt}
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9464"
+    spec:
+      # SIGTERM drains: health turns NOT_SERVING (the pod leaves the Service), calls in flight
+      # get --drain-timeout seconds, then the rest are cancelled. The grace period covers it.
+      terminationGracePeriodSeconds: 60
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        seccompProfile: {type: RuntimeDefault}
+      containers:
+        - name: mmt
+          image: localhost/mmt:latest
+          args: ["--listen", "0.0.0.0:50051", "--metrics", "0.0.0.0:9464",
+                 "--workers", "2", "--job-threads", "2", "--max-queue", "8",
+                 "--max-voxels", "134217728", "--drain-timeout", "45"]
+          ports:
+            - {name: grpc, containerPort: 50051}
+            - {name: metrics, containerPort: 9464}
+          resources:
+            requests: {cpu: "4", memory: 4Gi}
+            limits: {cpu: "4", memory: 12Gi}
+          readinessProbe:
+            grpc: {port: 50051, service: mmt.v1.MeshService}  # NOT_SERVING while draining
+            periodSeconds: 5
+            failureThreshold: 2
+          livenessProbe:
+            grpc: {port: 50051, service: liveness}  # SERVING through the drain
+            initialDelaySeconds: 5
+            periodSeconds: 20
+            failureThreshold: 3
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities: {drop: [ALL]}
+---
+# Headless: clients resolve every pod's address (dns:///mmt.NAMESPACE.svc:50051) and balance
+# calls over them (gRPC keeps one long connection, so a ClusterIP would pin a client to one
+# pod); `mmt mesh --server` and the Python client use gRPC's round_robin over the addresses.
+apiVersion: v1
+kind: Service
+metadata:
+  name: mmt
+  labels: {app.kubernetes.io/name: mmt}
+spec:
+  clusterIP: None
+  selector: {app.kubernetes.io/name: mmt}
+  ports:
+    - {name: grpc, port: 50051, targetPort: grpc, appProtocol: grpc}
+    - {name: metrics, port: 9464, targetPort: metrics}
+---
+apiVersion: autoscaling/v2
+kind: HorizontalPodAutoscaler
+metadata:
+  name: mmt
+spec:
+  scaleTargetRef: {apiVersion: apps/v1, kind: Deployment, name: mmt}
+  minReplicas: 2
+  maxReplicas: 10
+  metrics:
+    - type: Resource
+      resource:
+        name: cpu
+        target: {type: Utilization, averageUtilization: 70}
+  behavior:
+    scaleDown:
+      stabilizationWindowSeconds: 300  # jobs run for minutes; do not flap
+---
+apiVersion: policy/v1
+kind: PodDisruptionBudget
+metadata:
+  name: mmt
+spec:
+  minAvailable: 1
+  selector:
+    matchLabels: {app.kubernetes.io/name: mmt}
