@@ -1,9 +1,50 @@
 #!/bin/sh
 # The whole test suite on a fresh Debian 12 machine: install packages (with the independent
-# readers the tests use), build everything, run every test.
+# readers the tests use), build, run every test; then the reliability suite: the whole suite
+# again under AddressSanitizer + UndefinedBehaviorSanitizer, the service tests under
+# ThreadSanitizer, and each libFuzzer target for a bounded time.
+#   deploy/run-tests.sh            all of it (CI)
+#   deploy/run-tests.sh --quick    the Release build and its suite only
+# MMT_FUZZ_SECONDS (default 60): how long each fuzz target runs.
 set -eu
 cd "$(dirname "$0")/.."
+quick=false
+[ "${1:-}" = "--quick" ] && quick=true
+jobs=$(nproc)
+here=$(pwd)
 ./deploy/install-deps.sh --test
+
+echo "== Release build, whole suite"
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DMMT_BUILD_TESTS=ON -DMMT_BUILD_BENCH=ON
-cmake --build build --parallel "$(nproc)"
-ctest --test-dir build --output-on-failure --parallel "$(nproc)"
+cmake --build build --parallel "$jobs"
+ctest --test-dir build --output-on-failure --parallel "$jobs"
+$quick && exit 0
+
+# Sanitized builds: -O1, assertions on, any report fails its test.
+sanitized() {  # DIR SANITIZERS [cmake args]
+  dir=$1 sanitizers=$2
+  shift 2
+  cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=Sanitize -DCMAKE_CXX_FLAGS_SANITIZE=-O1 \
+    -DCMAKE_C_FLAGS_SANITIZE=-O1 -DMMT_SANITIZE="$sanitizers" -DMMT_BUILD_BENCH=OFF "$@"
+}
+export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0
+export LSAN_OPTIONS="suppressions=$here/tests/sanitizers/lsan.supp:print_suppressions=0"
+export UBSAN_OPTIONS=print_stacktrace=1
+export TSAN_OPTIONS="suppressions=$here/tests/sanitizers/tsan.supp:ignore_noninstrumented_modules=1:halt_on_error=1"
+
+echo "== AddressSanitizer + UndefinedBehaviorSanitizer, whole suite"
+sanitized build-asan address,undefined
+cmake --build build-asan --parallel "$jobs"
+ctest --test-dir build-asan --output-on-failure --parallel "$jobs" -LE image --timeout 1200
+
+echo "== ThreadSanitizer, service tests"
+sanitized build-tsan thread
+cmake --build build-tsan --parallel "$jobs" --target service_test security_test
+ctest --test-dir build-tsan --output-on-failure --parallel "$jobs" -R '^(Service|Security)\.' --timeout 1200
+
+echo "== libFuzzer targets, ${MMT_FUZZ_SECONDS:-60} s each"
+CC=clang CXX=clang++ sanitized build-fuzz address,undefined,fuzzer-no-link \
+  -DMMT_BUILD_TESTS=OFF -DMMT_BUILD_FUZZERS=ON
+cmake --build build-fuzz --parallel "$jobs" --target request_stream_fuzzer mesh_fuzzer
+tests/fuzz/run_fuzzers.sh build-fuzz "${MMT_FUZZ_SECONDS:-60}"
+echo "== all passed"

@@ -46,8 +46,6 @@ absl::StatusOr<std::unique_ptr<MeshServer>> MeshServer::Start(const ServerOption
   const int cores = ResolveThreadCount(0);
   const int workers = options.workers > 0 ? options.workers : cores;
   if (options.max_queue < 0) return absl::InvalidArgumentError("--max-queue must be 0 or more");
-  s->scheduler_ = std::make_unique<JobScheduler>(workers, options.max_queue);
-  s->env_.scheduler = s->scheduler_.get();
   s->env_.limits = options.limits;
   s->env_.job_threads = options.job_threads > 0 ? options.job_threads : std::max(1, cores / workers);
   s->env_.log = options.log ? options.log : spdlog::default_logger();
@@ -67,6 +65,9 @@ absl::StatusOr<std::unique_ptr<MeshServer>> MeshServer::Start(const ServerOption
     s->metrics_ = *std::move(metrics);
     s->env_.metrics = s->metrics_.get();
   }
+  // The workers start after the environment they read is complete.
+  s->scheduler_ = std::make_unique<JobScheduler>(workers, options.max_queue);
+  s->env_.scheduler = s->scheduler_.get();
   s->service_ = std::make_unique<Service>(&s->env_);
   std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();
   if (!options.tls_cert.empty() || !options.tls_key.empty()) {
@@ -110,11 +111,7 @@ absl::StatusOr<std::unique_ptr<MeshServer>> MeshServer::Start(const ServerOption
   }
   MeshServer* const server = s.get();
   s->memory_release_ = std::make_unique<IdleMemoryRelease>(
-      [server] {
-        const JobScheduler::Load load = server->scheduler_->load();
-        return server->active_calls_.load() == 0 && load.running == 0 && load.queued == 0;
-      },
-      [server] { return server->next_request_id_.load(); });
+      [server] { return server->idle(); }, [server] { return server->next_request_id_.load(); });
   grpc::HealthCheckServiceInterface* health = s->server_->GetHealthCheckService();
   health->SetServingStatus(true);
   health->SetServingStatus(v1::MeshService::service_full_name(), true);
@@ -127,6 +124,11 @@ absl::StatusOr<std::unique_ptr<MeshServer>> MeshServer::Start(const ServerOption
                     s->tokens_ == nullptr ? "" : ", bearer tokens required", workers,
                     s->env_.job_threads, options.max_queue);
   return s;
+}
+
+bool MeshServer::idle() const {
+  const JobScheduler::Load load = scheduler_->load();
+  return active_calls_.load() == 0 && load.running == 0 && load.queued == 0;
 }
 
 MeshServer::~MeshServer() {

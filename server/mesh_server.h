@@ -45,6 +45,8 @@ class MeshServer {
   int port() const { return port_; }  // the bound port, 0 for in-process only
   std::shared_ptr<grpc::Channel> InProcessChannel();
   int active_calls() const { return active_calls_.load(); }
+  // No call alive and no job running or queued (a cancelled call's job may outlive it).
+  bool idle() const;
   int metrics_port() const { return metrics_ == nullptr ? 0 : metrics_->port(); }
 
   // Health turns NOT_SERVING and new Mesh calls are refused (UNAVAILABLE); calls in flight go on.

@@ -279,7 +279,9 @@ TEST(LoadTest, SixteenClientsTwoHundredRequests) {
     final_rss = StatusKib(server.pid(), "VmRSS:");
   }
   const int64_t peak = StatusKib(server.pid(), "VmHWM:");
-  if (!kSanitized) EXPECT_LT(final_rss, baseline + kMarginKib) << "baseline " << baseline << " KiB";
+  if (!kSanitized) {
+    EXPECT_LT(final_rss, baseline + kMarginKib) << "baseline " << baseline << " KiB";
+  }
   std::ostringstream figures;
   figures << "load: " << kRequests << " requests from " << kClients << " clients in " << seconds << " s;";
   for (const auto& [status, n] : by_status) figures << " " << status << " " << n;

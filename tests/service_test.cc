@@ -320,6 +320,14 @@ bool WaitForCalls(MeshServer* server, int calls) {
   return server->active_calls() == calls;
 }
 
+// Whether the server has no call and no job left within 30 s (sanitized builds are slow).
+bool WaitForIdle(MeshServer* server) {
+  for (int i = 0; i < 3000 && !server->idle(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return server->idle();
+}
+
 TEST_F(Service, CancellationAndDeadlineFreeTheWorker) {
   auto server = StartServer(1, 0);
   auto channel = server->InProcessChannel();
@@ -330,9 +338,10 @@ TEST_F(Service, CancellationAndDeadlineFreeTheWorker) {
     EXPECT_EQ(held.Cancel().error_code(), grpc::StatusCode::CANCELLED);
   }
   // The client sees CANCELLED at once; the server's job then stops and frees the one worker.
-  ASSERT_TRUE(WaitForCalls(server.get(), 0));
+  ASSERT_TRUE(WaitForIdle(server.get()));
   absl::StatusOr<RemoteMeshes> next = Remote(channel, *mouse_, job);
   EXPECT_TRUE(next.ok()) << next.status();
+  ASSERT_TRUE(WaitForIdle(server.get()));
   {
     grpc::ClientContext context;
     context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(300));

@@ -107,7 +107,9 @@ TEST(VolumeMesh, AllExcludedGivesNoCells) {
 void ExpectSameVolume(const VolumeMesh& a, const VolumeMesh& b, const std::string& what) {
   auto same = [&](const auto& x, const auto& y, const char* name) {
     ASSERT_EQ(x.size(), y.size()) << what << " " << name;
-    if (!x.empty()) EXPECT_EQ(std::memcmp(x.data(), y.data(), x.size() * sizeof(x[0])), 0) << what << " " << name;
+    if (!x.empty()) {
+      EXPECT_EQ(std::memcmp(x.data(), y.data(), x.size() * sizeof(x[0])), 0) << what << " " << name;
+    }
   };
   same(a.positions, b.positions, "positions");
   same(a.tets, b.tets, "tets");
