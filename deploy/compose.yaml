@@ -6,7 +6,7 @@ services:
   mmt:
     image: localhost/mmt:latest
     command: ["--listen", "0.0.0.0:50051", "--metrics", "0.0.0.0:9464",
-              "--workers", "2", "--max-queue", "16", "--max-voxels", "134217728",
+              "--workers", "2", "--max-queue", "16", "--max-voxels", "16777216",
               "--drain-timeout", "45"]
     ports:
       - "50051:50051"
@@ -19,7 +19,7 @@ services:
     deploy:
       resources:
         limits:
-          memory: 12g
+          memory: 16g  # 2 workers x 16.8M voxels x 400 B (deploy/kubernetes/mmt.yaml)
     restart: unless-stopped
     healthcheck:
       # The image's CLI asks the gRPC health service (exit 0 when SERVING).

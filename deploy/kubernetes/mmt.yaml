@@ -2,12 +2,14 @@
 # The image: deploy/build-image.sh, pushed to your registry (edit `image:` below).
 #
 # Sizing. A pod meshes --workers jobs at once and queues --max-queue more (queued jobs hold
-# only their request). Memory per running job, measured on the mouse phantom (bench/): a
-# streamed surface or volume needs about 0.3 byte per voxel plus the slabs in flight; a job
-# with smoothing or simplification holds the whole mesh, up to about 40 bytes per voxel for a
-# volume mesh of a busy segmentation. With --max-voxels 134217728 (512^3) and 2 workers the
-# worst case is 2 x 134M x 40 B = 10.7 GB: hence the 12 GiB limit. Lower --max-voxels (or
-# --workers) and the limit together. CPU: each job uses --job-threads (cores / workers).
+# only their request). Memory per running job, measured on the bundled mouse phantom
+# (128x96x128 voxels, 7 regions): a streamed job (no smoothing, no simplification) holds only
+# the slabs in flight and unsent blocks, some 0.3 byte per voxel of a 512^3 volume; a job with
+# smoothing or simplification holds the whole surface and volume mesh, about 400 bytes per
+# voxel (634 MB peak for the phantom's surface + volume + 5 smoothing iterations). With 2
+# workers and --max-voxels 16777216 (256^3) the worst case is 2 x 16.8M x 400 B = 13.4 GB:
+# hence the 16 GiB limit. Scale --max-voxels, --workers and the limit together. CPU: each
+# job uses --job-threads meshing threads.
 apiVersion: apps/v1
 kind: Deployment
 metadata:
@@ -36,13 +38,13 @@ spec:
           image: localhost/mmt:latest
           args: ["--listen", "0.0.0.0:50051", "--metrics", "0.0.0.0:9464",
                  "--workers", "2", "--job-threads", "2", "--max-queue", "8",
-                 "--max-voxels", "134217728", "--drain-timeout", "45"]
+                 "--max-voxels", "16777216", "--drain-timeout", "45"]
           ports:
             - {name: grpc, containerPort: 50051}
             - {name: metrics, containerPort: 9464}
           resources:
             requests: {cpu: "4", memory: 4Gi}
-            limits: {cpu: "4", memory: 12Gi}
+            limits: {cpu: "4", memory: 16Gi}
           readinessProbe:
             grpc: {port: 50051, service: mmt.v1.MeshService}  # NOT_SERVING while draining
             periodSeconds: 5
