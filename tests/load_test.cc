@@ -155,7 +155,8 @@ Outcome RunRequest(std::shared_ptr<grpc::Channel> channel, Kind kind, uint64_t s
   if (kind == Kind::kDeadline) {
     context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(50 + seed % 100));
   } else {
-    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+    // Generous: queued behind 16 clients on 2 workers, in a sanitized build, takes minutes.
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(600));
   }
   auto stub = v1::MeshService::NewStub(channel);
   auto stream = stub->Mesh(&context);
