@@ -2,8 +2,6 @@
 
 #include <chrono>
 #include <cstdio>
-#include <fstream>
-#include <sstream>
 
 #include "client/remote_mesh.h"
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -16,14 +14,12 @@ int RunHealthCommand(const HealthCommandOptions& o) {
   remote.server = o.server;
   remote.tls = o.tls;
   if (!o.tls_ca.empty()) {
-    std::ifstream in(o.tls_ca, std::ios::binary);
-    if (!in) {
-      spdlog::error("--tls-ca: cannot read '{}'", o.tls_ca);
+    absl::StatusOr<std::string> ca = ReadFlagFile(o.tls_ca, "--tls-ca");
+    if (!ca.ok()) {
+      spdlog::error("{}", std::string(ca.status().message()));
       return 2;
     }
-    std::ostringstream text;
-    text << in.rdbuf();
-    remote.tls_ca = text.str();
+    remote.tls_ca = *std::move(ca);
   }
   auto stub = grpc::health::v1::Health::NewStub(MakeChannel(remote));
   grpc::ClientContext context;

@@ -266,11 +266,9 @@ class WrittenFiles {
 absl::Status ReadRemoteSecrets(const MeshCommandOptions& o, RemoteOptions* remote) {
   auto read = [](const std::string& path, const char* flag, std::string* out) -> absl::Status {
     if (path.empty()) return absl::OkStatus();
-    std::ifstream in(path, std::ios::binary);
-    if (!in) return absl::NotFoundError(absl::StrFormat("%s: cannot read '%s'", flag, path));
-    std::ostringstream text;
-    text << in.rdbuf();
-    *out = text.str();
+    absl::StatusOr<std::string> text = ReadFlagFile(path, flag);
+    if (!text.ok()) return text.status();
+    *out = *std::move(text);
     return absl::OkStatus();
   };
   remote->tls = o.tls;

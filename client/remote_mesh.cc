@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <fstream>
+#include <sstream>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
@@ -138,6 +140,14 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
 }
 
 }  // namespace
+
+absl::StatusOr<std::string> ReadFlagFile(const std::string& path, const char* flag) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return absl::NotFoundError(absl::StrFormat("%s: cannot read '%s'", flag, path));
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
 
 std::shared_ptr<grpc::Channel> MakeChannel(const RemoteOptions& o) {
   grpc::ChannelArguments args;
