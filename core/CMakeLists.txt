@@ -12,6 +12,7 @@ add_library(mmt_core
   mesh_statistics.cc
   mode_downsample.cc
   phantom.cc
+  piece_stitching.cc
   plane_ranks.cc
   slab_extractor.cc
   slab_stitcher.cc

@@ -49,7 +49,18 @@ absl::StatusOr<std::unique_ptr<MeshPipeline>> MeshPipeline::Create(
   if (!options.surface && !options.volume) {
     return absl::InvalidArgumentError("nothing to mesh: ask for the surface, the volume or both");
   }
+  p->end_slice_ = input.dims[2];
+  if (options.piece.has_value()) {
+    if (options.crop.has_value() || options.downsample != 1) {
+      return absl::InvalidArgumentError(
+          "a piece is meshed as it comes: crop and downsample the volume before splitting it");
+    }
+    MMT_RETURN_IF_ERROR(ValidatePiece(*options.piece, input.dims[2]));
+    p->first_slice_ = p->input_slices_ = options.piece->first_slice;
+    p->end_slice_ = options.piece->end_slice;
+  }
   SweepOptions sweep;
+  sweep.piece = options.piece;
   sweep.extract = ExtractOptionsFor(options);
   sweep.threads = ResolveThreadCount(options.threads);
   sweep.max_slabs_in_flight = options.max_slabs_in_flight;
@@ -61,9 +72,9 @@ MeshPipeline::~MeshPipeline() = default;
 
 absl::Status MeshPipeline::AddSlice(SliceRef slice) {
   const int64_t k = input_slices_++;
-  if (k >= input_geometry_.dims[2]) {
+  if (k >= end_slice_) {
     return absl::InvalidArgumentError(
-        absl::StrFormat("more slices than the volume's %d along z", input_geometry_.dims[2]));
+        absl::StrFormat("more slices than the volume's %d along z", end_slice_));
   }
   if (crop_.has_value()) {
     if (k < crop_->begin[2] || k >= crop_->end[2]) return absl::OkStatus();
@@ -86,9 +97,10 @@ absl::Status MeshPipeline::AddSlice(SliceRef slice) {
 }
 
 absl::Status MeshPipeline::Finish() {
-  if (input_slices_ != input_geometry_.dims[2]) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "volume ended after %d of %d slices", input_slices_, input_geometry_.dims[2]));
+  if (input_slices_ != end_slice_) {
+    return absl::InvalidArgumentError(absl::StrFormat("volume ended after %d of %d slices",
+                                                      input_slices_ - first_slice_,
+                                                      end_slice_ - first_slice_));
   }
   return sweep_->Finish();
 }
@@ -142,6 +154,9 @@ absl::StatusOr<LabelVolume> PrepareVolume(const LabelVolume& volume, const MeshO
 
 absl::StatusOr<MeshResult> MeshVolume(const LabelVolume& volume, const MeshOptions& options,
                                       const ExecutionContext& context) {
+  if (options.piece.has_value()) {
+    return absl::InvalidArgumentError("pieces are meshed as they stream in (MeshPipeline)");
+  }
   const bool prepare = options.crop.has_value() || options.downsample != 1;
   LabelVolume prepared;
   if (prepare) {

@@ -27,6 +27,9 @@ struct MeshOptions {
   bool pure_tets = false;        // volume in tetrahedra only
   std::vector<int32_t> exclude = {0};  // labels left out of the volume mesh
   int max_slabs_in_flight = 0;   // streaming: slabs queued or meshing at once; 0: 2 x threads
+  // MeshPipeline only: mesh one piece of the volume, fed its slices only (no crop or
+  // downsampling: a client splitting a volume prepares it first).
+  std::optional<SlicePiece> piece;
 };
 
 // The grid that is meshed: `input` cropped and downsampled as `options` ask.
@@ -53,7 +56,8 @@ class MeshPipeline {
 
   // The grid that is meshed (after crop and downsampling).
   const VolumeGeometry& mesh_geometry() const { return mesh_geometry_; }
-  // Input slice k (k = slices added so far), of the input geometry and type.
+  // Input slice k (k = slices added so far, from the piece's first), of the input geometry
+  // and type.
   absl::Status AddSlice(SliceRef slice);
   absl::Status Finish();
 
@@ -68,6 +72,7 @@ class MeshPipeline {
   std::unique_ptr<class ModeDownsampler> downsampler_;
   std::unique_ptr<SlabSweep> sweep_;
   int64_t input_slices_ = 0;
+  int64_t first_slice_ = 0, end_slice_ = 0;  // of the input (the piece's)
 };
 
 struct MeshResult {

@@ -43,7 +43,7 @@ size_t Reserved(const B&... buffers) {
 }  // namespace
 
 size_t SlabVertices::ReservedBytes() const {
-  return Reserved(owned, top, top_rank, bottom_keys, bottom_rank, sort_scratch_) +
+  return Reserved(open_bottom, owned, top, top_rank, bottom_keys, bottom_rank, sort_scratch_) +
          key_scratch_.capacity() * sizeof(uint32_t);
 }
 
@@ -78,6 +78,7 @@ void SlabVertices::Finalize(size_t plane_keys) {
 }
 
 void SlabVertices::Clear() {
+  open_bottom.clear();
   owned.clear();
   top.clear();
   top_rank.clear();

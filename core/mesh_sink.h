@@ -30,11 +30,17 @@ struct PlaneVertex {
 // The numbering depends only on the volume, never on threads or scheduling. Pieces refer to
 // vertices by tagged references (index << 2) | kind: kind kOwned indexes `owned`, kTop the top
 // vertices in creation order (see top_rank), kBottom the bottom ones (see bottom_rank).
+//
+// The first slab of a SlicePiece above z = 0 has an open bottom: no slab below in this sweep
+// makes its bottom vertices, so it lists them itself, in key order (the order the piece below
+// ends with), before its own: global ids bottom_first + n, and first_vertex = bottom_first +
+// open_bottom.size().
 struct SlabVertices {
   static constexpr int32_t kOwned = 0, kTop = 1, kBottom = 2;
 
   int64_t first_vertex = 0;
   int64_t bottom_first = 0;
+  Buffer<GridPoint> open_bottom;  // empty but for an open bottom
   Buffer<GridPoint> owned;
   Buffer<PlaneVertex> top;       // sorted by key once finalised
   Buffer<uint32_t> top_rank;     // creation index -> index in `top`
@@ -47,9 +53,14 @@ struct SlabVertices {
   void Clear();
   size_t ReservedBytes() const;  // memory held by the buffers, used or not
 
-  size_t num_new() const { return owned.size() + top.size(); }
-  // The n-th vertex first seen in this slab, in global id order.
-  const GridPoint& New(size_t n) const { return n < owned.size() ? owned[n] : top[n - owned.size()].grid; }
+  // The vertices this slab lists: global ids first_new() + n, n < num_new().
+  size_t num_new() const { return open_bottom.size() + owned.size() + top.size(); }
+  int64_t first_new() const { return first_vertex - static_cast<int64_t>(open_bottom.size()); }
+  const GridPoint& New(size_t n) const {
+    if (n < open_bottom.size()) return open_bottom[n];
+    n -= open_bottom.size();
+    return n < owned.size() ? owned[n] : top[n - owned.size()].grid;
+  }
   int32_t GlobalId(int32_t ref) const {
     const int32_t index = ref >> 2;
     switch (ref & 3) {

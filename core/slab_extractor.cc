@@ -378,6 +378,19 @@ void SlabExtractor::EmitVolume(int64_t i, int box_faces, const cube::TableEntry&
   }
 }
 
+void SlabExtractor::ListOpenBottom(int64_t k, SlabVertices* v) const {
+  v->open_bottom.resize(v->bottom_keys.size());
+  for (size_t n = 0; n < v->bottom_keys.size(); ++n) {
+    const uint32_t key = v->bottom_keys[n];
+    const int64_t column = key / kPlaneSlots;
+    const int slot = static_cast<int>(key % kPlaneSlots);
+    v->open_bottom[v->bottom_rank[n]] = {
+        static_cast<int32_t>(12 * (column % dims_[0]) + kPlanePositions[slot][0]),
+        static_cast<int32_t>(12 * (column / dims_[0]) + kPlanePositions[slot][1]),
+        static_cast<int32_t>(12 * k)};
+  }
+}
+
 void SlabExtractor::Extract(const uint8_t* lower, const uint8_t* upper, int64_t k,
                             SurfaceChunk* surface, VolumeChunk* volume) {
   if (surface != nullptr) {

@@ -118,6 +118,10 @@ class SlabExtractor {
   // Plane keys are below this (SlabVertices::Finalize's argument).
   size_t plane_keys() const;
 
+  // Slab k's bottom vertices into v->open_bottom, in key order, for a slab with an open bottom
+  // (see SlabVertices); `v` finalised.
+  void ListOpenBottom(int64_t k, SlabVertices* v) const;
+
  private:
   // Vertex references at the shared positions of two rows of grid columns (the rows j and j+1
   // of the cube row being swept), entry (column * slots + slot), for one output's numbering.

@@ -47,7 +47,11 @@ class SlabSweep::Impl {
         sink_(sink),
         context_(context),
         options_(options),
-        transform_(g) {
+        transform_(g),
+        first_slice_(options.piece ? options.piece->first_slice : 0),
+        end_slice_(options.piece ? options.piece->end_slice : g.dims[2]),
+        surface_stitcher_(first_slice_),
+        volume_stitcher_(first_slice_) {
     if (threads_ > 1) pool_ = std::make_unique<ThreadPool>(threads_);
   }
 
@@ -58,13 +62,14 @@ class SlabSweep::Impl {
 
   absl::Status AddSlice(SliceRef slice) {
     if (!status_.ok()) return status_;
-    if (slices_ == geometry_.dims[2]) {
+    if (first_slice_ + slices_ == end_slice_) {
       return Fail(absl::InvalidArgumentError(absl::StrFormat(
-          "more slices than the volume's %d along z", geometry_.dims[2])));
+          "more slices than the %s's %d along z", options_.piece ? "piece" : "volume",
+          end_slice_ - first_slice_)));
     }
     if (absl::Status s = context_->CheckContinue(); !s.ok()) return Fail(s);
-    const int64_t k = slices_++;
-    if (k > 0) {
+    const int64_t k = first_slice_ + slices_++;
+    if (k > first_slice_) {
       auto task = std::make_unique<SlabTask>();
       task->k = k - 1;
       task->lower = std::move(previous_);
@@ -89,9 +94,10 @@ class SlabSweep::Impl {
 
   absl::Status Finish() {
     if (!status_.ok()) return status_;
-    if (slices_ != geometry_.dims[2]) {
+    if (first_slice_ + slices_ != end_slice_) {
       return Fail(absl::InvalidArgumentError(absl::StrFormat(
-          "volume ended after %d of %d slices", slices_, geometry_.dims[2])));
+          "%s ended after %d of %d slices", options_.piece ? "piece" : "volume", slices_,
+          end_slice_ - first_slice_)));
     }
     if (absl::Status s = Drain(0); !s.ok()) return Fail(s);
     previous_ = {};
@@ -120,10 +126,15 @@ class SlabSweep::Impl {
     if (context_->CheckContinue().ok()) {
       extractor->Extract(task->lower.data, task->upper.data, task->k, task->surface.get(),
                          task->volume.get());
-      if (task->surface) task->surface->vertices.Finalize(extractor->plane_keys());
-      if (task->volume) task->volume->vertices.Finalize(extractor->plane_keys());
+      const bool open_bottom = task->k == first_slice_ && first_slice_ > 0;
+      for (SlabVertices* v : {task->surface ? &task->surface->vertices : nullptr,
+                              task->volume ? &task->volume->vertices : nullptr}) {
+        if (v == nullptr) continue;
+        v->Finalize(extractor->plane_keys());
+        if (open_bottom) extractor->ListOpenBottom(task->k, v);
+      }
       task->reserved_label = HoldsOutsideLabel(task->lower.data) ||
-                             (task->k == geometry_.dims[2] - 2 && HoldsOutsideLabel(task->upper.data));
+                             (task->k == end_slice_ - 2 && HoldsOutsideLabel(task->upper.data));
     }
     {
       std::lock_guard<std::mutex> lock(mu_);
@@ -189,8 +200,8 @@ class SlabSweep::Impl {
         volume_pieces_.face_quads += static_cast<int64_t>(c.face_quads.size());
         MMT_RETURN_IF_ERROR(sink_->OnVolumeChunk(c));
       }
-      context_->ReportProgress("extract", static_cast<double>(task->k + 1) /
-                                              static_cast<double>(geometry_.dims[2] - 1));
+      context_->ReportProgress("extract", static_cast<double>(task->k + 1 - first_slice_) /
+                                              static_cast<double>(end_slice_ - 1 - first_slice_));
       // Recycled, unless a rare big slab (a box face, say) made them large: their memory
       // would stay held for the rest of the sweep.
       std::lock_guard<std::mutex> lock(mu_);
@@ -229,6 +240,7 @@ class SlabSweep::Impl {
   const ExecutionContext* context_;
   SweepOptions options_;
   GridTransform transform_;
+  int64_t first_slice_, end_slice_;  // of the piece swept
   SlabStitcher surface_stitcher_, volume_stitcher_;
   int64_t triangles_ = 0;
   SlabCounts volume_pieces_;
@@ -245,6 +257,15 @@ class SlabSweep::Impl {
   std::unique_ptr<ThreadPool> pool_;  // last: destroyed first
 };
 
+absl::Status ValidatePiece(const SlicePiece& piece, int64_t slices) {
+  if (piece.first_slice < 0 || piece.end_slice > slices || piece.end_slice - piece.first_slice < 2) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "piece: slices [%d, %d) must lie in the volume's [0, %d) and number 2 or more",
+        piece.first_slice, piece.end_slice, slices));
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<std::unique_ptr<SlabSweep>> SlabSweep::Create(const VolumeGeometry& geometry,
                                                              LabelType type,
                                                              const SweepOptions& options,
@@ -252,6 +273,7 @@ absl::StatusOr<std::unique_ptr<SlabSweep>> SlabSweep::Create(const VolumeGeometr
                                                              const ExecutionContext* context) {
   if (absl::Status s = ValidateGeometry(geometry); !s.ok()) return s;
   if (options.threads < 1) return absl::InvalidArgumentError("threads must be at least 1");
+  if (options.piece.has_value()) MMT_RETURN_IF_ERROR(ValidatePiece(*options.piece, geometry.dims[2]));
   if (sink == nullptr || context == nullptr) {
     return absl::InvalidArgumentError("sweep needs a sink and a context");
   }

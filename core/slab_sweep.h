@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -22,8 +23,23 @@ struct SliceRef {
   std::shared_ptr<const void> keep_alive;
 };
 
+// Slices [first_slice, end_slice) of a volume (at least 2): the cube layers between them, one
+// piece of a volume meshed by several sweeps, on several machines say. A piece's meshes number
+// their vertices as the whole volume's do, except that a piece above z = 0 lists the vertices
+// of its first slice first, which the piece below lists last (see SlabVertices); StitchPieces
+// (core/piece_stitching.h) joins the pieces into the whole volume's meshes, byte for byte.
+struct SlicePiece {
+  int64_t first_slice = 0;
+  int64_t end_slice = 0;
+  friend bool operator==(const SlicePiece&, const SlicePiece&) = default;
+};
+
+// OK when `piece` is one of a volume of `slices` slices; else InvalidArgument.
+absl::Status ValidatePiece(const SlicePiece& piece, int64_t slices);
+
 struct SweepOptions {
   ExtractOptions extract;  // surface and/or volume
+  std::optional<SlicePiece> piece;  // absent: the whole volume
   int threads = 1;  // >= 1; slabs are extracted on this many threads
   // Bound on slabs queued or being extracted; AddSlice blocks beyond it. 0: 2 * threads.
   int max_slabs_in_flight = 0;
@@ -41,10 +57,10 @@ class SlabSweep {
                                                            const ExecutionContext* context);
   ~SlabSweep();
 
-  // Slice k = number of slices added so far. Fails after dims[2] slices, after cancellation,
-  // or once the sink has failed.
+  // Slice k = number of slices added so far (plus the piece's first slice). Fails after the
+  // last slice, after cancellation, or once the sink has failed.
   absl::Status AddSlice(SliceRef slice);
-  // Waits for the remaining slabs; fails unless exactly dims[2] slices were added.
+  // Waits for the remaining slabs; fails unless every slice was added.
   absl::Status Finish();
   class Impl;
 
