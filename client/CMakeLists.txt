@@ -7,6 +7,7 @@ add_library(mmt_client_commands
   phantom_command.cc
   progress_bar.cc
   remote_mesh.cc
+  scale_out.cc
 )
 target_link_libraries(mmt_client_commands PUBLIC mmt_core mmt_io mmt_wire spdlog::spdlog)
 

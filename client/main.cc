@@ -66,7 +66,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   mesh_cmd->add_flag("-q,--quiet", mesh.quiet, "No summary on stdout");
   mesh_cmd->add_option("--server", mesh.server,
-                       "Mesh on an mmt-server at HOST:PORT (same options, same files)");
+                       "Mesh on an mmt-server at HOST:PORT (same options, same files); several, "
+                       "comma-separated: split the volume among them (scale-out)");
+  mesh_cmd->add_flag("--scale-out", mesh.scale_out,
+                     "With --server HOST:PORT: split the volume among all of HOST's addresses");
   mesh_cmd->add_option("--deadline", mesh.deadline,
                        "With --server: give up after this many seconds (0: never)")
       ->capture_default_str();

@@ -21,6 +21,7 @@
 #include "core/io/surface_writers.h"
 #include "core/io/volume_writers.h"
 #include "client/remote_mesh.h"
+#include "client/scale_out.h"
 #include "core/mesh_job.h"
 #include "core/surface_simplification.h"
 #include "core/surface_smoothing.h"
@@ -108,6 +109,11 @@ absl::Status CheckOutputPath(const std::string& path) {
   return absl::OkStatus();
 }
 
+// --server's entries, empty ones dropped.
+std::vector<std::string> ServerList(const std::string& flag) {
+  return absl::StrSplit(flag, ',', absl::SkipWhitespace());
+}
+
 absl::Status Validate(const MeshCommandOptions& o) {
   if (o.surface.empty() && o.region_surfaces.empty() && o.volume.empty()) {
     return absl::InvalidArgumentError(
@@ -166,9 +172,15 @@ absl::Status Validate(const MeshCommandOptions& o) {
   }
   if (o.downsample < 1) return absl::InvalidArgumentError("--downsample must be 1 or more");
   if (absl::Status s = ParseCodec(o.codec).status(); !s.ok()) return s;
-  if (!o.server.empty() && o.server.find(':') == std::string::npos) {
+  for (const std::string& server : ServerList(o.server)) {
+    if (server.find(':') == std::string::npos) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "--server '%s' must be HOST:PORT, or several separated by commas", o.server));
+    }
+  }
+  if (o.scale_out && ServerList(o.server).size() != 1) {
     return absl::InvalidArgumentError(
-        absl::StrFormat("--server '%s' must be HOST:PORT", o.server));
+        "--scale-out splits the volume among the addresses of one --server HOST:PORT");
   }
   if (o.deadline < 0 || std::isnan(o.deadline)) {
     return absl::InvalidArgumentError("--deadline must be a positive number of seconds");
@@ -367,15 +379,25 @@ absl::Status Run(const MeshCommandOptions& o) {
     remote.chunk_bytes = static_cast<uint32_t>(o.chunk_kib) << 10;
     absl::Status read = ReadRemoteSecrets(o, &remote);
     if (!read.ok()) return read;
-    absl::StatusOr<RemoteMeshes> meshes = MeshRemotely(
-        *volume, *job, remote, [&progress](std::string_view phase, double f) { progress.Update(phase, f); },
-        [&progress](const std::string& line) {
-          progress.Clear();
-          spdlog::warn("{}", line);
-        });
+    const auto show = [&progress](std::string_view phase, double f) { progress.Update(phase, f); };
+    const auto note = [&progress](const std::string& line) {
+      progress.Clear();
+      spdlog::warn("{}", line);
+    };
+    std::vector<std::string> servers = ServerList(o.server);
+    if (o.scale_out) {
+      absl::StatusOr<std::vector<std::string>> addresses = ResolveServers(servers[0]);
+      if (!addresses.ok()) return addresses.status();
+      remote.tls_target_name = servers[0].substr(0, servers[0].rfind(':'));
+      servers = *std::move(addresses);
+    }
+    // Scale-out smooths and simplifies here, after joining the pieces.
+    const bool split = servers.size() > 1 || o.scale_out;
+    absl::StatusOr<RemoteMeshes> meshes = split ? MeshAcrossServers(*volume, *job, remote, servers, show, note)
+                                                : MeshRemotely(*volume, *job, remote, show, note);
     if (!meshes.ok()) return meshes.status();
     extract_done = Clock::now();
-    if (job->simplify.has_value() && summary.has_surface) {
+    if (job->simplify.has_value() && summary.has_surface && !split) {
       absl::StatusOr<SurfaceStatistics> s = SurfaceStatisticsFromJson(meshes->server_report);
       if (!s.ok()) return s.status();
       remote_surface = *s;

@@ -31,7 +31,9 @@ struct MeshCommandOptions {
   double max_distance = 0.0;      // mm; 0: half the smallest voxel spacing
   bool quiet = false;             // no summary on stdout
   // Remote meshing on an mmt-server (empty: in this process).
-  std::string server;             // host:port
+  // host:port; several, comma-separated: the volume is split among them (scale-out).
+  std::string server;
+  bool scale_out = false;         // split among every address of the one --server name
   double deadline = 0;            // seconds for the whole run; 0: none
   int retries = 4;                // on UNAVAILABLE, or RESOURCE_EXHAUSTED from a full server
   std::string codec = "zstd";     // of the uploaded slices: none, deflate, zstd

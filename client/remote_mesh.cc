@@ -36,6 +36,17 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
   grpc::ClientContext context;
   if (deadline.has_value()) context.set_deadline(*deadline);
   if (!o.token.empty()) context.AddMetadata("authorization", "Bearer " + o.token);
+  if (o.group != nullptr && !o.group->Join(&context)) {
+    a.status = absl::CancelledError("another piece of the run failed");
+    return a;
+  }
+  struct Leave {
+    CallGroup* group;
+    grpc::ClientContext* context;
+    ~Leave() {
+      if (group != nullptr) group->Leave(context);
+    }
+  } leave{o.group.get(), &context};
   std::unique_ptr<grpc::ClientReaderWriter<v1::MeshRequest, v1::MeshResponse>> stream =
       stub->Mesh(&context);
 
@@ -59,7 +70,7 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
     }
   });
 
-  // Header, then slabs of whole slices, about slab_bytes each.
+  // Header, then slabs of whole slices (the piece's), about slab_bytes each.
   v1::MeshRequest header;
   *header.mutable_header() = MakeVolumeHeader(request);
   bool writing = stream->Write(header);
@@ -67,8 +78,10 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
   const size_t slice_bytes = static_cast<size_t>(g.dims[0] * g.dims[1]) * LabelTypeSize(volume.type());
   const int64_t per_slab = std::max<int64_t>(1, static_cast<int64_t>(o.slab_bytes / slice_bytes));
   const std::string_view bytes(reinterpret_cast<const char*>(volume.bytes().data()), volume.bytes().size());
-  for (int64_t k = 0; writing && k < g.dims[2]; k += per_slab) {
-    const int64_t n = std::min(per_slab, g.dims[2] - k);
+  const std::optional<SlicePiece>& piece = request.job.mesh.piece;
+  const int64_t first = piece ? piece->first_slice : 0, end = piece ? piece->end_slice : g.dims[2];
+  for (int64_t k = first; writing && k < end; k += per_slab) {
+    const int64_t n = std::min(per_slab, end - k);
     absl::StatusOr<std::string> data = CompressSlab(request.codec, bytes.substr(k * slice_bytes, n * slice_bytes));
     if (!data.ok()) {
       a.status = data.status();
@@ -82,7 +95,7 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
     slab->set_slice_count(static_cast<int32_t>(n));
     slab->set_data(*std::move(data));
     writing = stream->Write(m);  // false: the server has ended the call (its status says why)
-    if (progress) progress("upload", static_cast<double>(k + n) / static_cast<double>(g.dims[2]));
+    if (progress) progress("upload", static_cast<double>(k + n - first) / static_cast<double>(end - first));
   }
   if (writing) stream->WritesDone();
   reader.join();
@@ -141,6 +154,29 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
 
 }  // namespace
 
+void CallGroup::Cancel() {
+  std::lock_guard<std::mutex> lock(mu_);
+  cancelled_ = true;
+  for (grpc::ClientContext* c : calls_) c->TryCancel();
+}
+
+bool CallGroup::cancelled() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return cancelled_;
+}
+
+bool CallGroup::Join(grpc::ClientContext* context) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (cancelled_) return false;
+  calls_.insert(context);
+  return true;
+}
+
+void CallGroup::Leave(grpc::ClientContext* context) {
+  std::lock_guard<std::mutex> lock(mu_);
+  calls_.erase(context);
+}
+
 absl::StatusOr<std::string> ReadFlagFile(const std::string& path, const char* flag) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return absl::NotFoundError(absl::StrFormat("%s: cannot read '%s'", flag, path));
@@ -163,6 +199,7 @@ std::shared_ptr<grpc::Channel> MakeChannel(const RemoteOptions& o) {
     ssl.pem_private_key = o.tls_key;
     ssl.pem_cert_chain = o.tls_cert;
     credentials = grpc::SslCredentials(ssl);
+    if (!o.tls_target_name.empty()) args.SetSslTargetNameOverride(o.tls_target_name);
   }
   return grpc::CreateCustomChannel(o.server, credentials, args);
 }
@@ -195,7 +232,8 @@ absl::StatusOr<RemoteMeshes> MeshRemotely(const LabelVolume& volume, const MeshJ
       return std::move(a.meshes);
     }
     const bool time_left = !deadline.has_value() || Clock::now() < *deadline;
-    if (!a.retryable || attempt >= o.retries || !time_left) {
+    const bool stopped = o.group != nullptr && o.group->cancelled();
+    if (!a.retryable || attempt >= o.retries || !time_left || stopped) {
       return absl::Status(a.status.code(), absl::StrCat("server ", o.server, ": ",
                                                         absl::StatusCodeToString(a.status.code()),
                                                         ": ", a.status.message()));

@@ -4,6 +4,9 @@
 #define MMT_CLIENT_REMOTE_MESH_H_
 
 #include <functional>
+#include <memory>
+#include <mutex>
+#include <set>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -18,7 +21,27 @@
 #include "mmt/v1/mesh_service.pb.h"
 #include "proto/request_messages.h"
 
+namespace grpc {
+class ClientContext;
+}
+
 namespace mmt {
+
+// Calls that stop together: Cancel() cancels the calls in flight and refuses later attempts
+// (the other pieces of a scale-out run, once one has failed). Thread-safe.
+class CallGroup {
+ public:
+  void Cancel();
+  bool cancelled() const;
+  // A call joins before it starts (false: the group is cancelled) and leaves before it ends.
+  bool Join(grpc::ClientContext* context);
+  void Leave(grpc::ClientContext* context);
+
+ private:
+  mutable std::mutex mu_;
+  bool cancelled_ = false;
+  std::set<grpc::ClientContext*> calls_;
+};
 
 struct RemoteOptions {
   std::string server;        // host:port
@@ -32,6 +55,10 @@ struct RemoteOptions {
   bool tls = false;
   std::string tls_ca, tls_cert, tls_key;
   std::string token;  // sent as "authorization: Bearer TOKEN" when not empty
+  // The name the server's certificate must carry when `server` is one of its addresses
+  // (scale-out over a name's addresses); empty: the host in `server`.
+  std::string tls_target_name;
+  std::shared_ptr<CallGroup> group;  // null: the call stands alone
 };
 
 struct RemoteMeshes {
@@ -49,7 +76,8 @@ absl::StatusOr<std::string> ReadFlagFile(const std::string& path, const char* fl
 std::shared_ptr<grpc::Channel> MakeChannel(const RemoteOptions& options);
 
 // `progress(phase, fraction)` gets the server's progress (and "upload"); `note` a line per
-// retry. Errors: the server's status, with "server HOST: " in front.
+// retry. Errors: the server's status, with "server HOST: " in front. With job.mesh.piece, only
+// the piece's slices go up and the meshes come back with their grid points.
 // `channel`: to use instead of one to options.server (an in-process channel, in tests).
 absl::StatusOr<RemoteMeshes> MeshRemotely(const LabelVolume& volume, const MeshJobOptions& job,
                                           const RemoteOptions& options,

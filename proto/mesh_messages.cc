@@ -36,8 +36,8 @@ size_t MeshEncoder::PerMessage(size_t item_bytes) const {
 }
 
 absl::Status MeshEncoder::Vertices(bool surface, int32_t level, int64_t first, const Vec3* p,
-                                   size_t n) {
-  const size_t per = PerMessage(sizeof(Vec3));
+                                   const GridPoint* g, size_t n) {
+  const size_t per = PerMessage(sizeof(Vec3) + (grid_points_ ? sizeof(GridPoint) : 0));
   for (size_t i = 0; i < n; i += per) {
     const size_t m = std::min(per, n - i);
     v1::MeshResponse r;
@@ -46,10 +46,12 @@ absl::Status MeshEncoder::Vertices(bool surface, int32_t level, int64_t first, c
       v->set_level(level);
       v->set_first_vertex(first + static_cast<int64_t>(i));
       v->set_positions(Bytes(p + i, m));
+      if (grid_points_) v->set_grid(Bytes(g + i, m));
     } else {
       v1::VolumeVertices* v = r.mutable_volume_vertices();
       v->set_first_vertex(first + static_cast<int64_t>(i));
       v->set_positions(Bytes(p + i, m));
+      if (grid_points_) v->set_grid(Bytes(g + i, m));
     }
     if (absl::Status s = out_->Send(std::move(r)); !s.ok()) return s;
   }
@@ -107,12 +109,22 @@ absl::Status MeshEncoder::Faces(int64_t first, const std::array<int32_t, N>* v, 
 }
 
 absl::Status MeshEncoder::Surface(int32_t level, const InterfaceMesh& m) {
-  if (absl::Status s = Vertices(true, level, 0, m.positions.data(), m.num_vertices()); !s.ok()) return s;
+  if (grid_points_ && m.grid.size() != m.num_vertices()) {
+    return absl::InternalError("a surface without grid points, which the call asks for");
+  }
+  if (absl::Status s = Vertices(true, level, 0, m.positions.data(), m.grid.data(), m.num_vertices()); !s.ok()) {
+    return s;
+  }
   return Triangles(level, 0, m.triangles.data(), m.labels.data(), m.num_triangles());
 }
 
 absl::Status MeshEncoder::Volume(const VolumeMesh& m) {
-  if (absl::Status s = Vertices(false, 0, 0, m.positions.data(), m.num_vertices()); !s.ok()) return s;
+  if (grid_points_ && m.grid.size() != m.num_vertices()) {
+    return absl::InternalError("a volume mesh without grid points, which the call asks for");
+  }
+  if (absl::Status s = Vertices(false, 0, 0, m.positions.data(), m.grid.data(), m.num_vertices()); !s.ok()) {
+    return s;
+  }
   if (absl::Status s = Cells(v1::CELL_TYPE_TETRAHEDRON, 0, m.tets.data(), m.tet_regions.data(), m.tets.size());
       !s.ok()) {
     return s;
@@ -133,19 +145,29 @@ absl::Status MeshEncoder::Volume(const VolumeMesh& m) {
   return Faces(0, m.face_quads.data(), m.face_quad_labels.data(), m.face_quads.size());
 }
 
-absl::Status MeshEncoder::SurfaceChunk(const mmt::SurfaceChunk& c, const GridTransform& transform) {
+absl::Status MeshEncoder::ChunkVertices(bool surface, const SlabVertices& v,
+                                        const GridTransform& transform) {
   // In message-sized batches, so that a big slab costs no full copy.
-  const SlabVertices& v = c.vertices;
-  const size_t per_vertex = PerMessage(sizeof(Vec3));
+  const size_t per_vertex = PerMessage(sizeof(Vec3) + (grid_points_ ? sizeof(GridPoint) : 0));
   for (size_t n = 0; n < v.num_new(); n += per_vertex) {
     const size_t m = std::min(per_vertex, v.num_new() - n);
     positions_.resize(m);
-    for (size_t i = 0; i < m; ++i) positions_[i] = transform(v.New(n + i));
-    if (absl::Status s = Vertices(true, 0, v.first_vertex + static_cast<int64_t>(n), positions_.data(), m);
+    grid_.resize(m);
+    for (size_t i = 0; i < m; ++i) {
+      grid_[i] = v.New(n + i);
+      positions_[i] = transform(grid_[i]);
+    }
+    if (absl::Status s = Vertices(surface, 0, v.first_new() + static_cast<int64_t>(n), positions_.data(),
+                                  grid_.data(), m);
         !s.ok()) {
       return s;
     }
   }
+  return absl::OkStatus();
+}
+
+absl::Status MeshEncoder::SurfaceChunk(const mmt::SurfaceChunk& c, const GridTransform& transform) {
+  if (absl::Status s = ChunkVertices(true, c.vertices, transform); !s.ok()) return s;
   const size_t per_triangle = PerMessage(sizeof(Triangle) + sizeof(LabelPair));
   std::vector<Triangle> global;
   for (size_t n = 0; n < c.triangles.size(); n += per_triangle) {
@@ -163,16 +185,7 @@ absl::Status MeshEncoder::SurfaceChunk(const mmt::SurfaceChunk& c, const GridTra
 
 absl::Status MeshEncoder::VolumeChunk(const mmt::VolumeChunk& c, const GridTransform& transform) {
   const SlabVertices& v = c.vertices;
-  const size_t per_vertex = PerMessage(sizeof(Vec3));
-  for (size_t n = 0; n < v.num_new(); n += per_vertex) {
-    const size_t m = std::min(per_vertex, v.num_new() - n);
-    positions_.resize(m);
-    for (size_t i = 0; i < m; ++i) positions_[i] = transform(v.New(n + i));
-    if (absl::Status s = Vertices(false, 0, v.first_vertex + static_cast<int64_t>(n), positions_.data(), m);
-        !s.ok()) {
-      return s;
-    }
-  }
+  if (absl::Status s = ChunkVertices(false, v, transform); !s.ok()) return s;
   // Cells and faces of one kind, globalised a message at a time; `send` encodes a batch.
   auto batches = [&](const auto& refs, int64_t first, size_t item_bytes, auto&& send) -> absl::Status {
     using Array = typename std::decay_t<decltype(refs)>::value_type;
@@ -228,6 +241,23 @@ absl::Status AppendBytes(const std::string& bytes, const char* what, Buffer<Item
   return absl::OkStatus();
 }
 
+// A vertex block's positions, and its grid points when it has them (every block of a mesh, or
+// none).
+template <typename Block>
+absl::Status AppendVertices(const Block& b, const char* what, Buffer<Vec3>* positions,
+                            Buffer<GridPoint>* grid) {
+  const bool had_grid = !positions->empty() && grid->size() == positions->size();
+  size_t n = 0, g = 0;
+  if (absl::Status s = AppendBytes(b.positions(), what, positions, &n); !s.ok()) return s;
+  if (b.grid().empty() && !had_grid) return absl::OkStatus();
+  if (absl::Status s = AppendBytes(b.grid(), what, grid, &g); !s.ok()) return s;
+  if (grid->size() != positions->size()) {
+    return absl::DataLossError(absl::StrFormat(
+        "server sent %s with grid points for %d of %d", what, grid->size(), positions->size()));
+  }
+  return absl::OkStatus();
+}
+
 // The vertex ids of the last `items` entries of `to` all below `vertices`.
 template <size_t N>
 absl::Status Known(const Buffer<std::array<int32_t, N>>& to, size_t items, size_t vertices, const char* what) {
@@ -261,13 +291,12 @@ absl::Status AppendElements(const std::string& ids, const std::string& data, siz
 }  // namespace
 
 absl::Status MeshAssembler::Add(const v1::MeshResponse& r) {
-  size_t n = 0;
   switch (r.kind_case()) {
     case v1::MeshResponse::kSurfaceVertices: {
       const auto& b = r.surface_vertices();
       InterfaceMesh& m = surfaces_[b.level()];
       if (absl::Status s = InOrder(b.first_vertex(), m.num_vertices(), "surface vertices"); !s.ok()) return s;
-      return AppendBytes(b.positions(), "surface vertices", &m.positions, &n);
+      return AppendVertices(b, "surface vertices", &m.positions, &m.grid);
     }
     case v1::MeshResponse::kSurfaceTriangles: {
       const auto& b = r.surface_triangles();
@@ -278,7 +307,7 @@ absl::Status MeshAssembler::Add(const v1::MeshResponse& r) {
     case v1::MeshResponse::kVolumeVertices: {
       const auto& b = r.volume_vertices();
       if (absl::Status s = InOrder(b.first_vertex(), volume_.num_vertices(), "volume vertices"); !s.ok()) return s;
-      return AppendBytes(b.positions(), "volume vertices", &volume_.positions, &n);
+      return AppendVertices(b, "volume vertices", &volume_.positions, &volume_.grid);
     }
     case v1::MeshResponse::kVolumeCells: {
       const auto& b = r.volume_cells();

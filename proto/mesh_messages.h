@@ -25,9 +25,11 @@ class ResponseWriter {
 // Cuts meshes into blocks whose encoded size stays below max_bytes, vertices first, each
 // element after the vertices it uses. Whole meshes, or the chunks of a streaming sweep: both
 // give the same blocks' contents for the same mesh (a block boundary may fall elsewhere).
+// With `grid_points` (pieces), vertex blocks carry the vertices' grid points too.
 class MeshEncoder {
  public:
-  MeshEncoder(ResponseWriter* out, uint32_t max_bytes) : out_(out), max_bytes_(max_bytes) {}
+  MeshEncoder(ResponseWriter* out, uint32_t max_bytes, bool grid_points = false)
+      : out_(out), max_bytes_(max_bytes), grid_points_(grid_points) {}
 
   absl::Status Surface(int32_t level, const InterfaceMesh& mesh);
   absl::Status Volume(const VolumeMesh& mesh);
@@ -36,7 +38,10 @@ class MeshEncoder {
   absl::Status VolumeChunk(const mmt::VolumeChunk& chunk, const GridTransform& transform);
 
  private:
-  absl::Status Vertices(bool surface, int32_t level, int64_t first, const Vec3* p, size_t n);
+  // `g`: the grid points, sent with grid_points_.
+  absl::Status Vertices(bool surface, int32_t level, int64_t first, const Vec3* p,
+                        const GridPoint* g, size_t n);
+  absl::Status ChunkVertices(bool surface, const SlabVertices& v, const GridTransform& transform);
   absl::Status Triangles(int32_t level, int64_t first, const Triangle* t, const LabelPair* l, size_t n);
   template <size_t N>
   absl::Status Cells(v1::CellType type, int64_t first, const std::array<int32_t, N>* v,
@@ -48,12 +53,15 @@ class MeshEncoder {
 
   ResponseWriter* out_;
   uint32_t max_bytes_;
+  bool grid_points_;
   std::vector<Vec3> positions_;  // scratch for chunks
+  std::vector<GridPoint> grid_;
   std::vector<int32_t> ids_;
 };
 
 // Rebuilds the meshes from blocks, checking that they arrive in order and that every element
-// uses vertices already sent; DataLoss otherwise (the server's fault).
+// uses vertices already sent; DataLoss otherwise (the server's fault). Grid points, when sent,
+// go to the meshes' `grid`.
 class MeshAssembler {
  public:
   absl::Status Add(const v1::MeshResponse& response);

@@ -134,6 +134,18 @@ absl::StatusOr<VolumeRequest> ParseVolumeHeader(const v1::VolumeHeader& h) {
   if (absl::Status s = ValidateMeshJobOptions(job); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("options: ", s.message()));
   }
+  if (h.has_piece()) {
+    const SlicePiece piece = {h.piece().first_slice(), h.piece().end_slice()};
+    if (absl::Status s = ValidatePiece(piece, g.dims[2]); !s.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat("header: ", s.message()));
+    }
+    if (job.mesh.crop.has_value() || job.mesh.downsample != 1 || NeedsWholeMesh(job)) {
+      return absl::InvalidArgumentError(
+          "header: a piece is meshed as it comes: crop and downsample before splitting the "
+          "volume, smooth and simplify after joining the pieces");
+    }
+    job.mesh.piece = piece;
+  }
   if (o.max_chunk_bytes() != 0) {
     if (o.max_chunk_bytes() < kMinChunkBytes) {
       return absl::InvalidArgumentError(absl::StrFormat(
@@ -184,6 +196,10 @@ v1::VolumeHeader MakeVolumeHeader(const VolumeRequest& r) {
     si->set_smooth_after(job.smooth_after);
   }
   o->set_max_chunk_bytes(r.max_chunk_bytes);
+  if (job.mesh.piece.has_value()) {
+    h.mutable_piece()->set_first_slice(job.mesh.piece->first_slice);
+    h.mutable_piece()->set_end_slice(job.mesh.piece->end_slice);
+  }
   return h;
 }
 

@@ -19,7 +19,7 @@ struct VolumeRequest {
   VolumeGeometry geometry;
   LabelType type = LabelType::kUint8;
   v1::Codec codec = v1::CODEC_NONE;
-  MeshJobOptions job;  // job.mesh.threads 0: the server chooses
+  MeshJobOptions job;  // job.mesh.threads 0: the server chooses; job.mesh.piece: the header's
   uint32_t max_chunk_bytes = kDefaultChunkBytes;
 };
 

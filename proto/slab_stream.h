@@ -28,20 +28,21 @@ class SlabStream {
   // OK when every slice has come; else InvalidArgument saying how many did (the upload ended).
   absl::Status CheckComplete() const;
 
-  bool complete() const { return next_slice_ == slices_; }
-  int64_t next_slice() const { return next_slice_; }
-  int64_t slices() const { return slices_; }
+  bool complete() const { return next_slice_ == end_slice_; }
+  int64_t next_slice() const { return next_slice_; }  // of the volume
+  double fraction() const;  // of the upload (the piece's slices, for a piece) come so far
   size_t slice_bytes() const { return slice_bytes_; }
   const LabelCounts& labels() const { return labels_; }
 
  private:
   LabelType type_;
   v1::Codec codec_;
-  int64_t slices_;
+  bool piece_;
+  int64_t first_slice_, end_slice_;  // of the upload: the volume's, or the piece's
   int64_t slice_voxels_;
   size_t slice_bytes_;
   int64_t max_labels_;
-  int64_t next_slice_ = 0;
+  int64_t next_slice_;
   LabelCounts labels_;
 };
 

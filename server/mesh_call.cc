@@ -34,12 +34,12 @@ class StreamingSink final : public MeshSink {
   void set_transform(const GridTransform& t) { transform_.emplace(t); }
 
   absl::Status OnSurfaceChunk(const SurfaceChunk& c) override {
-    surface_vertices = c.vertices.first_vertex + static_cast<int64_t>(c.vertices.num_new());
+    surface_vertices = c.vertices.first_new() + static_cast<int64_t>(c.vertices.num_new());
     surface_triangles += static_cast<int64_t>(c.triangles.size());
     return encoder_->SurfaceChunk(c, *transform_);
   }
   absl::Status OnVolumeChunk(const VolumeChunk& c) override {
-    volume.vertices = c.vertices.first_vertex + static_cast<int64_t>(c.vertices.num_new());
+    volume.vertices = c.vertices.first_new() + static_cast<int64_t>(c.vertices.num_new());
     volume.tets += static_cast<int64_t>(c.tets.size());
     volume.pyramids += static_cast<int64_t>(c.pyramids.size());
     volume.prisms += static_cast<int64_t>(c.prisms.size());
@@ -194,11 +194,14 @@ absl::Status MeshCall::Admit() {
   absl::StatusOr<VolumeRequest> request = ParseVolumeHeader(incoming_.header());
   if (!request.ok()) return request.status();
   const VolumeGeometry& g = request->geometry;
-  const int64_t voxels = g.voxel_count();
+  // A piece is what the server receives and holds.
+  const std::optional<SlicePiece>& piece = request->job.mesh.piece;
+  const int64_t slices = piece ? piece->end_slice - piece->first_slice : g.dims[2];
+  const int64_t voxels = g.dims[0] * g.dims[1] * slices;
   if (voxels > env_->limits.max_voxels) {
     return absl::InvalidArgumentError(absl::StrFormat(
-        "the volume has %d voxels (%dx%dx%d), more than this server's --max-voxels %d", voxels,
-        g.dims[0], g.dims[1], g.dims[2], env_->limits.max_voxels));
+        "the %s has %d voxels (%dx%dx%d), more than this server's --max-voxels %d",
+        piece ? "piece" : "volume", voxels, g.dims[0], g.dims[1], slices, env_->limits.max_voxels));
   }
   request_ = *std::move(request);
   request_.job.mesh.threads = env_->job_threads;
@@ -223,7 +226,11 @@ absl::Status MeshCall::Admit() {
   env_->log->info("request {} from {}{}: {}x{}x{} {} voxels, surface {} volume {}{}, queued", id_,
                   context_->peer(), user_ == nullptr ? "" : " (user " + user_->name + ")", g.dims[0], g.dims[1], g.dims[2], LabelTypeName(request_.type),
                   request_.job.mesh.surface, request_.job.mesh.volume,
-                  NeedsWholeMesh(request_.job) ? " (whole mesh: smoothing or simplification)" : "");
+                  NeedsWholeMesh(request_.job) ? " (whole mesh: smoothing or simplification)"
+                  : request_.job.mesh.piece ? absl::StrFormat(" (piece: slices %d to %d)",
+                                                              request_.job.mesh.piece->first_slice,
+                                                              request_.job.mesh.piece->end_slice - 1)
+                                            : "");
   return absl::OkStatus();
 }
 
@@ -357,7 +364,7 @@ absl::Status MeshCall::RunJob() {
     Send(std::move(p)).IgnoreError();  // a stopped call shows at the next check
   });
 
-  MeshEncoder encoder(this, r.max_chunk_bytes);
+  MeshEncoder encoder(this, r.max_chunk_bytes, /*grid_points=*/r.job.mesh.piece.has_value());
   const bool whole = NeedsWholeMesh(r.job);
   StreamingSink streaming(&encoder);
   WholeSink whole_sink;
@@ -388,8 +395,7 @@ absl::Status MeshCall::RunJob() {
     if (env_->metrics != nullptr) {
       env_->metrics->Voxels(count * r.geometry.dims[0] * r.geometry.dims[1]);
     }
-    context.ReportProgress("upload", static_cast<double>(upload.next_slice()) /
-                                         static_cast<double>(upload.slices()));
+    context.ReportProgress("upload", upload.fraction());
   }
   MMT_RETURN_IF_ERROR((*pipeline)->Finish());
   // The request stream ends after the last slice.
