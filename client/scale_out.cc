@@ -116,6 +116,13 @@ absl::StatusOr<RemoteMeshes> MeshAcrossServers(
   std::vector<absl::StatusOr<RemoteMeshes>> results(layout.size(), absl::UnknownError("not run"));
   std::mutex mu;
   std::optional<size_t> first_failure;  // the piece whose failure cancelled the others
+  std::function<void(const std::string&)> piece_note;  // one line at a time
+  if (note) {
+    piece_note = [&mu, &note](const std::string& line) {
+      std::lock_guard<std::mutex> lock(mu);
+      note(line);
+    };
+  }
   std::vector<std::thread> calls;
   for (size_t i = 0; i < layout.size(); ++i) {
     calls.emplace_back([&, i] {
@@ -124,7 +131,7 @@ absl::StatusOr<RemoteMeshes> MeshAcrossServers(
       RemoteOptions o = options;
       o.server = servers[i];
       o.group = group;
-      results[i] = MeshRemotely(meshed, j, o, piece_progress.For(i), note,
+      results[i] = MeshRemotely(meshed, j, o, piece_progress.For(i), piece_note,
                                 channels.empty() ? nullptr : channels[i]);
       if (!results[i].ok()) {
         {

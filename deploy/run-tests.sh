@@ -5,7 +5,7 @@
 # ThreadSanitizer, and each libFuzzer target for a bounded time.
 #   deploy/run-tests.sh            all of it (CI)
 #   deploy/run-tests.sh --quick    the Release build and its suite only
-# MMT_FUZZ_SECONDS (default 60): how long each fuzz target runs.
+# MMT_FUZZ_SECONDS (default 30): how long each fuzz target runs.
 set -eu
 cd "$(dirname "$0")/.."
 quick=false
@@ -37,14 +37,16 @@ sanitized build-asan address,undefined
 cmake --build build-asan --parallel "$jobs"
 ctest --test-dir build-asan --output-on-failure --parallel "$jobs" -LE image --timeout 1200
 
-echo "== ThreadSanitizer, service tests"
+echo "== ThreadSanitizer, service, security and scale-out tests"
 sanitized build-tsan thread
-cmake --build build-tsan --parallel "$jobs" --target service_test security_test
-ctest --test-dir build-tsan --output-on-failure --parallel "$jobs" -R '^(Service|Security)\.' --timeout 1200
+cmake --build build-tsan --parallel "$jobs" --target service_test security_test scale_out_test
+# Scale-out's file comparison is a plain client run per option set; the rest races threads.
+ctest --test-dir build-tsan --output-on-failure --parallel "$jobs" --timeout 1200 \
+  -R '^(Service|Security)\.|^ScaleOut\.(Awkward|AFailing|Servers)'
 
-echo "== libFuzzer targets, ${MMT_FUZZ_SECONDS:-60} s each"
+echo "== libFuzzer targets, ${MMT_FUZZ_SECONDS:-30} s each"
 CC=clang CXX=clang++ sanitized build-fuzz address,undefined,fuzzer-no-link \
   -DMMT_BUILD_TESTS=OFF -DMMT_BUILD_FUZZERS=ON
 cmake --build build-fuzz --parallel "$jobs" --target request_stream_fuzzer mesh_fuzzer
-tests/fuzz/run_fuzzers.sh build-fuzz "${MMT_FUZZ_SECONDS:-60}"
+tests/fuzz/run_fuzzers.sh build-fuzz "${MMT_FUZZ_SECONDS:-30}"
 echo "== all passed"

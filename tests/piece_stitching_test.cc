@@ -10,56 +10,14 @@
 #include "core/mesh_pipeline.h"
 #include "core/mesh_sink.h"
 #include "gtest/gtest.h"
+#include "tests/piece_support.h"
 #include "tests/test_support.h"
 
 namespace mmt {
 namespace {
 
-template <typename T>
-bool SameBytes(const Buffer<T>& a, const Buffer<T>& b) {
-  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
-}
-
-struct Meshed {
-  InterfaceMesh surface;
-  VolumeMesh volume;
-};
-
-// One piece, by its own pipeline, fed only its slices.
-absl::StatusOr<Meshed> MeshPiece(const LabelVolume& v, MeshOptions o, const SlicePiece& piece) {
-  o.piece = piece;
-  ExecutionContext context;
-  MeshBuilder sink{GridTransform(v.geometry())};
-  absl::StatusOr<std::unique_ptr<MeshPipeline>> p = MeshPipeline::Create(v.geometry(), v.type(), o, &sink, &context);
-  if (!p.ok()) return p.status();
-  for (int64_t k = piece.first_slice; k < piece.end_slice; ++k) {
-    if (absl::Status s = (*p)->AddSlice(SliceRef{v.slice(k), nullptr}); !s.ok()) return s;
-  }
-  if (absl::Status s = (*p)->Finish(); !s.ok()) return s;
-  return Meshed{std::move(sink.surface()), std::move(sink.volume())};
-}
-
-absl::StatusOr<Meshed> MeshInPieces(const LabelVolume& v, const MeshOptions& o, int count) {
-  const std::vector<SlicePiece> layout = SplitIntoPieces(v.geometry().dims[2], count);
-  std::vector<InterfaceMesh> surfaces;
-  std::vector<VolumeMesh> volumes;
-  for (const SlicePiece& piece : layout) {
-    absl::StatusOr<Meshed> m = MeshPiece(v, o, piece);
-    if (!m.ok()) return m.status();
-    surfaces.push_back(std::move(m->surface));
-    volumes.push_back(std::move(m->volume));
-  }
-  Meshed out;
-  absl::StatusOr<InterfaceMesh> s = StitchSurfacePieces(std::move(surfaces), layout);
-  if (!s.ok()) return s.status();
-  out.surface = *std::move(s);
-  if (o.volume) {
-    absl::StatusOr<VolumeMesh> vm = StitchVolumePieces(std::move(volumes), layout);
-    if (!vm.ok()) return vm.status();
-    out.volume = *std::move(vm);
-  }
-  return out;
-}
+using testing::MeshInPieces;
+using testing::MeshPiece;
 
 TEST(SplitIntoPieces, CoversTheVolumeWithSharedSlicesAndBalancedLayers) {
   for (int64_t slices : {2, 3, 4, 7, 10, 101}) {
@@ -105,23 +63,10 @@ TEST(PieceStitching, PiecesStitchIntoTheWholeVolumesMeshesByteForByte) {
       const MeshResult whole = MeshVolume(v, o, context).value();
       for (int count : {1, 2, 3, 5, 40}) {
         SCOPED_TRACE(::testing::Message() << v.geometry().dims[2] << " slices, " << count << " pieces, pure tets " << pure_tets);
-        absl::StatusOr<Meshed> pieces = MeshInPieces(v, o, count);
+        absl::StatusOr<MeshResult> pieces = MeshInPieces(v, o, count);
         ASSERT_TRUE(pieces.ok()) << pieces.status();
-        const InterfaceMesh& s = pieces->surface;
-        EXPECT_TRUE(SameBytes(s.grid, whole.surface.grid));
-        EXPECT_TRUE(SameBytes(s.positions, whole.surface.positions));
-        EXPECT_TRUE(SameBytes(s.triangles, whole.surface.triangles));
-        EXPECT_TRUE(SameBytes(s.labels, whole.surface.labels));
+        EXPECT_EQ(testing::FirstDifference(*pieces, whole), "");
         const VolumeMesh& m = pieces->volume;
-        const VolumeMesh& w = whole.volume;
-        EXPECT_TRUE(SameBytes(m.grid, w.grid));
-        EXPECT_TRUE(SameBytes(m.positions, w.positions));
-        EXPECT_TRUE(SameBytes(m.tets, w.tets) && SameBytes(m.tet_regions, w.tet_regions));
-        EXPECT_TRUE(SameBytes(m.pyramids, w.pyramids) && SameBytes(m.pyramid_regions, w.pyramid_regions));
-        EXPECT_TRUE(SameBytes(m.prisms, w.prisms) && SameBytes(m.prism_regions, w.prism_regions));
-        EXPECT_TRUE(SameBytes(m.face_triangles, w.face_triangles) &&
-                    SameBytes(m.face_triangle_labels, w.face_triangle_labels));
-        EXPECT_TRUE(SameBytes(m.face_quads, w.face_quads) && SameBytes(m.face_quad_labels, w.face_quad_labels));
         EXPECT_GT(m.num_cells(), 0u);
       }
     }
@@ -135,8 +80,8 @@ TEST(PieceStitching, APieceListsItsSharedSliceFirstAndLast) {
   const LabelVolume v = testing::RandomVolume({8, 8, 9}, {0, 1, 2}, LabelType::kUint8, 5);
   const std::vector<SlicePiece> layout = SplitIntoPieces(9, 2);  // [0, 5) and [4, 9)
   ASSERT_EQ(layout[1].first_slice, 4);
-  const Meshed below = MeshPiece(v, MeshOptions{}, layout[0]).value();
-  const Meshed above = MeshPiece(v, MeshOptions{}, layout[1]).value();
+  const MeshResult below = MeshPiece(v, MeshOptions{}, layout[0]).value();
+  const MeshResult above = MeshPiece(v, MeshOptions{}, layout[1]).value();
   size_t first = 0, last = 0;
   while (first < above.surface.grid.size() && above.surface.grid[first].z == 48) ++first;
   while (last < below.surface.grid.size() && below.surface.grid[below.surface.grid.size() - 1 - last].z == 48) ++last;
@@ -145,7 +90,7 @@ TEST(PieceStitching, APieceListsItsSharedSliceFirstAndLast) {
   for (const GridPoint& g : above.surface.grid) EXPECT_GE(g.z, 48);
   for (const GridPoint& g : below.surface.grid) EXPECT_LE(g.z, 48);
   // No box faces on the cut: no triangle of either piece lies in the plane z = 4 with the outside.
-  for (const Meshed* m : {&below, &above}) {
+  for (const MeshResult* m : {&below, &above}) {
     for (size_t t = 0; t < m->surface.num_triangles(); ++t) {
       const Triangle& tri = m->surface.triangles[t];
       const bool in_cut = m->surface.grid[tri[0]].z == 48 && m->surface.grid[tri[1]].z == 48 &&

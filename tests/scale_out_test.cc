@@ -21,6 +21,8 @@
 #include "server/mesh_server.h"
 #include "spdlog/sinks/ostream_sink.h"
 #include "spdlog/spdlog.h"
+#include "tests/call_support.h"
+#include "tests/piece_support.h"
 #include "tests/test_support.h"
 
 namespace mmt {
@@ -38,11 +40,6 @@ std::unique_ptr<MeshServer> StartServer(std::ostringstream* log, CallLimits limi
   absl::StatusOr<std::unique_ptr<MeshServer>> s = MeshServer::Start(o);
   EXPECT_TRUE(s.ok()) << s.status();
   return std::move(s).value();
-}
-
-template <typename T>
-bool SameBytes(const Buffer<T>& a, const Buffer<T>& b) {
-  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
 }
 
 int Mmt(const std::string& args, const std::string& err = "/dev/null") {
@@ -148,18 +145,8 @@ TEST_F(ScaleOut, AwkwardVolumesStitchToTheLocalMeshes) {
       absl::StatusOr<RemoteMeshes> split =
           MeshAcrossServers(v, job, o, addresses_, nullptr, nullptr, channels);
       ASSERT_TRUE(split.ok()) << split.status();
-      EXPECT_TRUE(SameBytes(split->result.surface.positions, local.surface.positions));
-      EXPECT_TRUE(SameBytes(split->result.surface.triangles, local.surface.triangles));
-      EXPECT_TRUE(SameBytes(split->result.surface.labels, local.surface.labels));
+      EXPECT_EQ(testing::FirstDifference(split->result, local), "");
       const VolumeMesh& a = split->result.volume;
-      const VolumeMesh& b = local.volume;
-      EXPECT_TRUE(SameBytes(a.positions, b.positions));
-      EXPECT_TRUE(SameBytes(a.tets, b.tets) && SameBytes(a.tet_regions, b.tet_regions));
-      EXPECT_TRUE(SameBytes(a.pyramids, b.pyramids) && SameBytes(a.prisms, b.prisms));
-      EXPECT_TRUE(SameBytes(a.prism_regions, b.prism_regions) && SameBytes(a.pyramid_regions, b.pyramid_regions));
-      EXPECT_TRUE(SameBytes(a.face_triangles, b.face_triangles) &&
-                  SameBytes(a.face_triangle_labels, b.face_triangle_labels));
-      EXPECT_TRUE(SameBytes(a.face_quads, b.face_quads) && SameBytes(a.face_quad_labels, b.face_quad_labels));
       EXPECT_GT(a.num_cells(), 0u);
     }
   }
@@ -205,23 +192,7 @@ TEST_F(ScaleOut, ScaleOutOverOneNameUsesItsAddresses) {
   EXPECT_NE(logs_[1].str().find("(piece: slices 0 to 23)"), std::string::npos) << logs_[1].str();
 }
 
-// Sends `requests` then ends the upload; the status.
-grpc::Status Exchange(std::shared_ptr<grpc::Channel> channel, const std::vector<v1::MeshRequest>& requests) {
-  grpc::ClientContext context;
-  auto stub = v1::MeshService::NewStub(channel);
-  auto stream = stub->Mesh(&context);
-  std::thread reader([&] {
-    v1::MeshResponse r;
-    while (stream->Read(&r)) {
-    }
-  });
-  for (const v1::MeshRequest& r : requests) {
-    if (!stream->Write(r)) break;
-  }
-  stream->WritesDone();
-  reader.join();
-  return stream->Finish();
-}
+using testing::Exchange;
 
 TEST_F(ScaleOut, ServersCheckPieces) {
   const LabelVolume v = testing::RandomVolume({6, 6, 10}, {0, 1}, LabelType::kUint8, 3);

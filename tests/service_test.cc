@@ -26,6 +26,7 @@
 #include "server/mesh_server.h"
 #include "spdlog/sinks/null_sink.h"
 #include "spdlog/spdlog.h"
+#include "tests/call_support.h"
 #include "tests/test_support.h"
 
 namespace mmt {
@@ -48,10 +49,7 @@ std::unique_ptr<MeshServer> StartServer(int workers, int max_queue, bool port = 
   return std::move(s).value();
 }
 
-template <typename T>
-bool SameBytes(const Buffer<T>& a, const Buffer<T>& b) {
-  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
-}
+using testing::SameBytes;
 
 bool SameSurface(const InterfaceMesh& a, const InterfaceMesh& b) {
   return SameBytes(a.positions, b.positions) && SameBytes(a.triangles, b.triangles) &&
@@ -112,25 +110,7 @@ v1::MeshRequest Slice(const LabelVolume& v, int64_t k) {
   return m;
 }
 
-// Sends `requests`, then ends the upload; the final status.
-grpc::Status Exchange(std::shared_ptr<grpc::Channel> channel, const std::vector<v1::MeshRequest>& requests,
-                      grpc::ClientContext* context = nullptr) {
-  grpc::ClientContext own;
-  if (context == nullptr) context = &own;
-  auto stub = v1::MeshService::NewStub(channel);
-  std::unique_ptr<Stream> stream = stub->Mesh(context);
-  std::thread reader([&] {
-    v1::MeshResponse r;
-    while (stream->Read(&r)) {
-    }
-  });
-  for (const v1::MeshRequest& r : requests) {
-    if (!stream->Write(r)) break;
-  }
-  stream->WritesDone();
-  reader.join();
-  return stream->Finish();
-}
+using testing::Exchange;
 
 class Service : public ::testing::Test {
  protected:

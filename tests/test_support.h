@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -43,6 +44,13 @@ std::string CheckLabelOrder(const InterfaceMesh& mesh);        // canonical labe
 std::string CheckAdjacentPairsHaveInterfaces(const LabelVolume& volume, const InterfaceMesh& mesh);
 // All of the above.
 std::string CheckInterfaceMesh(const LabelVolume& volume, const InterfaceMesh& mesh);
+
+// Whether two arrays (std::vector, Buffer) hold the same elements, byte for byte.
+template <typename Array>
+bool SameBytes(const Array& a, const Array& b) {
+  return a.size() == b.size() &&
+         (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(a[0])) == 0);
+}
 
 // Bytes of a file.
 std::string ReadFileBytes(const std::string& path);

@@ -38,7 +38,7 @@ int main(int argc, char** argv) {
   std::filesystem::create_directories(dir / "mesh");
   std::mt19937_64 rng(12345);
   const mmt::v1::Codec codecs[] = {mmt::v1::CODEC_NONE, mmt::v1::CODEC_DEFLATE, mmt::v1::CODEC_ZSTD};
-  for (int seed = 0; seed < 12; ++seed) {
+  for (int seed = 0; seed < 16; ++seed) {
     mmt::VolumeRequest r;
     r.geometry.dims = {2 + seed % 4, 3 + seed % 3, 2 + seed % 5};
     r.geometry.spacing = {0.5, 0.5, 1.0};
@@ -48,14 +48,22 @@ int main(int argc, char** argv) {
     r.job.mesh.pure_tets = seed % 4 == 1;
     if (seed % 5 == 2) r.job.smoothing.iterations = 2;
     if (seed % 6 == 4) r.job.simplify = mmt::SimplifyOptions{{0.5}};
+    if (seed >= 12) {  // pieces of a scale-out run: the middle slices
+      r.geometry.dims[2] = 5;
+      r.job.smoothing.iterations = 0;
+      r.job.simplify.reset();
+      r.job.mesh.piece = mmt::SlicePiece{seed % 2, 5 - seed % 3};
+    }
     std::string bytes;
     mmt::v1::MeshRequest header;
     *header.mutable_header() = mmt::MakeVolumeHeader(r);
     AddRecord(header, &bytes);
     const size_t slice = static_cast<size_t>(r.geometry.dims[0] * r.geometry.dims[1]) *
                          mmt::LabelTypeSize(r.type);
-    for (int64_t k = 0; k < r.geometry.dims[2]; k += 2) {
-      const int64_t count = std::min<int64_t>(2, r.geometry.dims[2] - k);
+    const int64_t first = r.job.mesh.piece ? r.job.mesh.piece->first_slice : 0;
+    const int64_t end = r.job.mesh.piece ? r.job.mesh.piece->end_slice : r.geometry.dims[2];
+    for (int64_t k = first; k < end; k += 2) {
+      const int64_t count = std::min<int64_t>(2, end - k);
       std::string raw(slice * count, '\0');
       for (size_t i = 0; i < raw.size(); i += mmt::LabelTypeSize(r.type)) raw[i] = static_cast<char>(rng() % 3);
       mmt::v1::MeshRequest m;

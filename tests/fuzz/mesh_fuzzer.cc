@@ -14,18 +14,11 @@
 #include "core/mesh_job.h"
 #include "core/mesh_pipeline.h"
 #include "tests/fuzz/fuzz_check.h"
+#include "tests/piece_support.h"
 #include "tests/test_support.h"
 #include "tests/volume_support.h"
 
-namespace {
-
-template <typename T>
-bool SameBytes(const T& a, const T& b) {
-  return a.size() == b.size() &&
-         (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(a[0])) == 0);
-}
-
-}  // namespace
+using mmt::testing::SameBytes;
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   FuzzedDataProvider in(data, size);
@@ -77,6 +70,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     }
   }
 
+  const int pieces_asked = in.ConsumeIntegralInRange<int>(1, 4);
   if (!mmt::ValidateMeshJobOptions(job).ok()) return 0;
   mmt::ExecutionContext context;
   absl::StatusOr<mmt::MeshResult> result = mmt::MeshVolume(*volume, o, context);
@@ -107,6 +101,16 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
                      SameBytes(result->surface.triangles, again->surface.triangles) &&
                      SameBytes(result->volume.tets, again->volume.tets),
                  "two threads mesh differently from one");
+
+  // In z-pieces, each by its own pipeline (as a scale-out run meshes them): once stitched, the
+  // same meshes.
+  mmt::MeshOptions piece_options = o;
+  piece_options.crop.reset();
+  piece_options.downsample = 1;
+  absl::StatusOr<mmt::MeshResult> pieces = mmt::testing::MeshInPieces(*meshed, piece_options, pieces_asked);
+  MMT_FUZZ_CHECK(pieces.ok(), pieces.status().ToString());
+  const std::string differs = mmt::testing::FirstDifference(*pieces, *result);
+  MMT_FUZZ_CHECK(differs.empty(), "stitched pieces: " + differs);
 
   absl::StatusOr<mmt::RefinedMeshes> refined = mmt::RefineMeshes(job, context, &*result);
   MMT_FUZZ_CHECK(refined.ok(), refined.status().ToString());

@@ -2,7 +2,8 @@
 // records, each a 2-byte little-endian length and that many bytes of a serialized MeshRequest:
 // the first is parsed as the volume header, the rest as its slabs. Nothing may crash or leak;
 // every refusal is InvalidArgument; an accepted slab decompresses to exactly its slices; a
-// complete upload of a tiny volume meshes with the header's options as the server would.
+// complete upload of a tiny volume (or piece) meshes with the header's options as the server
+// meshes it.
 #include <cstddef>
 #include <cstdint>
 #include <string_view>
@@ -11,6 +12,7 @@
 #include "core/execution_context.h"
 #include "core/mesh_job.h"
 #include "core/mesh_pipeline.h"
+#include "core/mesh_sink.h"
 #include "mmt/v1/mesh_service.pb.h"
 #include "proto/request_messages.h"
 #include "proto/slab_stream.h"
@@ -32,7 +34,7 @@ std::vector<std::string_view> Records(const uint8_t* data, size_t size) {
 }
 
 constexpr int64_t kMaxVoxels = 1 << 12;     // the fuzzer's --max-voxels
-constexpr int64_t kMaxMeshedVoxels = 400;   // volumes small enough to mesh on every input
+constexpr int64_t kMaxMeshedVoxels = 400;   // uploads small enough to mesh on every input
 
 }  // namespace
 
@@ -71,22 +73,41 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
                    "a slab decompressed to the wrong size");
     volume_bytes += **slices;
   }
-  if (!upload.complete() || request->geometry.voxel_count() > kMaxMeshedVoxels) return 0;
+  const mmt::VolumeGeometry& g = request->geometry;
+  const int64_t uploaded = static_cast<int64_t>(volume_bytes.size() / mmt::LabelTypeSize(request->type));
+  if (!upload.complete() || uploaded > kMaxMeshedVoxels) return 0;
 
-  absl::StatusOr<mmt::LabelVolume> volume = mmt::LabelVolume::Create(request->geometry, request->type);
-  MMT_FUZZ_CHECK(volume.ok(), volume.status().ToString());
-  MMT_FUZZ_CHECK(volume_bytes.size() == volume->bytes().size(), "the upload's size");
-  std::copy(volume_bytes.begin(), volume_bytes.end(), volume->mutable_bytes().begin());
+  // As the server meshes it: the uploaded slices (the piece's, for a piece) through a pipeline.
   mmt::MeshJobOptions job = request->job;
   job.mesh.threads = 1;
   mmt::ExecutionContext context;
-  absl::StatusOr<mmt::MeshResult> result = mmt::MeshVolume(*volume, job.mesh, context);
-  if (!result.ok()) {
-    MMT_FUZZ_CHECK(result.status().code() == absl::StatusCode::kInvalidArgument,
-                   result.status().ToString());
+  mmt::MeshBuilder sink{mmt::GridTransform(g)};
+  absl::StatusOr<std::unique_ptr<mmt::MeshPipeline>> pipeline =
+      mmt::MeshPipeline::Create(g, request->type, job.mesh, &sink, &context);
+  if (!pipeline.ok()) {
+    MMT_FUZZ_CHECK(pipeline.status().code() == absl::StatusCode::kInvalidArgument,
+                   pipeline.status().ToString());
     return 0;
   }
-  absl::StatusOr<mmt::RefinedMeshes> refined = mmt::RefineMeshes(job, context, &*result);
+  const size_t slice_bytes = upload.slice_bytes();
+  MMT_FUZZ_CHECK(volume_bytes.size() % slice_bytes == 0, "the upload's size");
+  for (size_t at = 0; at < volume_bytes.size(); at += slice_bytes) {
+    const absl::Status s =
+        (*pipeline)->AddSlice(mmt::SliceRef{reinterpret_cast<const uint8_t*>(volume_bytes.data()) + at, nullptr});
+    if (!s.ok()) {
+      MMT_FUZZ_CHECK(s.code() == absl::StatusCode::kInvalidArgument, s.ToString());
+      return 0;
+    }
+  }
+  if (const absl::Status s = (*pipeline)->Finish(); !s.ok()) {
+    MMT_FUZZ_CHECK(s.code() == absl::StatusCode::kInvalidArgument, s.ToString());
+    return 0;
+  }
+  mmt::MeshResult result;
+  result.mesh_geometry = (*pipeline)->mesh_geometry();
+  result.surface = std::move(sink.surface());
+  result.volume = std::move(sink.volume());
+  absl::StatusOr<mmt::RefinedMeshes> refined = mmt::RefineMeshes(job, context, &result);
   MMT_FUZZ_CHECK(refined.ok(), refined.status().ToString());
   return 0;
 }
