@@ -11,7 +11,12 @@ Usage: service_bench.py BUILD_DIR [--repeat N]
   throughput: 8 jobs (the mouse at 128x96x128) from 1 client one after the other, then from 4
               clients at once (bench/service_load: uploads, reads and drops, so that the
               clients cost little CPU), on mmt-server's defaults (--workers = cores, one meshing
-              thread per job); jobs per second, ratio.
+              thread per job); jobs per second, ratio;
+  scale-out:  the 256 mouse's surface and volume from one server against three (each
+              --workers 1 --job-threads 1; on one machine they share its cores), remote_s
+              (upload, meshing, download, joining) best of N, the files compared; then with
+              5 smoothing iterations, the largest server peak RSS (one server holds the whole
+              mesh; scale-out servers stream their pieces and the client smooths).
 """
 import json
 import os
@@ -113,6 +118,35 @@ def main():
               f"jobs/s; ratio {runs[4]['jobs_per_s'] / runs[1]['jobs_per_s']:.2f} (on {os.cpu_count()} "
               "cores, mmt-server defaults: a worker per core, one meshing thread per job)")
     server.stop()
+
+    print("== scale-out: mouse 256x192x256, surface and volume, 1 server against 3 (loopback)")
+    servers = [Server(build, "--workers", "1", "--job-threads", "1") for _ in range(3)]
+    times = {}
+    for name, targets in (("one", servers[0].address()), ("three", ",".join(s.address() for s in servers))):
+        best = None
+        for _ in range(min(repeat, 3)):
+            mmt(build, "mesh", mouse256, "--surface", os.path.join(tmp, f"{name}.vtu"), "--volume",
+                os.path.join(tmp, f"{name}_v.vtu"), "--report", rep, "--server", targets, "-q")
+            t = report(rep)["timings"]["remote_s"]
+            best = t if best is None else min(best, t)
+        times[name] = best
+    same = all(open(os.path.join(tmp, f"one{e}"), "rb").read() == open(os.path.join(tmp, f"three{e}"), "rb").read()
+               for e in (".vtu", "_v.vtu"))
+    print(f"  remote_s: one server {times['one']:.3f} s, three {times['three']:.3f} s: ratio "
+          f"{times['three'] / times['one']:.2f} on {os.cpu_count()} cores; files identical: {same}")
+    for s in servers:
+        s.stop()
+    peaks = {}
+    for name, count in (("one", 1), ("three", 3)):
+        servers = [Server(build, "--workers", "1", "--job-threads", "1") for _ in range(count)]
+        mmt(build, "mesh", mouse256, "--surface", os.path.join(tmp, f"{name}_smooth.vtu"), "--volume",
+            os.path.join(tmp, f"{name}_smooth_v.vtu"), "--smooth", "5", "--server",
+            ",".join(s.address() for s in servers), "-q")
+        peaks[name] = max(s.rss("VmHWM") for s in servers)
+        for s in servers:
+            s.stop()
+    print(f"  with --smooth 5: largest server peak RSS {peaks['one'] / 2**20:.0f} MiB (one server), "
+          f"{peaks['three'] / 2**20:.0f} MiB (three): ratio {peaks['three'] / peaks['one']:.2f}")
 
 
 if __name__ == "__main__":
