@@ -388,7 +388,7 @@ absl::Status Run(const MeshCommandOptions& o) {
     if (o.scale_out) {
       absl::StatusOr<std::vector<std::string>> addresses = ResolveServers(servers[0]);
       if (!addresses.ok()) return addresses.status();
-      remote.tls_target_name = servers[0].substr(0, servers[0].rfind(':'));
+      remote.tls_target_name = HostOfTarget(servers[0]);
       servers = *std::move(addresses);
     }
     // Scale-out smooths and simplifies here, after joining the pieces.

@@ -47,16 +47,21 @@ class PieceProgress {
 
 }  // namespace
 
-absl::StatusOr<std::vector<std::string>> ResolveServers(const std::string& host_port) {
+std::string HostOfTarget(const std::string& host_port) {
   std::string target = host_port;
   if (target.rfind("dns:///", 0) == 0) target = target.substr(7);
-  const size_t colon = target.rfind(':');
-  if (colon == std::string::npos || colon == 0 || colon + 1 == target.size()) {
+  std::string host = target.substr(0, target.rfind(':'));
+  if (host.size() > 2 && host.front() == '[' && host.back() == ']') host = host.substr(1, host.size() - 2);
+  return host;
+}
+
+absl::StatusOr<std::vector<std::string>> ResolveServers(const std::string& host_port) {
+  const size_t colon = host_port.rfind(':');
+  if (colon == std::string::npos || colon + 1 == host_port.size() || HostOfTarget(host_port).empty()) {
     return absl::InvalidArgumentError(absl::StrFormat("'%s' must be HOST:PORT", host_port));
   }
-  std::string host = target.substr(0, colon);
-  const std::string port = target.substr(colon + 1);
-  if (host.size() > 2 && host.front() == '[' && host.back() == ']') host = host.substr(1, host.size() - 2);
+  const std::string host = HostOfTarget(host_port);
+  const std::string port = host_port.substr(colon + 1);
   addrinfo hints{};
   hints.ai_family = AF_UNSPEC;
   hints.ai_socktype = SOCK_STREAM;

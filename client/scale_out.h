@@ -19,6 +19,9 @@
 
 namespace mmt {
 
+// HOST of "HOST:PORT", "[V6]:PORT" or "dns:///HOST:PORT" (brackets and scheme dropped).
+std::string HostOfTarget(const std::string& host_port);
+
 // The addresses HOST:PORT resolves to, as gRPC targets ("ipv4:10.0.0.7:50051",
 // "ipv6:[fd00::7]:50051"), sorted, without repeats. NotFound when it resolves to none.
 absl::StatusOr<std::vector<std::string>> ResolveServers(const std::string& host_port);

@@ -181,6 +181,9 @@ TEST_F(ScaleOut, ScaleOutOverOneNameUsesItsAddresses) {
   ASSERT_TRUE(v6.ok()) << v6.status();
   EXPECT_EQ(*v6, std::vector<std::string>{"ipv6:[::1]:7"});
   EXPECT_EQ(ResolveServers("no-port").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ResolveServers(":5").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(HostOfTarget("dns:///mmt.lab.svc:50051"), "mmt.lab.svc");
+  EXPECT_EQ(HostOfTarget("[fd00::7]:50051"), "fd00::7");
   EXPECT_EQ(ResolveServers("no-such-host.invalid:5").status().code(), absl::StatusCode::kNotFound);
   // --scale-out with a name of one address: one piece, the same file as without.
   const std::string dir = testing::MakeTempDir("scale_out_name");
