@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "client/remote_mesh.h"
+#include "core/io/flag_file.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "spdlog/spdlog.h"
 

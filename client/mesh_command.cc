@@ -6,9 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <optional>
-#include <sstream>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
@@ -21,6 +19,7 @@
 #include "core/io/surface_writers.h"
 #include "core/io/volume_writers.h"
 #include "client/remote_mesh.h"
+#include "core/io/flag_file.h"
 #include "client/scale_out.h"
 #include "core/mesh_job.h"
 #include "core/surface_simplification.h"

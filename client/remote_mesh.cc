@@ -5,8 +5,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <fstream>
-#include <sstream>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
@@ -175,14 +173,6 @@ bool CallGroup::Join(grpc::ClientContext* context) {
 void CallGroup::Leave(grpc::ClientContext* context) {
   std::lock_guard<std::mutex> lock(mu_);
   calls_.erase(context);
-}
-
-absl::StatusOr<std::string> ReadFlagFile(const std::string& path, const char* flag) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::NotFoundError(absl::StrFormat("%s: cannot read '%s'", flag, path));
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
 }
 
 std::shared_ptr<grpc::Channel> MakeChannel(const RemoteOptions& o) {

@@ -69,9 +69,6 @@ struct RemoteMeshes {
   int attempts = 1;
 };
 
-// The contents of the file a flag names (TLS PEM files, tokens); NotFound naming the flag.
-absl::StatusOr<std::string> ReadFlagFile(const std::string& path, const char* flag);
-
 // A channel to options.server with its TLS settings.
 std::shared_ptr<grpc::Channel> MakeChannel(const RemoteOptions& options);
 

@@ -55,7 +55,6 @@ absl::StatusOr<std::unique_ptr<MeshPipeline>> MeshPipeline::Create(
       return absl::InvalidArgumentError(
           "a piece is meshed as it comes: crop and downsample the volume before splitting it");
     }
-    MMT_RETURN_IF_ERROR(ValidatePiece(*options.piece, input.dims[2]));
     p->first_slice_ = p->input_slices_ = options.piece->first_slice;
     p->end_slice_ = options.piece->end_slice;
   }

@@ -4,28 +4,16 @@
 #include <grpcpp/health_check_service_interface.h>
 
 #include <algorithm>
-#include <fstream>
-#include <sstream>
 #include <thread>
 
 #include "absl/strings/str_format.h"
+#include "core/io/flag_file.h"
 #include "core/mesh_pipeline.h"
 #include "core/thread_pool.h"
 #include "spdlog/spdlog.h"
 
 namespace mmt {
 
-namespace {
-
-absl::StatusOr<std::string> ReadFile(const std::string& path, const char* flag) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::NotFoundError(absl::StrFormat("%s: cannot read '%s'", flag, path));
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
-}  // namespace
 
 class MeshServer::Service final : public v1::MeshService::CallbackService {
  public:
@@ -71,14 +59,14 @@ absl::StatusOr<std::unique_ptr<MeshServer>> MeshServer::Start(const ServerOption
   s->service_ = std::make_unique<Service>(&s->env_);
   std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();
   if (!options.tls_cert.empty() || !options.tls_key.empty()) {
-    absl::StatusOr<std::string> cert = ReadFile(options.tls_cert, "--tls-cert");
+    absl::StatusOr<std::string> cert = ReadFlagFile(options.tls_cert, "--tls-cert");
     if (!cert.ok()) return cert.status();
-    absl::StatusOr<std::string> key = ReadFile(options.tls_key, "--tls-key");
+    absl::StatusOr<std::string> key = ReadFlagFile(options.tls_key, "--tls-key");
     if (!key.ok()) return key.status();
     grpc::SslServerCredentialsOptions ssl;
     ssl.pem_key_cert_pairs.push_back({*key, *cert});
     if (!options.tls_client_ca.empty()) {
-      absl::StatusOr<std::string> ca = ReadFile(options.tls_client_ca, "--tls-client-ca");
+      absl::StatusOr<std::string> ca = ReadFlagFile(options.tls_client_ca, "--tls-client-ca");
       if (!ca.ok()) return ca.status();
       ssl.pem_root_certs = *ca;
       ssl.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;

@@ -66,16 +66,14 @@ TEST(PieceStitching, PiecesStitchIntoTheWholeVolumesMeshesByteForByte) {
         absl::StatusOr<MeshResult> pieces = MeshInPieces(v, o, count);
         ASSERT_TRUE(pieces.ok()) << pieces.status();
         EXPECT_EQ(testing::FirstDifference(*pieces, whole), "");
-        const VolumeMesh& m = pieces->volume;
-        EXPECT_GT(m.num_cells(), 0u);
+        EXPECT_GT(pieces->volume.num_cells(), 0u);
       }
     }
   }
 }
 
 // A piece above the first starts with the vertices of its first slice; the piece below ends
-// with them; a piece alone is a closed, valid mesh of its slab of the volume only where it
-// touches the box.
+// with them; each stays within its slices, and neither has box faces on the cut.
 TEST(PieceStitching, APieceListsItsSharedSliceFirstAndLast) {
   const LabelVolume v = testing::RandomVolume({8, 8, 9}, {0, 1, 2}, LabelType::kUint8, 5);
   const std::vector<SlicePiece> layout = SplitIntoPieces(9, 2);  // [0, 5) and [4, 9)

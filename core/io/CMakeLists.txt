@@ -1,10 +1,12 @@
-# mmt_report: the JSON report and atomic file output (no image library, for the server too).
+# mmt_report: the JSON report, atomic file output and flag files (no image library, for the
+# server too).
 # mmt_io: image files (through ITK) and mesh files. No gRPC.
 find_package(nlohmann_json REQUIRED)
 find_package(ITK REQUIRED COMPONENTS ITKIOImageBase ITKIONIFTI ITKIONRRD ITKIOMeta)
 
 add_library(mmt_report
   atomic_file.cc
+  flag_file.cc
   output_file.cc
   report_json.cc
 )
