@@ -2,8 +2,8 @@
 #include <string>
 
 #include "CLI/CLI.hpp"
-#include "client/mesh_command.h"
 #include "client/health_command.h"
+#include "client/mesh_command.h"
 #include "client/phantom_command.h"
 #include "spdlog/sinks/stdout_color_sinks.h"
 #include "spdlog/spdlog.h"

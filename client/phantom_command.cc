@@ -3,8 +3,8 @@
 #include <cstdio>
 
 #include "absl/strings/str_format.h"
+#include "core/grid/phantom.h"
 #include "core/io/image_io.h"
-#include "core/phantom.h"
 #include "spdlog/spdlog.h"
 
 namespace mmt {

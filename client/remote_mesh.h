@@ -15,7 +15,7 @@
 #include <grpcpp/channel.h>
 
 #include "absl/status/statusor.h"
-#include "core/label_volume.h"
+#include "core/grid/label_volume.h"
 #include "core/mesh_job.h"
 #include "core/mesh_pipeline.h"
 #include "mmt/v1/mesh_service.pb.h"

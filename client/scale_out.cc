@@ -14,7 +14,7 @@
 #include "absl/strings/str_format.h"
 #include "core/execution_context.h"
 #include "core/mesh_pipeline.h"
-#include "core/piece_stitching.h"
+#include "core/sweep/piece_stitching.h"
 
 namespace mmt {
 namespace {

@@ -1,4 +1,4 @@
-// One volume meshed on several servers at once: z-pieces (core/piece_stitching.h), one per
+// One volume meshed on several servers at once: z-pieces (core/sweep/piece_stitching.h), one per
 // server, meshed concurrently and joined by grid point into the meshes a single server (or a
 // local run) makes, byte for byte.
 #ifndef MMT_CLIENT_SCALE_OUT_H_
@@ -14,7 +14,7 @@
 
 #include "absl/status/statusor.h"
 #include "client/remote_mesh.h"
-#include "core/label_volume.h"
+#include "core/grid/label_volume.h"
 #include "core/mesh_job.h"
 
 namespace mmt {

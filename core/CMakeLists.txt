@@ -1,30 +1,30 @@
 # mmt_core: the meshing algorithms. No gRPC, no image library, no logging.
 add_library(mmt_core
-  cube_decomposition.cc
-  cube_table.cc
-  mesh_distance.cc
-  mesh_extraction.cc
-  mesh_job.cc
+  grid/label_volume.cc
+  grid/mode_downsample.cc
+  grid/phantom.cc
+  grid/volume_crop.cc
   interface_mesh.cc
-  label_volume.cc
+  measure/mesh_statistics.cc
+  measure/volume_statistics.cc
+  mesh_job.cc
   mesh_pipeline.cc
-  mesh_sink.cc
-  mesh_statistics.cc
-  mode_downsample.cc
-  phantom.cc
-  piece_stitching.cc
-  plane_ranks.cc
-  slab_extractor.cc
-  slab_stitcher.cc
-  slab_sweep.cc
-  surface_simplification.cc
-  surface_smoothing.cc
-  surface_topology.cc
+  refine/mesh_distance.cc
+  refine/surface_simplification.cc
+  refine/surface_smoothing.cc
+  refine/surface_topology.cc
+  refine/triangle_grid.cc
+  refine/triangle_intersection.cc
+  sweep/cube_decomposition.cc
+  sweep/cube_table.cc
+  sweep/mesh_extraction.cc
+  sweep/mesh_sink.cc
+  sweep/piece_stitching.cc
+  sweep/plane_ranks.cc
+  sweep/slab_extractor.cc
+  sweep/slab_stitcher.cc
+  sweep/slab_sweep.cc
   thread_pool.cc
-  triangle_grid.cc
-  triangle_intersection.cc
-  volume_crop.cc
-  volume_statistics.cc
 )
 find_package(OpenMesh REQUIRED)
 target_include_directories(mmt_core PUBLIC ${PROJECT_SOURCE_DIR})

@@ -3,7 +3,7 @@
 #include <algorithm>
 
 #include "absl/container/flat_hash_map.h"
-#include "core/label_volume.h"
+#include "core/grid/label_volume.h"
 
 namespace mmt {
 

@@ -11,8 +11,8 @@
 #include "absl/status/statusor.h"
 #include "core/execution_context.h"
 #include "core/mesh_pipeline.h"
-#include "core/surface_simplification.h"
-#include "core/surface_smoothing.h"
+#include "core/refine/surface_simplification.h"
+#include "core/refine/surface_smoothing.h"
 
 namespace mmt {
 

@@ -5,10 +5,10 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
-#include "core/cube_table.h"
-#include "core/mesh_extraction.h"
-#include "core/mode_downsample.h"
+#include "core/grid/mode_downsample.h"
 #include "core/status_macros.h"
+#include "core/sweep/cube_table.h"
+#include "core/sweep/mesh_extraction.h"
 #include "core/thread_pool.h"
 
 namespace mmt {

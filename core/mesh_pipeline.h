@@ -9,12 +9,12 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/execution_context.h"
+#include "core/grid/label_volume.h"
+#include "core/grid/volume_crop.h"
 #include "core/interface_mesh.h"
-#include "core/label_volume.h"
-#include "core/mesh_sink.h"
-#include "core/slab_sweep.h"
+#include "core/sweep/mesh_sink.h"
+#include "core/sweep/slab_sweep.h"
 #include "core/volume_mesh.h"
-#include "core/volume_crop.h"
 
 namespace mmt {
 

@@ -7,9 +7,9 @@
 #include <vector>
 
 #include "absl/status/status.h"
-#include "core/grid_transform.h"
+#include "core/grid/grid_transform.h"
 #include "core/interface_mesh.h"
-#include "core/mesh_sink.h"
+#include "core/sweep/mesh_sink.h"
 #include "core/volume_mesh.h"
 #include "mmt/v1/mesh_service.pb.h"
 

@@ -5,7 +5,7 @@
 #include <cstdint>
 
 #include "absl/status/statusor.h"
-#include "core/label_volume.h"
+#include "core/grid/label_volume.h"
 #include "core/mesh_job.h"
 #include "mmt/v1/mesh_service.pb.h"
 

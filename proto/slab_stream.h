@@ -10,7 +10,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
-#include "core/label_volume.h"
+#include "core/grid/label_volume.h"
 #include "mmt/v1/mesh_service.pb.h"
 #include "proto/request_messages.h"
 

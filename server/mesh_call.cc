@@ -4,13 +4,13 @@
 #include <utility>
 
 #include "absl/strings/str_format.h"
-#include "core/grid_transform.h"
+#include "core/grid/grid_transform.h"
 #include "core/io/report_json.h"
+#include "core/measure/mesh_statistics.h"
+#include "core/measure/volume_statistics.h"
 #include "core/mesh_job.h"
 #include "core/mesh_pipeline.h"
-#include "core/mesh_statistics.h"
 #include "core/status_macros.h"
-#include "core/volume_statistics.h"
 #include "proto/slab_codec.h"
 #include "proto/slab_stream.h"
 #include "proto/status_conversion.h"

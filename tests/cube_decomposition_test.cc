@@ -1,12 +1,12 @@
 // The decomposition of single tetrahedra and cubes: every labelling yields closed, consistently
 // oriented region surfaces and volume pieces that fill the cell exactly.
-#include "core/cube_decomposition.h"
+#include "core/sweep/cube_decomposition.h"
 
 #include <map>
 #include <random>
 #include <set>
 
-#include "core/cube_table.h"
+#include "core/sweep/cube_table.h"
 #include "gtest/gtest.h"
 #include "tests/test_support.h"
 

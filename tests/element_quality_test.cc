@@ -3,11 +3,11 @@
 // README states ("no ill finite element", measured).
 #include <span>
 
-#include "core/cube_table.h"
 #include "core/execution_context.h"
+#include "core/grid/phantom.h"
+#include "core/measure/volume_statistics.h"
 #include "core/mesh_pipeline.h"
-#include "core/phantom.h"
-#include "core/volume_statistics.h"
+#include "core/sweep/cube_table.h"
 #include "gtest/gtest.h"
 
 namespace mmt {

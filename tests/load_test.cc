@@ -22,7 +22,7 @@
 #include <sstream>
 #include <thread>
 
-#include "core/label_volume.h"
+#include "core/grid/label_volume.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "gtest/gtest.h"
 #include "mmt/v1/mesh_service.grpc.pb.h"

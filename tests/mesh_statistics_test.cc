@@ -1,9 +1,9 @@
 // The surface measures on hand-made meshes, including defective ones: each defect is counted.
-#include "core/mesh_statistics.h"
+#include "core/measure/mesh_statistics.h"
 
 #include <cmath>
 
-#include "core/label_volume.h"
+#include "core/grid/label_volume.h"
 #include "gtest/gtest.h"
 
 namespace mmt {

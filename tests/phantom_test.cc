@@ -5,10 +5,10 @@
 #include <set>
 
 #include "core/execution_context.h"
+#include "core/grid/phantom.h"
 #include "core/io/image_io.h"
+#include "core/measure/mesh_statistics.h"
 #include "core/mesh_pipeline.h"
-#include "core/mesh_statistics.h"
-#include "core/phantom.h"
 #include "gtest/gtest.h"
 #include "tests/test_support.h"
 

@@ -1,14 +1,14 @@
 // A volume meshed in z-pieces (each by its own sweep, as separate servers would) and stitched
 // by grid point gives the very meshes of meshing it at once, and pieces that do not fit are
 // refused.
-#include "core/piece_stitching.h"
+#include "core/sweep/piece_stitching.h"
 
 #include <cstring>
 #include <utility>
 #include <vector>
 
 #include "core/mesh_pipeline.h"
-#include "core/mesh_sink.h"
+#include "core/sweep/mesh_sink.h"
 #include "gtest/gtest.h"
 #include "tests/piece_support.h"
 #include "tests/test_support.h"

@@ -4,8 +4,8 @@
 #include <utility>
 #include <vector>
 
-#include "core/mesh_sink.h"
-#include "core/piece_stitching.h"
+#include "core/sweep/mesh_sink.h"
+#include "core/sweep/piece_stitching.h"
 #include "tests/test_support.h"
 
 namespace mmt::testing {

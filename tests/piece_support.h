@@ -6,7 +6,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "core/label_volume.h"
+#include "core/grid/label_volume.h"
 #include "core/mesh_pipeline.h"
 
 namespace mmt::testing {

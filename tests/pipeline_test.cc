@@ -3,9 +3,9 @@
 #include <memory>
 
 #include "core/execution_context.h"
+#include "core/grid/grid_transform.h"
+#include "core/grid/mode_downsample.h"
 #include "core/mesh_pipeline.h"
-#include "core/grid_transform.h"
-#include "core/mode_downsample.h"
 #include "gtest/gtest.h"
 #include "tests/test_support.h"
 

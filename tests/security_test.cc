@@ -9,7 +9,7 @@
 #include <thread>
 
 #include "client/remote_mesh.h"
-#include "core/phantom.h"
+#include "core/grid/phantom.h"
 #include "gtest/gtest.h"
 #include "mmt/v1/mesh_service.grpc.pb.h"
 #include "proto/request_messages.h"

@@ -14,9 +14,9 @@
 #include <thread>
 
 #include "client/remote_mesh.h"
+#include "core/grid/phantom.h"
 #include "core/mesh_job.h"
 #include "core/mesh_pipeline.h"
-#include "core/phantom.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "gtest/gtest.h"
 #include "mmt/v1/mesh_service.grpc.pb.h"

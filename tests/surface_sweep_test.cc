@@ -5,8 +5,8 @@
 #include <random>
 
 #include "core/execution_context.h"
+#include "core/measure/mesh_statistics.h"
 #include "core/mesh_pipeline.h"
-#include "core/mesh_statistics.h"
 #include "gtest/gtest.h"
 #include "tests/test_support.h"
 

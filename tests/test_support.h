@@ -8,8 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "core/grid/label_volume.h"
 #include "core/interface_mesh.h"
-#include "core/label_volume.h"
 
 namespace mmt::testing {
 

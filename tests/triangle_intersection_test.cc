@@ -1,6 +1,6 @@
 // TrianglesIntersect against CGAL's exact predicates on lattice triangles, where touching,
 // coplanar and crossing configurations are common and exact.
-#include "core/triangle_intersection.h"
+#include "core/refine/triangle_intersection.h"
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/intersections.h>

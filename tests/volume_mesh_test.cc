@@ -5,9 +5,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/execution_context.h"
-#include "core/grid_transform.h"
+#include "core/grid/grid_transform.h"
+#include "core/grid/phantom.h"
 #include "core/mesh_pipeline.h"
-#include "core/phantom.h"
 #include "gtest/gtest.h"
 #include "tests/test_support.h"
 #include "tests/volume_support.h"

@@ -7,8 +7,8 @@
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_format.h"
-#include "core/mesh_statistics.h"
-#include "core/volume_statistics.h"
+#include "core/measure/mesh_statistics.h"
+#include "core/measure/volume_statistics.h"
 #include "core/vec3.h"
 
 namespace mmt::testing {

@@ -4,9 +4,9 @@
 
 #include <string>
 
+#include "core/grid/label_set.h"
+#include "core/grid/label_volume.h"
 #include "core/interface_mesh.h"
-#include "core/label_set.h"
-#include "core/label_volume.h"
 #include "core/volume_mesh.h"
 
 namespace mmt::testing {

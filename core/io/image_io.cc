@@ -15,8 +15,8 @@
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
-#include "absl/strings/str_split.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
 #include "core/io/atomic_file.h"
 #include "core/io/spacing_guard.h"
 #include "itkImageIOBase.h"

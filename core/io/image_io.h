@@ -5,7 +5,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "core/label_volume.h"
+#include "core/grid/label_volume.h"
 
 namespace mmt {
 

@@ -6,7 +6,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
-#include "core/mesh_summary.h"
+#include "core/measure/mesh_summary.h"
 
 namespace mmt {
 

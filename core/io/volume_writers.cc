@@ -9,12 +9,12 @@
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_format.h"
+#include "core/grid/label_volume.h"
 #include "core/io/atomic_file.h"
 #include "core/io/gmsh_writer.h"
 #include "core/io/output_file.h"
 #include "core/io/surface_writers.h"
 #include "core/io/vtk_writer.h"
-#include "core/label_volume.h"
 
 namespace mmt {
 namespace {

@@ -10,7 +10,7 @@
 #include <cstring>
 
 #include "core/execution_context.h"
-#include "core/label_set.h"
+#include "core/grid/label_set.h"
 #include "core/mesh_job.h"
 #include "core/mesh_pipeline.h"
 #include "tests/fuzz/fuzz_check.h"

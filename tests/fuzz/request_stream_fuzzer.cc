@@ -12,7 +12,7 @@
 #include "core/execution_context.h"
 #include "core/mesh_job.h"
 #include "core/mesh_pipeline.h"
-#include "core/mesh_sink.h"
+#include "core/sweep/mesh_sink.h"
 #include "mmt/v1/mesh_service.pb.h"
 #include "proto/request_messages.h"
 #include "proto/slab_stream.h"

@@ -1,0 +1,54 @@
+// What a meshing run reports: the input, the grid meshed, the surface's measures, the timings.
+// The CLI writes it as JSON (--report); the service sends it as its final message.
+#ifndef MMT_CORE_MEASURE_MESH_SUMMARY_H_
+#define MMT_CORE_MEASURE_MESH_SUMMARY_H_
+
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/grid/label_volume.h"
+#include "core/grid/volume_crop.h"
+#include "core/measure/mesh_statistics.h"
+#include "core/measure/volume_statistics.h"
+
+namespace mmt {
+
+// A simplified level of the surface.
+struct SimplifiedSummary {
+  double fraction = 1.0;
+  double max_error_mm = 0.0;
+  std::string surface_path;  // where it was written, if a surface file was asked for
+  SurfaceStatistics surface;
+};
+
+struct MeshSummary {
+  std::string input_path;
+  VolumeGeometry input_geometry;
+  LabelType label_type = LabelType::kUint8;
+  LabelCounts input_labels;          // voxels per label of the input
+  VolumeGeometry mesh_geometry;      // after crop and downsampling
+  std::optional<CropBox> crop;
+  int downsample = 1;
+  int threads = 1;
+  bool has_surface = true;
+  // False when only counts are known (a server streaming meshes it never holds whole): the
+  // per-region measures, interfaces and element quality are then unknown (null in JSON).
+  bool measured = true;
+  SurfaceStatistics surface;
+  bool has_volume = false;
+  bool pure_tets = false;
+  std::vector<int32_t> excluded;     // labels left out of the volume mesh
+  VolumeStatistics volume;
+  int64_t smoothing_limited_moves = 0;     // vertex steps scaled back to keep elements valid
+  std::vector<SimplifiedSummary> simplified;
+  // Seconds per phase, in the order they ran ("read_s", "extract_s", ...); "total_s" last.
+  std::vector<std::pair<std::string, double>> timings;
+  // When a server did the meshing: its phases, as it reported them.
+  std::vector<std::pair<std::string, double>> server_timings;
+};
+
+}  // namespace mmt
+
+#endif  // MMT_CORE_MEASURE_MESH_SUMMARY_H_

@@ -1,0 +1,950 @@
+#include "core/refine/surface_simplification.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "OpenMesh/Core/Geometry/VectorT.hh"
+#include "OpenMesh/Core/Utils/vector_traits.hh"
+
+// After the two above, which it needs and does not include.
+#include "OpenMesh/Core/Geometry/QuadricT.hh"
+
+#include "absl/strings/str_format.h"
+#include "core/refine/mesh_distance.h"
+#include "core/refine/surface_topology.h"
+#include "core/refine/triangle_grid.h"
+#include "core/refine/triangle_intersection.h"
+#include "core/status_macros.h"
+#include "core/thread_pool.h"
+#include "core/vec3.h"
+
+namespace mmt {
+namespace {
+
+using Quadric = OpenMesh::Geometry::QuadricT<double>;
+
+constexpr double kPi = 3.14159265358979323846;
+// Weight of the planes that hold a junction curve in place, relative to face planes.
+constexpr double kCurveWeight = 10.0;
+// Collapses checked at once, at most.
+constexpr size_t kBatch = 256;
+
+
+double Evaluate(const Quadric& q, const Vec3& p) {
+  return q(OpenMesh::Vec3d(p[0], p[1], p[2]));
+}
+// A p and b of the quadric p^T A p + 2 b.p + c.
+Vec3 Apply(const Quadric& q, const Vec3& p) {
+  return {q.xx() * p[0] + q.xy() * p[1] + q.xz() * p[2],
+          q.xy() * p[0] + q.yy() * p[1] + q.yz() * p[2],
+          q.xz() * p[0] + q.yz() * p[1] + q.zz() * p[2]};
+}
+Vec3 Linear(const Quadric& q) { return {q.xw(), q.yw(), q.zw()}; }
+
+Quadric PlaneQuadric(const Vec3& n, const Vec3& p, double weight) {
+  Quadric q(n[0], n[1], n[2], -Dot(n, p));
+  q *= weight;
+  return q;
+}
+
+// Cosine of a triangle's smallest angle (1 for a degenerate triangle).
+double MaxCos(const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 e[3] = {Sub(b, a), Sub(c, b), Sub(a, c)};
+  const double len[3] = {Norm(e[0]), Norm(e[1]), Norm(e[2])};
+  double hi = -1.0;
+  for (int k = 0; k < 3; ++k) {
+    const double s = len[k] * len[(k + 2) % 3];
+    if (s <= 0) return 1.0;
+    hi = std::max(hi, -Dot(e[k], e[(k + 2) % 3]) / s);
+  }
+  return hi;
+}
+
+// The largest side of the mesh's bounding box (mm).
+double Extent(const InterfaceMesh& mesh) {
+  if (mesh.num_vertices() == 0) return 1.0;
+  Vec3 lo = mesh.positions[0], hi = lo;
+  for (const Vec3& p : mesh.positions) {
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = std::min(lo[k], p[k]);
+      hi[k] = std::max(hi[k], p[k]);
+    }
+  }
+  return std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], 1e-300});
+}
+
+double MaxDistance(const SimplifyOptions& o, const VolumeGeometry& g) {
+  if (o.max_distance_mm >= 0) return o.max_distance_mm;
+  return 0.5 * std::min({g.spacing[0], g.spacing[1], g.spacing[2]});
+}
+
+int PlaneAxes(uint8_t box) {
+  int n = 0;
+  for (int a = 0; a < 3; ++a) n += (box >> (2 * a) & 3) != 0;
+  return n;
+}
+
+struct Candidate {
+  double cost;       // squared RMS distance (mm^2)
+  int32_t from, to;  // `from` merges into `to`
+  Vec3 p;            // where the merged vertex goes
+  // Equal costs (flat parts) in an order scattered over the mesh, not vertex order, which
+  // follows the sweep: neighbours in the order would touch each other and fill batches badly.
+  uint32_t Scatter() const {
+    uint64_t h = (static_cast<uint64_t>(static_cast<uint32_t>(from)) << 32) | static_cast<uint32_t>(to);
+    h *= 0x9E3779B97F4A7C15ull;
+    return static_cast<uint32_t>(h >> 32);
+  }
+  bool operator<(const Candidate& o) const {
+    if (cost != o.cost) return cost < o.cost;
+    const uint32_t a = Scatter(), b = o.Scatter();
+    if (a != b) return a < b;
+    if (from != o.from) return from < o.from;
+    return to < o.to;
+  }
+};
+
+class Simplifier {
+  // Input vertices and the triangles that are to carry them: (input vertex, triangle).
+  using Pending = std::vector<std::pair<int32_t, int32_t>>;
+  struct StarTriangle {
+    int32_t id;
+    Triangle ids;
+    PlanarTriangle tri;  // after the collapse
+    Box3 box;
+    bool changed;  // moved or renamed
+  };
+  struct AfterTriangle {
+    int32_t id;
+    std::array<Vec3, 3> corners;
+  };
+  // What one worker needs to check collapses.
+  struct Scratch {
+    std::vector<int32_t> lists[4];
+    std::vector<std::array<int32_t, 2>> sig[4];
+    std::vector<StarTriangle> star;
+    std::vector<AfterTriangle> after;
+    std::vector<uint32_t> mark;  // per triangle: == stamp when in the star, or seen
+    uint32_t stamp = 0;
+  };
+  // Coarse cells of space claimed by the collapses of one batch: collapses whose claims are
+  // disjoint read and write disjoint parts of the mesh, so checking them all against the state
+  // before the batch and applying them in order is the same as doing one after the other.
+  struct Claims {
+    Vec3 origin{};
+    double inverse_cell = 1.0;
+    int64_t n[3] = {1, 1, 1};
+    std::vector<uint32_t> stamp;  // per cell: the batch that claimed it
+    uint32_t batch = 0;
+  };
+  struct Slot {
+    int32_t from, to;
+    Vec3 p;
+    double cost;
+    bool valid;
+    Pending pending;
+  };
+
+ public:
+  Simplifier(const InterfaceMesh& mesh, const VolumeGeometry& geometry, const SimplifyOptions& options,
+             int threads)
+      : in_(mesh),
+        options_(options),
+        topology_(AnalyseTopology(mesh, geometry.dims, threads)),
+        planes_(MakeBoxPlanes(geometry)),
+        pos_(mesh.positions.begin(), mesh.positions.end()),
+        tris_(mesh.triangles.begin(), mesh.triangles.end()),
+        tri_alive_(mesh.num_triangles(), 1),
+        vertex_alive_(mesh.num_vertices(), 1),
+        quadric_(mesh.num_vertices()),
+        weight_(mesh.num_vertices(), 0.0),
+        tris_of_(mesh.num_vertices()),
+        curve_(topology_.curve_neighbours),
+        max_cos_(std::cos(options.min_angle_deg * kPi / 180.0)),
+        tolerance_(1e-10 * Extent(mesh)),
+        max_distance2_(MaxDistance(options, geometry) * MaxDistance(options, geometry)),
+        carried_head_(mesh.num_triangles(), -1),
+        carried_next_(mesh.num_vertices(), -1),
+        alive_triangles_(static_cast<int64_t>(mesh.num_triangles())),
+        box_(mesh.num_triangles()) {
+    for (size_t t = 0; t < tris_.size(); ++t) {
+      for (int32_t v : tris_[t]) tris_of_[v].push_back(static_cast<int32_t>(t));
+      box_[t] = Box3::Of({pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]});
+    }
+    // Each input vertex carried by one of its triangles.
+    for (size_t v = tris_of_.size(); v-- > 0;) {
+      if (tris_of_[v].empty()) continue;
+      const int32_t t = tris_of_[v][0];
+      carried_next_[v] = carried_head_[t];
+      carried_head_[t] = static_cast<int32_t>(v);
+    }
+    // Face planes, area-weighted.
+    for (size_t t = 0; t < tris_.size(); ++t) {
+      const Triangle& tri = tris_[t];
+      const Vec3 n = Cross(Sub(pos_[tri[1]], pos_[tri[0]]), Sub(pos_[tri[2]], pos_[tri[0]]));
+      const double twice_area = Norm(n);
+      if (twice_area <= 0) continue;
+      const Quadric q = PlaneQuadric(Scale(n, 1.0 / twice_area), pos_[tri[0]], 0.5 * twice_area);
+      for (int32_t v : tri) {
+        quadric_[v] += q;
+        weight_[v] += 0.5 * twice_area;
+      }
+    }
+    // Junction curves: planes through each curve edge, perpendicular to its triangles.
+    for (size_t v = 0; v < mesh.num_vertices(); ++v) {
+      if (topology_.role[v] != VertexRole::kCurve) continue;
+      for (int32_t w : topology_.curve_neighbours[v]) {
+        if (w < static_cast<int32_t>(v)) continue;
+        const Vec3 e = Sub(pos_[w], pos_[v]);
+        for (int32_t t : tris_of_[v]) {
+          const Triangle& tri = tris_[t];
+          if (tri[0] != w && tri[1] != w && tri[2] != w) continue;
+          const Vec3 n = Cross(Sub(pos_[tri[1]], pos_[tri[0]]), Sub(pos_[tri[2]], pos_[tri[0]]));
+          const Vec3 m = Cross(e, n);
+          const double len = Norm(m);
+          if (len <= 0) continue;
+          const Quadric q = PlaneQuadric(Scale(m, 1.0 / len), pos_[v], kCurveWeight * Dot(e, e));
+          quadric_[v] += q;
+          quadric_[w] += q;
+        }
+      }
+    }
+  }
+
+  absl::StatusOr<std::vector<SimplifyLevel>> Run(const ExecutionContext& context, int threads) {
+    std::vector<double> fractions = options_.fractions;
+    std::sort(fractions.rbegin(), fractions.rend());
+    if (fractions.empty()) fractions.push_back(0.0);  // only the error bound stops it
+    const int64_t initial = alive_triangles_;
+    std::vector<SimplifyLevel> levels;
+    const double max_cost = options_.max_error_mm * options_.max_error_mm;
+    size_t level = 0;
+    const int64_t final_target = static_cast<int64_t>(std::llround(fractions.back() * initial));
+    auto target_of = [&](size_t l) { return static_cast<int64_t>(std::llround(fractions[l] * initial)); };
+    std::vector<Candidate> candidates;
+    std::vector<uint32_t> locked_pass(pos_.size(), 0);
+    WorkerTeam team(std::max(1, threads));
+    scratch_.resize(team.size());
+    for (Scratch& s : scratch_) s.mark.assign(tris_.size(), 0);
+    std::vector<Slot> batch;
+    for (uint32_t pass = 1; level < fractions.size(); ++pass) {
+      MMT_RETURN_IF_ERROR(context.CheckContinue());
+      // Every edge's cheapest allowed collapse, from the current mesh.
+      Candidates(threads, &candidates);
+      if (candidates.empty()) break;
+      RebuildGrid();
+      // Take the cheapest half of this pass's candidates (but no more than the next level needs),
+      // in order, so that collapses stay cheapest-first across passes.
+      const int64_t needed = alive_triangles_ - target_of(level);
+      const size_t limit = std::max<size_t>(1, std::min<size_t>(candidates.size() / 2 + 1,
+                                                                static_cast<size_t>(needed / 2 + 1)));
+      // Sorted in two steps: the likely part first; the rest only if the pass gets that far
+      // (candidates refused again and again must not block it).
+      const size_t take = std::min(candidates.size(), limit);
+      std::nth_element(candidates.begin(), candidates.begin() + (take - 1), candidates.end());
+      std::sort(candidates.begin(), candidates.begin() + take);
+      if (candidates.front().cost > max_cost) break;
+      size_t collapsed = 0;
+      bool stop = false, exhausted = false;
+      std::vector<size_t> retry, deferred;  // candidates that overlapped a batch, in order
+      for (size_t c = 0; !stop && (retry.size() > 0 || (!exhausted && c < candidates.size()));) {
+        MMT_RETURN_IF_ERROR(context.CheckContinue());
+        // A batch: candidates in order whose claims are disjoint; those that overlap it wait
+        // for the next batch, ahead of new ones. Which candidate goes into which batch depends
+        // on the mesh only, not on the number of threads.
+        ++claims_.batch;
+        batch.clear();
+        deferred.clear();
+        // 0: drop it, 1: in the batch, 2: wait.
+        auto consider = [&](size_t index) {
+          const Candidate& k = candidates[index];
+          // A vertex takes part in one collapse per pass.
+          if (locked_pass[k.from] == pass || locked_pass[k.to] == pass ||
+              !vertex_alive_[k.from] || !vertex_alive_[k.to]) {
+            return 0;
+          }
+          // Neither end has changed since the pass began (else it would be locked, or gone):
+          // the placement found then holds.
+          if (!Claim(k.from, k.to, k.p)) return 2;
+          batch.emplace_back();
+          Slot& slot = batch.back();
+          slot.from = k.from;
+          slot.to = k.to;
+          slot.p = k.p;
+          slot.cost = k.cost;
+          return 1;
+        };
+        for (size_t index : retry) {
+          if (batch.size() == kBatch || consider(index) == 2) deferred.push_back(index);
+        }
+        for (size_t scanned = 0; !exhausted && c < candidates.size() && batch.size() < kBatch &&
+                                 scanned < 4 * kBatch;
+             ++scanned, ++c) {
+          if (c == take) std::sort(candidates.begin() + take, candidates.end());
+          if (candidates[c].cost > max_cost) {
+            exhausted = true;
+            break;
+          }
+          if (consider(c) == 2) deferred.push_back(c);
+        }
+        retry.swap(deferred);
+        team.Run(static_cast<int64_t>(batch.size()), [&](int worker, int64_t i) {
+          Slot& slot = batch[i];
+          slot.valid = Valid(slot.from, slot.to, slot.p, scratch_[worker], &slot.pending);
+        });
+        for (const Slot& slot : batch) {
+          if (!slot.valid) continue;
+          Collapse(slot.from, slot.to, slot.p, slot.pending);
+          if (grid_.added() > grid_.built()) RebuildGrid();
+          locked_pass[slot.to] = pass;
+          max_error_ = std::max(max_error_, std::sqrt(std::max(0.0, slot.cost)));
+          while (level < fractions.size() && alive_triangles_ <= target_of(level)) {
+            levels.push_back(Snapshot(options_.fractions.empty() ? 1.0 : fractions[level]));
+            ++level;
+          }
+          if (level == fractions.size() || ++collapsed == limit) {
+            stop = true;
+            break;
+          }
+        }
+      }
+      context.ReportProgress("simplify",
+                             static_cast<double>(initial - alive_triangles_) /
+                                 std::max<double>(1.0, static_cast<double>(initial - final_target)));
+      if (collapsed == 0) break;  // nothing left that may collapse
+    }
+    // Levels not reached (the error bound, or nothing left to collapse): the mesh as it is.
+    for (; level < fractions.size(); ++level) {
+      levels.push_back(Snapshot(options_.fractions.empty() ? 1.0 : fractions[level]));
+    }
+    // In the order asked for.
+    std::vector<SimplifyLevel> out;
+    for (double f : options_.fractions.empty() ? std::vector<double>{1.0} : options_.fractions) {
+      for (const SimplifyLevel& l : levels) {
+        if (l.fraction == f) {
+          out.push_back(l);
+          break;
+        }
+      }
+    }
+    return out;
+  }
+
+ private:
+  // Distinct current neighbours of v, sorted, into `out`.
+  void Neighbours(int32_t v, std::vector<int32_t>* out) const {
+    out->clear();
+    for (int32_t t : tris_of_[v]) {
+      for (int32_t w : tris_[t]) {
+        if (w != v) out->push_back(w);
+      }
+    }
+    // Few elements: insertion sort.
+    int32_t* a = out->data();
+    for (size_t i = 1; i < out->size(); ++i) {
+      const int32_t x = a[i];
+      size_t j = i;
+      for (; j > 0 && a[j - 1] > x; --j) a[j] = a[j - 1];
+      a[j] = x;
+    }
+    out->erase(std::unique(out->begin(), out->end()), out->end());
+  }
+
+  bool Allowed(int32_t u, int32_t v) const {
+    const VertexRole ru = topology_.role[u];
+    if (ru == VertexRole::kCorner) return false;
+    if (topology_.box[u] & ~topology_.box[v]) return false;  // u would leave a box plane
+    // A curve vertex only into its neighbours along the curve.
+    if (ru == VertexRole::kCurve && curve_[u][0] != v && curve_[u][1] != v) return false;
+    return true;
+  }
+
+  // Every alive edge's cheaper allowed direction (unordered).
+  void Candidates(int threads, std::vector<Candidate>* out) {
+    constexpr int64_t kBlock = 16384;
+    const int64_t n = static_cast<int64_t>(pos_.size());
+    const int64_t blocks = (n + kBlock - 1) / kBlock;
+    std::vector<std::vector<Candidate>> parts(blocks);
+    ParallelFor(threads, blocks, [&](int, int64_t b) {
+      std::vector<int32_t> nbrs;
+      for (int64_t v = b * kBlock; v < std::min(n, (b + 1) * kBlock); ++v) {
+        if (!vertex_alive_[v]) continue;
+        Neighbours(static_cast<int32_t>(v), &nbrs);
+        for (int32_t w : nbrs) {
+          if (w < v) continue;
+          Vec3 pa, pb;
+          double ca = 0, cb = 0;
+          const int32_t a = static_cast<int32_t>(v);
+          // With the same freedom at both ends the placement is symmetric: one evaluation.
+          const bool same = topology_.role[a] == topology_.role[w] && topology_.box[a] == topology_.box[w];
+          const bool ab = Place(a, w, &pa, &ca);
+          const bool ba = same ? ab : Place(w, a, &pb, &cb);
+          if (same) cb = ca;
+          if (!ab && !ba) continue;
+          const bool use_ab = ab && (!ba || ca <= cb);
+          parts[b].push_back(use_ab ? Candidate{ca, a, w, pa} : Candidate{cb, w, a, pb});
+        }
+      }
+      return absl::OkStatus();
+    }).IgnoreError();
+    out->clear();
+    for (const auto& part : parts) out->insert(out->end(), part.begin(), part.end());
+  }
+
+  // Where u merging into v goes, and the cost; false when the rules forbid it.
+  bool Place(int32_t u, int32_t v, Vec3* p, double* cost) const {
+    if (!Allowed(u, v)) return false;
+    Quadric q = quadric_[u];
+    q += quadric_[v];
+    const double w = std::max(weight_[u] + weight_[v], 1e-300);
+    const Vec3 &a = pos_[u], &b = pos_[v];
+    const bool same = topology_.role[u] == topology_.role[v] && topology_.box[u] == topology_.box[v];
+    Vec3 candidates[4] = {b};
+    int count = 1;
+    if (same) {
+      candidates[count++] = a;
+      candidates[count++] = Scale(Add(a, b), 0.5);
+      const int axes = PlaneAxes(topology_.box[u]);
+      if (topology_.role[u] == VertexRole::kCurve || axes == 2) {
+        // On the segment a-b (a curve, or a box edge).
+        const Vec3 d = Sub(b, a);
+        const double dad = Dot(d, Apply(q, d));
+        if (dad > 0) {
+          const double t = -(Dot(d, Apply(q, a)) + Dot(Linear(q), d)) / dad;
+          candidates[count++] = Add(a, Scale(d, std::clamp(t, 0.0, 1.0)));
+        }
+      } else if (axes == 1) {
+        // In the box plane through b.
+        int axis = 0;
+        while (!(topology_.box[u] >> (2 * axis) & 3)) ++axis;
+        const Vec3& n = planes_.normal[axis];
+        Vec3 e1 = Cross(n, {1, 0, 0});
+        if (Norm(e1) < 0.5) e1 = Cross(n, {0, 1, 0});
+        e1 = Scale(e1, 1.0 / Norm(e1));
+        const Vec3 e2 = Cross(n, e1);
+        const Vec3 g = Add(Apply(q, b), Linear(q));
+        const double m11 = Dot(e1, Apply(q, e1)), m12 = Dot(e1, Apply(q, e2)),
+                     m22 = Dot(e2, Apply(q, e2));
+        const double det = m11 * m22 - m12 * m12;
+        if (std::abs(det) > 1e-12 * (m11 * m11 + m22 * m22 + 1e-300)) {
+          const double s = -(m22 * Dot(e1, g) - m12 * Dot(e2, g)) / det;
+          const double t = -(m11 * Dot(e2, g) - m12 * Dot(e1, g)) / det;
+          candidates[count++] = Add(b, Add(Scale(e1, s), Scale(e2, t)));
+        }
+      } else if (axes == 0) {
+        // Free: A p = -b.
+        const double m[3][3] = {{q.xx(), q.xy(), q.xz()}, {q.xy(), q.yy(), q.yz()}, {q.xz(), q.yz(), q.zz()}};
+        const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
+                           m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+                           m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+        const double scale = std::abs(m[0][0]) + std::abs(m[1][1]) + std::abs(m[2][2]);
+        if (std::abs(det) > 1e-9 * scale * scale * scale) {
+          const Vec3 r = Scale(Linear(q), -1.0);
+          auto col = [&](int c, const Vec3& x) {
+            double mm[3][3];
+            for (int i = 0; i < 3; ++i) {
+              for (int j = 0; j < 3; ++j) mm[i][j] = j == c ? x[i] : m[i][j];
+            }
+            return mm[0][0] * (mm[1][1] * mm[2][2] - mm[1][2] * mm[2][1]) -
+                   mm[0][1] * (mm[1][0] * mm[2][2] - mm[1][2] * mm[2][0]) +
+                   mm[0][2] * (mm[1][0] * mm[2][1] - mm[1][1] * mm[2][0]);
+          };
+          const Vec3 opt = {col(0, r) / det, col(1, r) / det, col(2, r) / det};
+          // Only near the edge: far optima of nearly flat regions are numerical noise.
+          const Vec3 mid = Scale(Add(a, b), 0.5);
+          if (Norm(Sub(opt, mid)) < 2.0 * Norm(Sub(b, a))) candidates[count++] = opt;
+        }
+      }
+    }
+    double best = Evaluate(q, candidates[0]);
+    *p = candidates[0];
+    for (int k = 1; k < count; ++k) {
+      const double e = Evaluate(q, candidates[k]);
+      if (e < best) {
+        best = e;
+        *p = candidates[k];
+      }
+    }
+    *cost = std::max(0.0, best) / w;
+    return true;
+  }
+
+  // Label pairs of the triangles on edge a-b except those through `skip`, each oriented as
+  // the triangle runs along a -> b, sorted: what kind of edge it is.
+  void Signature(int32_t a, int32_t b, int32_t skip, std::vector<std::array<int32_t, 2>>* out) const {
+    out->clear();
+    for (int32_t t : tris_of_[a]) {
+      const Triangle& tri = tris_[t];
+      int k = -1;
+      bool has_b = false, has_skip = false;
+      for (int i = 0; i < 3; ++i) {
+        if (tri[i] == a) k = i;
+        has_b |= tri[i] == b;
+        has_skip |= tri[i] == skip;
+      }
+      if (!has_b || has_skip) continue;
+      const LabelPair& l = in_.labels[t];
+      out->push_back(tri[(k + 1) % 3] == b ? std::array<int32_t, 2>{l[0], l[1]}
+                                           : std::array<int32_t, 2>{l[1], l[0]});
+    }
+    std::sort(out->begin(), out->end());
+  }
+  // Two triangles of one interface, consistently oriented.
+  static bool IsPatchEdge(const std::vector<std::array<int32_t, 2>>& s) {
+    return s.size() == 2 && s[0][0] == s[1][1] && s[0][1] == s[1][0];
+  }
+
+  // Link condition and geometry of u (and v) moving to p.
+  // Reads the mesh only: several workers check collapses at once, each with its own scratch.
+  // `pending`: what Collapse must do with the input vertices the changed triangles carry.
+  bool Valid(int32_t u, int32_t v, const Vec3& p, Scratch& scratch, Pending* pending) const {
+    // Link: the common neighbours of u and v are exactly the apexes of their shared triangles.
+    std::vector<int32_t>&nu = scratch.lists[0], &nv = scratch.lists[1], &common = scratch.lists[2],
+                        &apex = scratch.lists[3];
+    auto& sig = scratch.sig;
+    Neighbours(u, &nu);
+    Neighbours(v, &nv);
+    common.clear();
+    apex.clear();
+    std::set_intersection(nu.begin(), nu.end(), nv.begin(), nv.end(), std::back_inserter(common));
+    for (int32_t t : tris_of_[u]) {
+      const Triangle& tri = tris_[t];
+      if (tri[0] != v && tri[1] != v && tri[2] != v) continue;
+      for (int32_t w : tri) {
+        if (w != u && w != v) apex.push_back(w);
+      }
+    }
+    std::sort(apex.begin(), apex.end());
+    apex.erase(std::unique(apex.begin(), apex.end()), apex.end());
+    if (apex.empty() || common != apex) return false;
+    // Edge link: no triangle (u, w, x) may become a copy of an existing (v, w, x).
+    for (int32_t t : tris_of_[u]) {
+      const Triangle& tri = tris_[t];
+      if (tri[0] == v || tri[1] == v || tri[2] == v) continue;
+      int32_t w = -1, x = -1;
+      for (int32_t y : tri) {
+        if (y != u) (w < 0 ? w : x) = y;
+      }
+      if (!std::binary_search(common.begin(), common.end(), w) ||
+          !std::binary_search(common.begin(), common.end(), x)) {
+        continue;
+      }
+      for (int32_t s : tris_of_[v]) {
+        const Triangle& o = tris_[s];
+        if ((o[0] == w || o[1] == w || o[2] == w) && (o[0] == x || o[1] == x || o[2] == x)) return false;
+      }
+    }
+    // Edges keep their kind: for each apex w the edges u-w and v-w merge into one, which must
+    // look exactly like the feature edge among them (two feature edges may not merge), or like
+    // the patch edges they were. Other edges of u move to v unchanged.
+    for (int32_t w : apex) {
+      Signature(u, w, -1, &sig[0]);
+      Signature(v, w, -1, &sig[1]);
+      const bool fu = !IsPatchEdge(sig[0]), fv = !IsPatchEdge(sig[1]);
+      if (fu && fv) return false;
+      Signature(u, w, v, &sig[2]);
+      Signature(v, w, u, &sig[3]);
+      sig[2].insert(sig[2].end(), sig[3].begin(), sig[3].end());
+      std::sort(sig[2].begin(), sig[2].end());
+      if (sig[2] != sig[fv ? 1 : 0]) return false;
+    }
+    // The surviving triangles around u and v: not flipped, no new sliver.
+    auto check = [&](int32_t moving, int32_t other) {
+      for (int32_t t : tris_of_[moving]) {
+        const Triangle& tri = tris_[t];
+        if (tri[0] == other || tri[1] == other || tri[2] == other) continue;  // removed
+        Vec3 old_p[3], new_p[3];
+        for (int k = 0; k < 3; ++k) {
+          old_p[k] = pos_[tri[k]];
+          new_p[k] = tri[k] == moving ? p : pos_[tri[k]];
+        }
+        const Vec3 n0 = Cross(Sub(old_p[1], old_p[0]), Sub(old_p[2], old_p[0]));
+        const Vec3 n1 = Cross(Sub(new_p[1], new_p[0]), Sub(new_p[2], new_p[0]));
+        if (!(Dot(n0, n1) > 0.1 * Norm(n0) * Norm(n1))) return false;  // flips (or turns > 84 deg)
+        const double c = MaxCos(new_p[0], new_p[1], new_p[2]);
+        if (c > max_cos_ && c > MaxCos(old_p[0], old_p[1], old_p[2])) return false;  // a sliver
+      }
+      return true;
+    };
+    return check(u, v) && (p == pos_[v] || check(v, u)) && StaysClose(u, v, p, scratch, pending) &&
+           IntersectionFree(u, v, p, scratch);
+  }
+
+  // Whether every input vertex that the triangles around u and v carry is within
+  // max_distance_ of one of the triangles around v after the collapse, and v within
+  // max_distance_ of the input surface; the carriers it finds
+  // go to `pending`, for Collapse. Each input vertex is carried by one triangle, initially one
+  // of its own, and is checked again whenever that triangle changes: the bound holds at every
+  // step for every input vertex.
+  bool StaysClose(int32_t u, int32_t v, const Vec3& p, Scratch& scratch, Pending* pending) const {
+    pending->clear();
+    if (!std::isfinite(max_distance2_)) return true;
+    // The triangles around v after the collapse, with their new corners.
+    std::vector<AfterTriangle>& after = scratch.after;
+    after.clear();
+    for (int32_t side : {u, v}) {
+      const int32_t other = side == u ? v : u;
+      for (int32_t t : tris_of_[side]) {
+        const Triangle& tri = tris_[t];
+        if (tri[0] == other || tri[1] == other || tri[2] == other) continue;
+        std::array<Vec3, 3> c;
+        for (int k = 0; k < 3; ++k) c[k] = tri[k] == u || tri[k] == v ? p : pos_[tri[k]];
+        after.push_back({t, c});
+      }
+    }
+    auto distance2 = [&](const Vec3& q, const std::array<Vec3, 3>& c) {
+      return PointTriangleDistance2(q, c[0], c[1], c[2]);
+    };
+    for (int32_t side : {u, v}) {
+      for (int32_t t : tris_of_[side]) {
+        if (side == v && (tris_[t][0] == u || tris_[t][1] == u || tris_[t][2] == u)) continue;  // seen
+        for (int32_t o = carried_head_[t]; o >= 0; o = carried_next_[o]) {
+          const Vec3& q = in_.positions[o];
+          // Its own triangle first, when it stays.
+          int32_t carrier = -1;
+          for (const AfterTriangle& a : after) {
+            if (a.id == t && distance2(q, a.corners) <= max_distance2_) carrier = t;
+          }
+          for (size_t k = 0; carrier < 0 && k < after.size(); ++k) {
+            if (distance2(q, after[k].corners) <= max_distance2_) carrier = after[k].id;
+          }
+          if (carrier < 0) return false;
+          pending->push_back({o, carrier});
+        }
+      }
+    }
+    // And the other way: where the merged vertex goes lies within max_distance_ of the input
+    // surface, near the input vertices the region carries (when it moves at all).
+    if (p == pos_[v]) return true;
+    const VertexTriangles& input = topology_.triangles_around;
+    for (const auto& [o, t] : *pending) {
+      for (int32_t k = input.start[o]; k < input.start[o + 1]; ++k) {
+        const Triangle& tri = in_.triangles[input.triangles[k]];
+        if (PointTriangleDistance2(p, in_.positions[tri[0]], in_.positions[tri[1]],
+                                   in_.positions[tri[2]]) <= max_distance2_) {
+          return true;
+        }
+      }
+    }
+    return false;
+  }
+
+  // Hands the input vertices carried around u and v to the carriers StaysClose found.
+  void MoveCarried(int32_t u, int32_t v, const Pending& pending) {
+    if (!std::isfinite(max_distance2_)) return;
+    for (int32_t side : {u, v}) {
+      for (int32_t t : tris_of_[side]) carried_head_[t] = -1;
+    }
+    for (const auto& [o, t] : pending) {
+      carried_next_[o] = carried_head_[t];
+      carried_head_[t] = o;
+    }
+  }
+
+  // Whether u and v lie inside one patch that is flat around them, before and after the
+  // collapse (every triangle's normal the same, within the tolerance). Then the triangles
+  // around v after it, all facing the same way, tile the same polygon as those around u and v
+  // before (the link of the disc is unchanged and the new fan winds once around p): the
+  // surface covers the same points, so it cannot meet anything new.
+  bool FlatInPlace(int32_t u, int32_t v, const std::vector<StarTriangle>& star) const {
+    if (topology_.role[u] != VertexRole::kPatch || topology_.role[v] != VertexRole::kPatch) {
+      return false;
+    }
+    if (star.empty() || star[0].tri.degenerate) return false;
+    const Vec3& n = star[0].tri.normal;
+    constexpr double kSame = 1e-12;  // 1 - cos of the largest angle between normals
+    for (const StarTriangle& s : star) {
+      if (s.tri.degenerate || Dot(s.tri.normal, n) < 1.0 - kSame) return false;
+    }
+    for (int32_t side : {u, v}) {
+      for (int32_t t : tris_of_[side]) {
+        const Triangle& tri = tris_[t];
+        const Vec3 m = Cross(Sub(pos_[tri[1]], pos_[tri[0]]), Sub(pos_[tri[2]], pos_[tri[0]]));
+        const double len = Norm(m);
+        if (!(Dot(m, n) >= (1.0 - kSame) * len) || len == 0) return false;
+      }
+    }
+    return true;
+  }
+
+  // Whether the triangles around v after the collapse meet each other or any other triangle
+  // only in shared vertices and edges.
+  bool IntersectionFree(int32_t u, int32_t v, const Vec3& p, Scratch& scratch) const {
+    const uint32_t stamp = ++scratch.stamp;
+    std::vector<uint32_t>& mark = scratch.mark;
+    std::vector<StarTriangle>& star = scratch.star;
+    star.clear();
+    const bool moves = p != pos_[v];
+    for (int32_t from : {u, v}) {
+      const int32_t other = from == u ? v : u;
+      for (int32_t t : tris_of_[from]) {
+        mark[t] = stamp;  // also the triangles that go
+        const Triangle& tri = tris_[t];
+        if (tri[0] == other || tri[1] == other || tri[2] == other) continue;
+        // v's own triangles keep their shape when v stays.
+        StarTriangle s{t, tri, {}, {}, from == u || moves};
+        std::array<Vec3, 3> corners;
+        for (int k = 0; k < 3; ++k) {
+          if (s.ids[k] == u) s.ids[k] = v;
+          corners[k] = s.ids[k] == v ? p : pos_[s.ids[k]];
+        }
+        s.box = Box3::Of(corners);
+        s.tri = MakePlanarTriangle(corners, tolerance_);
+        star.push_back(s);
+      }
+    }
+    if (FlatInPlace(u, v, star)) return true;
+    for (size_t i = 0; i < star.size(); ++i) {
+      for (size_t j = i + 1; j < star.size(); ++j) {
+        if (!star[i].changed && !star[j].changed) continue;
+        if (Intersect(star[i].ids, star[i].tri, star[j].ids, star[j].tri)) return false;
+      }
+    }
+    // Every other triangle near the star, once.
+    Box3 near{p, p};
+    for (const StarTriangle& t : star) {
+      if (!t.changed) continue;
+      for (int k = 0; k < 3; ++k) {
+        near.lo[k] = std::min(near.lo[k], t.box.lo[k]);
+        near.hi[k] = std::max(near.hi[k], t.box.hi[k]);
+      }
+    }
+    const double slack = 2 * tolerance_;
+    near.Grow(slack);
+    bool hit = false;
+    grid_.ForEach(near, [&](const TriangleGrid::Entry& entry) {
+      const int32_t t = entry.id;
+      if (hit || mark[t] == stamp || !tri_alive_[t]) return;
+      // The entry's box, perhaps an old one: the triangle has an entry with its current box
+      // too, so this one may only be used to skip, not to mark it seen.
+      bool near_any = false;
+      for (const StarTriangle& st : star) near_any |= st.changed && entry.Overlaps(st.box);
+      if (!near_any) return;
+      mark[t] = stamp;  // seen
+      const Triangle& tri = tris_[t];
+      const std::array<Vec3, 3> corners = {pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]};
+      Box3 box = Box3::Of(corners);
+      box.Grow(slack);
+      const PlanarTriangle other = MakePlanarTriangle(corners, tolerance_);
+      for (const StarTriangle& st : star) {
+        if (st.changed && st.box.Overlaps(box) && Intersect(st.ids, st.tri, tri, other)) {
+          hit = true;
+          return;
+        }
+      }
+    });
+    return !hit;
+  }
+
+  // Triangles given by vertex ids and positions: reordered so that their common vertices lead.
+  bool Intersect(const Triangle& a, const PlanarTriangle& pa, const Triangle& b,
+                 const PlanarTriangle& pb) const {
+    int ia[3], ib[3], shared = 0;
+    bool used_a[3] = {false, false, false}, used_b[3] = {false, false, false};
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) {
+        if (a[i] == b[j]) {
+          ia[shared] = i;
+          ib[shared] = j;
+          used_a[i] = used_b[j] = true;
+          ++shared;
+        }
+      }
+    }
+    if (shared == 3) return true;
+    int na = shared, nb = shared;
+    for (int i = 0; i < 3; ++i) {
+      if (!used_a[i]) ia[na++] = i;
+      if (!used_b[i]) ib[nb++] = i;
+    }
+    return TrianglesIntersect(pa, ia, pb, ib, shared, tolerance_);
+  }
+
+  // Claims the cells around the collapse of u into v at p: everything it reads or writes lies
+  // in the box of p and the vertices of the triangles around u and v. False when another
+  // collapse of the batch claimed one of them.
+  bool Claim(int32_t u, int32_t v, const Vec3& p) {
+    Box3 box{p, p};
+    for (int32_t side : {u, v}) {
+      for (int32_t t : tris_of_[side]) {
+        for (int32_t w : tris_[t]) {
+          for (int k = 0; k < 3; ++k) {
+            box.lo[k] = std::min(box.lo[k], pos_[w][k]);
+            box.hi[k] = std::max(box.hi[k], pos_[w][k]);
+          }
+        }
+      }
+    }
+    box.Grow(4 * tolerance_);
+    int64_t lo[3], hi[3];
+    for (int k = 0; k < 3; ++k) {
+      const double top = static_cast<double>(claims_.n[k] - 1);
+      lo[k] = static_cast<int64_t>(
+          std::clamp((box.lo[k] - claims_.origin[k]) * claims_.inverse_cell, 0.0, top));
+      hi[k] = static_cast<int64_t>(
+          std::clamp((box.hi[k] - claims_.origin[k]) * claims_.inverse_cell, 0.0, top));
+    }
+    auto cell = [&](int64_t x, int64_t y, int64_t z) {
+      return (z * claims_.n[1] + y) * claims_.n[0] + x;
+    };
+    for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+      for (int64_t y = lo[1]; y <= hi[1]; ++y) {
+        for (int64_t x = lo[0]; x <= hi[0]; ++x) {
+          if (claims_.stamp[cell(x, y, z)] == claims_.batch) return false;
+        }
+      }
+    }
+    for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+      for (int64_t y = lo[1]; y <= hi[1]; ++y) {
+        for (int64_t x = lo[0]; x <= hi[0]; ++x) claims_.stamp[cell(x, y, z)] = claims_.batch;
+      }
+    }
+    return true;
+  }
+
+  // The grid for this pass: cells about as large as the triangles are now.
+  void RebuildGrid() {
+    std::vector<int32_t> ids;
+    std::vector<Box3> boxes;
+    double extent = 0.0;
+    Box3 bounds{pos_[0], pos_[0]};
+    for (size_t t = 0; t < tris_.size(); ++t) {
+      if (!tri_alive_[t]) continue;
+      const Box3& b = box_[t];
+      extent += std::max({b.hi[0] - b.lo[0], b.hi[1] - b.lo[1], b.hi[2] - b.lo[2]});
+      for (int k = 0; k < 3; ++k) {
+        bounds.lo[k] = std::min(bounds.lo[k], b.lo[k]);
+        bounds.hi[k] = std::max(bounds.hi[k], b.hi[k]);
+      }
+      ids.push_back(static_cast<int32_t>(t));
+      boxes.push_back(b);
+    }
+    const double cell = ids.empty() || extent <= 0 ? 1.0 : 1.5 * extent / static_cast<double>(ids.size());
+    grid_.Build(bounds, cell, 2 * static_cast<int64_t>(ids.size()) + 1, ids, boxes);
+    // Claim cells twice as large, at most one per triangle; the stamps start afresh.
+    double claim = 2 * cell;
+    for (;;) {
+      int64_t total = 1;
+      for (int k = 0; k < 3; ++k) {
+        claims_.n[k] = std::max<int64_t>(
+            1, static_cast<int64_t>(std::ceil((bounds.hi[k] - bounds.lo[k]) / claim)));
+        total *= claims_.n[k];
+      }
+      if (total <= static_cast<int64_t>(ids.size()) + 1) break;
+      claim *= 1.25;
+    }
+    claims_.origin = bounds.lo;
+    claims_.inverse_cell = 1.0 / claim;
+    claims_.stamp.assign(claims_.n[0] * claims_.n[1] * claims_.n[2], 0);
+    claims_.batch = 0;
+  }
+  void GridInsert(int32_t t) {
+    box_[t] = Box3::Of({pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]});
+    grid_.Add(t, box_[t]);
+  }
+
+
+  // After Valid(u, v, p).
+  void Collapse(int32_t u, int32_t v, const Vec3& p, const Pending& pending) {
+    MoveCarried(u, v, pending);
+    for (int32_t t : tris_of_[u]) {
+      Triangle& tri = tris_[t];
+      if (tri[0] == v || tri[1] == v || tri[2] == v) {
+        tri_alive_[t] = 0;
+        --alive_triangles_;
+        for (int32_t w : tri) {
+          if (w == u) continue;
+          auto& list = tris_of_[w];
+          list.erase(std::find(list.begin(), list.end(), t));
+        }
+      } else {
+        for (int32_t& w : tri) {
+          if (w == u) w = v;
+        }
+        tris_of_[v].push_back(t);
+      }
+    }
+    tris_of_[u].clear();
+    tris_of_[u].shrink_to_fit();
+    vertex_alive_[u] = 0;
+    pos_[v] = p;
+    for (int32_t t : tris_of_[v]) GridInsert(t);
+    quadric_[v] += quadric_[u];
+    weight_[v] += weight_[u];
+    // Along a curve: u's other curve neighbour x and v become neighbours on it.
+    if (topology_.role[u] == VertexRole::kCurve) {
+      const int32_t x = curve_[u][0] == v ? curve_[u][1] : curve_[u][0];
+      if (x != v) {
+        if (topology_.role[v] == VertexRole::kCurve) (curve_[v][0] == u ? curve_[v][0] : curve_[v][1]) = x;
+        if (topology_.role[x] == VertexRole::kCurve) (curve_[x][0] == u ? curve_[x][0] : curve_[x][1]) = v;
+      }
+    }
+  }
+
+  SimplifyLevel Snapshot(double fraction) const {
+    SimplifyLevel level;
+    level.fraction = fraction;
+    level.max_error_mm = max_error_;
+    std::vector<int32_t> index(pos_.size(), -1);
+    InterfaceMesh& m = level.mesh;
+    for (size_t v = 0; v < pos_.size(); ++v) {
+      if (!vertex_alive_[v]) continue;
+      index[v] = static_cast<int32_t>(m.positions.size());
+      m.positions.push_back(pos_[v]);
+      m.grid.push_back(in_.grid[v]);
+    }
+    for (size_t t = 0; t < tris_.size(); ++t) {
+      if (!tri_alive_[t]) continue;
+      const Triangle& tri = tris_[t];
+      m.triangles.push_back({index[tri[0]], index[tri[1]], index[tri[2]]});
+      m.labels.push_back(in_.labels[t]);
+    }
+    return level;
+  }
+
+  const InterfaceMesh& in_;
+  SimplifyOptions options_;
+  SurfaceTopology topology_;
+  BoxPlanes planes_;
+  std::vector<Vec3> pos_;
+  std::vector<Triangle> tris_;
+  std::vector<uint8_t> tri_alive_, vertex_alive_;
+  std::vector<Quadric> quadric_;
+  std::vector<double> weight_;
+  std::vector<std::vector<int32_t>> tris_of_;
+  std::vector<std::array<int32_t, 2>> curve_;  // curve vertices: their neighbours along the curve
+  double max_cos_;
+  double tolerance_;  // of the intersection predicates, mm
+  double max_distance2_;  // squared, mm^2
+  // Input vertices carried by each triangle (intrusive lists: head per triangle, next per
+  // input vertex), and what a pending collapse would change.
+  std::vector<int32_t> carried_head_, carried_next_;
+  int64_t alive_triangles_;
+  double max_error_ = 0.0;
+  std::vector<Scratch> scratch_;  // per worker
+  TriangleGrid grid_;  // of the alive triangles, for the intersection tests
+  Claims claims_;
+  std::vector<Box3> box_;  // per triangle: its current bounding box
+};
+
+}  // namespace
+
+absl::StatusOr<std::vector<SimplifyLevel>> SimplifyInterfaceMesh(const InterfaceMesh& mesh,
+                                                                 const VolumeGeometry& geometry,
+                                                                 const SimplifyOptions& options,
+                                                                 const ExecutionContext& context,
+                                                                 int threads) {
+  for (double f : options.fractions) {
+    if (!(f > 0.0 && f <= 1.0)) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("simplification fraction %g must be in (0, 1]", f));
+    }
+  }
+  if (!(options.max_error_mm > 0.0)) {
+    return absl::InvalidArgumentError("the simplification error bound must be positive");
+  }
+  Simplifier s(mesh, geometry, options, threads);
+  return s.Run(context, threads);
+}
+
+}  // namespace mmt

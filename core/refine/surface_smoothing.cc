@@ -1,0 +1,323 @@
+#include "core/refine/surface_smoothing.h"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "absl/container/flat_hash_map.h"
+#include "core/refine/surface_topology.h"
+#include "core/status_macros.h"
+#include "core/thread_pool.h"
+#include "core/vec3.h"
+
+namespace mmt {
+namespace {
+
+
+// Cells in this library's convention, as tetrahedra (for their volumes).
+constexpr int kPyramidTets[2][4] = {{0, 1, 2, 4}, {0, 2, 3, 4}};
+constexpr int kPrismTets[3][4] = {{0, 1, 2, 3}, {1, 2, 3, 4}, {2, 3, 4, 5}};
+
+// Vertices of both meshes in one numbering: the surface's, then the volume's own.
+struct Vertices {
+  std::vector<Vec3> position;
+  std::vector<uint8_t> box;
+  // Neighbours whose mean the vertex moves towards (CSR); empty for fixed vertices.
+  std::vector<int32_t> start, neighbours;
+  std::vector<int32_t> volume_of;      // unified -> volume vertex, or -1
+  std::vector<int32_t> from_volume;    // volume vertex -> unified
+};
+
+struct Cell {
+  const int32_t* v;  // volume vertex ids
+  int n;             // 4, 5 or 6
+};
+
+template <typename F>
+void ForEachCell(const VolumeMesh& m, F f) {
+  for (const auto& c : m.tets) f(Cell{c.data(), 4});
+  for (const auto& c : m.pyramids) f(Cell{c.data(), 5});
+  for (const auto& c : m.prisms) f(Cell{c.data(), 6});
+}
+
+// 6 x the smallest volume of the cell's tetrahedra, positions through `pos`.
+template <typename Pos>
+double MinTet6(const int32_t* v, int n, Pos pos) {
+  auto tet = [&](int a, int b, int c, int d) {
+    const Vec3 p = pos(v[a]);
+    return Dot(Cross(Sub(pos(v[b]), p), Sub(pos(v[c]), p)), Sub(pos(v[d]), p));
+  };
+  if (n == 4) return tet(0, 1, 2, 3);
+  double m = 1e300;
+  if (n == 5) {
+    for (const auto& t : kPyramidTets) m = std::min(m, tet(t[0], t[1], t[2], t[3]));
+  } else {
+    for (const auto& t : kPrismTets) m = std::min(m, tet(t[0], t[1], t[2], t[3]));
+  }
+  return m;
+}
+
+}  // namespace
+
+absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions& options,
+                          const ExecutionContext& context, InterfaceMesh* surface,
+                          VolumeMesh* volume, SmoothingReport* report) {
+  if (options.iterations <= 0) return absl::OkStatus();
+  const int threads = std::max(1, options.threads);
+  const size_t ns = surface->num_vertices();
+  const SurfaceTopology topology = AnalyseTopology(*surface, geometry.dims, threads);
+  const BoxPlanes planes = MakeBoxPlanes(geometry);
+
+  Vertices vx;
+  vx.position.assign(surface->positions.begin(), surface->positions.end());
+  vx.box = topology.box;
+  vx.volume_of.assign(ns, -1);
+  // The volume's vertices: those on the surface by grid point, the others appended.
+  std::vector<Cell> cells;
+  if (volume != nullptr) {
+    absl::flat_hash_map<uint64_t, int32_t> surface_at;
+    auto key = [](const GridPoint& g) {
+      return (uint64_t{static_cast<uint32_t>(g.z)} << 42) ^ (uint64_t{static_cast<uint32_t>(g.y)} << 21) ^
+             uint64_t{static_cast<uint32_t>(g.x)};
+    };
+    surface_at.reserve(ns);
+    for (size_t v = 0; v < ns; ++v) surface_at[key(surface->grid[v])] = static_cast<int32_t>(v);
+    vx.from_volume.resize(volume->num_vertices());
+    for (size_t v = 0; v < volume->num_vertices(); ++v) {
+      const auto it = surface_at.find(key(volume->grid[v]));
+      if (it != surface_at.end()) {
+        vx.from_volume[v] = it->second;
+        vx.volume_of[it->second] = static_cast<int32_t>(v);
+      } else {
+        vx.from_volume[v] = static_cast<int32_t>(vx.position.size());
+        vx.position.push_back(volume->positions[v]);
+        vx.box.push_back(BoxMask(volume->grid[v], geometry.dims));
+        vx.volume_of.push_back(static_cast<int32_t>(v));
+      }
+    }
+    ForEachCell(*volume, [&](const Cell& c) { cells.push_back(c); });
+  }
+  const size_t nu = vx.position.size();
+
+  // Neighbours. Surface vertices by role; volume-only vertices along the cells' edges.
+  vx.start.assign(nu + 1, 0);
+  {
+    std::vector<std::vector<int32_t>> volume_neighbours;
+    if (volume != nullptr) {
+      volume_neighbours.resize(nu - ns);
+      static constexpr int kTetEdges[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
+      static constexpr int kPyramidEdges[8][2] = {{0, 1}, {1, 2}, {2, 3}, {3, 0},
+                                                  {0, 4}, {1, 4}, {2, 4}, {3, 4}};
+      static constexpr int kPrismEdges[9][2] = {{0, 1}, {1, 2}, {2, 0}, {3, 4}, {4, 5},
+                                                {5, 3}, {0, 3}, {1, 4}, {2, 5}};
+      for (const Cell& c : cells) {
+        const int(*edges)[2] = c.n == 4 ? kTetEdges : c.n == 5 ? kPyramidEdges : kPrismEdges;
+        const int ne = c.n == 4 ? 6 : c.n == 5 ? 8 : 9;
+        for (int e = 0; e < ne; ++e) {
+          const int32_t a = vx.from_volume[c.v[edges[e][0]]], b = vx.from_volume[c.v[edges[e][1]]];
+          if (a >= static_cast<int32_t>(ns)) volume_neighbours[a - ns].push_back(b);
+          if (b >= static_cast<int32_t>(ns)) volume_neighbours[b - ns].push_back(a);
+        }
+      }
+      for (auto& n : volume_neighbours) {
+        std::sort(n.begin(), n.end());
+        n.erase(std::unique(n.begin(), n.end()), n.end());
+      }
+    }
+    // Counts, then the lists in place (in parallel: each vertex writes its own range).
+    auto count = [&](size_t u) -> int32_t {
+      if (u >= ns) return static_cast<int32_t>(volume_neighbours[u - ns].size());
+      switch (topology.role[u]) {
+        case VertexRole::kPatch:
+          return topology.neighbour_start[u + 1] - topology.neighbour_start[u];
+        case VertexRole::kCurve:
+          return 2;
+        case VertexRole::kCorner:
+          return 0;
+      }
+      return 0;
+    };
+    for (size_t u = 0; u < nu; ++u) vx.start[u + 1] = vx.start[u] + count(u);
+    vx.neighbours.resize(vx.start[nu]);
+    ParallelFor(threads, (static_cast<int64_t>(nu) + 65535) / 65536, [&](int, int64_t b) {
+      for (size_t u = b * 65536; u < std::min<size_t>(nu, (b + 1) * 65536); ++u) {
+        int32_t* out = vx.neighbours.data() + vx.start[u];
+        if (u >= ns) {
+          const auto& n = volume_neighbours[u - ns];
+          std::copy(n.begin(), n.end(), out);
+        } else if (topology.role[u] == VertexRole::kPatch) {
+          std::copy(topology.neighbours.begin() + topology.neighbour_start[u],
+                    topology.neighbours.begin() + topology.neighbour_start[u + 1], out);
+        } else if (topology.role[u] == VertexRole::kCurve) {
+          out[0] = topology.curve_neighbours[u][0];
+          out[1] = topology.curve_neighbours[u][1];
+        }
+      }
+      return absl::OkStatus();
+    }).IgnoreError();
+  }
+
+  // What the steps must keep: each triangle's original orientation and a share of its area,
+  // each cell's positive volume (a share of its original).
+  const size_t nt = surface->num_triangles();
+  std::vector<std::array<float, 3>> normal0(nt);
+  std::vector<float> area0(nt);
+  ParallelFor(threads, (static_cast<int64_t>(nt) + 65535) / 65536, [&](int, int64_t b) {
+    for (size_t t = b * 65536; t < std::min<size_t>(nt, (b + 1) * 65536); ++t) {
+      const Triangle& tri = surface->triangles[t];
+      const Vec3 n = Cross(Sub(vx.position[tri[1]], vx.position[tri[0]]),
+                           Sub(vx.position[tri[2]], vx.position[tri[0]]));
+      const double len = std::sqrt(Dot(n, n));
+      normal0[t] = {static_cast<float>(n[0] / len), static_cast<float>(n[1] / len),
+                    static_cast<float>(n[2] / len)};
+      area0[t] = static_cast<float>(len);
+    }
+    return absl::OkStatus();
+  }).IgnoreError();
+  std::vector<float> volume0(cells.size());
+  auto unified = [&](int32_t volume_vertex) { return vx.from_volume[volume_vertex]; };
+  for (size_t c = 0; c < cells.size(); ++c) {
+    volume0[c] = static_cast<float>(
+        MinTet6(cells[c].v, cells[c].n, [&](int32_t v) { return vx.position[unified(v)]; }));
+  }
+
+  // Elements around each vertex (CSR), to check again only those whose corners moved back:
+  // triangle t, or cell nt + c. Without a volume, the topology's triangles around each vertex.
+  std::vector<int32_t> own_start, own_elements;
+  if (volume != nullptr) {
+    own_start.assign(nu + 1, 0);
+    auto each_element = [&](auto&& f) {
+      for (size_t t = 0; t < nt; ++t) {
+        for (int32_t v : surface->triangles[t]) f(v, static_cast<int32_t>(t));
+      }
+      for (size_t c = 0; c < cells.size(); ++c) {
+        for (int k = 0; k < cells[c].n; ++k) f(unified(cells[c].v[k]), static_cast<int32_t>(nt + c));
+      }
+    };
+    each_element([&](int32_t v, int32_t) { ++own_start[v + 1]; });
+    for (size_t v = 0; v < nu; ++v) own_start[v + 1] += own_start[v];
+    own_elements.resize(own_start[nu]);
+    std::vector<int32_t> fill(own_start.begin(), own_start.end() - 1);
+    each_element([&](int32_t v, int32_t e) { own_elements[fill[v]++] = e; });
+  }
+  const std::vector<int32_t>& element_start =
+      volume != nullptr ? own_start : topology.triangles_around.start;
+  const std::vector<int32_t>& elements =
+      volume != nullptr ? own_elements : topology.triangles_around.triangles;
+
+  std::vector<Vec3> d(nu), next(nu);  // a step's move, and where it takes the vertex
+  std::vector<float> scale(nu);
+  // Whether element e (a triangle, or cell e - nt) would be spoilt at the `next` positions.
+  auto spoilt = [&](int64_t e) {
+    if (e < static_cast<int64_t>(nt)) {
+      const Triangle& tri = surface->triangles[e];
+      const Vec3& p0 = next[tri[0]];
+      const Vec3 n = Cross(Sub(next[tri[1]], p0), Sub(next[tri[2]], p0));
+      const double along = n[0] * normal0[e][0] + n[1] * normal0[e][1] + n[2] * normal0[e][2];
+      return !(along > 0.05 * area0[e]);  // flipped, or shrunk to a sliver of its area
+    }
+    const Cell& cell = cells[e - nt];
+    return !(MinTet6(cell.v, cell.n, [&](int32_t v) { return next[unified(v)]; }) >
+             0.05 * volume0[e - nt]);
+  };
+  auto corners = [&](int64_t e, auto&& f) {
+    if (e < static_cast<int64_t>(nt)) {
+      for (int32_t v : surface->triangles[e]) f(v);
+    } else {
+      const Cell& cell = cells[e - nt];
+      for (int k = 0; k < cell.n; ++k) f(unified(cell.v[k]));
+    }
+  };
+  WorkerTeam team(threads);
+  constexpr int64_t kBlock = 8192;
+  const int64_t vblocks = (static_cast<int64_t>(nu) + kBlock - 1) / kBlock;
+  const int64_t ne = static_cast<int64_t>(nt + cells.size());
+  const int64_t eblocks = (ne + kBlock - 1) / kBlock;
+  std::vector<std::vector<int32_t>> block_offenders(eblocks);
+  std::vector<int32_t> offenders, to_check;
+  std::vector<uint32_t> checked(ne, 0);  // == round stamp: queued in this round
+  uint32_t round_stamp = 0;
+  std::vector<double> weights;
+  for (int i = 0; i < options.iterations; ++i) {
+    weights.push_back(options.lambda);
+    if (options.method == SmoothingMethod::kTaubin) weights.push_back(options.mu);
+  }
+  int64_t limited = 0;
+  for (size_t step = 0; step < weights.size(); ++step) {
+    MMT_RETURN_IF_ERROR(context.CheckContinue());
+    const double w = weights[step];
+    // The step's moves, from the current positions (all vertices at once).
+    team.Run(vblocks, [&](int, int64_t b) {
+      for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
+        const int32_t s = vx.start[u], e = vx.start[u + 1];
+        const Vec3& p = vx.position[u];
+        scale[u] = 1.0f;
+        if (s == e) {
+          d[u] = {0, 0, 0};
+          next[u] = p;
+          continue;
+        }
+        Vec3 mean = {0, 0, 0};
+        for (int32_t k = s; k < e; ++k) {
+          for (int a = 0; a < 3; ++a) mean[a] += vx.position[vx.neighbours[k]][a];
+        }
+        const double inv = 1.0 / (e - s);
+        Vec3 m = {w * (mean[0] * inv - p[0]), w * (mean[1] * inv - p[1]), w * (mean[2] * inv - p[2])};
+        if (vx.box[u] != 0) m = planes.Project(m, vx.box[u]);
+        d[u] = m;
+        next[u] = Add(p, m);
+      }
+    });
+    // Scale back the moves of the corners of elements the step would spoil, until none is:
+    // all elements in the first round, then those around a vertex that moved back.
+    team.Run(eblocks, [&](int, int64_t b) {
+      std::vector<int32_t>& out = block_offenders[b];
+      out.clear();
+      for (int64_t e = b * kBlock; e < std::min(ne, (b + 1) * kBlock); ++e) {
+        if (spoilt(e)) corners(e, [&](int32_t v) { out.push_back(v); });
+      }
+    });
+    offenders.clear();
+    for (const auto& part : block_offenders) offenders.insert(offenders.end(), part.begin(), part.end());
+    for (int round = 0;; ++round) {
+      std::sort(offenders.begin(), offenders.end());
+      offenders.erase(std::unique(offenders.begin(), offenders.end()), offenders.end());
+      // Halve for a few rounds, then give up on the vertex's move (the previous state is valid,
+      // so this ends: every round with a spoilt element stops a vertex that still moves).
+      bool any = false;
+      for (int32_t u : offenders) {
+        if (scale[u] == 0) continue;
+        scale[u] = round < 4 ? scale[u] * 0.5f : 0.0f;
+        next[u] = Add(vx.position[u], Scale(d[u], scale[u]));
+        ++limited;
+        any = true;
+      }
+      if (!any) break;
+      ++round_stamp;
+      to_check.clear();
+      for (int32_t u : offenders) {
+        for (int32_t k = element_start[u]; k < element_start[u + 1]; ++k) {
+          const int32_t e = elements[k];
+          if (checked[e] == round_stamp) continue;
+          checked[e] = round_stamp;
+          to_check.push_back(e);
+        }
+      }
+      offenders.clear();
+      for (int32_t e : to_check) {
+        if (spoilt(e)) corners(e, [&](int32_t v) { offenders.push_back(v); });
+      }
+    }
+    vx.position.swap(next);  // next is rewritten whole by the next step
+    context.ReportProgress("smooth", static_cast<double>(step + 1) / weights.size());
+  }
+  // Back into the meshes.
+  for (size_t v = 0; v < ns; ++v) surface->positions[v] = vx.position[v];
+  if (volume != nullptr) {
+    for (size_t v = 0; v < volume->num_vertices(); ++v) volume->positions[v] = vx.position[vx.from_volume[v]];
+  }
+  if (report != nullptr) report->limited_moves = limited;
+  return absl::OkStatus();
+}
+
+}  // namespace mmt

@@ -1,0 +1,51 @@
+// Smoothing of the interface mesh that keeps every interface shared, every curve a curve and
+// every box vertex on its box, optionally moving a volume mesh's vertices along.
+#ifndef MMT_CORE_REFINE_SURFACE_SMOOTHING_H_
+#define MMT_CORE_REFINE_SURFACE_SMOOTHING_H_
+
+#include <cstdint>
+
+#include "absl/status/status.h"
+#include "core/execution_context.h"
+#include "core/grid/label_volume.h"
+#include "core/interface_mesh.h"
+#include "core/volume_mesh.h"
+
+namespace mmt {
+
+enum class SmoothingMethod { kTaubin, kLaplacian };
+
+struct SmoothingOptions {
+  int iterations = 0;
+  // Taubin: each iteration a lambda step then a mu step (no shrinkage); Laplacian: lambda steps
+  // (the paper's v += lambda * mean(v_i - v)).
+  SmoothingMethod method = SmoothingMethod::kTaubin;
+  double lambda = 0.5;
+  double mu = -0.53;
+  int threads = 1;
+};
+
+struct SmoothingReport {
+  int64_t limited_moves = 0;  // vertex steps scaled back or refused to keep elements valid
+};
+
+// Moves, per step, each vertex by the step's factor times its Laplacian:
+//   patch vertices towards the mean of their neighbours (within their patch),
+//   junction-curve vertices towards the mean of their two curve neighbours,
+//   corners not at all,
+// then projects the move onto the box planes the vertex lies on (box face or edge; box corners
+// stay). A step that would flip a triangle against its original orientation, or shrink it to a
+// sliver of its area, is halved for the vertices involved, down to nothing.
+//
+// With `volume`, the volume mesh's vertices that are surface vertices (same grid point) move
+// with the surface, its interior vertices are relaxed the same way (constrained to the box
+// where they lie on it), and a step that would invert a cell or flatten it below 5 % of its
+// original volume is scaled back in the same way, for both meshes at once: the two stay
+// seamless and every cell stays positive. `geometry` is the grid the meshes were made on.
+absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions& options,
+                          const ExecutionContext& context, InterfaceMesh* surface,
+                          VolumeMesh* volume, SmoothingReport* report);
+
+}  // namespace mmt
+
+#endif  // MMT_CORE_REFINE_SURFACE_SMOOTHING_H_

@@ -1,0 +1,102 @@
+#include "core/refine/triangle_grid.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace mmt {
+
+Box3 Box3::Of(const std::array<Vec3, 3>& t) {
+  Box3 b{t[0], t[0]};
+  for (int i = 1; i < 3; ++i) {
+    for (int k = 0; k < 3; ++k) {
+      b.lo[k] = std::min(b.lo[k], t[i][k]);
+      b.hi[k] = std::max(b.hi[k], t[i][k]);
+    }
+  }
+  return b;
+}
+
+TriangleGrid::Entry TriangleGrid::Entry::Of(int32_t id, const Box3& box) {
+  Entry e;
+  e.id = id;
+  for (int k = 0; k < 3; ++k) {
+    // Outwards by far more than float rounding, so that the float box contains the double one.
+    const double pad = 1e-6 * (std::abs(box.lo[k]) + std::abs(box.hi[k])) + 1e-30;
+    e.lo[k] = static_cast<float>(box.lo[k] - pad);
+    e.hi[k] = static_cast<float>(box.hi[k] + pad);
+  }
+  return e;
+}
+
+int64_t TriangleGrid::CellOf(double coordinate, int axis) const {
+  // Clamped before the conversion, which then rounds down.
+  return static_cast<int64_t>(std::clamp((coordinate - origin_[axis]) * inverse_cell_, 0.0,
+                                         static_cast<double>(n_[axis] - 1)));
+}
+
+void TriangleGrid::Range(const Box3& box, int64_t lo[3], int64_t hi[3]) const {
+  for (int k = 0; k < 3; ++k) {
+    lo[k] = CellOf(box.lo[k], k);
+    hi[k] = CellOf(box.hi[k], k);
+  }
+}
+
+void TriangleGrid::Build(const Box3& bounds, double cell, int64_t max_cells,
+                         std::span<const int32_t> ids, std::span<const Box3> boxes) {
+  origin_ = bounds.lo;
+  double extent[3];
+  for (int k = 0; k < 3; ++k) extent[k] = std::max(bounds.hi[k] - bounds.lo[k], 0.0);
+  cell = std::max(cell, 1e-12);
+  for (;;) {
+    int64_t total = 1;
+    for (int k = 0; k < 3; ++k) {
+      n_[k] = std::max<int64_t>(1, static_cast<int64_t>(std::ceil(extent[k] / cell)));
+      total *= n_[k];
+    }
+    if (total <= std::max<int64_t>(max_cells, 1)) break;
+    cell *= 1.25;
+  }
+  inverse_cell_ = 1.0 / cell;
+  const int64_t cells = n_[0] * n_[1] * n_[2];
+  start_.assign(cells + 1, 0);
+  head_.assign(cells, -1);
+  added_.clear();
+  // Counting sort of (cell, entry).
+  int64_t lo[3], hi[3];
+  auto for_cells = [&](const Box3& b, auto&& f) {
+    Range(b, lo, hi);
+    for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+      for (int64_t y = lo[1]; y <= hi[1]; ++y) {
+        for (int64_t x = lo[0]; x <= hi[0]; ++x) f((z * n_[1] + y) * n_[0] + x);
+      }
+    }
+  };
+  // Cells by the entries' own (float) boxes, which ForEach's reporting rule relies on.
+  for (size_t i = 0; i < ids.size(); ++i) {
+    for_cells(Entry::Of(ids[i], boxes[i]).box(), [&](int64_t c) { ++start_[c + 1]; });
+  }
+  for (int64_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
+  entries_.resize(start_[cells]);
+  std::vector<int64_t> fill(start_.begin(), start_.end() - 1);
+  for (size_t i = 0; i < ids.size(); ++i) {
+    const Entry e = Entry::Of(ids[i], boxes[i]);
+    for_cells(e.box(), [&](int64_t c) { entries_[fill[c]++] = e; });
+  }
+}
+
+void TriangleGrid::Add(int32_t id, const Box3& box) {
+  const Entry e = Entry::Of(id, box);
+  int64_t lo[3], hi[3];
+  Range(e.box(), lo, hi);
+  for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+    for (int64_t y = lo[1]; y <= hi[1]; ++y) {
+      for (int64_t x = lo[0]; x <= hi[0]; ++x) {
+        const int64_t c = (z * n_[1] + y) * n_[0] + x;
+        added_.push_back({e, head_[c]});
+        head_[c] = static_cast<int32_t>(added_.size() - 1);
+      }
+    }
+  }
+}
+
+}  // namespace mmt

@@ -1,0 +1,113 @@
+// A uniform grid over triangles' bounding boxes, for finding the triangles near a moved one.
+#ifndef MMT_CORE_REFINE_TRIANGLE_GRID_H_
+#define MMT_CORE_REFINE_TRIANGLE_GRID_H_
+
+#include <algorithm>
+#include <array>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "core/interface_mesh.h"
+
+namespace mmt {
+
+struct Box3 {
+  Vec3 lo, hi;
+  static Box3 Of(const std::array<Vec3, 3>& t);
+  void Grow(double slack) {
+    for (int k = 0; k < 3; ++k) {
+      lo[k] -= slack;
+      hi[k] += slack;
+    }
+  }
+  bool Overlaps(const Box3& o) const {
+    for (int k = 0; k < 3; ++k) {
+      if (lo[k] > o.hi[k] || o.lo[k] > hi[k]) return false;
+    }
+    return true;
+  }
+};
+
+// Built once over many triangles (cells in one contiguous array), then added to one triangle
+// at a time. Each entry keeps the box the triangle had when added, rounded outwards to float.
+// Invariant: a query returns every entry whose box overlaps it, so a caller that re-adds a
+// triangle whenever it moves finds it by its current box (old entries stay, and are returned
+// when their old box overlaps: the caller tests current geometry anyway).
+class TriangleGrid {
+ public:
+  // A triangle and its box when added, rounded outwards to float.
+  struct Entry {
+    float lo[3], hi[3];
+    int32_t id;
+    static Entry Of(int32_t id, const Box3& box);
+    Box3 box() const { return {{lo[0], lo[1], lo[2]}, {hi[0], hi[1], hi[2]}}; }
+    bool Overlaps(const Box3& q) const {
+      for (int k = 0; k < 3; ++k) {
+        if (lo[k] > q.hi[k] || q.lo[k] > hi[k]) return false;
+      }
+      return true;
+    }
+  };
+
+
+  // `bounds`: where the triangles are (points outside fall into the border cells); `cell`: the
+  // wanted cell edge (mm), enlarged when the grid would have more than `max_cells` cells.
+  void Build(const Box3& bounds, double cell, int64_t max_cells, std::span<const int32_t> ids,
+             std::span<const Box3> boxes);
+  void Add(int32_t id, const Box3& box);
+  // Entries added since Build, and built: a caller rebuilds when the first grows large, since
+  // added entries are slower to visit.
+  size_t added() const { return added_.size(); }
+  size_t built() const { return entries_.size(); }
+  // Calls f(entry) for each entry whose box overlaps `query`, once per entry (an id may have
+  // more than one entry): an entry is reported from the cell holding the low corner of its overlap
+  // with the query.
+  template <typename F>
+  void ForEach(const Box3& query, F&& f) const {
+    int64_t lo[3], hi[3];
+    Range(query, lo, hi);
+    for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+      for (int64_t y = lo[1]; y <= hi[1]; ++y) {
+        const int64_t row = (z * n_[1] + y) * n_[0];
+        for (int64_t x = lo[0]; x <= hi[0]; ++x) {
+          const int64_t c = row + x;
+          const int64_t cell[3] = {x, y, z};
+          for (int64_t e = start_[c]; e < start_[c + 1]; ++e) {
+            if (Reports(entries_[e], query, cell)) f(entries_[e]);
+          }
+          for (int32_t n = head_[c]; n >= 0; n = added_[n].next) {
+            if (Reports(added_[n].entry, query, cell)) f(added_[n].entry);
+          }
+        }
+      }
+    }
+  }
+
+ private:
+  struct Added {
+    Entry entry;
+    int32_t next;
+  };
+  void Range(const Box3& box, int64_t lo[3], int64_t hi[3]) const;
+  int64_t CellOf(double coordinate, int axis) const;
+  bool Reports(const Entry& e, const Box3& q, const int64_t cell[3]) const {
+    if (!e.Overlaps(q)) return false;
+    for (int k = 0; k < 3; ++k) {
+      if (CellOf(std::max<double>(e.lo[k], q.lo[k]), k) != cell[k]) return false;
+    }
+    return true;
+  }
+
+  Vec3 origin_{};
+  double inverse_cell_ = 1.0;
+  int64_t n_[3] = {1, 1, 1};
+  std::vector<int64_t> start_;  // per cell, CSR into entries_
+  std::vector<Entry> entries_;
+  std::vector<int32_t> head_;   // per cell, the last entry added since Build (-1: none)
+  std::vector<Added> added_;
+};
+
+}  // namespace mmt
+
+#endif  // MMT_CORE_REFINE_TRIANGLE_GRID_H_
