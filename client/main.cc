@@ -87,6 +87,9 @@ int main(int argc, char** argv) {
   mesh_cmd->add_option("--chunk-kib", mesh.chunk_kib,
                        "With --server: largest response message, KiB")
       ->capture_default_str();
+  mesh_cmd->add_option("--mesh-encoding", mesh.mesh_encoding,
+                       "With --server: how meshes come back, compact|plain (same files)")
+      ->capture_default_str();
 
   mmt::PhantomCommandOptions phantom;
   CLI::App* phantom_cmd = app.add_subcommand("phantom", "Write a synthetic label volume");

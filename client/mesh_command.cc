@@ -171,6 +171,10 @@ absl::Status Validate(const MeshCommandOptions& o) {
   }
   if (o.downsample < 1) return absl::InvalidArgumentError("--downsample must be 1 or more");
   if (absl::Status s = ParseCodec(o.codec).status(); !s.ok()) return s;
+  if (o.mesh_encoding != "compact" && o.mesh_encoding != "plain") {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("--mesh-encoding '%s' must be compact or plain", o.mesh_encoding));
+  }
   for (const std::string& server : ServerList(o.server)) {
     if (server.find(':') == std::string::npos) {
       return absl::InvalidArgumentError(absl::StrFormat(
@@ -376,6 +380,7 @@ absl::Status Run(const MeshCommandOptions& o) {
     remote.retries = o.retries;
     remote.codec = *ParseCodec(o.codec);
     remote.chunk_bytes = static_cast<uint32_t>(o.chunk_kib) << 10;
+    remote.mesh_encoding = o.mesh_encoding == "plain" ? v1::MESH_ENCODING_PLAIN : v1::MESH_ENCODING_COMPACT;
     absl::Status read = ReadRemoteSecrets(o, &remote);
     if (!read.ok()) return read;
     const auto show = [&progress](std::string_view phase, double f) { progress.Update(phase, f); };
@@ -404,6 +409,9 @@ absl::Status Run(const MeshCommandOptions& o) {
     result = std::move(meshes->result);
     refined = std::move(meshes->refined);
     summary.server_timings = meshes->server_timings;
+    summary.wire_encoding = meshes->mesh_encoding == v1::MESH_ENCODING_COMPACT ? "compact" : "plain";
+    summary.wire_sent_bytes = meshes->sent_bytes;
+    summary.wire_received_bytes = meshes->received_bytes;
   }
   summary.mesh_geometry = result->mesh_geometry;
   summary.smoothing_limited_moves = refined->smoothing_limited_moves;

@@ -38,6 +38,7 @@ struct MeshCommandOptions {
   int retries = 4;                // on UNAVAILABLE, or RESOURCE_EXHAUSTED from a full server
   std::string codec = "zstd";     // of the uploaded slices: none, deflate, zstd
   int chunk_kib = 1024;           // largest response message, KiB
+  std::string mesh_encoding = "compact";  // of the response's mesh blocks: compact, plain
   bool tls = false;               // TLS to the server
   std::string tls_ca, tls_cert, tls_key;  // PEM paths: the server's CA; a client certificate
   std::string token_file;         // a file holding the bearer token (else $MMT_TOKEN)

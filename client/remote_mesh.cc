@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "mmt/v1/mesh_service.grpc.pb.h"
+#include "core/grid/grid_transform.h"
 #include "proto/mesh_messages.h"
 #include "proto/slab_codec.h"
 #include "proto/status_conversion.h"
@@ -28,7 +29,7 @@ struct Attempt {
 
 // One call: upload while a second thread reads.
 Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const VolumeRequest& request,
-             const RemoteOptions& o, std::optional<Clock::time_point> deadline,
+             const VolumeGeometry& meshed, const RemoteOptions& o, std::optional<Clock::time_point> deadline,
              const std::function<void(std::string_view, double)>& progress) {
   Attempt a;
   grpc::ClientContext context;
@@ -48,19 +49,21 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
   std::unique_ptr<grpc::ClientReaderWriter<v1::MeshRequest, v1::MeshResponse>> stream =
       stub->Mesh(&context);
 
-  MeshAssembler assembler;
+  MeshAssembler assembler{GridTransform(meshed)};
   v1::Summary summary;
   bool have_summary = false;
   absl::Status read_error;
+  int64_t received = 0, sent = 0;
   std::thread reader([&] {
     v1::MeshResponse r;
     while (stream->Read(&r)) {
+      received += static_cast<int64_t>(r.ByteSizeLong());
       if (r.has_progress()) {
         if (progress) progress(r.progress().phase(), r.progress().fraction());
       } else if (r.has_summary()) {
         summary = std::move(*r.mutable_summary());
         have_summary = true;
-      } else if (absl::Status s = assembler.Add(r); !s.ok()) {
+      } else if (absl::Status s = assembler.Add(std::move(r)); !s.ok()) {
         read_error = s;
         context.TryCancel();
         return;
@@ -71,6 +74,7 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
   // Header, then slabs of whole slices (the piece's), about slab_bytes each.
   v1::MeshRequest header;
   *header.mutable_header() = MakeVolumeHeader(request);
+  sent += static_cast<int64_t>(header.ByteSizeLong());
   bool writing = stream->Write(header);
   const VolumeGeometry& g = volume.geometry();
   const size_t slice_bytes = static_cast<size_t>(g.dims[0] * g.dims[1]) * LabelTypeSize(volume.type());
@@ -92,6 +96,7 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
     slab->set_first_slice(k);
     slab->set_slice_count(static_cast<int32_t>(n));
     slab->set_data(*std::move(data));
+    sent += static_cast<int64_t>(m.ByteSizeLong());
     writing = stream->Write(m);  // false: the server has ended the call (its status says why)
     if (progress) progress("upload", static_cast<double>(k + n - first) / static_cast<double>(end - first));
   }
@@ -116,6 +121,11 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
   }
   if (!have_summary) {
     a.status = absl::DataLossError("the server ended the call without a summary");
+    return a;
+  }
+  if (absl::Status s = assembler.Finish(static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
+      !s.ok()) {
+    a.status = s;
     return a;
   }
   // The meshes as a local run holds them.
@@ -147,6 +157,9 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
     if (t.name() == "simplify_s") m.refined.simplify_s = t.seconds();
   }
   m.server_report = summary.report_json();
+  m.sent_bytes = sent;
+  m.received_bytes = received;
+  m.mesh_encoding = summary.mesh_encoding();
   return a;
 }
 
@@ -205,6 +218,7 @@ absl::StatusOr<RemoteMeshes> MeshRemotely(const LabelVolume& volume, const MeshJ
   request.codec = o.codec;
   request.job = job;
   request.max_chunk_bytes = o.chunk_bytes;
+  request.mesh_encoding = o.mesh_encoding;
   absl::StatusOr<VolumeGeometry> meshed = MeshedGeometry(volume.geometry(), job.mesh);
   if (!meshed.ok()) return meshed.status();
 
@@ -215,7 +229,7 @@ absl::StatusOr<RemoteMeshes> MeshRemotely(const LabelVolume& volume, const MeshJ
     deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.deadline_s));
   }
   for (int attempt = 0;; ++attempt) {
-    Attempt a = Call(stub.get(), volume, request, o, deadline, progress);
+    Attempt a = Call(stub.get(), volume, request, *meshed, o, deadline, progress);
     if (a.status.ok()) {
       a.meshes.result.mesh_geometry = *meshed;
       a.meshes.attempts = attempt + 1;

@@ -59,6 +59,8 @@ struct RemoteOptions {
   // (scale-out over a name's addresses); empty: the host in `server`.
   std::string tls_target_name;
   std::shared_ptr<CallGroup> group;  // null: the call stands alone
+  // Of the response's mesh blocks (the files are the same either way).
+  v1::MeshEncoding mesh_encoding = v1::MESH_ENCODING_COMPACT;
 };
 
 struct RemoteMeshes {
@@ -67,6 +69,9 @@ struct RemoteMeshes {
   std::vector<std::pair<std::string, double>> server_timings;
   std::string server_report;  // the server's JSON report
   int attempts = 1;
+  // Of the successful call: the messages' encoded sizes, each way; the server's block encoding.
+  int64_t sent_bytes = 0, received_bytes = 0;
+  v1::MeshEncoding mesh_encoding = v1::MESH_ENCODING_PLAIN;
 };
 
 // A channel to options.server with its TLS settings.

@@ -165,7 +165,13 @@ absl::StatusOr<RemoteMeshes> MeshAcrossServers(
     surfaces.push_back(std::move(r->result.surface));
     volumes.push_back(std::move(r->result.volume));
     out.attempts = std::max(out.attempts, r->attempts);
+    out.sent_bytes += r->sent_bytes;
+    out.received_bytes += r->received_bytes;
+    out.mesh_encoding = r->mesh_encoding;  // plain when any server sent plain
     for (const auto& [name, seconds] : r->server_timings) slowest[name] = std::max(slowest[name], seconds);
+  }
+  for (const absl::StatusOr<RemoteMeshes>& r : results) {
+    if (r->mesh_encoding == v1::MESH_ENCODING_PLAIN) out.mesh_encoding = v1::MESH_ENCODING_PLAIN;
   }
   results.clear();
   if (job.mesh.surface) {

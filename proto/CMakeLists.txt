@@ -24,6 +24,7 @@ find_package(ZLIB REQUIRED)
 add_library(mmt_wire
   mesh_messages.cc
   request_messages.cc
+  mesh_codec.cc
   slab_codec.cc
   slab_stream.cc
   status_conversion.cc

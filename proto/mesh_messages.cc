@@ -1,10 +1,15 @@
 #include "proto/mesh_messages.h"
 
+#include <atomic>
 #include <bit>
+#include <mutex>
+#include <thread>
 #include <cstring>
 #include <string>
 
 #include "absl/strings/str_format.h"
+#include "core/status_macros.h"
+#include "proto/mesh_codec.h"
 
 namespace mmt {
 namespace {
@@ -14,6 +19,8 @@ static_assert(std::endian::native == std::endian::little,
 
 // Room for a block's tags, lengths and scalars.
 constexpr size_t kMessageOverhead = 256;
+// Compact blocks: raw items per block, in multiples of the bound (packed, they shrink 4-10x).
+constexpr size_t kCompactRawFactor = 4;
 
 template <typename T>
 std::string Bytes(const T* data, size_t n) {
@@ -32,11 +39,66 @@ absl::Status InOrder(int64_t first, size_t have, const char* what) {
 
 size_t MeshEncoder::PerMessage(size_t item_bytes) const {
   const size_t room = max_bytes_ > kMessageOverhead ? max_bytes_ - kMessageOverhead : 1;
-  return std::max<size_t>(1, room / item_bytes);
+  // Compact: raw arrays of several times the bound pack into about one bound's worth (a block
+  // that packs larger is split).
+  return std::max<size_t>(1, (compact_ ? kCompactRawFactor * room : room) / item_bytes);
+}
+
+template <typename Fill>
+absl::Status MeshEncoder::SendPacked(size_t n, size_t raw_item_bytes, const Fill& fill) {
+  const size_t per = PerMessage(raw_item_bytes);
+  // Ranges [begin, end) still to send, last on top (split halves go first-half first).
+  std::vector<std::pair<size_t, size_t>> todo;
+  for (size_t i = n; i > 0;) {
+    const size_t begin = i > per ? i - per : 0;
+    todo.emplace_back(begin, i);
+    i = begin;
+  }
+  while (!todo.empty()) {
+    const auto [begin, end] = todo.back();
+    todo.pop_back();
+    v1::MeshResponse r;
+    fill(begin, end - begin, &r);
+    if (r.ByteSizeLong() > max_bytes_ && end - begin > 1) {
+      const size_t mid = begin + (end - begin) / 2;
+      todo.emplace_back(mid, end);
+      todo.emplace_back(begin, mid);
+      continue;
+    }
+    if (absl::Status s = out_->Send(std::move(r)); !s.ok()) return s;
+  }
+  return absl::OkStatus();
+}
+
+bool MeshEncoder::FromGrid(const Buffer<Vec3>& positions, const Buffer<GridPoint>& grid) const {
+  if (!transform_.has_value() || grid.size() != positions.size()) return false;
+  for (size_t i = 0; i < grid.size(); ++i) {
+    const Vec3 p = (*transform_)(grid[i]);
+    if (std::memcmp(&p, &positions[i], sizeof(Vec3)) != 0) return false;
+  }
+  return true;
 }
 
 absl::Status MeshEncoder::Vertices(bool surface, int32_t level, int64_t first, const Vec3* p,
-                                   const GridPoint* g, size_t n) {
+                                   const GridPoint* g, size_t n, bool from_grid) {
+  if (compact_) {
+    const bool grid = from_grid || grid_points_;
+    return SendPacked(n, (grid ? sizeof(GridPoint) : 0) + (from_grid ? 0 : sizeof(Vec3)),
+                      [&](size_t i, size_t m, v1::MeshResponse* r) {
+                        auto fill = [&](auto* v) {
+                          v->set_first_vertex(first + static_cast<int64_t>(i));
+                          v->set_count(static_cast<int64_t>(m));
+                          if (grid) v->set_packed_grid(PackGridPoints(g + i, m));
+                          if (!from_grid) v->set_packed_positions(PackPositions(p + i, m));
+                        };
+                        if (surface) {
+                          r->mutable_surface_vertices()->set_level(level);
+                          fill(r->mutable_surface_vertices());
+                        } else {
+                          fill(r->mutable_volume_vertices());
+                        }
+                      });
+  }
   const size_t per = PerMessage(sizeof(Vec3) + (grid_points_ ? sizeof(GridPoint) : 0));
   for (size_t i = 0; i < n; i += per) {
     const size_t m = std::min(per, n - i);
@@ -60,6 +122,16 @@ absl::Status MeshEncoder::Vertices(bool surface, int32_t level, int64_t first, c
 
 absl::Status MeshEncoder::Triangles(int32_t level, int64_t first, const Triangle* t,
                                     const LabelPair* l, size_t n) {
+  if (compact_) {
+    return SendPacked(n, sizeof(Triangle) + sizeof(LabelPair), [&](size_t i, size_t m, v1::MeshResponse* r) {
+      v1::SurfaceTriangles* b = r->mutable_surface_triangles();
+      b->set_level(level);
+      b->set_first_triangle(first + static_cast<int64_t>(i));
+      b->set_count(static_cast<int64_t>(m));
+      b->set_packed_vertices(PackElementIds(t[i].data(), m, 3));
+      b->set_packed_labels(PackLabels(l[i].data(), m, 2));
+    });
+  }
   const size_t per = PerMessage(sizeof(Triangle) + sizeof(LabelPair));
   for (size_t i = 0; i < n; i += per) {
     const size_t m = std::min(per, n - i);
@@ -77,6 +149,17 @@ absl::Status MeshEncoder::Triangles(int32_t level, int64_t first, const Triangle
 template <size_t N>
 absl::Status MeshEncoder::Cells(v1::CellType type, int64_t first, const std::array<int32_t, N>* v,
                                 const int32_t* regions, size_t n) {
+  if (compact_) {
+    return SendPacked(n, sizeof(std::array<int32_t, N>) + sizeof(int32_t),
+                      [&](size_t i, size_t m, v1::MeshResponse* r) {
+                        v1::VolumeCells* b = r->mutable_volume_cells();
+                        b->set_type(type);
+                        b->set_first_cell(first + static_cast<int64_t>(i));
+                        b->set_count(static_cast<int64_t>(m));
+                        b->set_packed_vertices(PackElementIds(v[i].data(), m, N));
+                        b->set_packed_regions(PackLabels(regions + i, m, 1));
+                      });
+  }
   const size_t per = PerMessage(sizeof(std::array<int32_t, N>) + sizeof(int32_t));
   for (size_t i = 0; i < n; i += per) {
     const size_t m = std::min(per, n - i);
@@ -94,6 +177,17 @@ absl::Status MeshEncoder::Cells(v1::CellType type, int64_t first, const std::arr
 template <size_t N>
 absl::Status MeshEncoder::Faces(int64_t first, const std::array<int32_t, N>* v, const LabelPair* l,
                                 size_t n) {
+  if (compact_) {
+    return SendPacked(n, sizeof(std::array<int32_t, N>) + sizeof(LabelPair),
+                      [&](size_t i, size_t m, v1::MeshResponse* r) {
+                        v1::VolumeFaces* b = r->mutable_volume_faces();
+                        b->set_quads(N == 4);
+                        b->set_first_face(first + static_cast<int64_t>(i));
+                        b->set_count(static_cast<int64_t>(m));
+                        b->set_packed_vertices(PackElementIds(v[i].data(), m, N));
+                        b->set_packed_labels(PackLabels(l[i].data(), m, 2));
+                      });
+  }
   const size_t per = PerMessage(sizeof(std::array<int32_t, N>) + sizeof(LabelPair));
   for (size_t i = 0; i < n; i += per) {
     const size_t m = std::min(per, n - i);
@@ -112,7 +206,9 @@ absl::Status MeshEncoder::Surface(int32_t level, const InterfaceMesh& m) {
   if (grid_points_ && m.grid.size() != m.num_vertices()) {
     return absl::InternalError("a surface without grid points, which the call asks for");
   }
-  if (absl::Status s = Vertices(true, level, 0, m.positions.data(), m.grid.data(), m.num_vertices()); !s.ok()) {
+  const bool from_grid = compact_ && FromGrid(m.positions, m.grid);
+  if (absl::Status s = Vertices(true, level, 0, m.positions.data(), m.grid.data(), m.num_vertices(), from_grid);
+      !s.ok()) {
     return s;
   }
   return Triangles(level, 0, m.triangles.data(), m.labels.data(), m.num_triangles());
@@ -122,7 +218,9 @@ absl::Status MeshEncoder::Volume(const VolumeMesh& m) {
   if (grid_points_ && m.grid.size() != m.num_vertices()) {
     return absl::InternalError("a volume mesh without grid points, which the call asks for");
   }
-  if (absl::Status s = Vertices(false, 0, 0, m.positions.data(), m.grid.data(), m.num_vertices()); !s.ok()) {
+  const bool from_grid = compact_ && FromGrid(m.positions, m.grid);
+  if (absl::Status s = Vertices(false, 0, 0, m.positions.data(), m.grid.data(), m.num_vertices(), from_grid);
+      !s.ok()) {
     return s;
   }
   if (absl::Status s = Cells(v1::CELL_TYPE_TETRAHEDRON, 0, m.tets.data(), m.tet_regions.data(), m.tets.size());
@@ -147,18 +245,20 @@ absl::Status MeshEncoder::Volume(const VolumeMesh& m) {
 
 absl::Status MeshEncoder::ChunkVertices(bool surface, const SlabVertices& v,
                                         const GridTransform& transform) {
-  // In message-sized batches, so that a big slab costs no full copy.
-  const size_t per_vertex = PerMessage(sizeof(Vec3) + (grid_points_ ? sizeof(GridPoint) : 0));
+  // In message-sized batches, so that a big slab costs no full copy. Compact blocks carry the
+  // grid points alone: the positions are their map.
+  const size_t per_vertex =
+      PerMessage(compact_ ? sizeof(GridPoint) : sizeof(Vec3) + (grid_points_ ? sizeof(GridPoint) : 0));
   for (size_t n = 0; n < v.num_new(); n += per_vertex) {
     const size_t m = std::min(per_vertex, v.num_new() - n);
-    positions_.resize(m);
     grid_.resize(m);
-    for (size_t i = 0; i < m; ++i) {
-      grid_[i] = v.New(n + i);
-      positions_[i] = transform(grid_[i]);
+    for (size_t i = 0; i < m; ++i) grid_[i] = v.New(n + i);
+    if (!compact_) {
+      positions_.resize(m);
+      for (size_t i = 0; i < m; ++i) positions_[i] = transform(grid_[i]);
     }
     if (absl::Status s = Vertices(surface, 0, v.first_new() + static_cast<int64_t>(n), positions_.data(),
-                                  grid_.data(), m);
+                                  grid_.data(), m, /*from_grid=*/true);
         !s.ok()) {
       return s;
     }
@@ -226,8 +326,8 @@ absl::Status MeshEncoder::VolumeChunk(const mmt::VolumeChunk& c, const GridTrans
 
 namespace {
 
-// Appends `bytes` (whole items of `per_item` values of T) to `to`, an array of such items or
-// of T; DataLoss when they do not divide evenly. Returns the items appended, through `items`.
+// Appends `bytes` (whole items) to `to`; DataLoss when they do not divide evenly. Returns the
+// items appended, through `items`.
 template <typename Item>
 absl::Status AppendBytes(const std::string& bytes, const char* what, Buffer<Item>* to, size_t* items) {
   if (bytes.size() % sizeof(Item) != 0) {
@@ -241,11 +341,10 @@ absl::Status AppendBytes(const std::string& bytes, const char* what, Buffer<Item
   return absl::OkStatus();
 }
 
-// A vertex block's positions, and its grid points when it has them (every block of a mesh, or
-// none).
+// A plain vertex block's positions, and its grid points when it has them (every block of a
+// mesh, or none).
 template <typename Block>
-absl::Status AppendVertices(const Block& b, const char* what, Buffer<Vec3>* positions,
-                            Buffer<GridPoint>* grid) {
+absl::Status AppendVertices(const Block& b, const char* what, Buffer<Vec3>* positions, Buffer<GridPoint>* grid) {
   const bool had_grid = !positions->empty() && grid->size() == positions->size();
   size_t n = 0, g = 0;
   if (absl::Status s = AppendBytes(b.positions(), what, positions, &n); !s.ok()) return s;
@@ -258,10 +357,11 @@ absl::Status AppendVertices(const Block& b, const char* what, Buffer<Vec3>* posi
   return absl::OkStatus();
 }
 
-// The vertex ids of the last `items` entries of `to` all below `vertices`.
+// The vertex ids of items [from, from + items) of `to` all below `vertices`.
 template <size_t N>
-absl::Status Known(const Buffer<std::array<int32_t, N>>& to, size_t items, size_t vertices, const char* what) {
-  for (size_t i = to.size() - items; i < to.size(); ++i) {
+absl::Status Known(const Buffer<std::array<int32_t, N>>& to, size_t from, size_t items, size_t vertices,
+                   const char* what) {
+  for (size_t i = from; i < from + items; ++i) {
     for (int32_t id : to[i]) {
       if (id < 0 || static_cast<size_t>(id) >= vertices) {
         return absl::DataLossError(
@@ -272,7 +372,7 @@ absl::Status Known(const Buffer<std::array<int32_t, N>>& to, size_t items, size_
   return absl::OkStatus();
 }
 
-// A block of items and their per-item data (labels or regions), appended together.
+// A plain block of items and their per-item data (labels or regions), appended together.
 template <size_t N, typename Data>
 absl::Status AppendElements(const std::string& ids, const std::string& data, size_t vertices,
                             const char* what, Buffer<std::array<int32_t, N>>* to, Buffer<Data>* to_data) {
@@ -285,12 +385,258 @@ absl::Status AppendElements(const std::string& ids, const std::string& data, siz
     to_data->resize(data_before);
     return absl::DataLossError(absl::StrFormat("server sent %s with %d ids and %d labels", what, n, m));
   }
-  return Known(*to, n, vertices, what);
+  return Known(*to, before, n, vertices, what);
+}
+
+// A compact block's vertices into [first, first + n) of `positions` (and `grid`, when it has
+// grid points); positions through `transform` when it has grid points alone.
+template <typename Block>
+absl::Status DecodeVertices(const Block& b, const char* what, const std::optional<GridTransform>& transform,
+                            size_t first, Buffer<Vec3>* positions, Buffer<GridPoint>* grid) {
+  const size_t n = static_cast<size_t>(b.count());
+  if (!b.packed_grid().empty()) {
+    if (absl::Status s = UnpackGridPoints(b.packed_grid(), n, what, grid->data() + first); !s.ok()) return s;
+  }
+  if (!b.packed_positions().empty()) {
+    return UnpackPositions(b.packed_positions(), n, what, positions->data() + first);
+  }
+  Vec3* p = positions->data() + first;
+  const GridPoint* g = grid->data() + first;
+  for (size_t i = 0; i < n; ++i) p[i] = (*transform)(g[i]);
+  return absl::OkStatus();
+}
+
+// A compact block's elements into [first, first + count) of `to` and `to_data`, each using
+// vertices below `vertices` (those sent before it).
+template <size_t N, typename Data>
+absl::Status DecodeElements(int64_t count, const std::string& packed_ids, const std::string& packed_data,
+                            size_t first, size_t vertices, const char* what,
+                            Buffer<std::array<int32_t, N>>* to, Buffer<Data>* to_data) {
+  constexpr size_t kWidth = sizeof(Data) / sizeof(int32_t);
+  const size_t n = static_cast<size_t>(count);
+  if (absl::Status s = UnpackElementIds(packed_ids, n, N, what, (*to)[first].data()); !s.ok()) return s;
+  if (absl::Status s = UnpackLabels(packed_data, n, kWidth, what, reinterpret_cast<int32_t*>(to_data->data() + first));
+      !s.ok()) {
+    return s;
+  }
+  return Known(*to, first, n, vertices, what);
+}
+
+// Whether a mesh block is compact (packed arrays, a count).
+bool IsCompact(const v1::MeshResponse& r) {
+  switch (r.kind_case()) {
+    case v1::MeshResponse::kSurfaceVertices:
+      return r.surface_vertices().count() != 0 || !r.surface_vertices().packed_grid().empty() ||
+             !r.surface_vertices().packed_positions().empty();
+    case v1::MeshResponse::kVolumeVertices:
+      return r.volume_vertices().count() != 0 || !r.volume_vertices().packed_grid().empty() ||
+             !r.volume_vertices().packed_positions().empty();
+    case v1::MeshResponse::kSurfaceTriangles:
+      return r.surface_triangles().count() != 0 || !r.surface_triangles().packed_vertices().empty();
+    case v1::MeshResponse::kVolumeCells:
+      return r.volume_cells().count() != 0 || !r.volume_cells().packed_vertices().empty();
+    case v1::MeshResponse::kVolumeFaces:
+      return r.volume_faces().count() != 0 || !r.volume_faces().packed_vertices().empty();
+    default:
+      return false;
+  }
+}
+
+// Checks a compact block's place: it starts at `*have` items and holds count > 0; advances
+// `*have`. DataLoss otherwise.
+absl::Status Claim(int64_t first, int64_t count, const char* what, size_t* have, size_t* at) {
+  if (absl::Status s = InOrder(first, *have, what); !s.ok()) return s;
+  if (count <= 0 || count > (int64_t{1} << 31)) {
+    return absl::DataLossError(absl::StrFormat("server sent %s with a count of %d", what, count));
+  }
+  *at = *have;
+  *have += static_cast<size_t>(count);
+  return absl::OkStatus();
+}
+
+// A compact vertex block's arrays: positions, grid points or both; the same for every block of
+// one mesh (`*grid`: -1 before the first block, else whether they carry grid points).
+template <typename Block>
+absl::Status CheckVertexArrays(const Block& b, const char* what, bool have_transform, int* grid) {
+  const bool has_grid = !b.packed_grid().empty();
+  if (!has_grid && b.packed_positions().empty()) {
+    return absl::DataLossError(absl::StrFormat("server sent %s without positions", what));
+  }
+  if (*grid >= 0 && *grid != static_cast<int>(has_grid)) {
+    return absl::DataLossError(absl::StrFormat("server sent %s with grid points in some blocks only", what));
+  }
+  *grid = has_grid;
+  if (b.packed_positions().empty() && !have_transform) {
+    return absl::InternalError(absl::StrFormat("%s came as grid points, and the client has no map for them", what));
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace
 
-absl::Status MeshAssembler::Add(const v1::MeshResponse& r) {
+absl::Status MeshAssembler::Add(v1::MeshResponse r) {
+  if (r.kind_case() == v1::MeshResponse::kProgress || r.kind_case() == v1::MeshResponse::kSummary ||
+      r.kind_case() == v1::MeshResponse::KIND_NOT_SET) {
+    return absl::OkStatus();  // not mesh
+  }
+  const Mode mode = IsCompact(r) ? Mode::kCompact : Mode::kPlain;
+  if (mode_ != Mode::kUnknown && mode != mode_) {
+    return absl::DataLossError("server sent plain and compact mesh blocks in one call");
+  }
+  mode_ = mode;
+  if (mode == Mode::kPlain) return AddPlain(r);
+  return AddCompact(std::move(r));
+}
+
+absl::Status MeshAssembler::AddCompact(v1::MeshResponse r) {
+  Pending p;
+  switch (r.kind_case()) {
+    case v1::MeshResponse::kSurfaceVertices: {
+      const auto& b = r.surface_vertices();
+      Counts& c = surface_counts_[b.level()];
+      surfaces_[b.level()];
+      MMT_RETURN_IF_ERROR(CheckVertexArrays(b, "surface vertices", transform_.has_value(), &c.grid));
+      MMT_RETURN_IF_ERROR(Claim(b.first_vertex(), b.count(), "surface vertices", &c.vertices, &p.at));
+      break;
+    }
+    case v1::MeshResponse::kSurfaceTriangles: {
+      const auto& b = r.surface_triangles();
+      Counts& c = surface_counts_[b.level()];
+      surfaces_[b.level()];
+      p.vertices = c.vertices;
+      MMT_RETURN_IF_ERROR(Claim(b.first_triangle(), b.count(), "surface triangles", &c.elements[0], &p.at));
+      break;
+    }
+    case v1::MeshResponse::kVolumeVertices: {
+      const auto& b = r.volume_vertices();
+      MMT_RETURN_IF_ERROR(CheckVertexArrays(b, "volume vertices", transform_.has_value(), &volume_counts_.grid));
+      MMT_RETURN_IF_ERROR(Claim(b.first_vertex(), b.count(), "volume vertices", &volume_counts_.vertices, &p.at));
+      break;
+    }
+    case v1::MeshResponse::kVolumeCells: {
+      const auto& b = r.volume_cells();
+      p.vertices = volume_counts_.vertices;
+      switch (b.type()) {
+        case v1::CELL_TYPE_TETRAHEDRON:
+        case v1::CELL_TYPE_PYRAMID:
+        case v1::CELL_TYPE_PRISM:
+          MMT_RETURN_IF_ERROR(Claim(b.first_cell(), b.count(), "cells", &volume_counts_.elements[b.type() - 1], &p.at));
+          break;
+        default:
+          return absl::DataLossError("server sent cells of an unknown type");
+      }
+      break;
+    }
+    case v1::MeshResponse::kVolumeFaces: {
+      const auto& b = r.volume_faces();
+      p.vertices = volume_counts_.vertices;
+      MMT_RETURN_IF_ERROR(Claim(b.first_face(), b.count(), b.quads() ? "face quads" : "face triangles",
+                                &volume_counts_.elements[b.quads() ? 4 : 3], &p.at));
+      break;
+    }
+    default:
+      return absl::OkStatus();
+  }
+  p.block = std::move(r);
+  pending_.push_back(std::move(p));
+  return absl::OkStatus();
+}
+
+absl::Status MeshAssembler::Decode(const Pending& p) {
+  const v1::MeshResponse& r = p.block;
+  switch (r.kind_case()) {
+    case v1::MeshResponse::kSurfaceVertices: {
+      InterfaceMesh& m = surfaces_.at(r.surface_vertices().level());
+      return DecodeVertices(r.surface_vertices(), "surface vertices", transform_, p.at, &m.positions, &m.grid);
+    }
+    case v1::MeshResponse::kSurfaceTriangles: {
+      const auto& b = r.surface_triangles();
+      InterfaceMesh& m = surfaces_.at(b.level());
+      return DecodeElements(b.count(), b.packed_vertices(), b.packed_labels(), p.at, p.vertices, "triangles",
+                            &m.triangles, &m.labels);
+    }
+    case v1::MeshResponse::kVolumeVertices:
+      return DecodeVertices(r.volume_vertices(), "volume vertices", transform_, p.at, &volume_.positions,
+                            &volume_.grid);
+    case v1::MeshResponse::kVolumeCells: {
+      const auto& b = r.volume_cells();
+      VolumeMesh& v = volume_;
+      switch (b.type()) {
+        case v1::CELL_TYPE_TETRAHEDRON:
+          return DecodeElements(b.count(), b.packed_vertices(), b.packed_regions(), p.at, p.vertices, "tetrahedra",
+                                &v.tets, &v.tet_regions);
+        case v1::CELL_TYPE_PYRAMID:
+          return DecodeElements(b.count(), b.packed_vertices(), b.packed_regions(), p.at, p.vertices, "pyramids",
+                                &v.pyramids, &v.pyramid_regions);
+        default:
+          return DecodeElements(b.count(), b.packed_vertices(), b.packed_regions(), p.at, p.vertices, "prisms",
+                                &v.prisms, &v.prism_regions);
+      }
+    }
+    case v1::MeshResponse::kVolumeFaces: {
+      const auto& b = r.volume_faces();
+      VolumeMesh& v = volume_;
+      if (b.quads()) {
+        return DecodeElements(b.count(), b.packed_vertices(), b.packed_labels(), p.at, p.vertices, "face quads",
+                              &v.face_quads, &v.face_quad_labels);
+      }
+      return DecodeElements(b.count(), b.packed_vertices(), b.packed_labels(), p.at, p.vertices, "face triangles",
+                            &v.face_triangles, &v.face_triangle_labels);
+    }
+    default:
+      return absl::OkStatus();
+  }
+}
+
+absl::Status MeshAssembler::Finish(int threads) {
+  if (pending_.empty()) return absl::OkStatus();
+  // Every array at its final size once: no growth, no copy.
+  for (auto& [level, c] : surface_counts_) {
+    InterfaceMesh& m = surfaces_[level];
+    m.positions.resize(c.vertices);
+    if (c.grid == 1) m.grid.resize(c.vertices);
+    m.triangles.resize(c.elements[0]);
+    m.labels.resize(c.elements[0]);
+  }
+  const Counts& c = volume_counts_;
+  VolumeMesh& v = volume_;
+  v.positions.resize(c.vertices);
+  if (c.grid == 1) v.grid.resize(c.vertices);
+  v.tets.resize(c.elements[0]);
+  v.tet_regions.resize(c.elements[0]);
+  v.pyramids.resize(c.elements[1]);
+  v.pyramid_regions.resize(c.elements[1]);
+  v.prisms.resize(c.elements[2]);
+  v.prism_regions.resize(c.elements[2]);
+  v.face_triangles.resize(c.elements[3]);
+  v.face_triangle_labels.resize(c.elements[3]);
+  v.face_quads.resize(c.elements[4]);
+  v.face_quad_labels.resize(c.elements[4]);
+  // Blocks write disjoint ranges; each thread takes the next block, and frees it once decoded.
+  std::atomic<size_t> next{0};
+  std::mutex mu;
+  absl::Status first_error;
+  auto work = [&] {
+    for (size_t i = next++; i < pending_.size(); i = next++) {
+      absl::Status s = Decode(pending_[i]);
+      pending_[i].block.Clear();
+      if (!s.ok()) {
+        std::lock_guard<std::mutex> lock(mu);
+        if (first_error.ok()) first_error = s;
+      }
+    }
+  };
+  const size_t n = std::min<size_t>(pending_.size(), static_cast<size_t>(std::max(1, threads)));
+  std::vector<std::thread> helpers;
+  for (size_t t = 1; t < n; ++t) helpers.emplace_back(work);
+  work();
+  for (std::thread& t : helpers) t.join();
+  pending_.clear();
+  pending_.shrink_to_fit();
+  return first_error;
+}
+
+absl::Status MeshAssembler::AddPlain(const v1::MeshResponse& r) {
   switch (r.kind_case()) {
     case v1::MeshResponse::kSurfaceVertices: {
       const auto& b = r.surface_vertices();
@@ -340,7 +686,7 @@ absl::Status MeshAssembler::Add(const v1::MeshResponse& r) {
                             &v.face_triangle_labels);
     }
     default:
-      return absl::OkStatus();  // progress and summary are not mesh
+      return absl::OkStatus();
   }
 }
 

@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -26,11 +27,17 @@ class ResponseWriter {
 // element after the vertices it uses. Whole meshes, or the chunks of a streaming sweep: both
 // give the same blocks' contents for the same mesh (a block boundary may fall elsewhere).
 // With `grid_points` (pieces), vertex blocks carry the vertices' grid points too.
+// MESH_ENCODING_COMPACT packs the arrays (proto/mesh_codec); a whole mesh whose positions are
+// all its grid points' map through `transform` (unsmoothed) goes as grid points alone.
 class MeshEncoder {
  public:
-  MeshEncoder(ResponseWriter* out, uint32_t max_bytes, bool grid_points = false)
-      : out_(out), max_bytes_(max_bytes), grid_points_(grid_points) {}
+  MeshEncoder(ResponseWriter* out, uint32_t max_bytes, bool grid_points = false,
+              v1::MeshEncoding encoding = v1::MESH_ENCODING_PLAIN)
+      : out_(out), max_bytes_(max_bytes), grid_points_(grid_points),
+        compact_(encoding == v1::MESH_ENCODING_COMPACT) {}
 
+  // The map of the meshes' grid points (needed by Surface and Volume when compact).
+  void set_transform(const GridTransform& transform) { transform_.emplace(transform); }
   absl::Status Surface(int32_t level, const InterfaceMesh& mesh);
   absl::Status Volume(const VolumeMesh& mesh);
   // A slab's pieces; positions through `transform`, exactly as MeshBuilder makes them.
@@ -38,9 +45,16 @@ class MeshEncoder {
   absl::Status VolumeChunk(const mmt::VolumeChunk& chunk, const GridTransform& transform);
 
  private:
-  // `g`: the grid points, sent with grid_points_.
+  // `g`: the grid points, sent with grid_points_; `from_grid`: p[i] is transform(g[i]) for
+  // every i (compact blocks then carry g alone).
   absl::Status Vertices(bool surface, int32_t level, int64_t first, const Vec3* p,
-                        const GridPoint* g, size_t n);
+                        const GridPoint* g, size_t n, bool from_grid);
+  // Whether every position is its grid point's map (and there are grid points).
+  bool FromGrid(const Buffer<Vec3>& positions, const Buffer<GridPoint>& grid) const;
+  // Compact blocks of items [0, n): `fill(i, m, r)` fills r with items [i, i + m); a block
+  // over max_bytes_ is split in two.
+  template <typename Fill>
+  absl::Status SendPacked(size_t n, size_t raw_item_bytes, const Fill& fill);
   absl::Status ChunkVertices(bool surface, const SlabVertices& v, const GridTransform& transform);
   absl::Status Triangles(int32_t level, int64_t first, const Triangle* t, const LabelPair* l, size_t n);
   template <size_t N>
@@ -48,12 +62,14 @@ class MeshEncoder {
                      const int32_t* regions, size_t n);
   template <size_t N>
   absl::Status Faces(int64_t first, const std::array<int32_t, N>* v, const LabelPair* l, size_t n);
-  // Items of `item_bytes` per message.
+  // Items of `item_bytes` per message (the raw arrays' size, plain or, before packing, compact).
   size_t PerMessage(size_t item_bytes) const;
 
   ResponseWriter* out_;
   uint32_t max_bytes_;
   bool grid_points_;
+  bool compact_;
+  std::optional<GridTransform> transform_;
   std::vector<Vec3> positions_;  // scratch for chunks
   std::vector<GridPoint> grid_;
   std::vector<int32_t> ids_;
@@ -61,14 +77,45 @@ class MeshEncoder {
 
 // Rebuilds the meshes from blocks, checking that they arrive in order and that every element
 // uses vertices already sent; DataLoss otherwise (the server's fault). Grid points, when sent,
-// go to the meshes' `grid`.
+// go to the meshes' `grid`. Plain blocks are appended as they come; compact ones are checked
+// and kept (packed, a fraction of the mesh's size) until Finish, which sizes every array once
+// and decodes the blocks in parallel into their places. Compact vertex blocks that carry grid
+// points alone get their positions through `transform` (the meshed geometry's), exactly as the
+// server computes them; without it, such blocks are an error.
 class MeshAssembler {
  public:
-  absl::Status Add(const v1::MeshResponse& response);
+  MeshAssembler() = default;
+  explicit MeshAssembler(const GridTransform& transform) : transform_(transform) {}
+
+  absl::Status Add(v1::MeshResponse response);
+  // After the last block, before the meshes are read; `threads` >= 1 decode.
+  absl::Status Finish(int threads = 1);
   std::map<int32_t, InterfaceMesh>& surfaces() { return surfaces_; }  // by level
   VolumeMesh& volume() { return volume_; }
 
  private:
+  enum class Mode { kUnknown, kPlain, kCompact };
+  // Items announced so far: vertices; elements by kind (surface: [0] triangles; volume:
+  // tetrahedra, pyramids, prisms, face triangles, face quads); grid: -1 unknown, 0, 1.
+  struct Counts {
+    size_t vertices = 0;
+    std::array<size_t, 5> elements{};
+    int grid = -1;
+  };
+  // A compact block, its first item's index, and (elements) the vertices sent before it.
+  struct Pending {
+    v1::MeshResponse block;
+    size_t at = 0, vertices = 0;
+  };
+  absl::Status AddPlain(const v1::MeshResponse& response);
+  absl::Status AddCompact(v1::MeshResponse response);
+  absl::Status Decode(const Pending& pending);
+
+  std::optional<GridTransform> transform_;
+  Mode mode_ = Mode::kUnknown;
+  std::map<int32_t, Counts> surface_counts_;
+  Counts volume_counts_;
+  std::vector<Pending> pending_;
   std::map<int32_t, InterfaceMesh> surfaces_;
   VolumeMesh volume_;
 };

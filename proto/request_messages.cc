@@ -82,6 +82,7 @@ absl::StatusOr<VolumeRequest> ParseVolumeHeader(const v1::VolumeHeader& h) {
         absl::StrFormat("header: codec %d is not none, deflate or zstd", static_cast<int>(h.codec())));
   }
   r.codec = h.codec();
+  r.mesh_encoding = v1::MeshEncoding_IsValid(h.mesh_encoding()) ? h.mesh_encoding() : v1::MESH_ENCODING_PLAIN;
 
   const v1::MeshOptions& o = h.options();
   MeshJobOptions& job = r.job;
@@ -167,6 +168,7 @@ v1::VolumeHeader MakeVolumeHeader(const VolumeRequest& r) {
   for (double d : g.direction) h.add_direction(d);
   h.set_label_type(ToProto(r.type));
   h.set_codec(r.codec);
+  h.set_mesh_encoding(r.mesh_encoding);
   v1::MeshOptions* o = h.mutable_options();
   const MeshJobOptions& job = r.job;
   o->set_surface(job.mesh.surface);

@@ -21,6 +21,8 @@ struct VolumeRequest {
   v1::Codec codec = v1::CODEC_NONE;
   MeshJobOptions job;  // job.mesh.threads 0: the server chooses; job.mesh.piece: the header's
   uint32_t max_chunk_bytes = kDefaultChunkBytes;
+  // Of the response's mesh blocks; a value this server does not know reads as plain.
+  v1::MeshEncoding mesh_encoding = v1::MESH_ENCODING_PLAIN;
 };
 
 // The header's request, or InvalidArgument naming what is wrong (dims, spacing, direction,

@@ -364,7 +364,7 @@ absl::Status MeshCall::RunJob() {
     Send(std::move(p)).IgnoreError();  // a stopped call shows at the next check
   });
 
-  MeshEncoder encoder(this, r.max_chunk_bytes, /*grid_points=*/r.job.mesh.piece.has_value());
+  MeshEncoder encoder(this, r.max_chunk_bytes, /*grid_points=*/r.job.mesh.piece.has_value(), r.mesh_encoding);
   const bool whole = NeedsWholeMesh(r.job);
   StreamingSink streaming(&encoder);
   WholeSink whole_sink;
@@ -374,6 +374,7 @@ absl::Status MeshCall::RunJob() {
   if (!pipeline.ok()) return pipeline.status();
   const GridTransform transform((*pipeline)->mesh_geometry());
   streaming.set_transform(transform);
+  encoder.set_transform(transform);
   whole_sink.Start(transform);
 
   // The upload, meshed as it comes.
@@ -477,6 +478,7 @@ absl::Status MeshCall::RunJob() {
     t->set_seconds(seconds);
   }
   out->set_response_bytes(sent_bytes_.load());
+  out->set_mesh_encoding(r.mesh_encoding);
   if (env_->metrics != nullptr) {
     int64_t elements = out->volume_cells();
     for (const SimplifiedSummary& l : summary.simplified) elements += l.surface.triangles;

@@ -107,6 +107,11 @@ std::string SummaryToJson(const MeshSummary& s) {
     for (const auto& [name, seconds] : s.server_timings) server[name] = seconds;
     out["server_timings"] = server;
   }
+  if (!s.wire_encoding.empty()) {
+    out["wire"] = {{"encoding", s.wire_encoding},
+                   {"sent_bytes", s.wire_sent_bytes},
+                   {"received_bytes", s.wire_received_bytes}};
+  }
   return out.dump(2) + "\n";
 }
 

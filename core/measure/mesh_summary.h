@@ -47,6 +47,10 @@ struct MeshSummary {
   std::vector<std::pair<std::string, double>> timings;
   // When a server did the meshing: its phases, as it reported them.
   std::vector<std::pair<std::string, double>> server_timings;
+  // Remote runs: bytes of the messages the client sent (header, slabs) and received (progress,
+  // mesh blocks, summary), and the mesh blocks' encoding ("plain" or "compact"); empty locally.
+  std::string wire_encoding;
+  int64_t wire_sent_bytes = 0, wire_received_bytes = 0;
 };
 
 }  // namespace mmt

@@ -1,0 +1,194 @@
+#include "proto/mesh_codec.h"
+
+#include <zstd.h>
+
+#include <bit>
+#include <cstring>
+#include <memory>
+#include <vector>
+
+#include "absl/strings/str_format.h"
+
+namespace mmt {
+namespace {
+
+static_assert(std::endian::native == std::endian::little, "byte planes are taken little-endian");
+
+uint32_t Zigzag(uint32_t d) { return (d << 1) ^ static_cast<uint32_t>(static_cast<int32_t>(d) >> 31); }
+uint32_t Unzigzag(uint32_t z) { return (z >> 1) ^ (0u - (z & 1)); }
+
+struct CctxFree {
+  void operator()(ZSTD_CCtx* c) const { ZSTD_freeCCtx(c); }
+};
+struct DctxFree {
+  void operator()(ZSTD_DCtx* d) const { ZSTD_freeDCtx(d); }
+};
+
+// Per thread: contexts and scratch reused from block to block.
+struct Scratch {
+  std::unique_ptr<ZSTD_CCtx, CctxFree> cctx{ZSTD_createCCtx()};
+  std::unique_ptr<ZSTD_DCtx, DctxFree> dctx{ZSTD_createDCtx()};
+  std::vector<uint8_t> planes;
+};
+Scratch& ThreadScratch() {
+  thread_local Scratch scratch;
+  return scratch;
+}
+
+// Compresses `values` (T: uint32_t or uint64_t) as sizeof(T) byte planes.
+template <typename T>
+std::string PackPlanes(const std::vector<T>& values) {
+  Scratch& s = ThreadScratch();
+  const size_t n = values.size();
+  s.planes.resize(n * sizeof(T));
+  uint8_t* planes = s.planes.data();
+  for (size_t i = 0; i < n; ++i) {
+    T v = values[i];
+    for (size_t b = 0; b < sizeof(T); ++b) {
+      planes[b * n + i] = static_cast<uint8_t>(v);
+      v >>= 8;
+    }
+  }
+  std::string out(ZSTD_compressBound(s.planes.size()), '\0');
+  const size_t size = ZSTD_compressCCtx(s.cctx.get(), out.data(), out.size(), planes, s.planes.size(),
+                                        kMeshZstdLevel);
+  // Compression into a buffer of zstd's own bound cannot fail but for memory.
+  out.resize(ZSTD_isError(size) ? 0 : size);
+  return out;
+}
+
+// The inverse: exactly n values from `data`.
+template <typename T>
+absl::Status UnpackPlanes(std::string_view data, size_t n, const char* what, std::vector<T>* values) {
+  Scratch& s = ThreadScratch();
+  const size_t bytes = n * sizeof(T);
+  const unsigned long long content = ZSTD_getFrameContentSize(data.data(), data.size());
+  if (content == ZSTD_CONTENTSIZE_ERROR || (content != ZSTD_CONTENTSIZE_UNKNOWN && content != bytes)) {
+    return absl::DataLossError(absl::StrFormat(
+        "server sent %s whose packed data is not a zstd frame of %d bytes", what, bytes));
+  }
+  s.planes.resize(bytes);
+  const size_t got = ZSTD_decompressDCtx(s.dctx.get(), s.planes.data(), bytes, data.data(), data.size());
+  if (ZSTD_isError(got) || got != bytes) {
+    return absl::DataLossError(absl::StrFormat("server sent %s whose packed data is corrupt", what));
+  }
+  values->resize(n);
+  const uint8_t* planes = s.planes.data();
+  for (size_t i = 0; i < n; ++i) {
+    T v = 0;
+    for (size_t b = sizeof(T); b-- > 0;) v = static_cast<T>((v << 8) | planes[b * n + i]);
+    (*values)[i] = v;
+  }
+  return absl::OkStatus();
+}
+
+thread_local std::vector<uint32_t> residuals32;
+thread_local std::vector<uint64_t> residuals64;
+
+}  // namespace
+
+size_t PackedBound(size_t raw_bytes) { return ZSTD_compressBound(raw_bytes); }
+
+std::string PackGridPoints(const GridPoint* p, size_t n) {
+  std::vector<uint32_t>& r = residuals32;
+  r.resize(3 * n);
+  GridPoint prev{0, 0, 0};
+  for (size_t i = 0; i < n; ++i) {
+    r[3 * i] = Zigzag(static_cast<uint32_t>(p[i].x) - static_cast<uint32_t>(prev.x));
+    r[3 * i + 1] = Zigzag(static_cast<uint32_t>(p[i].y) - static_cast<uint32_t>(prev.y));
+    r[3 * i + 2] = Zigzag(static_cast<uint32_t>(p[i].z) - static_cast<uint32_t>(prev.z));
+    prev = p[i];
+  }
+  return PackPlanes(r);
+}
+
+absl::Status UnpackGridPoints(std::string_view data, size_t n, const char* what, GridPoint* out) {
+  std::vector<uint32_t>& r = residuals32;
+  if (absl::Status s = UnpackPlanes(data, 3 * n, what, &r); !s.ok()) return s;
+  uint32_t x = 0, y = 0, z = 0;
+  for (size_t i = 0; i < n; ++i) {
+    x += Unzigzag(r[3 * i]);
+    y += Unzigzag(r[3 * i + 1]);
+    z += Unzigzag(r[3 * i + 2]);
+    out[i] = {static_cast<int32_t>(x), static_cast<int32_t>(y), static_cast<int32_t>(z)};
+  }
+  return absl::OkStatus();
+}
+
+std::string PackPositions(const Vec3* p, size_t n) {
+  std::vector<uint64_t>& r = residuals64;
+  r.resize(3 * n);
+  uint64_t prev[3] = {0, 0, 0};
+  for (size_t i = 0; i < n; ++i) {
+    for (int c = 0; c < 3; ++c) {
+      const uint64_t bits = std::bit_cast<uint64_t>(p[i][c]);
+      r[3 * i + c] = bits ^ prev[c];
+      prev[c] = bits;
+    }
+  }
+  return PackPlanes(r);
+}
+
+absl::Status UnpackPositions(std::string_view data, size_t n, const char* what, Vec3* out) {
+  std::vector<uint64_t>& r = residuals64;
+  if (absl::Status s = UnpackPlanes(data, 3 * n, what, &r); !s.ok()) return s;
+  uint64_t prev[3] = {0, 0, 0};
+  for (size_t i = 0; i < n; ++i) {
+    for (int c = 0; c < 3; ++c) {
+      prev[c] ^= r[3 * i + c];
+      out[i][c] = std::bit_cast<double>(prev[c]);
+    }
+  }
+  return absl::OkStatus();
+}
+
+std::string PackElementIds(const int32_t* ids, size_t n, size_t width) {
+  std::vector<uint32_t>& r = residuals32;
+  r.resize(width * n);
+  uint32_t prev_first = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const int32_t* e = ids + i * width;
+    const uint32_t first = static_cast<uint32_t>(e[0]);
+    r[i * width] = Zigzag(first - prev_first);
+    for (size_t j = 1; j < width; ++j) r[i * width + j] = Zigzag(static_cast<uint32_t>(e[j]) - first);
+    prev_first = first;
+  }
+  return PackPlanes(r);
+}
+
+absl::Status UnpackElementIds(std::string_view data, size_t n, size_t width, const char* what,
+                              int32_t* out) {
+  std::vector<uint32_t>& r = residuals32;
+  if (absl::Status s = UnpackPlanes(data, width * n, what, &r); !s.ok()) return s;
+  uint32_t first = 0;
+  for (size_t i = 0; i < n; ++i) {
+    first += Unzigzag(r[i * width]);
+    out[i * width] = static_cast<int32_t>(first);
+    for (size_t j = 1; j < width; ++j) {
+      out[i * width + j] = static_cast<int32_t>(first + Unzigzag(r[i * width + j]));
+    }
+  }
+  return absl::OkStatus();
+}
+
+std::string PackLabels(const int32_t* values, size_t n, size_t width) {
+  std::vector<uint32_t>& r = residuals32;
+  r.resize(width * n);
+  for (size_t k = 0; k < width * n; ++k) {
+    const uint32_t prev = k >= width ? static_cast<uint32_t>(values[k - width]) : 0;
+    r[k] = Zigzag(static_cast<uint32_t>(values[k]) - prev);
+  }
+  return PackPlanes(r);
+}
+
+absl::Status UnpackLabels(std::string_view data, size_t n, size_t width, const char* what, int32_t* out) {
+  std::vector<uint32_t>& r = residuals32;
+  if (absl::Status s = UnpackPlanes(data, width * n, what, &r); !s.ok()) return s;
+  for (size_t k = 0; k < width * n; ++k) {
+    const uint32_t prev = k >= width ? static_cast<uint32_t>(out[k - width]) : 0;
+    out[k] = static_cast<int32_t>(prev + Unzigzag(r[k]));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace mmt
