@@ -29,6 +29,8 @@ struct Scratch {
   std::unique_ptr<ZSTD_CCtx, CctxFree> cctx{ZSTD_createCCtx()};
   std::unique_ptr<ZSTD_DCtx, DctxFree> dctx{ZSTD_createDCtx()};
   std::vector<uint8_t> planes;
+  std::unique_ptr<char[]> packed;  // compression output, of packed_size bytes
+  size_t packed_size = 0;
 };
 Scratch& ThreadScratch() {
   thread_local Scratch scratch;
@@ -49,12 +51,16 @@ std::string PackPlanes(const std::vector<T>& values) {
       v >>= 8;
     }
   }
-  std::string out(ZSTD_compressBound(s.planes.size()), '\0');
-  const size_t size = ZSTD_compressCCtx(s.cctx.get(), out.data(), out.size(), planes, s.planes.size(),
+  // Into a scratch buffer of zstd's bound (not zero-filled), then only the packed bytes copied.
+  const size_t bound = ZSTD_compressBound(s.planes.size());
+  if (s.packed_size < bound) {
+    s.packed.reset(new char[bound]);
+    s.packed_size = bound;
+  }
+  const size_t size = ZSTD_compressCCtx(s.cctx.get(), s.packed.get(), bound, planes, s.planes.size(),
                                         kMeshZstdLevel);
   // Compression into a buffer of zstd's own bound cannot fail but for memory.
-  out.resize(ZSTD_isError(size) ? 0 : size);
-  return out;
+  return ZSTD_isError(size) ? std::string() : std::string(s.packed.get(), size);
 }
 
 // The inverse: exactly n values from `data`.

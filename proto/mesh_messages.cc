@@ -4,6 +4,7 @@
 #include <bit>
 #include <mutex>
 #include <thread>
+#include <tuple>
 #include <cstring>
 #include <string>
 
@@ -269,7 +270,7 @@ absl::Status MeshEncoder::ChunkVertices(bool surface, const SlabVertices& v,
 absl::Status MeshEncoder::SurfaceChunk(const mmt::SurfaceChunk& c, const GridTransform& transform) {
   if (absl::Status s = ChunkVertices(true, c.vertices, transform); !s.ok()) return s;
   const size_t per_triangle = PerMessage(sizeof(Triangle) + sizeof(LabelPair));
-  std::vector<Triangle> global;
+  Buffer<Triangle>& global = Scratch<3>();
   for (size_t n = 0; n < c.triangles.size(); n += per_triangle) {
     const size_t m = std::min(per_triangle, c.triangles.size() - n);
     global.resize(m);
@@ -290,7 +291,7 @@ absl::Status MeshEncoder::VolumeChunk(const mmt::VolumeChunk& c, const GridTrans
   auto batches = [&](const auto& refs, int64_t first, size_t item_bytes, auto&& send) -> absl::Status {
     using Array = typename std::decay_t<decltype(refs)>::value_type;
     const size_t per = PerMessage(item_bytes);
-    std::vector<Array> global;
+    Buffer<Array>& global = Scratch<std::tuple_size_v<Array>>();
     for (size_t n = 0; n < refs.size(); n += per) {
       const size_t m = std::min(per, refs.size() - n);
       global.resize(m);

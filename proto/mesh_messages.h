@@ -2,6 +2,7 @@
 #ifndef MMT_PROTO_MESH_MESSAGES_H_
 #define MMT_PROTO_MESH_MESSAGES_H_
 
+#include <array>
 #include <cstdint>
 #include <map>
 #include <optional>
@@ -70,9 +71,20 @@ class MeshEncoder {
   bool grid_points_;
   bool compact_;
   std::optional<GridTransform> transform_;
-  std::vector<Vec3> positions_;  // scratch for chunks
-  std::vector<GridPoint> grid_;
-  std::vector<int32_t> ids_;
+  // Scratch for chunks, kept from slab to slab (no allocation, no zero fill per slab).
+  template <size_t N>
+  Buffer<std::array<int32_t, N>>& Scratch() {
+    if constexpr (N == 3) return triangles_;
+    if constexpr (N == 4) return quads_;
+    if constexpr (N == 5) return pyramids_;
+    if constexpr (N == 6) return prisms_;
+  }
+  Buffer<Vec3> positions_;
+  Buffer<GridPoint> grid_;
+  Buffer<Triangle> triangles_;
+  Buffer<std::array<int32_t, 4>> quads_;
+  Buffer<std::array<int32_t, 5>> pyramids_;
+  Buffer<std::array<int32_t, 6>> prisms_;
 };
 
 // Rebuilds the meshes from blocks, checking that they arrive in order and that every element

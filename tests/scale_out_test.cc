@@ -115,7 +115,7 @@ TEST_F(ScaleOut, ThreeServersWriteTheFilesOfOneByteForByte) {
 }
 
 // Through the library, on volumes the phantom does not make: signed labels with the outside
-// label's neighbour, a mirrored direction, fewer cube layers than servers.
+// label's neighbour, a mirrored direction, fewer cube layers than servers; plain and compact.
 TEST_F(ScaleOut, AwkwardVolumesStitchToTheLocalMeshes) {
   std::vector<LabelVolume> volumes;
   volumes.push_back(testing::RandomVolume({9, 8, 3}, {0, 1, 2, 3}, LabelType::kUint16, 7));  // 2 layers
@@ -138,16 +138,20 @@ TEST_F(ScaleOut, AwkwardVolumesStitchToTheLocalMeshes) {
       job.mesh.pure_tets = pure_tets;
       ExecutionContext context;
       const MeshResult local = MeshVolume(v, job.mesh, context).value();
-      RemoteOptions o;
-      o.retries = 0;
-      o.chunk_bytes = 64 << 10;
-      o.slab_bytes = 1;  // a slice per message
-      absl::StatusOr<RemoteMeshes> split =
-          MeshAcrossServers(v, job, o, addresses_, nullptr, nullptr, channels);
-      ASSERT_TRUE(split.ok()) << split.status();
-      EXPECT_EQ(testing::FirstDifference(split->result, local), "");
-      const VolumeMesh& a = split->result.volume;
-      EXPECT_GT(a.num_cells(), 0u);
+      for (v1::MeshEncoding encoding : {v1::MESH_ENCODING_PLAIN, v1::MESH_ENCODING_COMPACT}) {
+        RemoteOptions o;
+        o.retries = 0;
+        o.chunk_bytes = 64 << 10;
+        o.slab_bytes = 1;  // a slice per message
+        o.mesh_encoding = encoding;
+        absl::StatusOr<RemoteMeshes> split =
+            MeshAcrossServers(v, job, o, addresses_, nullptr, nullptr, channels);
+        ASSERT_TRUE(split.ok()) << split.status();
+        EXPECT_EQ(split->mesh_encoding, encoding);
+        EXPECT_EQ(testing::FirstDifference(split->result, local), "") << encoding;
+        const VolumeMesh& a = split->result.volume;
+        EXPECT_GT(a.num_cells(), 0u);
+      }
     }
   }
 }

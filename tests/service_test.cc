@@ -10,9 +10,11 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <thread>
 
+#include "absl/strings/str_cat.h"
 #include "client/remote_mesh.h"
 #include "core/grid/phantom.h"
 #include "core/mesh_job.h"
@@ -80,10 +82,12 @@ MeshJobOptions Job(bool volume, int smooth, std::vector<double> simplify = {}) {
 }
 
 absl::StatusOr<RemoteMeshes> Remote(std::shared_ptr<grpc::Channel> channel, const LabelVolume& v,
-                                    const MeshJobOptions& job, uint32_t chunk = kDefaultChunkBytes) {
+                                    const MeshJobOptions& job, uint32_t chunk = kDefaultChunkBytes,
+                                    v1::MeshEncoding encoding = v1::MESH_ENCODING_COMPACT) {
   RemoteOptions o;
   o.server = "in-process";
   o.chunk_bytes = chunk;
+  o.mesh_encoding = encoding;
   o.retries = 0;
   return MeshRemotely(v, job, o, nullptr, nullptr, channel);
 }
@@ -129,32 +133,115 @@ TEST_F(Service, RemoteMeshesEqualLocalOnesByteForByte) {
   struct Case {
     const char* name;
     MeshJobOptions job;
+    const LabelVolume* volume;
   };
   MeshJobOptions pure = Job(true, 0);
   pure.mesh.pure_tets = true;
-  for (const Case& c : {Case{"surface+volume", Job(true, 0)}, Case{"pure", pure},
-                        Case{"smoothed", Job(true, 3)}, Case{"simplified", Job(false, 2, {0.5, 0.2})}}) {
+  MeshJobOptions prepared = Job(true, 0);  // the grid map is the cropped, downsampled grid's
+  prepared.mesh.crop = CropBox{{3, 2, 5}, {45, 30, 40}};
+  prepared.mesh.downsample = 2;
+  prepared.mesh.exclude = {};
+  // A mirrored, rotated, offset grid with uneven spacing: the map's every term matters.
+  VolumeGeometry g = mouse_->geometry();
+  g.spacing = {0.3, 0.7, 1.1};
+  g.origin = {-12.5, 3.25, 100.125};
+  const double c = std::cos(0.3), s = std::sin(0.3);
+  g.direction = {c, -s, 0, s, c, 0, 0, 0, -1};
+  LabelVolume mirrored = LabelVolume::Create(g, mouse_->type()).value();
+  std::memcpy(mirrored.mutable_bytes().data(), mouse_->bytes().data(), mouse_->bytes().size());
+  const std::vector<Case> cases = {
+      Case{"surface+volume", Job(true, 0), mouse_},  Case{"pure", pure, mouse_},
+      Case{"prepared", prepared, mouse_},            Case{"mirrored", Job(true, 0), &mirrored},
+      Case{"smoothed", Job(true, 3), mouse_},        Case{"mirrored smoothed", Job(true, 2), &mirrored},
+      Case{"simplified", Job(false, 2, {0.5, 0.2}), mouse_},
+      Case{"simplified, volume unsmoothed", Job(true, 0, {0.3}), mouse_}};
+  for (const Case& c : cases) {
     ExecutionContext context;
-    MeshResult local = MeshVolume(*mouse_, c.job.mesh, context).value();
+    MeshResult local = MeshVolume(*c.volume, c.job.mesh, context).value();
     RefinedMeshes refined = RefineMeshes(c.job, context, &local).value();
-    for (auto channel : {server->InProcessChannel(), loopback}) {
-      // A small chunk bound, so that meshes span many blocks.
-      absl::StatusOr<RemoteMeshes> remote = Remote(channel, *mouse_, c.job, 64 << 10);
-      ASSERT_TRUE(remote.ok()) << c.name << ": " << remote.status();
-      if (refined.levels.empty()) {
-        EXPECT_TRUE(SameSurface(remote->result.surface, local.surface)) << c.name;
-      } else {
-        ASSERT_EQ(remote->refined.levels.size(), refined.levels.size());
-        for (size_t l = 0; l < refined.levels.size(); ++l) {
-          EXPECT_TRUE(SameSurface(remote->refined.levels[l].mesh, refined.levels[l].mesh)) << c.name << l;
-          EXPECT_EQ(remote->refined.levels[l].max_error_mm, refined.levels[l].max_error_mm);
+    for (v1::MeshEncoding encoding : {v1::MESH_ENCODING_PLAIN, v1::MESH_ENCODING_COMPACT}) {
+      // Plain, as before, for the first cases; loopback for the first only (time).
+      if (encoding == v1::MESH_ENCODING_PLAIN && &c - cases.data() > 1 && &c - cases.data() != 4) continue;
+      for (auto channel : {server->InProcessChannel(), loopback}) {
+        if (channel == loopback && &c != cases.data()) continue;
+        const std::string name = absl::StrCat(c.name, encoding == v1::MESH_ENCODING_COMPACT ? " compact" : " plain");
+        // A small chunk bound, so that meshes span many blocks.
+        absl::StatusOr<RemoteMeshes> remote = Remote(channel, *c.volume, c.job, 64 << 10, encoding);
+        ASSERT_TRUE(remote.ok()) << name << ": " << remote.status();
+        EXPECT_EQ(remote->mesh_encoding, encoding) << name;
+        if (refined.levels.empty()) {
+          EXPECT_TRUE(SameSurface(remote->result.surface, local.surface)) << name;
+        } else {
+          ASSERT_EQ(remote->refined.levels.size(), refined.levels.size());
+          for (size_t l = 0; l < refined.levels.size(); ++l) {
+            EXPECT_TRUE(SameSurface(remote->refined.levels[l].mesh, refined.levels[l].mesh)) << name << l;
+            EXPECT_EQ(remote->refined.levels[l].max_error_mm, refined.levels[l].max_error_mm);
+          }
         }
+        EXPECT_TRUE(SameVolume(remote->result.volume, local.volume)) << name;
+        if (c.job.mesh.volume) EXPECT_GT(remote->result.volume.num_cells(), 0u) << name;
+        EXPECT_EQ(remote->refined.smoothing_limited_moves, refined.smoothing_limited_moves);
+        EXPECT_FALSE(remote->server_report.empty());
       }
-      EXPECT_TRUE(SameVolume(remote->result.volume, local.volume)) << c.name;
-      EXPECT_EQ(remote->refined.smoothing_limited_moves, refined.smoothing_limited_moves);
-      EXPECT_FALSE(remote->server_report.empty());
     }
   }
+}
+
+// Old clients (no mesh_encoding in the header) get today's plain blocks; compact blocks carry
+// packed arrays only, grid points alone for an unsmoothed mesh, and a fraction of the bytes.
+TEST_F(Service, CompactBlocksOnlyWhenAskedAndAFractionOfTheBytes) {
+  auto server = StartServer(1, 4);
+  const MeshJobOptions job = Job(true, 0);
+  int64_t bytes[2] = {0, 0};
+  for (v1::MeshEncoding encoding : {v1::MESH_ENCODING_PLAIN, v1::MESH_ENCODING_COMPACT}) {
+    v1::MeshRequest header = Header(*mouse_, job);
+    if (encoding == v1::MESH_ENCODING_PLAIN) {
+      header.mutable_header()->clear_mesh_encoding();  // as an old client sends it
+    } else {
+      header.mutable_header()->set_mesh_encoding(encoding);
+    }
+    std::vector<v1::MeshRequest> requests = {header};
+    for (int64_t k = 0; k < mouse_->geometry().dims[2]; ++k) requests.push_back(Slice(*mouse_, k));
+    std::vector<v1::MeshResponse> responses;
+    grpc::ClientContext context;
+    auto stub = v1::MeshService::NewStub(server->InProcessChannel());
+    auto stream = stub->Mesh(&context);
+    std::thread reader([&] {
+      for (v1::MeshResponse r; stream->Read(&r);) responses.push_back(r);
+    });
+    for (const v1::MeshRequest& m : requests) stream->Write(m);
+    stream->WritesDone();
+    reader.join();
+    const grpc::Status status = stream->Finish();
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    int blocks = 0;
+    for (const v1::MeshResponse& r : responses) {
+      if (r.has_summary()) {
+        EXPECT_EQ(r.summary().mesh_encoding(), encoding);
+        bytes[encoding] = r.summary().response_bytes();
+      }
+      if (r.has_volume_vertices()) {
+        ++blocks;
+        const v1::VolumeVertices& v = r.volume_vertices();
+        if (encoding == v1::MESH_ENCODING_PLAIN) {
+          EXPECT_FALSE(v.positions().empty());
+          EXPECT_EQ(v.count(), 0);
+          EXPECT_TRUE(v.packed_grid().empty());
+        } else {
+          EXPECT_TRUE(v.positions().empty());
+          EXPECT_GT(v.count(), 0);
+          EXPECT_FALSE(v.packed_grid().empty());
+          EXPECT_TRUE(v.packed_positions().empty()) << "unsmoothed: the grid points say it all";
+        }
+      }
+      if (r.has_volume_cells()) {
+        EXPECT_EQ(r.volume_cells().vertices().empty(), encoding == v1::MESH_ENCODING_COMPACT);
+        EXPECT_EQ(r.volume_cells().packed_regions().empty(), encoding == v1::MESH_ENCODING_PLAIN);
+      }
+    }
+    EXPECT_GT(blocks, 0);
+  }
+  EXPECT_LT(bytes[1] * 5, bytes[0]) << "compact " << bytes[1] << " bytes, plain " << bytes[0];
 }
 
 TEST_F(Service, StreamingIsReal) {
@@ -451,18 +538,28 @@ TEST_F(Service, CommandLineRemoteRunWritesTheSameFiles) {
   const std::string remote = " --server 127.0.0.1:" + std::to_string(server->port());
   for (const std::string& options : {std::string(""), std::string(" --smooth 2 --pure-tets"),
                                      std::string(" --simplify 0.3")}) {
-    for (const char* where : {"local", "remote"}) {
+    // Every upload codec and mesh encoding writes the same files.
+    const std::vector<std::pair<std::string, std::string>> runs = {
+        {"local", ""},
+        {"remote", remote},
+        {"plain", remote + " --mesh-encoding plain --codec deflate"},
+        {"none", remote + " --codec none"}};
+    for (const auto& [where, flags] : runs) {
       const std::string out = dir + "/" + where;
       ASSERT_EQ(run("mesh " + input + " --surface " + out + ".vtu --volume " + out + "_v.msh" +
-                    " --region-surfaces " + out + "_regions --report " + out + ".json" + options +
-                    (std::string(where) == "remote" ? remote : "")),
+                    " --region-surfaces " + out + "_regions --report " + out + ".json" + options + flags),
                 0)
           << where << options;
     }
-    EXPECT_EQ(testing::ReadFileBytes(dir + "/local.vtu"), testing::ReadFileBytes(dir + "/remote.vtu")) << options;
-    EXPECT_EQ(testing::ReadFileBytes(dir + "/local_v.msh"), testing::ReadFileBytes(dir + "/remote_v.msh")) << options;
-    EXPECT_EQ(testing::ReadFileBytes(dir + "/local_regions/region_5.stl"),
-              testing::ReadFileBytes(dir + "/remote_regions/region_5.stl")) << options;
+    for (const char* where : {"remote", "plain", "none"}) {
+      const std::string at = dir + "/" + where;
+      EXPECT_EQ(testing::ReadFileBytes(dir + "/local.vtu"), testing::ReadFileBytes(at + ".vtu")) << where << options;
+      EXPECT_EQ(testing::ReadFileBytes(dir + "/local_v.msh"), testing::ReadFileBytes(at + "_v.msh")) << where << options;
+      EXPECT_EQ(testing::ReadFileBytes(dir + "/local_regions/region_5.stl"),
+                testing::ReadFileBytes(at + "_regions/region_5.stl")) << where << options;
+    }
+    EXPECT_NE(testing::ReadFileBytes(dir + "/remote.json").find("\"encoding\": \"compact\""), std::string::npos);
+    EXPECT_NE(testing::ReadFileBytes(dir + "/plain.json").find("\"encoding\": \"plain\""), std::string::npos);
     // The reports agree but for timings and the files' names.
     auto measures = [](const std::string& path) {
       std::string j = testing::ReadFileBytes(path);

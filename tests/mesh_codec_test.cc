@@ -1,0 +1,120 @@
+// The compact wire arrays (proto/mesh_codec): every value round-trips exactly, extremes and
+// float specials included; the packing is the one the proto documents; damaged data is
+// DataLoss, never a crash or a silently wrong array.
+#include "proto/mesh_codec.h"
+
+#include <zstd.h>
+
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include "gtest/gtest.h"
+
+namespace mmt {
+namespace {
+
+constexpr int32_t kMin = std::numeric_limits<int32_t>::min(), kMax = std::numeric_limits<int32_t>::max();
+
+std::vector<GridPoint> SomeGridPoints() {
+  std::vector<GridPoint> g = {{0, 0, 0}, {kMax, kMin, 0}, {kMin, kMax, -1}, {12, 24, 36}, {kMin, kMin, kMin}};
+  std::mt19937 rng(3);
+  GridPoint p{600, 1200, 48};
+  for (int i = 0; i < 3000; ++i) {  // a walk of neighbours, as the sweep makes them
+    p.x += static_cast<int32_t>(rng() % 25) - 12;
+    p.y += static_cast<int32_t>(rng() % 13) - 6;
+    p.z += static_cast<int32_t>(rng() % 3) - 1;
+    g.push_back(p);
+  }
+  return g;
+}
+
+TEST(MeshCodec, GridPointsRoundTripExactly) {
+  const std::vector<GridPoint> g = SomeGridPoints();
+  const std::string packed = PackGridPoints(g.data(), g.size());
+  std::vector<GridPoint> back(g.size());
+  ASSERT_TRUE(UnpackGridPoints(packed, g.size(), "grid", back.data()).ok());
+  EXPECT_TRUE(back == g);
+  EXPECT_LT(packed.size(), g.size() * sizeof(GridPoint) / 4) << "neighbours pack small";
+}
+
+TEST(MeshCodec, PositionsRoundTripBitForBit) {
+  std::vector<Vec3> p = {{0.0, -0.0, 1.0},
+                         {std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+                          std::numeric_limits<double>::quiet_NaN()},
+                         {std::numeric_limits<double>::denorm_min(), std::numeric_limits<double>::max(),
+                          std::numeric_limits<double>::lowest()},
+                         {std::bit_cast<double>(uint64_t{0x7ff4000000000001}), 1e-300, -1e300}};
+  std::mt19937_64 rng(5);
+  for (int i = 0; i < 2000; ++i) {
+    p.push_back({std::sin(i * 0.01) * 40 + static_cast<double>(rng() % 1000) * 1e-9, i * 0.03125, -17.25});
+  }
+  const std::string packed = PackPositions(p.data(), p.size());
+  std::vector<Vec3> back(p.size());
+  ASSERT_TRUE(UnpackPositions(packed, p.size(), "positions", back.data()).ok());
+  EXPECT_EQ(std::memcmp(back.data(), p.data(), p.size() * sizeof(Vec3)), 0);
+}
+
+TEST(MeshCodec, ElementIdsAndLabelsRoundTripExactly) {
+  for (size_t width : {1, 2, 3, 4, 5, 6}) {
+    std::vector<int32_t> ids = {kMin, kMax, 0, -1, kMax, kMin};
+    std::mt19937 rng(static_cast<unsigned>(width));
+    int32_t base = 1000;
+    for (int i = 0; i < 1500; ++i) {
+      base += static_cast<int32_t>(rng() % 7);
+      for (size_t j = 0; j < width; ++j) ids.push_back(base + static_cast<int32_t>(rng() % 300) - 150);
+    }
+    ids.resize(ids.size() / width * width);
+    const size_t n = ids.size() / width;
+    std::vector<int32_t> back(ids.size());
+    ASSERT_TRUE(UnpackElementIds(PackElementIds(ids.data(), n, width), n, width, "ids", back.data()).ok());
+    EXPECT_TRUE(back == ids) << width;
+    std::fill(back.begin(), back.end(), 7);
+    ASSERT_TRUE(UnpackLabels(PackLabels(ids.data(), n, width), n, width, "labels", back.data()).ok());
+    EXPECT_TRUE(back == ids) << width;
+  }
+}
+
+// The layout the proto states, decoded here by hand: zstd frame, byte planes, zigzag deltas.
+TEST(MeshCodec, PackingIsTheDocumentedOne) {
+  const std::vector<GridPoint> g = {{5, -3, 0}, {7, -3, -2}};
+  const std::string packed = PackGridPoints(g.data(), g.size());
+  std::vector<uint8_t> planes(6 * 4);
+  ASSERT_EQ(ZSTD_decompress(planes.data(), planes.size(), packed.data(), packed.size()), planes.size());
+  // Residuals: 5, -3, 0, then 2, 0, -2; zigzag 10, 5, 0, 4, 0, 3; plane 0 holds the low bytes.
+  const std::vector<uint8_t> low = {10, 5, 0, 4, 0, 3};
+  EXPECT_TRUE(std::vector<uint8_t>(planes.begin(), planes.begin() + 6) == low);
+  EXPECT_TRUE(std::all_of(planes.begin() + 6, planes.end(), [](uint8_t b) { return b == 0; }));
+  // Element ids: the first against the previous element's first, the rest against their first.
+  const std::vector<int32_t> tris = {10, 11, 9, 12, 10, 13};
+  const std::string ids = PackElementIds(tris.data(), 2, 3);
+  ASSERT_EQ(ZSTD_decompress(planes.data(), planes.size(), ids.data(), ids.size()), planes.size());
+  const std::vector<uint8_t> residuals = {20, 2, 1, 4, 3, 2};  // 10, 1, -1; 2, -2, 1
+  EXPECT_TRUE(std::vector<uint8_t>(planes.begin(), planes.begin() + 6) == residuals);
+}
+
+TEST(MeshCodec, DamagedDataIsDataLoss) {
+  const std::vector<GridPoint> g = SomeGridPoints();
+  const std::string packed = PackGridPoints(g.data(), g.size());
+  std::vector<GridPoint> back(g.size() + 1);
+  EXPECT_EQ(UnpackGridPoints(packed, g.size() + 1, "grid", back.data()).code(), absl::StatusCode::kDataLoss);
+  EXPECT_EQ(UnpackGridPoints(packed, g.size() - 1, "grid", back.data()).code(), absl::StatusCode::kDataLoss);
+  EXPECT_EQ(UnpackGridPoints(packed.substr(0, packed.size() / 2), g.size(), "grid", back.data()).code(),
+            absl::StatusCode::kDataLoss);
+  EXPECT_EQ(UnpackGridPoints("not zstd at all", g.size(), "grid", back.data()).code(),
+            absl::StatusCode::kDataLoss);
+  EXPECT_EQ(UnpackGridPoints("", 1, "grid", back.data()).code(), absl::StatusCode::kDataLoss);
+  std::string flipped = packed;
+  flipped[flipped.size() / 2] ^= 0x55;
+  // A flipped byte inside the frame: zstd's checks may not catch every one, but the result is
+  // either DataLoss or exactly the right number of points, never a crash.
+  (void)UnpackGridPoints(flipped, g.size(), "grid", back.data());
+  Vec3 p[2];
+  EXPECT_EQ(UnpackPositions(packed, 2, "positions", p).code(), absl::StatusCode::kDataLoss);
+}
+
+}  // namespace
+}  // namespace mmt
