@@ -1,13 +1,20 @@
 #!/usr/bin/python3
 """The meshing service on loopback, against in-process runs in the same run.
 
-Usage: service_bench.py BUILD_DIR [--repeat N]
+Usage: service_bench.py BUILD_DIR [--repeat N] [--only SECTION,...]
+  wire:       bytes the client receives for the 256x192x256 mouse, surface and lattice volume
+              (--exclude none, and the default), and for /work/shared/data/mcxlab_colin27.nii.gz
+              when present: the compact mesh encoding against the plain one (today's), per
+              voxel and per element (triangles + cells + boundary faces), files compared;
   latency:    `mmt mesh` of the 256x192x256 mouse with --server (mmt-server --workers 1
               --job-threads 2) against the same command in-process (--threads 2); best of N;
               the whole command (read, mesh, statistics, write), and the meshing alone
-              (remote_s: upload, server, download; against extract_s);
+              (remote_s: upload, server, download; against extract_s); surface, then surface
+              and volume;
   memory:     the server's peak RSS (VmHWM) over a streamed surface-only job on a 512^3 uint8
-              volume (nested spheres), against the volume's size, and its RSS when idle;
+              volume (nested spheres), against the volume's size, and its RSS when idle; then
+              per voxel of the 256 mouse, a fresh server for each job kind: streamed surface,
+              streamed surface and volume, refined (surface and volume, --smooth 5);
   throughput: 8 jobs (the mouse at 128x96x128) from 1 client one after the other, then from 4
               clients at once (bench/service_load: uploads, reads and drops, so that the
               clients cost little CPU), on mmt-server's defaults (--workers = cores, one meshing
@@ -38,7 +45,12 @@ class Server:
         self.port = free_port()
         self.process = subprocess.Popen([f"{build}/server/mmt-server", "--listen", f"127.0.0.1:{self.port}",
                                          "--log-level", "warn", *flags])
-        time.sleep(0.5)
+        for _ in range(600):  # until it listens (slow to start on a loaded machine)
+            try:
+                socket.create_connection(("127.0.0.1", self.port), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.05)
 
     def address(self):
         return f"127.0.0.1:{self.port}"
@@ -55,6 +67,10 @@ class Server:
         self.process.wait(timeout=60)
 
 
+def mmt_quiet(build, *args):
+    subprocess.run([f"{build}/client/mmt", *args], check=True, stdout=subprocess.DEVNULL)
+
+
 def mmt(build, *args):
     t0 = time.perf_counter()
     subprocess.run([f"{build}/client/mmt", *args], check=True, stdout=subprocess.DEVNULL)
@@ -66,9 +82,62 @@ def report(path):
         return json.load(f)
 
 
+def elements(rep):
+    """Triangles, cells and boundary faces of a report."""
+    n = rep["surface"]["triangles"] if rep.get("surface") else 0
+    v = rep.get("volume") or {}
+    if v:
+        n += v["elements"] + v["boundary_faces"]["triangles"] + v["boundary_faces"]["quads"]
+    return n
+
+
+def same_files(*paths):
+    first = open(paths[0], "rb").read()
+    return all(open(p, "rb").read() == first for p in paths[1:])
+
+
+def wire(build, tmp, name, volume, voxels, flags):
+    """Received bytes, plain against compact, for one volume; the files compared with local."""
+    server = Server(build, "--workers", "1", "--job-threads", "2")
+    got = {}
+    for encoding in ("plain", "compact", "local"):
+        rep = os.path.join(tmp, f"w_{encoding}.json")
+        args = ["mesh", volume, "--surface", os.path.join(tmp, f"w_{encoding}.vtu"), "--volume",
+                os.path.join(tmp, f"w_{encoding}_v.vtu"), "--report", rep, *flags, "-q"]
+        if encoding != "local":
+            args += ["--server", server.address(), "--mesh-encoding", encoding]
+        mmt_quiet(build, *args)
+        got[encoding] = report(rep)
+    server.stop()
+    same = all(same_files(*(os.path.join(tmp, f"w_{e}{x}") for e in ("local", "plain", "compact")))
+               for x in (".vtu", "_v.vtu"))
+    for x in (".vtu", "_v.vtu"):
+        for e in ("local", "plain", "compact"):
+            os.remove(os.path.join(tmp, f"w_{e}{x}"))
+    plain, compact = (got[e]["wire"]["received_bytes"] for e in ("plain", "compact"))
+    n = elements(got["compact"])
+    print(f"  {name}: plain {plain / 1e6:.1f} MB ({plain / voxels:.1f} B/voxel, {plain / n:.1f} B/element), "
+          f"compact {compact / 1e6:.1f} MB ({compact / voxels:.2f} B/voxel, {compact / n:.2f} B/element): "
+          f"ratio {compact / plain:.3f} (1/{plain / compact:.1f}); {n} elements; files identical: {same}")
+
+
+def peak_per_voxel(build, tmp, volume, voxels, flags):
+    server = Server(build, "--workers", "1", "--job-threads", "2")
+    idle = server.rss("VmRSS")
+    mmt_quiet(build, "mesh", volume, "--surface", os.path.join(tmp, "p.vtu"), *flags, "--server",
+              server.address(), "-q")
+    peak = server.rss("VmHWM")
+    server.stop()
+    return peak, idle
+
+
 def main():
     build = sys.argv[1]
     repeat = int(sys.argv[sys.argv.index("--repeat") + 1]) if "--repeat" in sys.argv else 5
+    only = sys.argv[sys.argv.index("--only") + 1].split(",") if "--only" in sys.argv else None
+
+    def run(section):
+        return only is None or section in only
     tmp = tempfile.mkdtemp(prefix="mmt_service_bench_")
     mouse256, mouse128, spheres = (os.path.join(tmp, n) for n in ("m256.nii.gz", "m128.nii.gz", "s512.nii.gz"))
     mmt(build, "phantom", "mouse", mouse256, "--size", "256", "-q")
@@ -76,24 +145,53 @@ def main():
     mmt(build, "phantom", "spheres", spheres, "--size", "512", "-q")
     out = os.path.join(tmp, "s.vtu")
     rep = os.path.join(tmp, "r.json")
+    mouse_voxels = 256 * 192 * 256
 
-    print("== latency: mouse 256x192x256, surface")
-    server = Server(build, "--workers", "1", "--job-threads", "2")
-    local, remote = [], []
-    for _ in range(repeat):
-        t = mmt(build, "mesh", mouse256, "--surface", out, "--report", rep, "--threads", "2", "-q")
-        local.append((t, report(rep)["timings"]["extract_s"]))
-        t = mmt(build, "mesh", mouse256, "--surface", out, "--report", rep, "--server", server.address(), "-q")
-        remote.append((t, report(rep)["timings"]["remote_s"]))
-    (lt, le), (rt, re) = min(local), min(remote)
-    print(f"  whole command: in-process {lt:.3f} s, remote {rt:.3f} s: ratio {rt / lt:.2f}")
-    print(f"  meshing alone: in-process {min(x[1] for x in local):.3f} s (extract_s), "
-          f"remote {min(x[1] for x in remote):.3f} s (remote_s): ratio "
-          f"{min(x[1] for x in remote) / min(x[1] for x in local):.2f}")
+    if run("wire"):
+        print("== wire: bytes received, compact mesh encoding against plain (today's)")
+        wire(build, tmp, "mouse 256, surface + lattice volume, --exclude none", mouse256, mouse_voxels,
+             ["--exclude", "none"])
+        wire(build, tmp, "mouse 256, surface + lattice volume", mouse256, mouse_voxels, [])
+        colin = "/work/shared/data/mcxlab_colin27.nii.gz"
+        if os.path.exists(colin):
+            import nibabel
+            shape = nibabel.load(colin).shape
+            wire(build, tmp, f"colin27 {shape[0]}x{shape[1]}x{shape[2]}, surface + lattice volume, --exclude none",
+                 colin, shape[0] * shape[1] * shape[2], ["--exclude", "none"])
+
+    for title, flags in (("surface", []), ("surface and volume", ["--volume", os.path.join(tmp, "v.vtu")])):
+        if not run("latency"):
+            break
+        print(f"== latency: mouse 256x192x256, {title}")
+        server = Server(build, "--workers", "1", "--job-threads", "2")
+        local, remote = [], []
+        for _ in range(repeat):
+            t = mmt(build, "mesh", mouse256, "--surface", out, *flags, "--report", rep, "--threads", "2", "-q")
+            local.append((t, report(rep)["timings"]["extract_s"]))
+            t = mmt(build, "mesh", mouse256, "--surface", out, *flags, "--report", rep, "--server",
+                    server.address(), "-q")
+            remote.append((t, report(rep)["timings"]["remote_s"]))
+        server.stop()
+        (lt, le), (rt, re) = min(local), min(remote)
+        print(f"  whole command: in-process {lt:.3f} s, remote {rt:.3f} s: ratio {rt / lt:.2f}")
+        print(f"  meshing alone: in-process {min(x[1] for x in local):.3f} s (extract_s), "
+              f"remote {min(x[1] for x in remote):.3f} s (remote_s): ratio "
+              f"{min(x[1] for x in remote) / min(x[1] for x in local):.2f}")
+
+    if run("memory"):
+        print("== memory per voxel: mouse 256x192x256 (12.6 M voxels), server peak RSS (VmHWM), a fresh "
+              "server per job")
+        for title, flags in (("streamed surface", []),
+                             ("streamed surface + volume", ["--volume", os.path.join(tmp, "p_v.vtu")]),
+                             ("refined: surface + volume, --smooth 5",
+                              ["--volume", os.path.join(tmp, "p_v.vtu"), "--smooth", "5"])):
+            peak, idle = peak_per_voxel(build, tmp, mouse256, mouse_voxels, flags)
+            print(f"  {title}: peak {peak / 2**20:.0f} MiB = {peak / mouse_voxels:.0f} B/voxel "
+                  f"(idle {idle / 2**20:.0f} MiB; the job added {(peak - idle) / mouse_voxels:.0f} B/voxel)")
+    if only is not None and not any(run(x) for x in ("spheres", "throughput", "scale-out")):
+        return
 
     print("== memory: spheres 512^3 uint8 (134 MB), streamed surface-only job")
-    idle = server.rss("VmRSS")
-    server.stop()
     server = Server(build, "--workers", "1", "--job-threads", "2")
     idle = server.rss("VmRSS")
     mmt(build, "mesh", spheres, "--surface", os.path.join(tmp, "s512.ply"), "--server", server.address(), "-q")

@@ -448,14 +448,18 @@ absl::Status MeshCall::RunJob() {
     }
     summary.timings.push_back({"statistics_s", Seconds(absl::Now() - measuring)});
     const absl::Time sending = absl::Now();
+    // Each mesh freed once sent (the send path holds at most the outbox besides).
     if (refined->levels.empty()) {
       if (r.job.mesh.surface) MMT_RETURN_IF_ERROR(encoder.Surface(0, result.surface));
     } else {
       for (size_t i = 0; i < refined->levels.size(); ++i) {
         MMT_RETURN_IF_ERROR(encoder.Surface(static_cast<int32_t>(i + 1), refined->levels[i].mesh));
+        refined->levels[i].mesh = InterfaceMesh();
       }
     }
+    result.surface = InterfaceMesh();
     if (r.job.mesh.volume) MMT_RETURN_IF_ERROR(encoder.Volume(result.volume));
+    result.volume = VolumeMesh();
     summary.timings.push_back({"send_s", Seconds(absl::Now() - sending)});
   } else {
     summary.measured = false;

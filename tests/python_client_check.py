@@ -46,34 +46,50 @@ def main():
     server = subprocess.Popen([server_binary, "--listen", f"127.0.0.1:{port}", "--workers", "1"],
                               stderr=subprocess.PIPE, text=True)
     try:
-        out = os.path.join(work, "py")
-        for attempt in range(50):  # until the server listens
-            r = subprocess.run([sys.executable, client, f"127.0.0.1:{port}", volume, out, "--volume"],
-                               capture_output=True, text=True)
-            if r.returncode == 0 or "UNAVAILABLE" not in r.stderr:
-                break
-            time.sleep(0.1)
-        if r.returncode != 0:
-            sys.exit(f"client failed: {r.stderr}")
-        print(r.stdout, end="")
         local = os.path.join(work, "local")
         subprocess.run([mmt, "mesh", volume, "--surface", local + ".vtu", "--volume", local + "_v.vtu",
                         "--pure-tets", "-q"], check=True)
-        a, b = read_grid(out + "_surface.vtk"), read_grid(local + ".vtu")
-        pa = numpy_support.vtk_to_numpy(a.GetPoints().GetData())
-        pb = numpy_support.vtk_to_numpy(b.GetPoints().GetData())
-        assert pa.shape == pb.shape, (pa.shape, pb.shape)
-        assert np.array_equal(pa, pb), "surface positions differ from the command line's"
-        la = numpy_support.vtk_to_numpy(a.GetCellData().GetArray("labels"))
-        lb = numpy_support.vtk_to_numpy(b.GetCellData().GetArray("labels"))
-        assert np.array_equal(la, lb), "triangle labels differ"
-        va, vb = read_grid(out + "_volume.vtk"), read_grid(local + "_v.vtu")
-        assert va.GetNumberOfCells() == vb.GetNumberOfCells(), (va.GetNumberOfCells(), vb.GetNumberOfCells())
-        ra = numpy_support.vtk_to_numpy(va.GetCellData().GetArray("region"))
-        rb = numpy_support.vtk_to_numpy(vb.GetCellData().GetArray("region"))
-        assert np.array_equal(ra.ravel(), rb.ravel()), "cell regions differ"
-        print(f"python client: {a.GetNumberOfCells()} triangles and {va.GetNumberOfCells()} tetrahedra, "
-              "as the command line makes them")
+        encodings = ["plain"]
+        try:
+            import zstandard  # noqa: F401
+            encodings.append("compact")
+        except ImportError:
+            print("python3-zstandard missing: the compact encoding is not checked")
+        for encoding in encodings:
+            out = os.path.join(work, "py_" + encoding)
+            for attempt in range(50):  # until the server listens
+                r = subprocess.run([sys.executable, client, f"127.0.0.1:{port}", volume, out, "--volume",
+                                    "--mesh-encoding", encoding], capture_output=True, text=True)
+                if r.returncode == 0 or "UNAVAILABLE" not in r.stderr:
+                    break
+                time.sleep(0.1)
+            if r.returncode != 0:
+                sys.exit(f"client failed: {r.stderr}")
+            print(r.stdout, end="")
+            a, b = read_grid(out + "_surface.vtk"), read_grid(local + ".vtu")
+            pa = numpy_support.vtk_to_numpy(a.GetPoints().GetData())
+            pb = numpy_support.vtk_to_numpy(b.GetPoints().GetData())
+            assert pa.shape == pb.shape, (pa.shape, pb.shape)
+            assert np.array_equal(pa, pb), f"{encoding}: surface positions differ from the command line's"
+            la = numpy_support.vtk_to_numpy(a.GetCellData().GetArray("labels"))
+            lb = numpy_support.vtk_to_numpy(b.GetCellData().GetArray("labels"))
+            assert np.array_equal(la, lb), f"{encoding}: triangle labels differ"
+            ta = numpy_support.vtk_to_numpy(a.GetCells().GetConnectivityArray())
+            tb = numpy_support.vtk_to_numpy(b.GetCells().GetConnectivityArray())
+            assert np.array_equal(ta, tb), f"{encoding}: triangles differ"
+            va, vb = read_grid(out + "_volume.vtk"), read_grid(local + "_v.vtu")
+            assert va.GetNumberOfCells() == vb.GetNumberOfCells(), (va.GetNumberOfCells(), vb.GetNumberOfCells())
+            qa = numpy_support.vtk_to_numpy(va.GetPoints().GetData())
+            qb = numpy_support.vtk_to_numpy(vb.GetPoints().GetData())
+            assert np.array_equal(qa, qb), f"{encoding}: volume positions differ"
+            ca = numpy_support.vtk_to_numpy(va.GetCells().GetConnectivityArray())
+            cb = numpy_support.vtk_to_numpy(vb.GetCells().GetConnectivityArray())
+            assert np.array_equal(ca, cb), f"{encoding}: tetrahedra differ"
+            ra = numpy_support.vtk_to_numpy(va.GetCellData().GetArray("region"))
+            rb = numpy_support.vtk_to_numpy(vb.GetCellData().GetArray("region"))
+            assert np.array_equal(ra.ravel(), rb.ravel()), f"{encoding}: cell regions differ"
+            print(f"python client ({encoding}): {a.GetNumberOfCells()} triangles and {va.GetNumberOfCells()} "
+                  "tetrahedra, as the command line makes them")
     finally:
         server.send_signal(signal.SIGTERM)
         try:

@@ -2,14 +2,15 @@
 """Meshes a NIfTI label volume on an mmt-server: a short, complete client in Python.
 
 Usage: mesh_client.py HOST:PORT INPUT.nii[.gz] OUT_PREFIX [--volume] [--smooth N]
-                      [--simplify F] [--proto-dir DIR]
+                      [--simplify F] [--mesh-encoding compact|plain] [--proto-dir DIR]
 
 Writes OUT_PREFIX_surface.vtk (the interface mesh: one triangle per interface piece, cell
 data "labels" with the two regions it separates) and, with --volume, OUT_PREFIX_volume.vtk
 (tetrahedra, cell data "region"). Prints the server's summary.
 
 Needs Debian's python3-grpcio, python3-grpc-tools (stubs are compiled from the .proto at
-start-up) and python3-nibabel (to read NIfTI).
+start-up), python3-nibabel (to read NIfTI) and, for the compact mesh encoding (the default
+when it is installed: a fraction of the bytes), python3-zstandard.
 """
 import argparse
 import importlib
@@ -21,6 +22,11 @@ import zlib
 import grpc
 import numpy as np
 from grpc_tools import protoc
+
+try:
+    import zstandard
+except ImportError:
+    zstandard = None
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -59,12 +65,12 @@ def read_nifti(path):
     return data, list(data.shape), spacing, list(lps @ affine[:3, 3]), list((lps @ direction).ravel())
 
 
-def requests(pb, data, dims, spacing, origin, direction, options):
+def requests(pb, data, dims, spacing, origin, direction, options, encoding):
     label_type = {np.dtype(np.uint8): pb.LABEL_TYPE_UINT8, np.dtype(np.uint16): pb.LABEL_TYPE_UINT16,
                   np.dtype(np.int16): pb.LABEL_TYPE_INT16, np.dtype(np.int32): pb.LABEL_TYPE_INT32}
     header = pb.VolumeHeader(dims=dims, spacing=spacing, origin=origin, direction=direction,
                              label_type=label_type[data.dtype], codec=pb.CODEC_DEFLATE,
-                             options=options)
+                             options=options, mesh_encoding=encoding)
     yield pb.MeshRequest(header=header)
     little = data.astype(data.dtype.newbyteorder("<"), copy=False)
     per_slab = max(1, (4 << 20) // (dims[0] * dims[1] * data.dtype.itemsize))
@@ -72,6 +78,74 @@ def requests(pb, data, dims, spacing, origin, direction, options):
         n = min(per_slab, dims[2] - k)
         raw = little[:, :, k:k + n].tobytes(order="F")  # x fastest, then y, then z
         yield pb.MeshRequest(slab=pb.Slab(first_slice=k, slice_count=n, data=zlib.compress(raw, 6)))
+
+
+def unpack(data, values, dtype):
+    """A packed array (see MeshEncoding in the .proto): zstd frame of byte planes -> residuals."""
+    width = np.dtype(dtype).itemsize
+    raw = zstandard.ZstdDecompressor().decompress(data, max_output_size=values * width)
+    planes = np.frombuffer(raw, np.uint8)
+    if planes.size != values * width:
+        sys.exit(f"a packed array holds {planes.size} bytes, {values * width} expected")
+    return np.ascontiguousarray(planes.reshape(width, values).T).view(dtype).ravel()
+
+
+def unzigzag(z):
+    return (z >> np.uint32(1)) ^ (np.uint32(0) - (z & np.uint32(1)))
+
+
+def unpack_grid(data, n):
+    """int32 (n, 3) grid points: per-coordinate deltas from the previous vertex."""
+    deltas = unzigzag(unpack(data, 3 * n, "<u4")).reshape(n, 3)
+    return np.cumsum(deltas, axis=0, dtype=np.uint32).view(np.int32)
+
+
+def unpack_positions(data, n):
+    """float64 (n, 3) positions: bit patterns XOR the previous vertex's."""
+    return np.bitwise_xor.accumulate(unpack(data, 3 * n, "<u8").reshape(n, 3), axis=0).view("<f8")
+
+
+def unpack_ids(data, n, width):
+    """int32 (n, width) vertex ids: the first against the previous first, the rest against it."""
+    r = unzigzag(unpack(data, n * width, "<u4")).reshape(n, width)
+    first = np.cumsum(r[:, 0], dtype=np.uint32)
+    out = r + first[:, None]
+    out[:, 0] = first
+    return out.view(np.int32)
+
+
+def unpack_labels(data, n, width):
+    """int32 (n, width) labels: deltas from the previous element's."""
+    r = unzigzag(unpack(data, n * width, "<u4")).reshape(n, width)
+    return np.cumsum(r, axis=0, dtype=np.uint32).view(np.int32)
+
+
+def grid_map(dims, spacing, origin, direction):
+    """Grid points (twelfths of a voxel) to positions, with the server's arithmetic: origin +
+    m[0] * x + m[1] * y + m[2] * z per row, m = direction * spacing / 12, in this order."""
+    m = [direction[r * 3 + c] * spacing[c] / 12.0 for r in range(3) for c in range(3)]
+
+    def positions(g):
+        x, y, z = (g[:, a].astype(np.float64) for a in range(3))
+        return np.stack([origin[r] + m[r * 3] * x + m[r * 3 + 1] * y + m[r * 3 + 2] * z for r in range(3)], axis=1)
+    return positions
+
+
+def vertex_block(b, to_positions):
+    """A vertex block's float64 (n, 3) positions, plain or compact."""
+    if b.count == 0:
+        return np.frombuffer(b.positions, "<f8").reshape(-1, 3)
+    if b.packed_positions:
+        return unpack_positions(b.packed_positions, b.count)
+    return to_positions(unpack_grid(b.packed_grid, b.count))
+
+
+def element_block(vertices, data, count, packed_vertices, packed_data, width, data_width):
+    """An element block's int32 ids (n, width) and labels (n, data_width), plain or compact."""
+    if count == 0:
+        return (np.frombuffer(vertices, "<i4").reshape(-1, width),
+                np.frombuffer(data, "<i4").reshape(-1, data_width))
+    return unpack_ids(packed_vertices, count, width), unpack_labels(packed_data, count, data_width)
 
 
 def write_vtk(path, title, points, cells, cell_type, data_name, data):
@@ -97,8 +171,13 @@ def main():
     parser.add_argument("--volume", action="store_true", help="also the volume mesh (tetrahedra)")
     parser.add_argument("--smooth", type=int, default=0, help="Taubin smoothing iterations")
     parser.add_argument("--simplify", type=float, default=0, help="fraction of triangles to keep")
+    parser.add_argument("--mesh-encoding", choices=["compact", "plain"],
+                        default="compact" if zstandard else "plain",
+                        help="how meshes come back (compact needs python3-zstandard)")
     parser.add_argument("--proto-dir", default=os.path.join(HERE, "..", "..", "proto"))
     args = parser.parse_args()
+    if args.mesh_encoding == "compact" and zstandard is None:
+        sys.exit("--mesh-encoding compact needs python3-zstandard")
 
     pb, rpc = load_stubs(os.path.abspath(args.proto_dir))
     data, dims, spacing, origin, direction = read_nifti(args.input)
@@ -111,24 +190,30 @@ def main():
     surface = {"positions": [], "triangles": [], "labels": []}
     volume = {"positions": [], "cells": [], "regions": []}
     level = 1 if args.simplify else 0
+    encoding = pb.MESH_ENCODING_COMPACT if args.mesh_encoding == "compact" else pb.MESH_ENCODING_PLAIN
+    to_positions = grid_map(dims, spacing, origin, direction)
     channel = grpc.insecure_channel(args.server, options=[("grpc.max_receive_message_length", 64 << 20)])
     stub = rpc.MeshServiceStub(channel)
     summary = None
     try:
-        for r in stub.Mesh(requests(pb, data, dims, spacing, origin, direction, options)):
+        for r in stub.Mesh(requests(pb, data, dims, spacing, origin, direction, options, encoding)):
             kind = r.WhichOneof("kind")
             if kind == "progress":
                 print(f"\r{r.progress.phase:9s} {100 * r.progress.fraction:5.1f} %", end="", file=sys.stderr)
             elif kind == "surface_vertices" and r.surface_vertices.level == level:
-                surface["positions"].append(np.frombuffer(r.surface_vertices.positions, "<f8"))
+                surface["positions"].append(vertex_block(r.surface_vertices, to_positions))
             elif kind == "surface_triangles" and r.surface_triangles.level == level:
-                surface["triangles"].append(np.frombuffer(r.surface_triangles.vertices, "<i4"))
-                surface["labels"].append(np.frombuffer(r.surface_triangles.labels, "<i4"))
+                b = r.surface_triangles
+                ids, labels = element_block(b.vertices, b.labels, b.count, b.packed_vertices, b.packed_labels, 3, 2)
+                surface["triangles"].append(ids)
+                surface["labels"].append(labels)
             elif kind == "volume_vertices":
-                volume["positions"].append(np.frombuffer(r.volume_vertices.positions, "<f8"))
+                volume["positions"].append(vertex_block(r.volume_vertices, to_positions))
             elif kind == "volume_cells" and r.volume_cells.type == pb.CELL_TYPE_TETRAHEDRON:
-                volume["cells"].append(np.frombuffer(r.volume_cells.vertices, "<i4"))
-                volume["regions"].append(np.frombuffer(r.volume_cells.regions, "<i4"))
+                b = r.volume_cells
+                ids, regions = element_block(b.vertices, b.regions, b.count, b.packed_vertices, b.packed_regions, 4, 1)
+                volume["cells"].append(ids)
+                volume["regions"].append(regions)
             elif kind == "summary":
                 summary = r.summary
     except grpc.RpcError as e:

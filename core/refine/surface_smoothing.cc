@@ -33,13 +33,6 @@ struct Cell {
   int n;             // 4, 5 or 6
 };
 
-template <typename F>
-void ForEachCell(const VolumeMesh& m, F f) {
-  for (const auto& c : m.tets) f(Cell{c.data(), 4});
-  for (const auto& c : m.pyramids) f(Cell{c.data(), 5});
-  for (const auto& c : m.prisms) f(Cell{c.data(), 6});
-}
-
 // 6 x the smallest volume of the cell's tetrahedra, positions through `pos`.
 template <typename Pos>
 double MinTet6(const int32_t* v, int n, Pos pos) {
@@ -73,7 +66,15 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   vx.box = topology.box;
   vx.volume_of.assign(ns, -1);
   // The volume's vertices: those on the surface by grid point, the others appended.
-  std::vector<Cell> cells;
+  // Cells by index (tetrahedra, pyramids, prisms), read in place from the mesh.
+  const size_t n_tets = volume != nullptr ? volume->tets.size() : 0;
+  const size_t n_pyramids = volume != nullptr ? volume->pyramids.size() : 0;
+  const size_t n_cells = volume != nullptr ? volume->num_cells() : 0;
+  auto cell_at = [&](size_t c) -> Cell {
+    if (c < n_tets) return Cell{volume->tets[c].data(), 4};
+    if (c < n_tets + n_pyramids) return Cell{volume->pyramids[c - n_tets].data(), 5};
+    return Cell{volume->prisms[c - n_tets - n_pyramids].data(), 6};
+  };
   if (volume != nullptr) {
     absl::flat_hash_map<uint64_t, int32_t> surface_at;
     auto key = [](const GridPoint& g) {
@@ -95,38 +96,74 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         vx.volume_of.push_back(static_cast<int32_t>(v));
       }
     }
-    ForEachCell(*volume, [&](const Cell& c) { cells.push_back(c); });
   }
   const size_t nu = vx.position.size();
+  const size_t nt = surface->num_triangles();
+  auto unified = [&](int32_t volume_vertex) { return vx.from_volume[volume_vertex]; };
 
-  // Neighbours. Surface vertices by role; volume-only vertices along the cells' edges.
+  // Elements around each vertex (CSR), to check again only those whose corners moved back:
+  // triangle t, or cell nt + c. Without a volume, the topology's triangles around each vertex.
+  std::vector<int32_t> own_start, own_elements;
+  if (volume != nullptr) {
+    own_start.assign(nu + 1, 0);
+    auto each_element = [&](auto&& f) {
+      for (size_t t = 0; t < nt; ++t) {
+        for (int32_t v : surface->triangles[t]) f(v, static_cast<int32_t>(t));
+      }
+      for (size_t c = 0; c < n_cells; ++c) {
+        const Cell cell = cell_at(c);
+        for (int k = 0; k < cell.n; ++k) f(unified(cell.v[k]), static_cast<int32_t>(nt + c));
+      }
+    };
+    each_element([&](int32_t v, int32_t) { ++own_start[v + 1]; });
+    for (size_t v = 0; v < nu; ++v) own_start[v + 1] += own_start[v];
+    own_elements.resize(own_start[nu]);
+    std::vector<int32_t> fill(own_start.begin(), own_start.end() - 1);
+    each_element([&](int32_t v, int32_t e) { own_elements[fill[v]++] = e; });
+  }
+  const std::vector<int32_t>& element_start =
+      volume != nullptr ? own_start : topology.triangles_around.start;
+  const std::vector<int32_t>& elements =
+      volume != nullptr ? own_elements : topology.triangles_around.triangles;
+
+  // Neighbours. Surface vertices by role; volume-only vertices along the edges of their cells
+  // (found through the elements around them: no per-vertex lists), sorted, each once.
   vx.start.assign(nu + 1, 0);
   {
-    std::vector<std::vector<int32_t>> volume_neighbours;
-    if (volume != nullptr) {
-      volume_neighbours.resize(nu - ns);
-      static constexpr int kTetEdges[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
-      static constexpr int kPyramidEdges[8][2] = {{0, 1}, {1, 2}, {2, 3}, {3, 0},
-                                                  {0, 4}, {1, 4}, {2, 4}, {3, 4}};
-      static constexpr int kPrismEdges[9][2] = {{0, 1}, {1, 2}, {2, 0}, {3, 4}, {4, 5},
-                                                {5, 3}, {0, 3}, {1, 4}, {2, 5}};
-      for (const Cell& c : cells) {
+    static constexpr int kTetEdges[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
+    static constexpr int kPyramidEdges[8][2] = {{0, 1}, {1, 2}, {2, 3}, {3, 0},
+                                                {0, 4}, {1, 4}, {2, 4}, {3, 4}};
+    static constexpr int kPrismEdges[9][2] = {{0, 1}, {1, 2}, {2, 0}, {3, 4}, {4, 5},
+                                              {5, 3}, {0, 3}, {1, 4}, {2, 5}};
+    // Volume-only vertex u's neighbours into `out` (cleared first).
+    auto volume_neighbours = [&](size_t u, std::vector<int32_t>* out) {
+      out->clear();
+      for (int32_t k = own_start[u]; k < own_start[u + 1]; ++k) {
+        if (own_elements[k] < static_cast<int32_t>(nt)) continue;
+        const Cell c = cell_at(static_cast<size_t>(own_elements[k]) - nt);
         const int(*edges)[2] = c.n == 4 ? kTetEdges : c.n == 5 ? kPyramidEdges : kPrismEdges;
         const int ne = c.n == 4 ? 6 : c.n == 5 ? 8 : 9;
         for (int e = 0; e < ne; ++e) {
-          const int32_t a = vx.from_volume[c.v[edges[e][0]]], b = vx.from_volume[c.v[edges[e][1]]];
-          if (a >= static_cast<int32_t>(ns)) volume_neighbours[a - ns].push_back(b);
-          if (b >= static_cast<int32_t>(ns)) volume_neighbours[b - ns].push_back(a);
+          const int32_t a = unified(c.v[edges[e][0]]), b = unified(c.v[edges[e][1]]);
+          if (a == static_cast<int32_t>(u)) out->push_back(b);
+          if (b == static_cast<int32_t>(u)) out->push_back(a);
         }
       }
-      for (auto& n : volume_neighbours) {
-        std::sort(n.begin(), n.end());
-        n.erase(std::unique(n.begin(), n.end()), n.end());
+      std::sort(out->begin(), out->end());
+      out->erase(std::unique(out->begin(), out->end()), out->end());
+    };
+    std::vector<int32_t> volume_counts(nu - ns);
+    ParallelFor(threads, (static_cast<int64_t>(nu - ns) + 65535) / 65536, [&](int, int64_t b) {
+      std::vector<int32_t> scratch;
+      for (size_t u = ns + b * 65536; u < std::min<size_t>(nu, ns + (b + 1) * 65536); ++u) {
+        volume_neighbours(u, &scratch);
+        volume_counts[u - ns] = static_cast<int32_t>(scratch.size());
       }
-    }
+      return absl::OkStatus();
+    }).IgnoreError();
     // Counts, then the lists in place (in parallel: each vertex writes its own range).
     auto count = [&](size_t u) -> int32_t {
-      if (u >= ns) return static_cast<int32_t>(volume_neighbours[u - ns].size());
+      if (u >= ns) return volume_counts[u - ns];
       switch (topology.role[u]) {
         case VertexRole::kPatch:
           return topology.neighbour_start[u + 1] - topology.neighbour_start[u];
@@ -140,10 +177,11 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     for (size_t u = 0; u < nu; ++u) vx.start[u + 1] = vx.start[u] + count(u);
     vx.neighbours.resize(vx.start[nu]);
     ParallelFor(threads, (static_cast<int64_t>(nu) + 65535) / 65536, [&](int, int64_t b) {
+      std::vector<int32_t> n;
       for (size_t u = b * 65536; u < std::min<size_t>(nu, (b + 1) * 65536); ++u) {
         int32_t* out = vx.neighbours.data() + vx.start[u];
         if (u >= ns) {
-          const auto& n = volume_neighbours[u - ns];
+          volume_neighbours(u, &n);
           std::copy(n.begin(), n.end(), out);
         } else if (topology.role[u] == VertexRole::kPatch) {
           std::copy(topology.neighbours.begin() + topology.neighbour_start[u],
@@ -159,7 +197,6 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
 
   // What the steps must keep: each triangle's original orientation and a share of its area,
   // each cell's positive volume (a share of its original).
-  const size_t nt = surface->num_triangles();
   std::vector<std::array<float, 3>> normal0(nt);
   std::vector<float> area0(nt);
   ParallelFor(threads, (static_cast<int64_t>(nt) + 65535) / 65536, [&](int, int64_t b) {
@@ -174,36 +211,12 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     }
     return absl::OkStatus();
   }).IgnoreError();
-  std::vector<float> volume0(cells.size());
-  auto unified = [&](int32_t volume_vertex) { return vx.from_volume[volume_vertex]; };
-  for (size_t c = 0; c < cells.size(); ++c) {
-    volume0[c] = static_cast<float>(
-        MinTet6(cells[c].v, cells[c].n, [&](int32_t v) { return vx.position[unified(v)]; }));
+  std::vector<float> volume0(n_cells);
+  for (size_t c = 0; c < n_cells; ++c) {
+    const Cell cell = cell_at(c);
+    volume0[c] = static_cast<float>(MinTet6(cell.v, cell.n, [&](int32_t v) { return vx.position[unified(v)]; }));
   }
 
-  // Elements around each vertex (CSR), to check again only those whose corners moved back:
-  // triangle t, or cell nt + c. Without a volume, the topology's triangles around each vertex.
-  std::vector<int32_t> own_start, own_elements;
-  if (volume != nullptr) {
-    own_start.assign(nu + 1, 0);
-    auto each_element = [&](auto&& f) {
-      for (size_t t = 0; t < nt; ++t) {
-        for (int32_t v : surface->triangles[t]) f(v, static_cast<int32_t>(t));
-      }
-      for (size_t c = 0; c < cells.size(); ++c) {
-        for (int k = 0; k < cells[c].n; ++k) f(unified(cells[c].v[k]), static_cast<int32_t>(nt + c));
-      }
-    };
-    each_element([&](int32_t v, int32_t) { ++own_start[v + 1]; });
-    for (size_t v = 0; v < nu; ++v) own_start[v + 1] += own_start[v];
-    own_elements.resize(own_start[nu]);
-    std::vector<int32_t> fill(own_start.begin(), own_start.end() - 1);
-    each_element([&](int32_t v, int32_t e) { own_elements[fill[v]++] = e; });
-  }
-  const std::vector<int32_t>& element_start =
-      volume != nullptr ? own_start : topology.triangles_around.start;
-  const std::vector<int32_t>& elements =
-      volume != nullptr ? own_elements : topology.triangles_around.triangles;
 
   std::vector<Vec3> d(nu), next(nu);  // a step's move, and where it takes the vertex
   std::vector<float> scale(nu);
@@ -216,7 +229,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       const double along = n[0] * normal0[e][0] + n[1] * normal0[e][1] + n[2] * normal0[e][2];
       return !(along > 0.05 * area0[e]);  // flipped, or shrunk to a sliver of its area
     }
-    const Cell& cell = cells[e - nt];
+    const Cell cell = cell_at(static_cast<size_t>(e - nt));
     return !(MinTet6(cell.v, cell.n, [&](int32_t v) { return next[unified(v)]; }) >
              0.05 * volume0[e - nt]);
   };
@@ -224,14 +237,14 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     if (e < static_cast<int64_t>(nt)) {
       for (int32_t v : surface->triangles[e]) f(v);
     } else {
-      const Cell& cell = cells[e - nt];
+      const Cell cell = cell_at(static_cast<size_t>(e - nt));
       for (int k = 0; k < cell.n; ++k) f(unified(cell.v[k]));
     }
   };
   WorkerTeam team(threads);
   constexpr int64_t kBlock = 8192;
   const int64_t vblocks = (static_cast<int64_t>(nu) + kBlock - 1) / kBlock;
-  const int64_t ne = static_cast<int64_t>(nt + cells.size());
+  const int64_t ne = static_cast<int64_t>(nt + n_cells);
   const int64_t eblocks = (ne + kBlock - 1) / kBlock;
   std::vector<std::vector<int32_t>> block_offenders(eblocks);
   std::vector<int32_t> offenders, to_check;
