@@ -95,6 +95,15 @@ thread_local std::vector<uint64_t> residuals64;
 
 size_t PackedBound(size_t raw_bytes) { return ZSTD_compressBound(raw_bytes); }
 
+absl::Status CheckPacked(std::string_view data, size_t n, size_t item_bytes, const char* what) {
+  const unsigned long long content = ZSTD_getFrameContentSize(data.data(), data.size());
+  if (content != n * item_bytes) {
+    return absl::DataLossError(absl::StrFormat(
+        "server sent %s whose packed data is not a zstd frame of %d bytes", what, n * item_bytes));
+  }
+  return absl::OkStatus();
+}
+
 std::string PackGridPoints(const GridPoint* p, size_t n) {
   std::vector<uint32_t>& r = residuals32;
   r.resize(3 * n);

@@ -44,6 +44,10 @@ absl::Status UnpackElementIds(std::string_view data, size_t n, size_t width, con
 absl::Status UnpackLabels(std::string_view data, size_t n, size_t width, const char* what,
                           int32_t* out);
 
+// OK when `data` is a zstd frame that states it unpacks to `n` items of `item_bytes` (checked
+// before anything is allocated for them); DataLoss naming `what` otherwise.
+absl::Status CheckPacked(std::string_view data, size_t n, size_t item_bytes, const char* what);
+
 // The largest packed size of `raw_bytes` of residuals (zstd's bound), for sizing blocks.
 size_t PackedBound(size_t raw_bytes);
 

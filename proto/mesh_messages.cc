@@ -470,7 +470,18 @@ absl::Status CheckVertexArrays(const Block& b, const char* what, bool have_trans
   if (b.packed_positions().empty() && !have_transform) {
     return absl::InternalError(absl::StrFormat("%s came as grid points, and the client has no map for them", what));
   }
+  const size_t n = b.count() > 0 ? static_cast<size_t>(b.count()) : 0;
+  if (has_grid) MMT_RETURN_IF_ERROR(CheckPacked(b.packed_grid(), n, sizeof(GridPoint), what));
+  if (!b.packed_positions().empty()) MMT_RETURN_IF_ERROR(CheckPacked(b.packed_positions(), n, sizeof(Vec3), what));
   return absl::OkStatus();
+}
+
+// A compact element block's arrays: `width` ids and `data_width` values per element.
+absl::Status CheckElementArrays(int64_t count, const std::string& ids, const std::string& data, size_t width,
+                                size_t data_width, const char* what) {
+  const size_t n = count > 0 ? static_cast<size_t>(count) : 0;
+  MMT_RETURN_IF_ERROR(CheckPacked(ids, n, width * sizeof(int32_t), what));
+  return CheckPacked(data, n, data_width * sizeof(int32_t), what);
 }
 
 }  // namespace
@@ -506,6 +517,8 @@ absl::Status MeshAssembler::AddCompact(v1::MeshResponse r) {
       surfaces_[b.level()];
       p.vertices = c.vertices;
       MMT_RETURN_IF_ERROR(Claim(b.first_triangle(), b.count(), "surface triangles", &c.elements[0], &p.at));
+      MMT_RETURN_IF_ERROR(
+          CheckElementArrays(b.count(), b.packed_vertices(), b.packed_labels(), 3, 2, "surface triangles"));
       break;
     }
     case v1::MeshResponse::kVolumeVertices: {
@@ -522,6 +535,11 @@ absl::Status MeshAssembler::AddCompact(v1::MeshResponse r) {
         case v1::CELL_TYPE_PYRAMID:
         case v1::CELL_TYPE_PRISM:
           MMT_RETURN_IF_ERROR(Claim(b.first_cell(), b.count(), "cells", &volume_counts_.elements[b.type() - 1], &p.at));
+          MMT_RETURN_IF_ERROR(CheckElementArrays(b.count(), b.packed_vertices(), b.packed_regions(),
+                                                 b.type() == v1::CELL_TYPE_TETRAHEDRON ? 4
+                                                 : b.type() == v1::CELL_TYPE_PYRAMID   ? 5
+                                                                                       : 6,
+                                                 1, "cells"));
           break;
         default:
           return absl::DataLossError("server sent cells of an unknown type");
@@ -533,6 +551,8 @@ absl::Status MeshAssembler::AddCompact(v1::MeshResponse r) {
       p.vertices = volume_counts_.vertices;
       MMT_RETURN_IF_ERROR(Claim(b.first_face(), b.count(), b.quads() ? "face quads" : "face triangles",
                                 &volume_counts_.elements[b.quads() ? 4 : 3], &p.at));
+      MMT_RETURN_IF_ERROR(CheckElementArrays(b.count(), b.packed_vertices(), b.packed_labels(), b.quads() ? 4 : 3, 2,
+                                             "faces"));
       break;
     }
     default:

@@ -399,6 +399,9 @@ absl::Status MeshCall::RunJob() {
     context.ReportProgress("upload", upload.fraction());
   }
   MMT_RETURN_IF_ERROR((*pipeline)->Finish());
+  // The sweep's buffers go before refinement, which holds the whole mesh.
+  const VolumeGeometry mesh_geometry = (*pipeline)->mesh_geometry();
+  pipeline->reset();
   // The request stream ends after the last slice.
   absl::StatusOr<std::optional<v1::Slab>> after = NextSlab();
   if (!after.ok()) return after.status();
@@ -410,7 +413,7 @@ absl::Status MeshCall::RunJob() {
   summary.input_geometry = r.geometry;
   summary.label_type = r.type;
   summary.input_labels = upload.labels();
-  summary.mesh_geometry = (*pipeline)->mesh_geometry();
+  summary.mesh_geometry = mesh_geometry;
   summary.crop = r.job.mesh.crop;
   summary.downsample = r.job.mesh.downsample;
   summary.threads = r.job.mesh.threads;
@@ -423,7 +426,7 @@ absl::Status MeshCall::RunJob() {
   v1::Summary* out = done.mutable_summary();
   if (whole) {
     MeshResult result;
-    result.mesh_geometry = (*pipeline)->mesh_geometry();
+    result.mesh_geometry = mesh_geometry;
     result.surface = std::move(whole_sink.builder().surface());
     result.volume = std::move(whole_sink.builder().volume());
     absl::StatusOr<RefinedMeshes> refined = RefineMeshes(r.job, context, &result);

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "gtest/gtest.h"
+#include "proto/mesh_messages.h"
 
 namespace mmt {
 namespace {
@@ -114,6 +115,64 @@ TEST(MeshCodec, DamagedDataIsDataLoss) {
   (void)UnpackGridPoints(flipped, g.size(), "grid", back.data());
   Vec3 p[2];
   EXPECT_EQ(UnpackPositions(packed, 2, "positions", p).code(), absl::StatusCode::kDataLoss);
+}
+
+// A server's compact blocks that lie (counts, order, ids, mixed encodings) are DataLoss at the
+// client, never a crash or a wrong mesh.
+TEST(MeshCodec, AssemblerRefusesBadCompactBlocks) {
+  VolumeGeometry g;
+  g.dims = {4, 4, 4};
+  const GridTransform transform(g);
+  const std::vector<GridPoint> grid = {{0, 0, 0}, {12, 0, 0}, {0, 12, 0}, {0, 0, 12}};
+  auto vertices = [&](int64_t first, int64_t count) {
+    v1::MeshResponse r;
+    r.mutable_surface_vertices()->set_first_vertex(first);
+    r.mutable_surface_vertices()->set_count(count);
+    r.mutable_surface_vertices()->set_packed_grid(PackGridPoints(grid.data(), grid.size()));
+    return r;
+  };
+  auto triangles = [&](std::vector<int32_t> ids, int64_t count) {
+    const std::vector<int32_t> labels(2 * ids.size() / 3, 1);
+    v1::MeshResponse r;
+    v1::SurfaceTriangles* t = r.mutable_surface_triangles();
+    t->set_count(count);
+    t->set_packed_vertices(PackElementIds(ids.data(), ids.size() / 3, 3));
+    t->set_packed_labels(PackLabels(labels.data(), ids.size() / 3, 2));
+    return r;
+  };
+  auto finish = [&](std::vector<v1::MeshResponse> blocks) {
+    MeshAssembler a(transform);
+    for (v1::MeshResponse& b : blocks) {
+      if (absl::Status s = a.Add(std::move(b)); !s.ok()) return s;
+    }
+    return a.Finish(2);
+  };
+  {  // the good case: positions through the map
+    MeshAssembler a(transform);
+    ASSERT_TRUE(a.Add(vertices(0, 4)).ok());
+    ASSERT_TRUE(a.Add(triangles({0, 1, 2, 1, 3, 2}, 2)).ok());
+    ASSERT_TRUE(a.Finish(2).ok());
+    const InterfaceMesh& m = a.surfaces()[0];
+    ASSERT_EQ(m.num_vertices(), 4u);
+    EXPECT_EQ(m.positions[1], transform(grid[1]));
+    EXPECT_TRUE(m.grid[3] == grid[3]);
+    EXPECT_EQ(m.triangles[1], (Triangle{1, 3, 2}));
+  }
+  EXPECT_EQ(finish({vertices(0, 5)}).code(), absl::StatusCode::kDataLoss);   // count too big
+  EXPECT_EQ(finish({vertices(0, 3)}).code(), absl::StatusCode::kDataLoss);   // too small
+  EXPECT_EQ(finish({vertices(1, 4)}).code(), absl::StatusCode::kDataLoss);   // out of order
+  EXPECT_EQ(finish({vertices(0, -4)}).code(), absl::StatusCode::kDataLoss);  // negative
+  EXPECT_EQ(finish({vertices(0, 4), triangles({0, 1, 4}, 1)}).code(), absl::StatusCode::kDataLoss);
+  EXPECT_EQ(finish({vertices(0, 4), triangles({0, -1, 2}, 1)}).code(), absl::StatusCode::kDataLoss);
+  EXPECT_EQ(finish({triangles({0, 1, 2}, 1), vertices(0, 4)}).code(), absl::StatusCode::kDataLoss);
+  EXPECT_EQ(finish({vertices(0, 4), triangles({0, 1, 2}, 2)}).code(), absl::StatusCode::kDataLoss);
+  v1::MeshResponse plain;
+  plain.mutable_surface_vertices()->set_first_vertex(4);
+  plain.mutable_surface_vertices()->set_positions(std::string(24, '\0'));
+  EXPECT_EQ(finish({vertices(0, 4), plain}).code(), absl::StatusCode::kDataLoss);  // mixed
+  // Grid points alone, and no map to turn them into positions: the client's own error.
+  MeshAssembler no_map;
+  EXPECT_EQ(no_map.Add(vertices(0, 4)).code(), absl::StatusCode::kInternal);
 }
 
 }  // namespace
