@@ -96,7 +96,7 @@ def same_files(*paths):
     return all(open(p, "rb").read() == first for p in paths[1:])
 
 
-def wire(build, tmp, name, volume, voxels, flags):
+def wire(build, tmp, name, volume, flags):
     """Received bytes, plain against compact, for one volume; the files compared with local."""
     server = Server(build, "--workers", "1", "--job-threads", "2")
     got = {}
@@ -116,6 +116,9 @@ def wire(build, tmp, name, volume, voxels, flags):
             os.remove(os.path.join(tmp, f"w_{e}{x}"))
     plain, compact = (got[e]["wire"]["received_bytes"] for e in ("plain", "compact"))
     n = elements(got["compact"])
+    dims = got["local"]["input"]["dims"]
+    voxels = dims[0] * dims[1] * dims[2]
+    name = name.replace("DIMS", "x".join(str(d) for d in dims))
     print(f"  {name}: plain {plain / 1e6:.1f} MB ({plain / voxels:.1f} B/voxel, {plain / n:.1f} B/element), "
           f"compact {compact / 1e6:.1f} MB ({compact / voxels:.2f} B/voxel, {compact / n:.2f} B/element): "
           f"ratio {compact / plain:.3f} (1/{plain / compact:.1f}); {n} elements; files identical: {same}")
@@ -149,15 +152,11 @@ def main():
 
     if run("wire"):
         print("== wire: bytes received, compact mesh encoding against plain (today's)")
-        wire(build, tmp, "mouse 256, surface + lattice volume, --exclude none", mouse256, mouse_voxels,
-             ["--exclude", "none"])
-        wire(build, tmp, "mouse 256, surface + lattice volume", mouse256, mouse_voxels, [])
+        wire(build, tmp, "mouse 256, surface + lattice volume, --exclude none", mouse256, ["--exclude", "none"])
+        wire(build, tmp, "mouse 256, surface + lattice volume", mouse256, [])
         colin = "/work/shared/data/mcxlab_colin27.nii.gz"
         if os.path.exists(colin):
-            import nibabel
-            shape = nibabel.load(colin).shape
-            wire(build, tmp, f"colin27 {shape[0]}x{shape[1]}x{shape[2]}, surface + lattice volume, --exclude none",
-                 colin, shape[0] * shape[1] * shape[2], ["--exclude", "none"])
+            wire(build, tmp, "colin27 DIMS, surface + lattice volume, --exclude none", colin, ["--exclude", "none"])
 
     for title, flags in (("surface", []), ("surface and volume", ["--volume", os.path.join(tmp, "v.vtu")])):
         if not run("latency"):

@@ -2,14 +2,16 @@
 # The image: deploy/build-image.sh, pushed to your registry (edit `image:` below).
 #
 # Sizing. A pod meshes --workers jobs at once and queues --max-queue more (queued jobs hold
-# only their request). Memory per running job, measured on the bundled mouse phantom
-# (128x96x128 voxels, 7 regions): a streamed job (no smoothing, no simplification) holds only
-# the slabs in flight and unsent blocks, some 0.3 byte per voxel of a 512^3 volume; a job with
-# smoothing or simplification holds the whole surface and volume mesh, about 400 bytes per
-# voxel (634 MB peak for the phantom's surface + volume + 5 smoothing iterations). With 2
-# workers and --max-voxels 16777216 (256^3) the worst case is 2 x 16.8M x 400 B = 13.4 GB:
-# hence the 16 GiB limit. Scale --max-voxels, --workers and the limit together. CPU: each
-# job uses --job-threads meshing threads.
+# only their request). Memory per running job, server peak RSS measured by
+# bench/service_bench.py on the mouse phantom at 256x192x256 (12.6 M voxels, air excluded): a
+# streamed job (no smoothing, no simplification) holds only the slabs in flight and unsent
+# blocks: 1 byte per voxel added for the surface, 3 for surface + volume (the idle process is
+# ~46 MiB); a job with smoothing or simplification holds the whole surface and volume mesh and
+# smoothing's working arrays: 219 bytes per voxel added (2.67 GB peak for surface + volume + 5
+# smoothing iterations; it was ~365 before the volume neighbours stopped being per-vertex
+# lists). With 2 workers and --max-voxels 16777216 (256^3) the worst case is
+# 2 x 16.8M x 225 B = 7.6 GB: hence the 10 GiB limit. Scale --max-voxels, --workers and the
+# limit together. CPU: each job uses --job-threads meshing threads.
 apiVersion: apps/v1
 kind: Deployment
 metadata:
@@ -44,7 +46,7 @@ spec:
             - {name: metrics, containerPort: 9464}
           resources:
             requests: {cpu: "4", memory: 4Gi}
-            limits: {cpu: "4", memory: 16Gi}
+            limits: {cpu: "4", memory: 10Gi}
           readinessProbe:
             grpc: {port: 50051, service: mmt.v1.MeshService}  # NOT_SERVING while draining
             periodSeconds: 5
