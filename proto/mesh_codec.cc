@@ -44,12 +44,10 @@ std::string PackPlanes(const std::vector<T>& values) {
   const size_t n = values.size();
   s.planes.resize(n * sizeof(T));
   uint8_t* planes = s.planes.data();
-  for (size_t i = 0; i < n; ++i) {
-    T v = values[i];
-    for (size_t b = 0; b < sizeof(T); ++b) {
-      planes[b * n + i] = static_cast<uint8_t>(v);
-      v >>= 8;
-    }
+  // A plane at a time: sequential reads and writes, which the compiler vectorises.
+  for (size_t b = 0; b < sizeof(T); ++b) {
+    uint8_t* plane = planes + b * n;
+    for (size_t i = 0; i < n; ++i) plane[i] = static_cast<uint8_t>(values[i] >> (8 * b));
   }
   // Into a scratch buffer of zstd's bound (not zero-filled), then only the packed bytes copied.
   const size_t bound = ZSTD_compressBound(s.planes.size());
@@ -78,12 +76,12 @@ absl::Status UnpackPlanes(std::string_view data, size_t n, const char* what, std
   if (ZSTD_isError(got) || got != bytes) {
     return absl::DataLossError(absl::StrFormat("server sent %s whose packed data is corrupt", what));
   }
-  values->resize(n);
+  values->assign(n, 0);
   const uint8_t* planes = s.planes.data();
-  for (size_t i = 0; i < n; ++i) {
-    T v = 0;
-    for (size_t b = sizeof(T); b-- > 0;) v = static_cast<T>((v << 8) | planes[b * n + i]);
-    (*values)[i] = v;
+  T* out = values->data();
+  for (size_t b = 0; b < sizeof(T); ++b) {
+    const uint8_t* plane = planes + b * n;
+    for (size_t i = 0; i < n; ++i) out[i] |= static_cast<T>(plane[i]) << (8 * b);
   }
   return absl::OkStatus();
 }
