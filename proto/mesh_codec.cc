@@ -14,7 +14,9 @@ namespace {
 
 static_assert(std::endian::native == std::endian::little, "byte planes are taken little-endian");
 
-uint32_t Zigzag(uint32_t d) { return (d << 1) ^ static_cast<uint32_t>(static_cast<int32_t>(d) >> 31); }
+uint32_t Zigzag(uint32_t d) {
+  return (d << 1) ^ static_cast<uint32_t>(static_cast<int32_t>(d) >> 31);
+}
 uint32_t Unzigzag(uint32_t z) { return (z >> 1) ^ (0u - (z & 1)); }
 
 struct CctxFree {
@@ -55,26 +57,30 @@ std::string PackPlanes(const std::vector<T>& values) {
     s.packed.reset(new char[bound]);
     s.packed_size = bound;
   }
-  const size_t size = ZSTD_compressCCtx(s.cctx.get(), s.packed.get(), bound, planes, s.planes.size(),
-                                        kMeshZstdLevel);
+  const size_t size = ZSTD_compressCCtx(s.cctx.get(), s.packed.get(), bound, planes,
+                                        s.planes.size(), kMeshZstdLevel);
   // Compression into a buffer of zstd's own bound cannot fail but for memory.
   return ZSTD_isError(size) ? std::string() : std::string(s.packed.get(), size);
 }
 
 // The inverse: exactly n values from `data`.
 template <typename T>
-absl::Status UnpackPlanes(std::string_view data, size_t n, const char* what, std::vector<T>* values) {
+absl::Status UnpackPlanes(std::string_view data, size_t n, const char* what,
+                          std::vector<T>* values) {
   Scratch& s = ThreadScratch();
   const size_t bytes = n * sizeof(T);
   const unsigned long long content = ZSTD_getFrameContentSize(data.data(), data.size());
-  if (content == ZSTD_CONTENTSIZE_ERROR || (content != ZSTD_CONTENTSIZE_UNKNOWN && content != bytes)) {
+  if (content == ZSTD_CONTENTSIZE_ERROR ||
+      (content != ZSTD_CONTENTSIZE_UNKNOWN && content != bytes)) {
     return absl::DataLossError(absl::StrFormat(
         "server sent %s whose packed data is not a zstd frame of %d bytes", what, bytes));
   }
   s.planes.resize(bytes);
-  const size_t got = ZSTD_decompressDCtx(s.dctx.get(), s.planes.data(), bytes, data.data(), data.size());
+  const size_t got =
+      ZSTD_decompressDCtx(s.dctx.get(), s.planes.data(), bytes, data.data(), data.size());
   if (ZSTD_isError(got) || got != bytes) {
-    return absl::DataLossError(absl::StrFormat("server sent %s whose packed data is corrupt", what));
+    return absl::DataLossError(
+        absl::StrFormat("server sent %s whose packed data is corrupt", what));
   }
   values->assign(n, 0);
   const uint8_t* planes = s.planes.data();
@@ -163,7 +169,8 @@ std::string PackElementIds(const int32_t* ids, size_t n, size_t width) {
     const int32_t* e = ids + i * width;
     const uint32_t first = static_cast<uint32_t>(e[0]);
     r[i * width] = Zigzag(first - prev_first);
-    for (size_t j = 1; j < width; ++j) r[i * width + j] = Zigzag(static_cast<uint32_t>(e[j]) - first);
+    for (size_t j = 1; j < width; ++j)
+      r[i * width + j] = Zigzag(static_cast<uint32_t>(e[j]) - first);
     prev_first = first;
   }
   return PackPlanes(r);
@@ -194,7 +201,8 @@ std::string PackLabels(const int32_t* values, size_t n, size_t width) {
   return PackPlanes(r);
 }
 
-absl::Status UnpackLabels(std::string_view data, size_t n, size_t width, const char* what, int32_t* out) {
+absl::Status UnpackLabels(std::string_view data, size_t n, size_t width, const char* what,
+                          int32_t* out) {
   std::vector<uint32_t>& r = residuals32;
   if (absl::Status s = UnpackPlanes(data, width * n, what, &r); !s.ok()) return s;
   for (size_t k = 0; k < width * n; ++k) {

@@ -18,10 +18,12 @@
 namespace mmt {
 namespace {
 
-constexpr int32_t kMin = std::numeric_limits<int32_t>::min(), kMax = std::numeric_limits<int32_t>::max();
+constexpr int32_t kMin = std::numeric_limits<int32_t>::min(),
+                  kMax = std::numeric_limits<int32_t>::max();
 
 std::vector<GridPoint> SomeGridPoints() {
-  std::vector<GridPoint> g = {{0, 0, 0}, {kMax, kMin, 0}, {kMin, kMax, -1}, {12, 24, 36}, {kMin, kMin, kMin}};
+  std::vector<GridPoint> g = {
+      {0, 0, 0}, {kMax, kMin, 0}, {kMin, kMax, -1}, {12, 24, 36}, {kMin, kMin, kMin}};
   std::mt19937 rng(3);
   GridPoint p{600, 1200, 48};
   for (int i = 0; i < 3000; ++i) {  // a walk of neighbours, as the sweep makes them
@@ -43,15 +45,17 @@ TEST(MeshCodec, GridPointsRoundTripExactly) {
 }
 
 TEST(MeshCodec, PositionsRoundTripBitForBit) {
-  std::vector<Vec3> p = {{0.0, -0.0, 1.0},
-                         {std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
-                          std::numeric_limits<double>::quiet_NaN()},
-                         {std::numeric_limits<double>::denorm_min(), std::numeric_limits<double>::max(),
-                          std::numeric_limits<double>::lowest()},
-                         {std::bit_cast<double>(uint64_t{0x7ff4000000000001}), 1e-300, -1e300}};
+  std::vector<Vec3> p = {
+      {0.0, -0.0, 1.0},
+      {std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+       std::numeric_limits<double>::quiet_NaN()},
+      {std::numeric_limits<double>::denorm_min(), std::numeric_limits<double>::max(),
+       std::numeric_limits<double>::lowest()},
+      {std::bit_cast<double>(uint64_t{0x7ff4000000000001}), 1e-300, -1e300}};
   std::mt19937_64 rng(5);
   for (int i = 0; i < 2000; ++i) {
-    p.push_back({std::sin(i * 0.01) * 40 + static_cast<double>(rng() % 1000) * 1e-9, i * 0.03125, -17.25});
+    p.push_back(
+        {std::sin(i * 0.01) * 40 + static_cast<double>(rng() % 1000) * 1e-9, i * 0.03125, -17.25});
   }
   const std::string packed = PackPositions(p.data(), p.size());
   std::vector<Vec3> back(p.size());
@@ -66,15 +70,18 @@ TEST(MeshCodec, ElementIdsAndLabelsRoundTripExactly) {
     int32_t base = 1000;
     for (int i = 0; i < 1500; ++i) {
       base += static_cast<int32_t>(rng() % 7);
-      for (size_t j = 0; j < width; ++j) ids.push_back(base + static_cast<int32_t>(rng() % 300) - 150);
+      for (size_t j = 0; j < width; ++j)
+        ids.push_back(base + static_cast<int32_t>(rng() % 300) - 150);
     }
     ids.resize(ids.size() / width * width);
     const size_t n = ids.size() / width;
     std::vector<int32_t> back(ids.size());
-    ASSERT_TRUE(UnpackElementIds(PackElementIds(ids.data(), n, width), n, width, "ids", back.data()).ok());
+    ASSERT_TRUE(
+        UnpackElementIds(PackElementIds(ids.data(), n, width), n, width, "ids", back.data()).ok());
     EXPECT_TRUE(back == ids) << width;
     std::fill(back.begin(), back.end(), 7);
-    ASSERT_TRUE(UnpackLabels(PackLabels(ids.data(), n, width), n, width, "labels", back.data()).ok());
+    ASSERT_TRUE(
+        UnpackLabels(PackLabels(ids.data(), n, width), n, width, "labels", back.data()).ok());
     EXPECT_TRUE(back == ids) << width;
   }
 }
@@ -84,7 +91,8 @@ TEST(MeshCodec, PackingIsTheDocumentedOne) {
   const std::vector<GridPoint> g = {{5, -3, 0}, {7, -3, -2}};
   const std::string packed = PackGridPoints(g.data(), g.size());
   std::vector<uint8_t> planes(6 * 4);
-  ASSERT_EQ(ZSTD_decompress(planes.data(), planes.size(), packed.data(), packed.size()), planes.size());
+  ASSERT_EQ(ZSTD_decompress(planes.data(), planes.size(), packed.data(), packed.size()),
+            planes.size());
   // Residuals: 5, -3, 0, then 2, 0, -2; zigzag 10, 5, 0, 4, 0, 3; plane 0 holds the low bytes.
   const std::vector<uint8_t> low = {10, 5, 0, 4, 0, 3};
   EXPECT_TRUE(std::vector<uint8_t>(planes.begin(), planes.begin() + 6) == low);
@@ -101,10 +109,13 @@ TEST(MeshCodec, DamagedDataIsDataLoss) {
   const std::vector<GridPoint> g = SomeGridPoints();
   const std::string packed = PackGridPoints(g.data(), g.size());
   std::vector<GridPoint> back(g.size() + 1);
-  EXPECT_EQ(UnpackGridPoints(packed, g.size() + 1, "grid", back.data()).code(), absl::StatusCode::kDataLoss);
-  EXPECT_EQ(UnpackGridPoints(packed, g.size() - 1, "grid", back.data()).code(), absl::StatusCode::kDataLoss);
-  EXPECT_EQ(UnpackGridPoints(packed.substr(0, packed.size() / 2), g.size(), "grid", back.data()).code(),
+  EXPECT_EQ(UnpackGridPoints(packed, g.size() + 1, "grid", back.data()).code(),
             absl::StatusCode::kDataLoss);
+  EXPECT_EQ(UnpackGridPoints(packed, g.size() - 1, "grid", back.data()).code(),
+            absl::StatusCode::kDataLoss);
+  EXPECT_EQ(
+      UnpackGridPoints(packed.substr(0, packed.size() / 2), g.size(), "grid", back.data()).code(),
+      absl::StatusCode::kDataLoss);
   EXPECT_EQ(UnpackGridPoints("not zstd at all", g.size(), "grid", back.data()).code(),
             absl::StatusCode::kDataLoss);
   EXPECT_EQ(UnpackGridPoints("", 1, "grid", back.data()).code(), absl::StatusCode::kDataLoss);
