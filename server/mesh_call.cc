@@ -364,7 +364,7 @@ absl::Status MeshCall::RunJob() {
     Send(std::move(p)).IgnoreError();  // a stopped call shows at the next check
   });
 
-  MeshEncoder encoder(this, r.max_chunk_bytes, /*grid_points=*/r.job.mesh.piece.has_value());
+  MeshEncoder encoder(this, r.max_chunk_bytes, /*grid_points=*/r.job.mesh.piece.has_value(), r.mesh_encoding);
   const bool whole = NeedsWholeMesh(r.job);
   StreamingSink streaming(&encoder);
   WholeSink whole_sink;
@@ -374,6 +374,7 @@ absl::Status MeshCall::RunJob() {
   if (!pipeline.ok()) return pipeline.status();
   const GridTransform transform((*pipeline)->mesh_geometry());
   streaming.set_transform(transform);
+  encoder.set_transform(transform);
   whole_sink.Start(transform);
 
   // The upload, meshed as it comes.
@@ -398,6 +399,9 @@ absl::Status MeshCall::RunJob() {
     context.ReportProgress("upload", upload.fraction());
   }
   MMT_RETURN_IF_ERROR((*pipeline)->Finish());
+  // The sweep's buffers go before refinement, which holds the whole mesh.
+  const VolumeGeometry mesh_geometry = (*pipeline)->mesh_geometry();
+  pipeline->reset();
   // The request stream ends after the last slice.
   absl::StatusOr<std::optional<v1::Slab>> after = NextSlab();
   if (!after.ok()) return after.status();
@@ -409,7 +413,7 @@ absl::Status MeshCall::RunJob() {
   summary.input_geometry = r.geometry;
   summary.label_type = r.type;
   summary.input_labels = upload.labels();
-  summary.mesh_geometry = (*pipeline)->mesh_geometry();
+  summary.mesh_geometry = mesh_geometry;
   summary.crop = r.job.mesh.crop;
   summary.downsample = r.job.mesh.downsample;
   summary.threads = r.job.mesh.threads;
@@ -422,7 +426,7 @@ absl::Status MeshCall::RunJob() {
   v1::Summary* out = done.mutable_summary();
   if (whole) {
     MeshResult result;
-    result.mesh_geometry = (*pipeline)->mesh_geometry();
+    result.mesh_geometry = mesh_geometry;
     result.surface = std::move(whole_sink.builder().surface());
     result.volume = std::move(whole_sink.builder().volume());
     absl::StatusOr<RefinedMeshes> refined = RefineMeshes(r.job, context, &result);
@@ -447,14 +451,18 @@ absl::Status MeshCall::RunJob() {
     }
     summary.timings.push_back({"statistics_s", Seconds(absl::Now() - measuring)});
     const absl::Time sending = absl::Now();
+    // Each mesh freed once sent (the send path holds at most the outbox besides).
     if (refined->levels.empty()) {
       if (r.job.mesh.surface) MMT_RETURN_IF_ERROR(encoder.Surface(0, result.surface));
     } else {
       for (size_t i = 0; i < refined->levels.size(); ++i) {
         MMT_RETURN_IF_ERROR(encoder.Surface(static_cast<int32_t>(i + 1), refined->levels[i].mesh));
+        refined->levels[i].mesh = InterfaceMesh();
       }
     }
+    result.surface = InterfaceMesh();
     if (r.job.mesh.volume) MMT_RETURN_IF_ERROR(encoder.Volume(result.volume));
+    result.volume = VolumeMesh();
     summary.timings.push_back({"send_s", Seconds(absl::Now() - sending)});
   } else {
     summary.measured = false;
@@ -477,6 +485,7 @@ absl::Status MeshCall::RunJob() {
     t->set_seconds(seconds);
   }
   out->set_response_bytes(sent_bytes_.load());
+  out->set_mesh_encoding(r.mesh_encoding);
   if (env_->metrics != nullptr) {
     int64_t elements = out->volume_cells();
     for (const SimplifiedSummary& l : summary.simplified) elements += l.surface.triangles;
