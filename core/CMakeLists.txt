@@ -6,6 +6,7 @@ add_library(mmt_core
   grid/volume_crop.cc
   interface_mesh.cc
   measure/mesh_statistics.cc
+  measure/triangle_shape.cc
   measure/volume_statistics.cc
   mesh_job.cc
   mesh_pipeline.cc

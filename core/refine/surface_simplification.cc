@@ -88,6 +88,7 @@ struct Candidate {
   double cost;       // squared RMS distance (mm^2)
   int32_t from, to;  // `from` merges into `to`
   Vec3 p;            // where the merged vertex goes
+  uint32_t scatter = 0;  // Scatter(), kept
   // Equal costs (flat parts) in an order scattered over the mesh, not vertex order, which
   // follows the sweep: neighbours in the order would touch each other and fill batches badly.
   uint32_t Scatter() const {
@@ -97,8 +98,7 @@ struct Candidate {
   }
   bool operator<(const Candidate& o) const {
     if (cost != o.cost) return cost < o.cost;
-    const uint32_t a = Scatter(), b = o.Scatter();
-    if (a != b) return a < b;
+    if (scatter != o.scatter) return scatter < o.scatter;
     if (from != o.from) return from < o.from;
     return to < o.to;
   }
@@ -166,7 +166,8 @@ class Simplifier {
         carried_head_(mesh.num_triangles(), -1),
         carried_next_(mesh.num_vertices(), -1),
         alive_triangles_(static_cast<int64_t>(mesh.num_triangles())),
-        box_(mesh.num_triangles()) {
+        box_(mesh.num_triangles()),
+        claimed_(mesh.num_vertices(), 0) {
     for (size_t t = 0; t < tris_.size(); ++t) {
       for (int32_t v : tris_[t]) tris_of_[v].push_back(static_cast<int32_t>(t));
       box_[t] = Box3::Of({pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]});
@@ -274,8 +275,9 @@ class Simplifier {
           slot.cost = k.cost;
           return 1;
         };
-        for (size_t index : retry) {
-          if (batch.size() == kBatch || consider(index) == 2) deferred.push_back(index);
+        // At most 4 kBatch of them are looked at per batch; the rest wait, in order.
+        for (size_t r = 0; r < retry.size(); ++r) {
+          if (batch.size() == kBatch || r >= 4 * kBatch || consider(retry[r]) == 2) deferred.push_back(retry[r]);
         }
         for (size_t scanned = 0; !exhausted && c < candidates.size() && batch.size() < kBatch &&
                                  scanned < 4 * kBatch;
@@ -383,6 +385,7 @@ class Simplifier {
           if (!ab && !ba) continue;
           const bool use_ab = ab && (!ba || ca <= cb);
           parts[b].push_back(use_ab ? Candidate{ca, a, w, pa} : Candidate{cb, w, a, pb});
+          parts[b].back().scatter = parts[b].back().Scatter();
         }
       }
       return absl::OkStatus();
@@ -548,7 +551,13 @@ class Simplifier {
       std::sort(sig[2].begin(), sig[2].end());
       if (sig[2] != sig[fv ? 1 : 0]) return false;
     }
-    // The surviving triangles around u and v: not flipped, no new sliver.
+    return ShapeOk(u, v, p) && StaysClose(u, v, p, scratch, pending) &&
+           IntersectionFree(u, v, p, scratch);
+  }
+
+  // The surviving triangles around u and v after u merges into v at p: none flipped (or
+  // turned by more than 84 degrees), none with an angle under min_angle_deg unless it had one.
+  bool ShapeOk(int32_t u, int32_t v, const Vec3& p) const {
     auto check = [&](int32_t moving, int32_t other) {
       for (int32_t t : tris_of_[moving]) {
         const Triangle& tri = tris_[t];
@@ -560,14 +569,31 @@ class Simplifier {
         }
         const Vec3 n0 = Cross(Sub(old_p[1], old_p[0]), Sub(old_p[2], old_p[0]));
         const Vec3 n1 = Cross(Sub(new_p[1], new_p[0]), Sub(new_p[2], new_p[0]));
-        if (!(Dot(n0, n1) > 0.1 * Norm(n0) * Norm(n1))) return false;  // flips (or turns > 84 deg)
-        const double c = MaxCos(new_p[0], new_p[1], new_p[2]);
-        if (c > max_cos_ && c > MaxCos(old_p[0], old_p[1], old_p[2])) return false;  // a sliver
+        // cos > 0.1, squared.
+        const double d = Dot(n0, n1);
+        if (!(d > 0 && d * d > 0.01 * Dot(n0, n0) * Dot(n1, n1))) return false;
+        if (HasAngleBelow(new_p) &&
+            MaxCos(new_p[0], new_p[1], new_p[2]) > MaxCos(old_p[0], old_p[1], old_p[2])) {
+          return false;  // a new sliver, or a sliver made worse
+        }
       }
       return true;
     };
-    return check(u, v) && (p == pos_[v] || check(v, u)) && StaysClose(u, v, p, scratch, pending) &&
-           IntersectionFree(u, v, p, scratch);
+    return check(u, v) && (p == pos_[v] || check(v, u));
+  }
+  // Whether triangle t has an angle whose cosine exceeds max_cos_ (degenerate: true).
+  bool HasAngleBelow(const Vec3 t[3]) const {
+    const Vec3 e[3] = {Sub(t[1], t[0]), Sub(t[2], t[1]), Sub(t[0], t[2])};
+    const double l[3] = {Dot(e[0], e[0]), Dot(e[1], e[1]), Dot(e[2], e[2])};
+    const double c2 = max_cos_ * max_cos_;
+    for (int k = 0; k < 3; ++k) {
+      // The angle between e[k] and -e[k + 2]: cos = -e[k].e[k+2] / (|e[k]| |e[k+2]|).
+      const double s = l[k] * l[(k + 2) % 3];
+      if (!(s > 0)) return true;
+      const double d = -Dot(e[k], e[(k + 2) % 3]);
+      if (max_cos_ >= 0 ? (d > 0 && d * d > c2 * s) : (d > 0 || d * d < c2 * s)) return true;
+    }
+    return false;
   }
 
   // Whether every input vertex that the triangles around u and v carry is within
@@ -694,38 +720,57 @@ class Simplifier {
       }
     }
     if (FlatInPlace(u, v, star)) return true;
-    for (size_t i = 0; i < star.size(); ++i) {
-      for (size_t j = i + 1; j < star.size(); ++j) {
-        if (!star[i].changed && !star[j].changed) continue;
-        if (Intersect(star[i].ids, star[i].tri, star[j].ids, star[j].tri)) return false;
+    if (!FanEmbedded(u, v, p, star)) {
+      for (size_t i = 0; i < star.size(); ++i) {
+        for (size_t j = i + 1; j < star.size(); ++j) {
+          if (!star[i].changed && !star[j].changed) continue;
+          if (Intersect(star[i].ids, star[i].tri, star[j].ids, star[j].tri)) return false;
+        }
       }
     }
-    // Every other triangle near the star, once.
+    // Every other triangle near the star, once, by its current box.
+    const double slack = 2 * tolerance_;
     Box3 near{p, p};
-    for (const StarTriangle& t : star) {
+    for (StarTriangle& t : star) {
+      t.box.Grow(slack);
       if (!t.changed) continue;
       for (int k = 0; k < 3; ++k) {
         near.lo[k] = std::min(near.lo[k], t.box.lo[k]);
         near.hi[k] = std::max(near.hi[k], t.box.hi[k]);
       }
     }
-    const double slack = 2 * tolerance_;
-    near.Grow(slack);
+    // The slab of planes normal to the star's mean normal that holds every changed triangle:
+    // a triangle wholly outside it cannot meet them.
+    Vec3 n{0, 0, 0};
+    for (const StarTriangle& t : star) {
+      if (t.changed && !t.tri.degenerate) n = Add(n, t.tri.normal);
+    }
+    double slab_lo = Dot(n, p), slab_hi = slab_lo;
+    for (const StarTriangle& t : star) {
+      if (!t.changed) continue;
+      for (const Vec3& c : t.tri.p) {
+        const double d = Dot(n, c);
+        slab_lo = std::min(slab_lo, d);
+        slab_hi = std::max(slab_hi, d);
+      }
+    }
+    const double slab_slack = slack * (std::abs(n[0]) + std::abs(n[1]) + std::abs(n[2])) + 1e-12 * (std::abs(slab_lo) + std::abs(slab_hi));
+    slab_lo -= slab_slack;
+    slab_hi += slab_slack;
     bool hit = false;
-    grid_.ForEach(near, [&](const TriangleGrid::Entry& entry) {
+    grid_.ForEachInCells(near, [&](const TriangleGrid::Entry& entry) {
       const int32_t t = entry.id;
-      if (hit || mark[t] == stamp || !tri_alive_[t]) return;
-      // The entry's box, perhaps an old one: the triangle has an entry with its current box
-      // too, so this one may only be used to skip, not to mark it seen.
-      bool near_any = false;
-      for (const StarTriangle& st : star) near_any |= st.changed && entry.Overlaps(st.box);
-      if (!near_any) return;
+      if (hit || mark[t] == stamp) return;
       mark[t] = stamp;  // seen
+      if (!tri_alive_[t] || !box_[t].Overlaps(near)) return;
+      const Box3& box = box_[t];
+      bool near_any = false;
+      for (const StarTriangle& st : star) near_any |= st.changed && st.box.Overlaps(box);
+      if (!near_any) return;
       const Triangle& tri = tris_[t];
-      const std::array<Vec3, 3> corners = {pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]};
-      Box3 box = Box3::Of(corners);
-      box.Grow(slack);
-      const PlanarTriangle other = MakePlanarTriangle(corners, tolerance_);
+      const double d0 = Dot(n, pos_[tri[0]]), d1 = Dot(n, pos_[tri[1]]), d2 = Dot(n, pos_[tri[2]]);
+      if ((d0 < slab_lo && d1 < slab_lo && d2 < slab_lo) || (d0 > slab_hi && d1 > slab_hi && d2 > slab_hi)) return;
+      const PlanarTriangle other = MakePlanarTriangle({pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]}, tolerance_);
       for (const StarTriangle& st : star) {
         if (st.changed && st.box.Overlaps(box) && Intersect(st.ids, st.tri, tri, other)) {
           hit = true;
@@ -734,6 +779,51 @@ class Simplifier {
       }
     });
     return !hit;
+  }
+
+  // Whether the triangles around v after the collapse (`star`), when u and v lie inside one
+  // patch, form a disc that projects one-to-one onto a plane: every triangle (v, a, b) turns
+  // counter-clockwise about p by less than half a turn (with a margin), and together they
+  // wind around p once. Then no two of them meet but in the edges they share: two points of
+  // different triangles with one projection would need overlapping projected sectors.
+  // A sufficient test; false sends the caller to the pairwise one.
+  bool FanEmbedded(int32_t u, int32_t v, const Vec3& p, const std::vector<StarTriangle>& star) const {
+    if (topology_.role[u] != VertexRole::kPatch || topology_.role[v] != VertexRole::kPatch) return false;
+    constexpr size_t kMax = 64;
+    const size_t k = star.size();
+    if (k < 3 || k > kMax) return false;
+    int32_t from[kMax], to[kMax];
+    Vec3 n{0, 0, 0};
+    for (size_t i = 0; i < k; ++i) {
+      const Triangle& ids = star[i].ids;
+      const int r = ids[0] == v ? 0 : ids[1] == v ? 1 : 2;
+      if (ids[r] != v) return false;
+      from[i] = ids[(r + 1) % 3];
+      to[i] = ids[(r + 2) % 3];
+      n = Add(n, Cross(Sub(pos_[from[i]], p), Sub(pos_[to[i]], p)));
+    }
+    // The link, one cycle: each vertex once as a start and once as an end.
+    for (size_t i = 0; i < k; ++i) {
+      int ends = 0;
+      for (size_t j = 0; j < k; ++j) ends += to[j] == from[i];
+      if (ends != 1) return false;
+    }
+    const double len = Norm(n);
+    if (!(len > 0)) return false;
+    n = Scale(n, 1.0 / len);
+    Vec3 e1 = Cross(n, std::abs(n[0]) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0});
+    e1 = Scale(e1, 1.0 / Norm(e1));
+    const Vec3 e2 = Cross(n, e1);
+    constexpr double kMargin = 1e-6;  // sine of the smallest projected angle accepted
+    int crossings = 0;
+    for (size_t i = 0; i < k; ++i) {
+      const Vec3 da = Sub(pos_[from[i]], p), db = Sub(pos_[to[i]], p);
+      const double ax = Dot(da, e1), ay = Dot(da, e2), bx = Dot(db, e1), by = Dot(db, e2);
+      const double cross = ax * by - ay * bx;
+      if (!(cross > kMargin * std::hypot(ax, ay) * std::hypot(bx, by))) return false;
+      crossings += ay < 0 && by >= 0;
+    }
+    return crossings == 1;
   }
 
   // Triangles given by vertex ids and positions: reordered so that their common vertices lead.
@@ -764,6 +854,8 @@ class Simplifier {
   // in the box of p and the vertices of the triangles around u and v. False when another
   // collapse of the batch claimed one of them.
   bool Claim(int32_t u, int32_t v, const Vec3& p) {
+    // A vertex of an earlier claim's neighbourhood lies in a cell it claimed: a quick refusal.
+    if (claimed_[u] == claims_.batch || claimed_[v] == claims_.batch) return false;
     Box3 box{p, p};
     for (int32_t side : {u, v}) {
       for (int32_t t : tris_of_[side]) {
@@ -797,6 +889,11 @@ class Simplifier {
     for (int64_t z = lo[2]; z <= hi[2]; ++z) {
       for (int64_t y = lo[1]; y <= hi[1]; ++y) {
         for (int64_t x = lo[0]; x <= hi[0]; ++x) claims_.stamp[cell(x, y, z)] = claims_.batch;
+      }
+    }
+    for (int32_t side : {u, v}) {
+      for (int32_t t : tris_of_[side]) {
+        for (int32_t w : tris_[t]) claimed_[w] = claims_.batch;
       }
     }
     return true;
@@ -837,6 +934,7 @@ class Simplifier {
     claims_.inverse_cell = 1.0 / claim;
     claims_.stamp.assign(claims_.n[0] * claims_.n[1] * claims_.n[2], 0);
     claims_.batch = 0;
+    std::fill(claimed_.begin(), claimed_.end(), 0);
   }
   void GridInsert(int32_t t) {
     box_[t] = Box3::Of({pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]});
@@ -925,6 +1023,7 @@ class Simplifier {
   TriangleGrid grid_;  // of the alive triangles, for the intersection tests
   Claims claims_;
   std::vector<Box3> box_;  // per triangle: its current bounding box
+  std::vector<uint32_t> claimed_;  // per vertex: the last batch whose claims hold it
 };
 
 }  // namespace

@@ -18,6 +18,9 @@ struct SimplifyOptions {
   // Kept fractions of the triangles, one output mesh per fraction (levels of detail), each
   // taken on the way down from the same run. Empty: one level, limited by max_error_mm only.
   std::vector<double> fractions;
+  // Triangle counts to reach, one more level each (after the fractions' levels, in this
+  // order); a count above the mesh's gives the mesh as it is.
+  std::vector<int64_t> target_triangles = {};
   // Stop when the cheapest collapse would move the surface further than this (RMS distance
   // to the planes of the triangles it replaces, mm).
   double max_error_mm = std::numeric_limits<double>::infinity();
@@ -32,7 +35,10 @@ struct SimplifyOptions {
 };
 
 struct SimplifyLevel {
-  double fraction = 1.0;  // asked for (1 when only max_error_mm limits)
+  // Asked for (1 when only max_error_mm limits); for a target_triangles level, the target
+  // over the input's triangles.
+  double fraction = 1.0;
+  int64_t target_triangles = 0;  // asked for, or 0 for a fraction level
   InterfaceMesh mesh;     // compact; vertices and triangles in their original relative order
   double max_error_mm = 0.0;  // largest error of the collapses made so far
 };

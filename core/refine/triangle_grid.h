@@ -84,6 +84,24 @@ class TriangleGrid {
     }
   }
 
+  // Calls f(entry) for every entry in the cells `query` touches, whatever its box, an entry
+  // perhaps more than once: for callers that look at current geometry anyway and skip what
+  // they have seen.
+  template <typename F>
+  void ForEachInCells(const Box3& query, F&& f) const {
+    int64_t lo[3], hi[3];
+    Range(query, lo, hi);
+    for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+      for (int64_t y = lo[1]; y <= hi[1]; ++y) {
+        const int64_t row = (z * n_[1] + y) * n_[0];
+        for (int64_t c = row + lo[0]; c <= row + hi[0]; ++c) {
+          for (int64_t e = start_[c]; e < start_[c + 1]; ++e) f(entries_[e]);
+          for (int32_t n = head_[c]; n >= 0; n = added_[n].next) f(added_[n].entry);
+        }
+      }
+    }
+  }
+
  private:
   struct Added {
     Entry entry;
