@@ -11,6 +11,11 @@ times (mmt's from its report: smooth_s, simplify_s, both at --threads 2; VTK's a
 Update()), ratio VTK / mmt (> 1: mmt is faster), and the symmetric Hausdorff distance of each
 simplified surface to the raw one, vertices to triangles, by VTK's
 vtkHausdorffDistancePointSetFilter (the same judge for both).
+Then the time per removed triangle, the goal's measure: vtkQuadricDecimation (90 %) on VTK's
+own surface of the volume (vtkDiscreteFlyingEdges3D over every label but 0, each interface
+twice; with --downsample K the image is subsampled by vtkImageShrink3D, every K-th voxel,
+where mmt takes the mode of each block) against mmt --simplify 0.1 at --threads 2, the best
+of --repeat runs of each (default 3), and the ratio VTK / mmt (goal: 10 or more).
 """
 import json
 import os
@@ -55,8 +60,68 @@ def mmt(build, volume, out, report, extra):
         return json.load(f)
 
 
+def vtk_surface(volume, downsample):
+    reader = vtk.vtkNIFTIImageReader()
+    reader.SetFileName(volume)
+    reader.Update()
+    image = reader.GetOutputPort()
+    if downsample > 1:
+        shrink = vtk.vtkImageShrink3D()
+        shrink.SetInputConnection(image)
+        shrink.SetShrinkFactors(downsample, downsample, downsample)
+        shrink.Update()
+        image = shrink.GetOutputPort()
+        data = shrink.GetOutput()
+    else:
+        data = reader.GetOutput()
+    lo, hi = data.GetScalarRange()
+    fe = vtk.vtkDiscreteFlyingEdges3D()
+    fe.SetInputConnection(image)
+    labels = [v for v in range(int(lo), int(hi) + 1) if v != 0]
+    fe.SetNumberOfContours(len(labels))
+    for i, v in enumerate(labels):
+        fe.SetValue(i, v)
+    fe.ComputeNormalsOff()
+    fe.ComputeGradientsOff()
+    fe.ComputeScalarsOff()
+    fe.Update()
+    out = vtk.vtkPolyData()
+    out.DeepCopy(fe.GetOutput())
+    return out
+
+
+def per_removed_triangle(build, volume, extra, downsample, repeat, tmp):
+    surface = vtk_surface(volume, downsample)
+    n_vtk = surface.GetNumberOfCells()
+    t_vtk, kept_vtk = float("inf"), 0
+    t_mmt, n_mmt, kept_mmt = float("inf"), 0, 0
+    for _ in range(repeat):
+        decimate = vtk.vtkQuadricDecimation()
+        decimate.SetInputData(surface)
+        decimate.SetTargetReduction(0.9)
+        t_vtk = min(t_vtk, timed(decimate))
+        kept_vtk = decimate.GetOutput().GetNumberOfCells()
+        r = mmt(build, volume, os.path.join(tmp, "p.vtu"), os.path.join(tmp, "p.json"),
+                extra + ["--simplify", "0.1"])
+        t_mmt = min(t_mmt, r["timings"]["simplify_s"])
+        n_mmt, kept_mmt = r["surface"]["triangles"], r["simplified"][0]["triangles"]
+        shape = r["simplified"][0]["triangle_shape"]
+    us_vtk = 1e6 * t_vtk / max(1, n_vtk - kept_vtk)
+    us_mmt = 1e6 * t_mmt / max(1, n_mmt - kept_mmt)
+    print(f"  per removed triangle, best of {repeat}: VTK {us_vtk:.3f} us ({n_vtk} -> {kept_vtk} "
+          f"triangles of its own surface, {t_vtk:.3f} s)   mmt {us_mmt:.3f} us ({n_mmt} -> "
+          f"{kept_mmt}, {t_mmt:.3f} s)   ratio VTK/mmt {us_vtk / us_mmt:5.2f} (goal >= 10)")
+    print(f"  mmt shapes at 10 %: smallest angle {shape['min_angle_deg']:.2f} deg, 1st percentile "
+          f"{shape['min_angle_p1_deg']:.2f}, 5th {shape['min_angle_p5_deg']:.2f}")
+
+
 def main():
     args = sys.argv[1:]
+    repeat = 3
+    if "--repeat" in args:
+        i = args.index("--repeat")
+        repeat = int(args[i + 1])
+        del args[i:i + 2]
     extra = []
     if "--downsample" in args:
         i = args.index("--downsample")
@@ -99,6 +164,7 @@ def main():
                   f"ratio VTK/mmt {t_vtk / t_mmt:5.2f}")
             print(f"  Hausdorff   mmt {h_mmt:.4f} mm   VTK {h_vtk:.4f} mm   "
                   f"(smallest voxel side {min(spacing):g} mm)")
+            per_removed_triangle(build, volume, extra, int(extra[1]) if extra else 1, repeat, tmp)
 
 
 if __name__ == "__main__":

@@ -51,8 +51,11 @@ int main(int argc, char** argv) {
   mesh_cmd->add_option("--lambda", mesh.lambda, "Smoothing step factor")->capture_default_str();
   mesh_cmd->add_option("--mu", mesh.mu, "Taubin's second step factor (negative)")->capture_default_str();
   mesh_cmd->add_option("--simplify", mesh.simplify,
-                       "Keep these fractions of the surface's triangles, e.g. 0.1 or 0.5,0.2,0.05 "
-                       "(one surface per fraction, the fraction in its name)");
+                       "Keep these fractions of the surface's triangles, e.g. 0.1 or 0.5,0.2,0.05, "
+                       "and/or these triangle counts, e.g. 50000t (one surface per level, the "
+                       "fraction or count in its name)");
+  mesh_cmd->add_option("--target-triangles", mesh.target_triangles,
+                       "Simplify to this many triangles (one more level, like --simplify Nt)");
   mesh_cmd->add_option("--max-error", mesh.max_error,
                        "Stop simplifying before the surface moves further than this (mm)");
   mesh_cmd->add_option("--max-distance", mesh.max_distance,

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <optional>
 
+#include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
@@ -23,6 +24,7 @@
 #include "core/io/volume_writers.h"
 #include "core/measure/mesh_statistics.h"
 #include "core/measure/mesh_summary.h"
+#include "core/measure/triangle_shape.h"
 #include "core/measure/volume_statistics.h"
 #include "core/mesh_job.h"
 #include "core/mesh_pipeline.h"
@@ -54,21 +56,47 @@ absl::StatusOr<std::vector<int32_t>> ParseLabelList(const std::string& text) {
   return out;
 }
 
-// "0.5,0.2" -> {0.5, 0.2}, each in (0, 1], distinct.
-absl::StatusOr<std::vector<double>> ParseFractions(const std::string& text) {
-  std::vector<double> out;
-  if (text.empty()) return out;
-  for (absl::string_view part : absl::StrSplit(text, ',')) {
-    double f;
-    if (!absl::SimpleAtod(part, &f) || !(f > 0 && f <= 1)) {
-      return absl::InvalidArgumentError(absl::StrFormat(
-          "--simplify '%s' must be fractions of the triangles to keep, in (0, 1], e.g. 0.5,0.2",
-          text));
+// The levels asked for: --simplify "0.5,0.2,50000t" (fractions in (0, 1] and triangle counts
+// with a "t") and --target-triangles N (one more count); none repeated.
+struct Levels {
+  std::vector<double> fractions;
+  std::vector<int64_t> targets;
+  bool empty() const { return fractions.empty() && targets.empty(); }
+};
+absl::StatusOr<Levels> ParseLevels(const std::string& text, int64_t target_triangles) {
+  Levels out;
+  const std::string bad = absl::StrFormat(
+      "--simplify '%s' must be fractions of the triangles to keep, in (0, 1], and/or triangle "
+      "counts, e.g. 0.5,0.2 or 50000t",
+      text);
+  auto add_target = [&](int64_t n) -> absl::Status {
+    if (std::find(out.targets.begin(), out.targets.end(), n) != out.targets.end()) {
+      return absl::InvalidArgumentError(absl::StrFormat("--simplify '%s' repeats the count %d", text, n));
     }
-    if (std::find(out.begin(), out.end(), f) != out.end()) {
-      return absl::InvalidArgumentError(absl::StrFormat("--simplify '%s' repeats a fraction", text));
+    out.targets.push_back(n);
+    return absl::OkStatus();
+  };
+  if (!text.empty()) {
+    for (absl::string_view part : absl::StrSplit(text, ',')) {
+      if (absl::EndsWith(part, "t")) {
+        int64_t n;
+        if (!absl::SimpleAtoi(part.substr(0, part.size() - 1), &n) || n < 1) {
+          return absl::InvalidArgumentError(bad);
+        }
+        if (absl::Status s = add_target(n); !s.ok()) return s;
+        continue;
+      }
+      double f;
+      if (!absl::SimpleAtod(part, &f) || !(f > 0 && f <= 1)) return absl::InvalidArgumentError(bad);
+      if (std::find(out.fractions.begin(), out.fractions.end(), f) != out.fractions.end()) {
+        return absl::InvalidArgumentError(absl::StrFormat("--simplify '%s' repeats a fraction", text));
+      }
+      out.fractions.push_back(f);
     }
-    out.push_back(f);
+  }
+  if (target_triangles < 0) return absl::InvalidArgumentError("--target-triangles must be at least 1");
+  if (target_triangles > 0) {
+    if (absl::Status s = add_target(target_triangles); !s.ok()) return s;
   }
   return out;
 }
@@ -82,8 +110,11 @@ absl::StatusOr<v1::Codec> ParseCodec(const std::string& name) {
 }
 
 // OUT with the fraction before its extension: mouse.vtu -> mouse_0.2.vtu, regions -> regions_0.2.
-std::string WithFraction(const std::string& path, double fraction) {
-  const std::string tag = absl::StrFormat("_%g", fraction);
+// `path` with the level's name before its extension: "_0.2" for a fraction, "_50000t" for a
+// triangle count.
+std::string WithLevel(const std::string& path, double fraction, int64_t target_triangles) {
+  const std::string tag = target_triangles > 0 ? absl::StrFormat("_%dt", target_triangles)
+                                               : absl::StrFormat("_%g", fraction);
   const std::filesystem::path p(path);
   const std::string name = p.filename().string();
   const size_t dot = name.find('.');
@@ -153,7 +184,7 @@ absl::Status Validate(const MeshCommandOptions& o) {
   }
   if (!(o.lambda > 0 && o.lambda <= 1)) return absl::InvalidArgumentError("--lambda must be in (0, 1]");
   if (!(o.mu < 0 && o.mu > -1)) return absl::InvalidArgumentError("--mu must be in (-1, 0)");
-  if (absl::Status s = ParseFractions(o.simplify).status(); !s.ok()) return s;
+  if (absl::Status s = ParseLevels(o.simplify, o.target_triangles).status(); !s.ok()) return s;
   if (!(o.max_error >= 0)) return absl::InvalidArgumentError("--max-error must be a positive distance in mm");
   if (!(o.max_distance >= 0)) {
     return absl::InvalidArgumentError("--max-distance must be a positive distance in mm");
@@ -161,12 +192,12 @@ absl::Status Validate(const MeshCommandOptions& o) {
   if (!(o.min_angle >= 0 && o.min_angle < 60)) {
     return absl::InvalidArgumentError("--min-angle must be in [0, 60) degrees");
   }
-  if ((!o.simplify.empty() || o.max_error > 0) && o.surface.empty() && o.region_surfaces.empty()) {
+  if ((!o.simplify.empty() || o.target_triangles > 0 || o.max_error > 0) && o.surface.empty() && o.region_surfaces.empty()) {
     return absl::InvalidArgumentError(
         "--simplify and --max-error apply to surfaces (volume meshes are not simplified): add "
         "--surface FILE or --region-surfaces DIR");
   }
-  if (o.smooth_after > 0 && o.simplify.empty() && o.max_error == 0) {
+  if (o.smooth_after > 0 && o.simplify.empty() && o.target_triangles == 0 && o.max_error == 0) {
     return absl::InvalidArgumentError("--smooth-after smooths the simplified surface: add --simplify or --max-error");
   }
   if (o.downsample < 1) return absl::InvalidArgumentError("--downsample must be 1 or more");
@@ -235,9 +266,13 @@ void PrintSummary(const MeshSummary& s, const MeshCommandOptions& o) {
   for (const auto& [name, seconds] : s.timings) std::printf(" %s %.3f", name.c_str(), seconds);
   std::printf("\n");
   for (const SimplifiedSummary& l : s.simplified) {
-    std::printf("simplified to %g: %ld vertices, %ld triangles, largest collapse error %.4f mm%s%s\n",
-                l.fraction, static_cast<long>(l.surface.vertices), static_cast<long>(l.surface.triangles),
-                l.max_error_mm, l.surface_path.empty() ? "" : ": ", l.surface_path.c_str());
+    const std::string name = l.target_triangles > 0 ? absl::StrFormat("%d triangles", l.target_triangles)
+                                                    : absl::StrFormat("%g", l.fraction);
+    std::printf("simplified to %s: %ld vertices, %ld triangles, largest collapse error %.4f mm, "
+                "smallest angle %.1f deg (1st percentile %.1f, 5th %.1f)%s%s\n",
+                name.c_str(), static_cast<long>(l.surface.vertices), static_cast<long>(l.surface.triangles),
+                l.max_error_mm, l.shape.min_angle_deg, l.shape.min_angle_p1_deg, l.shape.min_angle_p5_deg,
+                l.surface_path.empty() ? "" : ": ", l.surface_path.c_str());
   }
   if (!o.surface.empty() && s.simplified.size() <= 1) std::printf("wrote    %s\n", o.surface.c_str());
   if (!o.region_surfaces.empty()) {
@@ -247,7 +282,7 @@ void PrintSummary(const MeshSummary& s, const MeshCommandOptions& o) {
     } else {
       for (const SimplifiedSummary& l : s.simplified) {
         std::printf("wrote    %zu region surfaces in %s\n", l.surface.regions.size(),
-                    WithFraction(o.region_surfaces, l.fraction).c_str());
+                    WithLevel(o.region_surfaces, l.fraction, l.target_triangles).c_str());
       }
     }
   }
@@ -318,10 +353,11 @@ absl::StatusOr<MeshJobOptions> JobOptionsFromFlags(const MeshCommandOptions& o,
   job.smoothing.lambda = o.lambda;
   job.smoothing.mu = o.mu;
   job.smoothing.iterations = o.smooth;
-  const std::vector<double> fractions = *ParseFractions(o.simplify);
-  if (!fractions.empty() || o.max_error > 0) {
+  const Levels levels = *ParseLevels(o.simplify, o.target_triangles);
+  if (!levels.empty() || o.max_error > 0) {
     SimplifyOptions simplify;
-    simplify.fractions = fractions;
+    simplify.fractions = levels.fractions;
+    simplify.target_triangles = levels.targets;
     if (o.max_error > 0) simplify.max_error_mm = o.max_error;
     simplify.min_angle_deg = o.min_angle;
     if (o.max_distance > 0) simplify.max_distance_mm = o.max_distance;
@@ -422,9 +458,11 @@ absl::Status Run(const MeshCommandOptions& o) {
   for (const SimplifyLevel& level : levels) {
     SimplifiedSummary s;
     s.fraction = level.fraction;
+    s.target_triangles = level.target_triangles;
     s.max_error_mm = level.max_error_mm;
     s.surface = ComputeSurfaceStatistics(level.mesh, summary.threads);
-    s.surface_path = o.surface.empty() || levels.size() == 1 ? o.surface : WithFraction(o.surface, level.fraction);
+    s.shape = ComputeTriangleShape(level.mesh);
+    s.surface_path = o.surface.empty() || levels.size() == 1 ? o.surface : WithLevel(o.surface, level.fraction, level.target_triangles);
     summary.simplified.push_back(s);
   }
   const Clock::time_point simplified_done = Clock::now();
@@ -451,9 +489,9 @@ absl::Status Run(const MeshCommandOptions& o) {
   } else {
     for (const SimplifyLevel& level : levels) {
       const bool one = levels.size() == 1;
-      const std::string surface = o.surface.empty() || one ? o.surface : WithFraction(o.surface, level.fraction);
+      const std::string surface = o.surface.empty() || one ? o.surface : WithLevel(o.surface, level.fraction, level.target_triangles);
       const std::string regions = o.region_surfaces.empty() || one ? o.region_surfaces
-                                                                   : WithFraction(o.region_surfaces, level.fraction);
+                                                                   : WithLevel(o.region_surfaces, level.fraction, level.target_triangles);
       if (absl::Status s = write_surfaces(level.mesh, surface, regions); !s.ok()) return s;
     }
   }

@@ -25,7 +25,8 @@ struct MeshCommandOptions {
   std::string smooth_method = "taubin";
   double lambda = 0.5, mu = -0.53;
   int smooth_after = 0;           // iterations on each simplified surface
-  std::string simplify;           // kept fractions "0.5,0.2", or empty
+  std::string simplify;           // kept fractions and/or triangle counts "0.5,0.2,50000t", or empty
+  int64_t target_triangles = 0;   // one more level of this many triangles; 0: none
   double max_error = 0.0;         // mm; 0: no bound
   double min_angle = 5.0;         // degrees
   double max_distance = 0.0;      // mm; 0: half the smallest voxel spacing

@@ -122,18 +122,19 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
   auto& surfaces = assembler.surfaces();
   RemoteMeshes& m = a.meshes;
   if (request.job.simplify.has_value()) {
-    const std::vector<double>& fractions = request.job.simplify->fractions;
+    const size_t asked = std::max<size_t>(
+        1, request.job.simplify->fractions.size() + request.job.simplify->target_triangles.size());
     for (int i = 0; i < summary.levels_size(); ++i) {
       SimplifyLevel level;
       level.fraction = summary.levels(i).fraction();
+      level.target_triangles = summary.levels(i).target_triangles();
       level.max_error_mm = summary.levels(i).max_collapse_error_mm();
       level.mesh = std::move(surfaces[i + 1]);
       m.refined.levels.push_back(std::move(level));
     }
-    if (m.refined.levels.size() != std::max<size_t>(1, fractions.size())) {
+    if (m.refined.levels.size() != asked) {
       a.status = absl::DataLossError(absl::StrFormat(
-          "the server sent %d surface levels, %d were asked for", m.refined.levels.size(),
-          std::max<size_t>(1, fractions.size())));
+          "the server sent %d surface levels, %d were asked for", m.refined.levels.size(), asked));
       return a;
     }
   } else if (request.job.mesh.surface) {

@@ -36,8 +36,21 @@ absl::Status ValidateMeshJobOptions(const MeshJobOptions& o) {
   if (o.simplify.has_value()) {
     const SimplifyOptions& f = *o.simplify;
     if (!o.mesh.surface) return absl::InvalidArgumentError("simplification applies to the surface: ask for it");
-    if (f.fractions.empty() && !std::isfinite(f.max_error_mm)) {
-      return absl::InvalidArgumentError("simplification needs fractions, a largest error, or both");
+    if (f.fractions.empty() && f.target_triangles.empty() && !std::isfinite(f.max_error_mm)) {
+      return absl::InvalidArgumentError(
+          "simplification needs fractions, triangle counts, a largest error, or some of them");
+    }
+    for (size_t i = 0; i < f.target_triangles.size(); ++i) {
+      if (f.target_triangles[i] < 1) {
+        return absl::InvalidArgumentError(
+            absl::StrFormat("simplification target %d triangles must be at least 1", f.target_triangles[i]));
+      }
+      for (size_t j = 0; j < i; ++j) {
+        if (f.target_triangles[j] == f.target_triangles[i]) {
+          return absl::InvalidArgumentError(
+              absl::StrFormat("simplification target %d triangles is repeated", f.target_triangles[i]));
+        }
+      }
     }
     for (size_t i = 0; i < f.fractions.size(); ++i) {
       if (!(f.fractions[i] > 0 && f.fractions[i] <= 1)) {

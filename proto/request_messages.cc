@@ -120,6 +120,7 @@ absl::StatusOr<VolumeRequest> ParseVolumeHeader(const v1::VolumeHeader& h) {
     const v1::Simplification& si = o.simplification();
     SimplifyOptions simplify;
     simplify.fractions.assign(si.fractions().begin(), si.fractions().end());
+    simplify.target_triangles.assign(si.target_triangles().begin(), si.target_triangles().end());
     if (si.max_error_mm() != 0) simplify.max_error_mm = si.max_error_mm();
     if (si.max_distance_mm() > 0) simplify.max_distance_mm = si.max_distance_mm();
     if (si.max_distance_mm() < 0 || std::isnan(si.max_distance_mm())) {
@@ -127,7 +128,9 @@ absl::StatusOr<VolumeRequest> ParseVolumeHeader(const v1::VolumeHeader& h) {
     }
     if (si.min_angle_deg() != 0) simplify.min_angle_deg = std::max(0.0, si.min_angle_deg());
     job.smooth_after = si.smooth_after();
-    if (!simplify.fractions.empty() || si.max_error_mm() != 0) job.simplify = simplify;
+    if (!simplify.fractions.empty() || !simplify.target_triangles.empty() || si.max_error_mm() != 0) {
+      job.simplify = simplify;
+    }
   }
   // Smoothing a volume moves its interface vertices with the surface: make both.
   if (job.smoothing.iterations > 0 && job.mesh.volume) job.mesh.surface = true;
@@ -190,6 +193,7 @@ v1::VolumeHeader MakeVolumeHeader(const VolumeRequest& r) {
   if (job.simplify.has_value()) {
     v1::Simplification* si = o->mutable_simplification();
     for (double f : job.simplify->fractions) si->add_fractions(f);
+    for (int64_t n : job.simplify->target_triangles) si->add_target_triangles(n);
     if (std::isfinite(job.simplify->max_error_mm)) si->set_max_error_mm(job.simplify->max_error_mm);
     if (job.simplify->max_distance_mm > 0) si->set_max_distance_mm(job.simplify->max_distance_mm);
     si->set_min_angle_deg(job.simplify->min_angle_deg > 0 ? job.simplify->min_angle_deg : -1);

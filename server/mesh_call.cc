@@ -7,6 +7,7 @@
 #include "core/grid/grid_transform.h"
 #include "core/io/report_json.h"
 #include "core/measure/mesh_statistics.h"
+#include "core/measure/triangle_shape.h"
 #include "core/measure/volume_statistics.h"
 #include "core/mesh_job.h"
 #include "core/mesh_pipeline.h"
@@ -436,14 +437,22 @@ absl::Status MeshCall::RunJob() {
     for (const SimplifyLevel& level : refined->levels) {
       SimplifiedSummary s;
       s.fraction = level.fraction;
+      s.target_triangles = level.target_triangles;
       s.max_error_mm = level.max_error_mm;
       s.surface = ComputeSurfaceStatistics(level.mesh, summary.threads);
+      s.shape = ComputeTriangleShape(level.mesh);
       summary.simplified.push_back(s);
       v1::LevelSummary* l = out->add_levels();
       l->set_fraction(level.fraction);
       l->set_vertices(static_cast<int64_t>(level.mesh.num_vertices()));
       l->set_triangles(static_cast<int64_t>(level.mesh.num_triangles()));
       l->set_max_collapse_error_mm(level.max_error_mm);
+      l->set_target_triangles(level.target_triangles);
+      l->set_min_angle_deg(s.shape.min_angle_deg);
+      l->set_min_angle_p1_deg(s.shape.min_angle_p1_deg);
+      l->set_min_angle_p5_deg(s.shape.min_angle_p5_deg);
+      l->set_min_angle_median_deg(s.shape.min_angle_median_deg);
+      l->set_max_angle_deg(s.shape.max_angle_deg);
     }
     summary.timings.push_back({"statistics_s", Seconds(absl::Now() - measuring)});
     const absl::Time sending = absl::Now();

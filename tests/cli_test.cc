@@ -260,6 +260,12 @@ TEST_F(Cli, SmoothingAndSimplificationOptionsAreChecked) {
   ExpectOneLineError(base + "--simplify 1.5", "--simplify");
   ExpectOneLineError(base + "--simplify 0.5,abc", "--simplify");
   ExpectOneLineError(base + "--simplify 0.5,0.5", "repeats");
+  ExpectOneLineError(base + "--simplify 0t", "--simplify");
+  ExpectOneLineError(base + "--simplify 12.5t", "--simplify");
+  ExpectOneLineError(base + "--simplify 300t,0.5,300t", "repeats");
+  ExpectOneLineError(base + "--simplify 300t --target-triangles 300", "repeats");
+  ExpectOneLineError(base + "--target-triangles -3", "--target-triangles");
+  ExpectOneLineError(base + "--smooth-after 3 --target-triangles 0", "--simplify");
   ExpectOneLineError(base + "--simplify 0.5 --max-error -1", "--max-error");
   ExpectOneLineError(base + "--simplify 0.5 --max-distance -1", "--max-distance");
   ExpectOneLineError(base + "--simplify 0.5 --min-angle 70", "--min-angle");
@@ -298,6 +304,42 @@ TEST_F(Cli, LevelsOfDetailFromOneRun) {
   EXPECT_GT(j["timings"]["smooth_s"].get<double>(), 0.0);
   EXPECT_GT(j["timings"]["simplify_s"].get<double>(), 0.0);
   EXPECT_TRUE(j.contains("smoothing_limited_moves"));
+}
+
+TEST_F(Cli, LevelsByTriangleCountMixWithFractions) {
+  ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 40").exit_code, 0);
+  const CommandResult r = Mmt("mesh " + P("m.nii.gz") + " --surface " + P("s.vtu") +
+                              " --simplify 10000t,0.5 --target-triangles 5000 --report " + P("r.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("smallest angle"), std::string::npos) << r.out;
+  const nlohmann::json j = nlohmann::json::parse(testing::ReadFileBytes(P("r.json")));
+  ASSERT_EQ(j["simplified"].size(), 3u);
+  // Fractions first, then counts, each in the order given.
+  const auto& half = j["simplified"][0];
+  EXPECT_EQ(half["fraction"].get<double>(), 0.5);
+  EXPECT_TRUE(half["target_triangles"].is_null());
+  EXPECT_EQ(half["file"].get<std::string>(), P("s_0.5.vtu"));
+  const int64_t counts[2] = {10000, 5000};
+  for (int i = 0; i < 2; ++i) {
+    const auto& level = j["simplified"][i + 1];
+    EXPECT_EQ(level["target_triangles"].get<int64_t>(), counts[i]);
+    EXPECT_LE(level["triangles"].get<int64_t>(), counts[i]);
+    EXPECT_GE(level["triangles"].get<int64_t>(), counts[i] * 9 / 10);
+    EXPECT_EQ(level["file"].get<std::string>(), P(absl::StrCat("s_", counts[i], "t.vtu")));
+    EXPECT_TRUE(fs::exists(P(absl::StrCat("s_", counts[i], "t.vtu"))));
+  }
+  for (const auto& level : j["simplified"]) {
+    const auto& shape = level["triangle_shape"];
+    const double lo = shape["min_angle_deg"].get<double>(), p1 = shape["min_angle_p1_deg"].get<double>(),
+                 p5 = shape["min_angle_p5_deg"].get<double>(), mid = shape["min_angle_median_deg"].get<double>();
+    EXPECT_GT(lo, 0.0);
+    EXPECT_LE(lo, p1);
+    EXPECT_LE(p1, p5);
+    EXPECT_LE(p5, mid);
+    EXPECT_LE(mid, 60.0);
+    EXPECT_GE(shape["max_angle_deg"].get<double>(), 60.0);
+    EXPECT_LT(shape["max_angle_deg"].get<double>(), 180.0);
+  }
 }
 
 TEST_F(Cli, SmoothedAndSimplifiedFilesAreIdenticalForAnyThreadCount) {

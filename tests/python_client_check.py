@@ -74,6 +74,21 @@ def main():
         assert np.array_equal(ra.ravel(), rb.ravel()), "cell regions differ"
         print(f"python client: {a.GetNumberOfCells()} triangles and {va.GetNumberOfCells()} tetrahedra, "
               "as the command line makes them")
+        # A level asked for by triangle count: the command line's --simplify Nt surface.
+        r = subprocess.run([sys.executable, client, f"127.0.0.1:{port}", volume, out + "_t",
+                            "--target-triangles", "5000"], capture_output=True, text=True)
+        if r.returncode != 0:
+            sys.exit(f"client failed: {r.stderr}")
+        assert "smallest angle" in r.stdout, r.stdout
+        subprocess.run([mmt, "mesh", volume, "--surface", local + "_t.vtu", "--simplify", "5000t",
+                        "-q"], check=True)
+        a, b = read_grid(out + "_t_surface.vtk"), read_grid(local + "_t.vtu")
+        assert a.GetNumberOfCells() <= 5000, a.GetNumberOfCells()
+        pa = numpy_support.vtk_to_numpy(a.GetPoints().GetData())
+        pb = numpy_support.vtk_to_numpy(b.GetPoints().GetData())
+        assert np.array_equal(pa, pb), "simplified surface differs from the command line's"
+        print(f"python client: {a.GetNumberOfCells()} triangles for a target of 5000, as the command "
+              "line makes them")
     finally:
         server.send_signal(signal.SIGTERM)
         try:

@@ -13,6 +13,7 @@
 #include "core/execution_context.h"
 #include "core/grid/phantom.h"
 #include "core/measure/mesh_statistics.h"
+#include "core/measure/triangle_shape.h"
 #include "core/measure/volume_statistics.h"
 #include "core/mesh_pipeline.h"
 #include "core/refine/mesh_distance.h"
@@ -225,6 +226,9 @@ TEST(Simplification, TenPercentKeepsEverything) {
     // Quadric collapses do not preserve volume as such; the mouse's ribs, a voxel thin, lose
     // the most (3.2 %).
     CheckEverything(s, r.surface, c, r.mesh_geometry, "after simplifying to 10 %", 0.05);
+    // The min-angle rule: no triangle below 5 degrees unless one of the input's was.
+    const double before = ComputeTriangleShape(r.surface).min_angle_deg;
+    EXPECT_GE(ComputeTriangleShape(s).min_angle_deg, std::min(5.0, before) - 1e-9) << c.name;
   }
 }
 
@@ -260,6 +264,57 @@ TEST(Simplification, LevelsOfDetailFromOneRunAndAnyThreadCount) {
     EXPECT_EQ(std::memcmp(one[l].mesh.triangles.data(), two[l].mesh.triangles.data(),
                           one[l].mesh.triangles.size() * sizeof(Triangle)), 0);
   }
+}
+
+TEST(Simplification, TriangleCountsAndFractionsFromOneRun) {
+  const MeshResult r = Mesh(MousePhantom(40).value());
+  const int64_t n = static_cast<int64_t>(r.surface.num_triangles());
+  SimplifyOptions o;
+  o.fractions = {0.5};
+  o.target_triangles = {n / 10, n / 4};
+  ExecutionContext context;
+  const auto one = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 1).value();
+  const auto two = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 2).value();
+  ASSERT_EQ(one.size(), 3u);
+  EXPECT_EQ(one[0].fraction, 0.5);
+  EXPECT_EQ(one[0].target_triangles, 0);
+  for (size_t l = 1; l < 3; ++l) {
+    const int64_t target = o.target_triangles[l - 1];
+    EXPECT_EQ(one[l].target_triangles, target);
+    EXPECT_LE(static_cast<int64_t>(one[l].mesh.num_triangles()), target);
+    EXPECT_GE(static_cast<int64_t>(one[l].mesh.num_triangles()), target * 9 / 10);
+    EXPECT_EQ(testing::CheckRegionsClosed(one[l].mesh), "");
+  }
+  for (size_t l = 0; l < 3; ++l) {
+    ASSERT_EQ(one[l].mesh.num_triangles(), two[l].mesh.num_triangles());
+    EXPECT_EQ(std::memcmp(one[l].mesh.positions.data(), two[l].mesh.positions.data(),
+                          one[l].mesh.positions.size() * sizeof(Vec3)), 0);
+  }
+  // The same run asked by fraction alone gives the same 0.5 level: levels come from one run.
+  SimplifyOptions f;
+  f.fractions = {0.5};
+  const auto alone = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, f, context, 2).value();
+  ASSERT_EQ(alone[0].mesh.num_triangles(), one[0].mesh.num_triangles());
+  EXPECT_EQ(std::memcmp(alone[0].mesh.positions.data(), one[0].mesh.positions.data(),
+                        one[0].mesh.positions.size() * sizeof(Vec3)), 0);
+  o.target_triangles = {0};
+  EXPECT_EQ(SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context).status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
+TEST(TriangleShape, AnglesOfKnownTriangles) {
+  InterfaceMesh m;
+  const double h = std::sqrt(3.0) / 2;
+  m.positions = {{0, 0, 0}, {1, 0, 0}, {0.5, h, 0}, {0, 0, 1}, {1, 0, 1}, {0, 1, 1}};
+  m.triangles = {{0, 1, 2}, {3, 4, 5}};  // equilateral; right isosceles
+  m.labels = {{0, 1}, {0, 1}};
+  const TriangleShape s = ComputeTriangleShape(m);
+  EXPECT_NEAR(s.min_angle_deg, 45.0, 1e-9);
+  EXPECT_NEAR(s.min_angle_p1_deg, 45.0, 1e-9);   // the smallest of 2: rank 1
+  EXPECT_NEAR(s.min_angle_median_deg, 45.0, 1e-9);
+  EXPECT_NEAR(s.max_angle_deg, 90.0, 1e-9);
+  EXPECT_NEAR(SmallestAngleDeg({0, 0, 0}, {1, 0, 0}, {0.5, h, 0}), 60.0, 1e-9);
+  EXPECT_EQ(ComputeTriangleShape(InterfaceMesh{}).min_angle_deg, 0.0);
 }
 
 TEST(Simplification, ErrorBoundAndCancellation) {

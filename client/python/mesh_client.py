@@ -2,7 +2,7 @@
 """Meshes a NIfTI label volume on an mmt-server: a short, complete client in Python.
 
 Usage: mesh_client.py HOST:PORT INPUT.nii[.gz] OUT_PREFIX [--volume] [--smooth N]
-                      [--simplify F] [--proto-dir DIR]
+                      [--simplify F | --target-triangles N] [--proto-dir DIR]
 
 Writes OUT_PREFIX_surface.vtk (the interface mesh: one triangle per interface piece, cell
 data "labels" with the two regions it separates) and, with --volume, OUT_PREFIX_volume.vtk
@@ -97,6 +97,8 @@ def main():
     parser.add_argument("--volume", action="store_true", help="also the volume mesh (tetrahedra)")
     parser.add_argument("--smooth", type=int, default=0, help="Taubin smoothing iterations")
     parser.add_argument("--simplify", type=float, default=0, help="fraction of triangles to keep")
+    parser.add_argument("--target-triangles", type=int, default=0,
+                        help="number of triangles to keep (instead of --simplify)")
     parser.add_argument("--proto-dir", default=os.path.join(HERE, "..", "..", "proto"))
     args = parser.parse_args()
 
@@ -104,13 +106,17 @@ def main():
     data, dims, spacing, origin, direction = read_nifti(args.input)
     options = pb.MeshOptions(surface=True, volume=args.volume, pure_tets=args.volume,
                              smoothing=pb.Smoothing(iterations=args.smooth))
+    if args.simplify and args.target_triangles:
+        parser.error("--simplify and --target-triangles: one level, one of them")
     if args.simplify:
         options.simplification.fractions.append(args.simplify)
+    if args.target_triangles:
+        options.simplification.target_triangles.append(args.target_triangles)
 
     # Blocks arrive in id order; level 1 is the simplified surface when one was asked for.
     surface = {"positions": [], "triangles": [], "labels": []}
     volume = {"positions": [], "cells": [], "regions": []}
-    level = 1 if args.simplify else 0
+    level = 1 if args.simplify or args.target_triangles else 0
     channel = grpc.insecure_channel(args.server, options=[("grpc.max_receive_message_length", 64 << 20)])
     stub = rpc.MeshServiceStub(channel)
     summary = None
@@ -151,6 +157,9 @@ def main():
         print(f"volume: {len(vpoints)} vertices, {len(tets)} tetrahedra -> {args.out_prefix}_volume.vtk")
     print(f"server: {summary.surface_triangles} triangles, {summary.volume_cells} cells, "
           f"{summary.response_bytes} bytes sent")
+    for lv in summary.levels:
+        print(f"level: {lv.triangles} triangles, smallest angle {lv.min_angle_deg:.1f} deg "
+              f"(1st percentile {lv.min_angle_p1_deg:.1f}, 5th {lv.min_angle_p5_deg:.1f})")
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@
 #include "core/grid/label_volume.h"
 #include "core/grid/volume_crop.h"
 #include "core/measure/mesh_statistics.h"
+#include "core/measure/triangle_shape.h"
 #include "core/measure/volume_statistics.h"
 
 namespace mmt {
@@ -18,9 +19,11 @@ namespace mmt {
 // A simplified level of the surface.
 struct SimplifiedSummary {
   double fraction = 1.0;
+  int64_t target_triangles = 0;  // a level asked for by triangle count; 0: by fraction
   double max_error_mm = 0.0;
   std::string surface_path;  // where it was written, if a surface file was asked for
   SurfaceStatistics surface;
+  TriangleShape shape;
 };
 
 struct MeshSummary {

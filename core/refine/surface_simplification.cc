@@ -213,22 +213,41 @@ class Simplifier {
   }
 
   absl::StatusOr<std::vector<SimplifyLevel>> Run(const ExecutionContext& context, int threads) {
-    std::vector<double> fractions = options_.fractions;
-    std::sort(fractions.rbegin(), fractions.rend());
-    if (fractions.empty()) fractions.push_back(0.0);  // only the error bound stops it
+    // The levels as triangle counts, largest first; `order`: where each goes in the output
+    // (the fractions', then the target counts', each in the order asked for).
     const int64_t initial = alive_triangles_;
-    std::vector<SimplifyLevel> levels;
+    struct Goal {
+      int64_t triangles;
+      size_t order;
+    };
+    std::vector<Goal> goals;
+    for (double f : options_.fractions) goals.push_back({static_cast<int64_t>(std::llround(f * initial)), goals.size()});
+    for (int64_t n : options_.target_triangles) goals.push_back({n, goals.size()});
+    if (goals.empty()) goals.push_back({0, 0});  // only the error bound stops it
+    std::stable_sort(goals.begin(), goals.end(), [](const Goal& x, const Goal& y) { return x.triangles > y.triangles; });
+    std::vector<SimplifyLevel> out(goals.size());
+    auto snapshot = [&](size_t g) {
+      const size_t i = goals[g].order;
+      out[i] = Snapshot();
+      if (i < options_.fractions.size()) {
+        out[i].fraction = options_.fractions[i];
+      } else if (!options_.target_triangles.empty()) {
+        out[i].target_triangles = goals[g].triangles;
+        out[i].fraction = static_cast<double>(goals[g].triangles) / static_cast<double>(std::max<int64_t>(1, initial));
+      }
+    };
     const double max_cost = options_.max_error_mm * options_.max_error_mm;
     size_t level = 0;
-    const int64_t final_target = static_cast<int64_t>(std::llround(fractions.back() * initial));
-    auto target_of = [&](size_t l) { return static_cast<int64_t>(std::llround(fractions[l] * initial)); };
+    const int64_t final_target = goals.back().triangles;
+    auto target_of = [&](size_t l) { return goals[l].triangles; };
+    while (level < goals.size() && alive_triangles_ <= target_of(level)) snapshot(level++);
     std::vector<Candidate> candidates;
     std::vector<uint32_t> locked_pass(pos_.size(), 0);
     WorkerTeam team(std::max(1, threads));
     scratch_.resize(team.size());
     for (Scratch& s : scratch_) s.mark.assign(tris_.size(), 0);
     std::vector<Slot> batch;
-    for (uint32_t pass = 1; level < fractions.size(); ++pass) {
+    for (uint32_t pass = 1; level < goals.size(); ++pass) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       // Every edge's cheapest allowed collapse, from the current mesh.
       Candidates(threads, &candidates);
@@ -300,11 +319,8 @@ class Simplifier {
           if (grid_.added() > grid_.built()) RebuildGrid();
           locked_pass[slot.to] = pass;
           max_error_ = std::max(max_error_, std::sqrt(std::max(0.0, slot.cost)));
-          while (level < fractions.size() && alive_triangles_ <= target_of(level)) {
-            levels.push_back(Snapshot(options_.fractions.empty() ? 1.0 : fractions[level]));
-            ++level;
-          }
-          if (level == fractions.size() || ++collapsed == limit) {
+          while (level < goals.size() && alive_triangles_ <= target_of(level)) snapshot(level++);
+          if (level == goals.size() || ++collapsed == limit) {
             stop = true;
             break;
           }
@@ -316,19 +332,7 @@ class Simplifier {
       if (collapsed == 0) break;  // nothing left that may collapse
     }
     // Levels not reached (the error bound, or nothing left to collapse): the mesh as it is.
-    for (; level < fractions.size(); ++level) {
-      levels.push_back(Snapshot(options_.fractions.empty() ? 1.0 : fractions[level]));
-    }
-    // In the order asked for.
-    std::vector<SimplifyLevel> out;
-    for (double f : options_.fractions.empty() ? std::vector<double>{1.0} : options_.fractions) {
-      for (const SimplifyLevel& l : levels) {
-        if (l.fraction == f) {
-          out.push_back(l);
-          break;
-        }
-      }
-    }
+    while (level < goals.size()) snapshot(level++);
     return out;
   }
 
@@ -979,9 +983,8 @@ class Simplifier {
     }
   }
 
-  SimplifyLevel Snapshot(double fraction) const {
+  SimplifyLevel Snapshot() const {
     SimplifyLevel level;
-    level.fraction = fraction;
     level.max_error_mm = max_error_;
     std::vector<int32_t> index(pos_.size(), -1);
     InterfaceMesh& m = level.mesh;
