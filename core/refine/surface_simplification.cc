@@ -1042,6 +1042,12 @@ absl::StatusOr<std::vector<SimplifyLevel>> SimplifyInterfaceMesh(const Interface
           absl::StrFormat("simplification fraction %g must be in (0, 1]", f));
     }
   }
+  for (int64_t n : options.target_triangles) {
+    if (n < 1) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("simplification target %d triangles must be at least 1", n));
+    }
+  }
   if (!(options.max_error_mm > 0.0)) {
     return absl::InvalidArgumentError("the simplification error bound must be positive");
   }
