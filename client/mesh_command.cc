@@ -71,7 +71,8 @@ absl::StatusOr<Levels> ParseLevels(const std::string& text, int64_t target_trian
       text);
   auto add_target = [&](int64_t n) -> absl::Status {
     if (std::find(out.targets.begin(), out.targets.end(), n) != out.targets.end()) {
-      return absl::InvalidArgumentError(absl::StrFormat("--simplify '%s' repeats the count %d", text, n));
+      return absl::InvalidArgumentError(
+          absl::StrFormat("--simplify '%s' repeats the count %d", text, n));
     }
     out.targets.push_back(n);
     return absl::OkStatus();
@@ -89,12 +90,14 @@ absl::StatusOr<Levels> ParseLevels(const std::string& text, int64_t target_trian
       double f;
       if (!absl::SimpleAtod(part, &f) || !(f > 0 && f <= 1)) return absl::InvalidArgumentError(bad);
       if (std::find(out.fractions.begin(), out.fractions.end(), f) != out.fractions.end()) {
-        return absl::InvalidArgumentError(absl::StrFormat("--simplify '%s' repeats a fraction", text));
+        return absl::InvalidArgumentError(
+            absl::StrFormat("--simplify '%s' repeats a fraction", text));
       }
       out.fractions.push_back(f);
     }
   }
-  if (target_triangles < 0) return absl::InvalidArgumentError("--target-triangles must be at least 1");
+  if (target_triangles < 0)
+    return absl::InvalidArgumentError("--target-triangles must be at least 1");
   if (target_triangles > 0) {
     if (absl::Status s = add_target(target_triangles); !s.ok()) return s;
   }
@@ -192,7 +195,8 @@ absl::Status Validate(const MeshCommandOptions& o) {
   if (!(o.min_angle >= 0 && o.min_angle < 60)) {
     return absl::InvalidArgumentError("--min-angle must be in [0, 60) degrees");
   }
-  if ((!o.simplify.empty() || o.target_triangles > 0 || o.max_error > 0) && o.surface.empty() && o.region_surfaces.empty()) {
+  if ((!o.simplify.empty() || o.target_triangles > 0 || o.max_error > 0) && o.surface.empty() &&
+      o.region_surfaces.empty()) {
     return absl::InvalidArgumentError(
         "--simplify and --max-error apply to surfaces (volume meshes are not simplified): add "
         "--surface FILE or --region-surfaces DIR");
@@ -266,13 +270,15 @@ void PrintSummary(const MeshSummary& s, const MeshCommandOptions& o) {
   for (const auto& [name, seconds] : s.timings) std::printf(" %s %.3f", name.c_str(), seconds);
   std::printf("\n");
   for (const SimplifiedSummary& l : s.simplified) {
-    const std::string name = l.target_triangles > 0 ? absl::StrFormat("%d triangles", l.target_triangles)
-                                                    : absl::StrFormat("%g", l.fraction);
-    std::printf("simplified to %s: %ld vertices, %ld triangles, largest collapse error %.4f mm, "
-                "smallest angle %.1f deg (1st percentile %.1f, 5th %.1f)%s%s\n",
-                name.c_str(), static_cast<long>(l.surface.vertices), static_cast<long>(l.surface.triangles),
-                l.max_error_mm, l.shape.min_angle_deg, l.shape.min_angle_p1_deg, l.shape.min_angle_p5_deg,
-                l.surface_path.empty() ? "" : ": ", l.surface_path.c_str());
+    const std::string name = l.target_triangles > 0
+                                 ? absl::StrFormat("%d triangles", l.target_triangles)
+                                 : absl::StrFormat("%g", l.fraction);
+    std::printf(
+        "simplified to %s: %ld vertices, %ld triangles, largest collapse error %.4f mm, "
+        "smallest angle %.1f deg (1st percentile %.1f, 5th %.1f)%s%s\n",
+        name.c_str(), static_cast<long>(l.surface.vertices), static_cast<long>(l.surface.triangles),
+        l.max_error_mm, l.shape.min_angle_deg, l.shape.min_angle_p1_deg, l.shape.min_angle_p5_deg,
+        l.surface_path.empty() ? "" : ": ", l.surface_path.c_str());
   }
   if (!o.surface.empty() && s.simplified.size() <= 1) std::printf("wrote    %s\n", o.surface.c_str());
   if (!o.region_surfaces.empty()) {
@@ -462,7 +468,9 @@ absl::Status Run(const MeshCommandOptions& o) {
     s.max_error_mm = level.max_error_mm;
     s.surface = ComputeSurfaceStatistics(level.mesh, summary.threads);
     s.shape = ComputeTriangleShape(level.mesh);
-    s.surface_path = o.surface.empty() || levels.size() == 1 ? o.surface : WithLevel(o.surface, level.fraction, level.target_triangles);
+    s.surface_path = o.surface.empty() || levels.size() == 1
+                         ? o.surface
+                         : WithLevel(o.surface, level.fraction, level.target_triangles);
     summary.simplified.push_back(s);
   }
   const Clock::time_point simplified_done = Clock::now();
@@ -489,9 +497,13 @@ absl::Status Run(const MeshCommandOptions& o) {
   } else {
     for (const SimplifyLevel& level : levels) {
       const bool one = levels.size() == 1;
-      const std::string surface = o.surface.empty() || one ? o.surface : WithLevel(o.surface, level.fraction, level.target_triangles);
-      const std::string regions = o.region_surfaces.empty() || one ? o.region_surfaces
-                                                                   : WithLevel(o.region_surfaces, level.fraction, level.target_triangles);
+      const std::string surface =
+          o.surface.empty() || one ? o.surface
+                                   : WithLevel(o.surface, level.fraction, level.target_triangles);
+      const std::string regions =
+          o.region_surfaces.empty() || one
+              ? o.region_surfaces
+              : WithLevel(o.region_surfaces, level.fraction, level.target_triangles);
       if (absl::Status s = write_surfaces(level.mesh, surface, regions); !s.ok()) return s;
     }
   }

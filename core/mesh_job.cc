@@ -42,13 +42,13 @@ absl::Status ValidateMeshJobOptions(const MeshJobOptions& o) {
     }
     for (size_t i = 0; i < f.target_triangles.size(); ++i) {
       if (f.target_triangles[i] < 1) {
-        return absl::InvalidArgumentError(
-            absl::StrFormat("simplification target %d triangles must be at least 1", f.target_triangles[i]));
+        return absl::InvalidArgumentError(absl::StrFormat(
+            "simplification target %d triangles must be at least 1", f.target_triangles[i]));
       }
       for (size_t j = 0; j < i; ++j) {
         if (f.target_triangles[j] == f.target_triangles[i]) {
-          return absl::InvalidArgumentError(
-              absl::StrFormat("simplification target %d triangles is repeated", f.target_triangles[i]));
+          return absl::InvalidArgumentError(absl::StrFormat(
+              "simplification target %d triangles is repeated", f.target_triangles[i]));
         }
       }
     }

@@ -128,7 +128,8 @@ absl::StatusOr<VolumeRequest> ParseVolumeHeader(const v1::VolumeHeader& h) {
     }
     if (si.min_angle_deg() != 0) simplify.min_angle_deg = std::max(0.0, si.min_angle_deg());
     job.smooth_after = si.smooth_after();
-    if (!simplify.fractions.empty() || !simplify.target_triangles.empty() || si.max_error_mm() != 0) {
+    if (!simplify.fractions.empty() || !simplify.target_triangles.empty() ||
+        si.max_error_mm() != 0) {
       job.simplify = simplify;
     }
   }

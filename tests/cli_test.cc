@@ -308,8 +308,9 @@ TEST_F(Cli, LevelsOfDetailFromOneRun) {
 
 TEST_F(Cli, LevelsByTriangleCountMixWithFractions) {
   ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 40").exit_code, 0);
-  const CommandResult r = Mmt("mesh " + P("m.nii.gz") + " --surface " + P("s.vtu") +
-                              " --simplify 10000t,0.5 --target-triangles 5000 --report " + P("r.json"));
+  const CommandResult r =
+      Mmt("mesh " + P("m.nii.gz") + " --surface " + P("s.vtu") +
+          " --simplify 10000t,0.5 --target-triangles 5000 --report " + P("r.json"));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("smallest angle"), std::string::npos) << r.out;
   const nlohmann::json j = nlohmann::json::parse(testing::ReadFileBytes(P("r.json")));
@@ -330,8 +331,10 @@ TEST_F(Cli, LevelsByTriangleCountMixWithFractions) {
   }
   for (const auto& level : j["simplified"]) {
     const auto& shape = level["triangle_shape"];
-    const double lo = shape["min_angle_deg"].get<double>(), p1 = shape["min_angle_p1_deg"].get<double>(),
-                 p5 = shape["min_angle_p5_deg"].get<double>(), mid = shape["min_angle_median_deg"].get<double>();
+    const double lo = shape["min_angle_deg"].get<double>(),
+                 p1 = shape["min_angle_p1_deg"].get<double>(),
+                 p5 = shape["min_angle_p5_deg"].get<double>(),
+                 mid = shape["min_angle_median_deg"].get<double>();
     EXPECT_GT(lo, 0.0);
     EXPECT_LE(lo, p1);
     EXPECT_LE(p1, p5);

@@ -288,7 +288,8 @@ TEST(Simplification, TriangleCountsAndFractionsFromOneRun) {
   for (size_t l = 0; l < 3; ++l) {
     ASSERT_EQ(one[l].mesh.num_triangles(), two[l].mesh.num_triangles());
     EXPECT_EQ(std::memcmp(one[l].mesh.positions.data(), two[l].mesh.positions.data(),
-                          one[l].mesh.positions.size() * sizeof(Vec3)), 0);
+                          one[l].mesh.positions.size() * sizeof(Vec3)),
+              0);
   }
   // The same run asked by fraction alone gives the same 0.5 level: levels come from one run.
   SimplifyOptions f;
@@ -296,7 +297,8 @@ TEST(Simplification, TriangleCountsAndFractionsFromOneRun) {
   const auto alone = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, f, context, 2).value();
   ASSERT_EQ(alone[0].mesh.num_triangles(), one[0].mesh.num_triangles());
   EXPECT_EQ(std::memcmp(alone[0].mesh.positions.data(), one[0].mesh.positions.data(),
-                        one[0].mesh.positions.size() * sizeof(Vec3)), 0);
+                        one[0].mesh.positions.size() * sizeof(Vec3)),
+            0);
   o.target_triangles = {0};
   EXPECT_EQ(SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context).status().code(),
             absl::StatusCode::kInvalidArgument);
@@ -310,7 +312,7 @@ TEST(TriangleShape, AnglesOfKnownTriangles) {
   m.labels = {{0, 1}, {0, 1}};
   const TriangleShape s = ComputeTriangleShape(m);
   EXPECT_NEAR(s.min_angle_deg, 45.0, 1e-9);
-  EXPECT_NEAR(s.min_angle_p1_deg, 45.0, 1e-9);   // the smallest of 2: rank 1
+  EXPECT_NEAR(s.min_angle_p1_deg, 45.0, 1e-9);  // the smallest of 2: rank 1
   EXPECT_NEAR(s.min_angle_median_deg, 45.0, 1e-9);
   EXPECT_NEAR(s.max_angle_deg, 90.0, 1e-9);
   EXPECT_NEAR(SmallestAngleDeg({0, 0, 0}, {1, 0, 0}, {0.5, h, 0}), 60.0, 1e-9);

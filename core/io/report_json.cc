@@ -84,18 +84,20 @@ std::string SummaryToJson(const MeshSummary& s) {
   Json simplified = Json::array();
   for (const SimplifiedSummary& l : s.simplified) {
     const Json lregions = RegionsJson(l.surface.regions);
-    simplified.push_back({{"fraction", l.fraction},
-                          {"target_triangles", l.target_triangles > 0 ? Json(l.target_triangles) : Json(nullptr)},
-                          {"file", l.surface_path},
-                          {"vertices", l.surface.vertices},
-                          {"triangles", l.surface.triangles},
-                          {"max_collapse_error_mm", l.max_error_mm},
-                          {"triangle_shape", {{"min_angle_deg", l.shape.min_angle_deg},
-                                              {"min_angle_p1_deg", l.shape.min_angle_p1_deg},
-                                              {"min_angle_p5_deg", l.shape.min_angle_p5_deg},
-                                              {"min_angle_median_deg", l.shape.min_angle_median_deg},
-                                              {"max_angle_deg", l.shape.max_angle_deg}}},
-                          {"regions", lregions}});
+    simplified.push_back(
+        {{"fraction", l.fraction},
+         {"target_triangles", l.target_triangles > 0 ? Json(l.target_triangles) : Json(nullptr)},
+         {"file", l.surface_path},
+         {"vertices", l.surface.vertices},
+         {"triangles", l.surface.triangles},
+         {"max_collapse_error_mm", l.max_error_mm},
+         {"triangle_shape",
+          {{"min_angle_deg", l.shape.min_angle_deg},
+           {"min_angle_p1_deg", l.shape.min_angle_p1_deg},
+           {"min_angle_p5_deg", l.shape.min_angle_p5_deg},
+           {"min_angle_median_deg", l.shape.min_angle_median_deg},
+           {"max_angle_deg", l.shape.max_angle_deg}}},
+         {"regions", lregions}});
   }
   Json timings = Json::object();
   for (const auto& [name, seconds] : s.timings) timings[name] = seconds;

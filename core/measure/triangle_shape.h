@@ -9,11 +9,11 @@ namespace mmt {
 // Degrees. Percentiles by nearest rank over the triangles (the p-th: the smallest angle that at
 // least p % of the triangles do not exceed); 0 for an empty mesh.
 struct TriangleShape {
-  double min_angle_deg = 0.0;        // the smallest angle of any triangle
-  double min_angle_p1_deg = 0.0;     // 1st percentile of the triangles' smallest angles
-  double min_angle_p5_deg = 0.0;     // 5th percentile
+  double min_angle_deg = 0.0;     // the smallest angle of any triangle
+  double min_angle_p1_deg = 0.0;  // 1st percentile of the triangles' smallest angles
+  double min_angle_p5_deg = 0.0;  // 5th percentile
   double min_angle_median_deg = 0.0;
-  double max_angle_deg = 0.0;        // the largest angle of any triangle
+  double max_angle_deg = 0.0;  // the largest angle of any triangle
 };
 
 TriangleShape ComputeTriangleShape(const InterfaceMesh& mesh);

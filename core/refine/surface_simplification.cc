@@ -146,8 +146,8 @@ class Simplifier {
   };
 
  public:
-  Simplifier(const InterfaceMesh& mesh, const VolumeGeometry& geometry, const SimplifyOptions& options,
-             int threads)
+  Simplifier(const InterfaceMesh& mesh, const VolumeGeometry& geometry,
+             const SimplifyOptions& options, int threads)
       : in_(mesh),
         options_(options),
         topology_(AnalyseTopology(mesh, geometry.dims, threads)),
@@ -221,10 +221,12 @@ class Simplifier {
       size_t order;
     };
     std::vector<Goal> goals;
-    for (double f : options_.fractions) goals.push_back({static_cast<int64_t>(std::llround(f * initial)), goals.size()});
+    for (double f : options_.fractions)
+      goals.push_back({static_cast<int64_t>(std::llround(f * initial)), goals.size()});
     for (int64_t n : options_.target_triangles) goals.push_back({n, goals.size()});
     if (goals.empty()) goals.push_back({0, 0});  // only the error bound stops it
-    std::stable_sort(goals.begin(), goals.end(), [](const Goal& x, const Goal& y) { return x.triangles > y.triangles; });
+    std::stable_sort(goals.begin(), goals.end(),
+                     [](const Goal& x, const Goal& y) { return x.triangles > y.triangles; });
     std::vector<SimplifyLevel> out(goals.size());
     auto snapshot = [&](size_t g) {
       const size_t i = goals[g].order;
@@ -233,7 +235,8 @@ class Simplifier {
         out[i].fraction = options_.fractions[i];
       } else if (!options_.target_triangles.empty()) {
         out[i].target_triangles = goals[g].triangles;
-        out[i].fraction = static_cast<double>(goals[g].triangles) / static_cast<double>(std::max<int64_t>(1, initial));
+        out[i].fraction = static_cast<double>(goals[g].triangles) /
+                          static_cast<double>(std::max<int64_t>(1, initial));
       }
     };
     const double max_cost = options_.max_error_mm * options_.max_error_mm;
@@ -296,7 +299,8 @@ class Simplifier {
         };
         // At most 4 kBatch of them are looked at per batch; the rest wait, in order.
         for (size_t r = 0; r < retry.size(); ++r) {
-          if (batch.size() == kBatch || r >= 4 * kBatch || consider(retry[r]) == 2) deferred.push_back(retry[r]);
+          if (batch.size() == kBatch || r >= 4 * kBatch || consider(retry[r]) == 2)
+            deferred.push_back(retry[r]);
         }
         for (size_t scanned = 0; !exhausted && c < candidates.size() && batch.size() < kBatch &&
                                  scanned < 4 * kBatch;
@@ -758,7 +762,8 @@ class Simplifier {
         slab_hi = std::max(slab_hi, d);
       }
     }
-    const double slab_slack = slack * (std::abs(n[0]) + std::abs(n[1]) + std::abs(n[2])) + 1e-12 * (std::abs(slab_lo) + std::abs(slab_hi));
+    const double slab_slack = slack * (std::abs(n[0]) + std::abs(n[1]) + std::abs(n[2])) +
+                              1e-12 * (std::abs(slab_lo) + std::abs(slab_hi));
     slab_lo -= slab_slack;
     slab_hi += slab_slack;
     bool hit = false;
@@ -773,8 +778,11 @@ class Simplifier {
       if (!near_any) return;
       const Triangle& tri = tris_[t];
       const double d0 = Dot(n, pos_[tri[0]]), d1 = Dot(n, pos_[tri[1]]), d2 = Dot(n, pos_[tri[2]]);
-      if ((d0 < slab_lo && d1 < slab_lo && d2 < slab_lo) || (d0 > slab_hi && d1 > slab_hi && d2 > slab_hi)) return;
-      const PlanarTriangle other = MakePlanarTriangle({pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]}, tolerance_);
+      if ((d0 < slab_lo && d1 < slab_lo && d2 < slab_lo) ||
+          (d0 > slab_hi && d1 > slab_hi && d2 > slab_hi))
+        return;
+      const PlanarTriangle other =
+          MakePlanarTriangle({pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]}, tolerance_);
       for (const StarTriangle& st : star) {
         if (st.changed && st.box.Overlaps(box) && Intersect(st.ids, st.tri, tri, other)) {
           hit = true;
@@ -791,8 +799,10 @@ class Simplifier {
   // wind around p once. Then no two of them meet but in the edges they share: two points of
   // different triangles with one projection would need overlapping projected sectors.
   // A sufficient test; false sends the caller to the pairwise one.
-  bool FanEmbedded(int32_t u, int32_t v, const Vec3& p, const std::vector<StarTriangle>& star) const {
-    if (topology_.role[u] != VertexRole::kPatch || topology_.role[v] != VertexRole::kPatch) return false;
+  bool FanEmbedded(int32_t u, int32_t v, const Vec3& p,
+                   const std::vector<StarTriangle>& star) const {
+    if (topology_.role[u] != VertexRole::kPatch || topology_.role[v] != VertexRole::kPatch)
+      return false;
     constexpr size_t kMax = 64;
     const size_t k = star.size();
     if (k < 3 || k > kMax) return false;
