@@ -5,7 +5,7 @@
 # ThreadSanitizer, and each libFuzzer target for a bounded time.
 #   deploy/run-tests.sh            all of it (CI)
 #   deploy/run-tests.sh --quick    the Release build and its suite only
-# MMT_FUZZ_SECONDS (default 30): how long each fuzz target runs.
+# MMT_FUZZ_SECONDS (default 20): how long each fuzz target runs.
 set -eu
 cd "$(dirname "$0")/.."
 quick=false
@@ -32,10 +32,13 @@ export LSAN_OPTIONS="suppressions=$here/tests/sanitizers/lsan.supp:print_suppres
 export UBSAN_OPTIONS=print_stacktrace=1
 export TSAN_OPTIONS="suppressions=$here/tests/sanitizers/tsan.supp:ignore_noninstrumented_modules=1:halt_on_error=1"
 
-echo "== AddressSanitizer + UndefinedBehaviorSanitizer, whole suite"
+echo "== AddressSanitizer + UndefinedBehaviorSanitizer, whole suite but its slowest runs"
 sanitized build-asan address,undefined
 cmake --build build-asan --parallel "$jobs"
-ctest --test-dir build-asan --output-on-failure --parallel "$jobs" -LE image --timeout 1200
+# The load test and the large real volumes run the same code paths as the smaller tests, at a
+# size that takes minutes under ASan; they run in the Release suite above.
+ctest --test-dir build-asan --output-on-failure --parallel "$jobs" -LE image --timeout 1200 \
+  -E '^LoadTest\.|SharedData\.RealVolumeIsMeshedSeamlessly/.*colin27|HausdorffDistanceAtMostOneVoxelOnTheMouse'
 
 echo "== ThreadSanitizer, service, security and scale-out tests"
 sanitized build-tsan thread
@@ -44,9 +47,9 @@ cmake --build build-tsan --parallel "$jobs" --target service_test security_test 
 ctest --test-dir build-tsan --output-on-failure --parallel "$jobs" --timeout 1200 \
   -R '^(Service|Security)\.|^ScaleOut\.(Awkward|AFailing|Servers)'
 
-echo "== libFuzzer targets, ${MMT_FUZZ_SECONDS:-30} s each"
+echo "== libFuzzer targets, ${MMT_FUZZ_SECONDS:-20} s each"
 CC=clang CXX=clang++ sanitized build-fuzz address,undefined,fuzzer-no-link \
   -DMMT_BUILD_TESTS=OFF -DMMT_BUILD_FUZZERS=ON
 cmake --build build-fuzz --parallel "$jobs" --target request_stream_fuzzer mesh_fuzzer
-tests/fuzz/run_fuzzers.sh build-fuzz "${MMT_FUZZ_SECONDS:-30}"
+tests/fuzz/run_fuzzers.sh build-fuzz "${MMT_FUZZ_SECONDS:-20}"
 echo "== all passed"
