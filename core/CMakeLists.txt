@@ -14,6 +14,7 @@ add_library(mmt_core
   refine/surface_simplification.cc
   refine/surface_smoothing.cc
   refine/surface_topology.cc
+  refine/windowed_sinc.cc
   refine/triangle_grid.cc
   refine/triangle_intersection.cc
   sweep/cube_decomposition.cc

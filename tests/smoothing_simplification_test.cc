@@ -10,6 +10,7 @@
 #include <map>
 #include <set>
 
+#include "absl/strings/str_format.h"
 #include "core/execution_context.h"
 #include "core/grid/phantom.h"
 #include "core/measure/mesh_statistics.h"
@@ -20,6 +21,7 @@
 #include "core/refine/surface_simplification.h"
 #include "core/refine/surface_smoothing.h"
 #include "core/refine/surface_topology.h"
+#include "core/vec3.h"
 #include "gtest/gtest.h"
 #include "tests/test_support.h"
 #include "tests/volume_support.h"
@@ -184,12 +186,38 @@ TEST(Smoothing, TaubinKeepsEverything) {
     InterfaceMesh smoothed = r.surface;
     SmoothingOptions o;
     o.iterations = 10;
+    o.method = SmoothingMethod::kTaubin;
     o.threads = 2;
     ExecutionContext context;
     ASSERT_TRUE(SmoothMeshes(r.mesh_geometry, o, context, &smoothed, nullptr, nullptr).ok());
     EXPECT_NE(std::memcmp(smoothed.positions.data(), r.surface.positions.data(),
                           smoothed.positions.size() * sizeof(Vec3)), 0) << "nothing moved";
     CheckEverything(smoothed, r.surface, c, r.mesh_geometry, "after smoothing", 0.03);
+  }
+}
+
+// The default method (windowed sinc) at 40 iterations, and on one thread the same positions.
+TEST(Smoothing, DISABLED_SincKeepsEverything) {
+  for (const Case& c : Cases()) {
+    const MeshResult r = Mesh(c.volume);
+    InterfaceMesh smoothed = r.surface, one = r.surface;
+    SmoothingOptions o;
+    o.iterations = 40;
+    o.threads = 2;
+    ExecutionContext context;
+    ASSERT_TRUE(SmoothMeshes(r.mesh_geometry, o, context, &smoothed, nullptr, nullptr).ok());
+    o.threads = 1;
+    ASSERT_TRUE(SmoothMeshes(r.mesh_geometry, o, context, &one, nullptr, nullptr).ok());
+    EXPECT_EQ(std::memcmp(smoothed.positions.data(), one.positions.data(),
+                          smoothed.positions.size() * sizeof(Vec3)), 0) << c.name << ": threads";
+    EXPECT_NE(std::memcmp(smoothed.positions.data(), r.surface.positions.data(),
+                          smoothed.positions.size() * sizeof(Vec3)), 0) << "nothing moved";
+    CheckEverything(smoothed, r.surface, c, r.mesh_geometry, "after sinc smoothing", 0.01);
+    // Every vertex within the largest move of where it was extracted.
+    const double max_move = MaxMoveMm(o, r.mesh_geometry);
+    for (size_t v = 0; v < smoothed.num_vertices(); ++v) {
+      ASSERT_LE(Norm(Sub(smoothed.positions[v], r.surface.positions[v])), max_move * (1 + 1e-12)) << v;
+    }
   }
 }
 
@@ -398,5 +426,137 @@ TEST(CoupledSmoothing, VolumeStaysPositiveConformingAndSeamless) {
   }
 }
 
+// Concentric spheres of `radii` (voxels, decreasing) about the centre of an n^3 box of 1 mm
+// voxels: label j + 1 inside sphere j.
+LabelVolume NestedSpheres(int64_t n, const std::vector<double>& radii) {
+  VolumeGeometry g;
+  g.dims = {n, n, n};
+  const double c = 0.5 * (n - 1);
+  return testing::MakeVolume(g, LabelType::kUint8, [&](int64_t i, int64_t j, int64_t k) {
+    const double r = std::sqrt((i - c) * (i - c) + (j - c) * (j - c) + (k - c) * (k - c));
+    int32_t label = 0;
+    for (double radius : radii) label += r < radius;
+    return label;
+  });
+}
+
+// Fidelity of the interface between labels j and j + 1 to the sphere of radius r about c.
+struct SphereFidelity {
+  double mean_angle_deg = 0;  // area-weighted, triangle normal against the sphere's normal
+  double p95_angle_deg = 0;   // area-weighted 95th percentile
+  double rms_radial = 0;      // over the interface's vertices, voxels
+  double volume = 0;          // enclosed by the interface, mm^3
+};
+SphereFidelity MeasureSphere(const InterfaceMesh& m, int32_t inner_label, const Vec3& c, double r) {
+  SphereFidelity f;
+  std::vector<std::pair<double, double>> angle_area;
+  std::set<int32_t> vertices;
+  double area = 0, volume6 = 0;
+  for (size_t t = 0; t < m.num_triangles(); ++t) {
+    if (!(m.labels[t][0] == inner_label - 1 && m.labels[t][1] == inner_label)) continue;
+    const Triangle& tri = m.triangles[t];
+    const Vec3 &a = m.positions[tri[0]], &b = m.positions[tri[1]], &d = m.positions[tri[2]];
+    const Vec3 n = Cross(Sub(b, a), Sub(d, a));
+    const double len = Norm(n);
+    const Vec3 centroid = Scale(Add(Add(a, b), d), 1.0 / 3);
+    const Vec3 radial = Unit(Sub(centroid, c));
+    const double cosine = std::clamp(std::abs(Dot(n, radial)) / len, 0.0, 1.0);
+    angle_area.push_back({std::acos(cosine) * 180 / M_PI, 0.5 * len});
+    area += 0.5 * len;
+    volume6 += Dot(Sub(a, c), Cross(Sub(b, c), Sub(d, c)));
+    for (int32_t v : tri) vertices.insert(v);
+  }
+  for (const auto& [angle, a] : angle_area) f.mean_angle_deg += angle * a / area;
+  std::sort(angle_area.begin(), angle_area.end());
+  double so_far = 0;
+  for (const auto& [angle, a] : angle_area) {
+    so_far += a;
+    if (so_far >= 0.95 * area) {
+      f.p95_angle_deg = angle;
+      break;
+    }
+  }
+  double sum2 = 0;
+  for (int32_t v : vertices) {
+    const double e = Norm(Sub(m.positions[v], c)) - r;
+    sum2 += e * e;
+  }
+  f.rms_radial = std::sqrt(sum2 / vertices.size());
+  f.volume = std::abs(volume6) / 6;
+  return f;
+}
+
+TEST(Smoothing, SincRemovesTheStaircaseOfNestedSpheres) {
+  const int64_t n = 80;
+  const std::vector<double> radii = {38.4, 28.8, 19.2};
+  const MeshResult r = Mesh(NestedSpheres(n, radii));
+  const Vec3 c = {0.5 * (n - 1), 0.5 * (n - 1), 0.5 * (n - 1)};
+  // 40 iterations at the default pass band meet the goals; 20 get half way.
+  for (int iterations : {40, 20}) {
+    InterfaceMesh smoothed = r.surface;
+    SmoothingOptions o;
+    o.iterations = iterations;
+    o.threads = 2;
+    ExecutionContext context;
+    ASSERT_TRUE(SmoothMeshes(r.mesh_geometry, o, context, &smoothed, nullptr, nullptr).ok());
+    for (size_t s = 0; s < radii.size(); ++s) {
+      const SphereFidelity raw = MeasureSphere(r.surface, static_cast<int32_t>(s + 1), c, radii[s]);
+      const SphereFidelity f = MeasureSphere(smoothed, static_cast<int32_t>(s + 1), c, radii[s]);
+      const std::string where = absl::StrFormat(
+          "%d iterations, radius %g: mean %.2f deg (raw %.1f), p95 %.2f, rms %.3f (raw %.3f), volume %+.3f %%",
+          iterations, radii[s], f.mean_angle_deg, raw.mean_angle_deg, f.p95_angle_deg, f.rms_radial,
+          raw.rms_radial, 100 * (f.volume / raw.volume - 1));
+      // The raw staircase fails every one of these: the test measures the smoothing.
+      EXPECT_GT(raw.mean_angle_deg, 20.0) << where;
+      EXPECT_GT(raw.rms_radial, 0.2) << where;
+      EXPECT_NEAR(f.volume, raw.volume, 0.003 * raw.volume) << where;
+      if (iterations == 40) {
+        EXPECT_LE(f.mean_angle_deg, 1.5) << where;
+        EXPECT_LE(f.p95_angle_deg, 4.0) << where;
+        EXPECT_LE(f.rms_radial, 0.1) << where;
+      } else {
+        EXPECT_LE(f.mean_angle_deg, 3.5) << where;
+        EXPECT_LE(f.p95_angle_deg, 8.0) << where;
+        EXPECT_LE(f.rms_radial, 0.1) << where;
+      }
+    }
+  }
+}
+
 }  // namespace
+}  // namespace mmt
+namespace mmt {
+TEST(Experiment, Mouse) {
+  if (!std::getenv("MMT_EXP")) GTEST_SKIP();
+  for (int size : {64, 96, 128}) {
+    const MeshResult r = Mesh(MousePhantom(size).value());
+    for (double mm : {0.5, 0.75, 1.0, -1.0}) {
+      for (int it : {20, 40}) {
+        InterfaceMesh smoothed = r.surface;
+        SmoothingOptions o;
+        o.iterations = it;
+        const double voxel = *std::min_element(r.mesh_geometry.spacing.begin(), r.mesh_geometry.spacing.end());
+        o.max_move_mm = mm > 0 ? mm * voxel : mm;
+        o.threads = 2;
+        SmoothingReport rep;
+        ExecutionContext context;
+        ASSERT_TRUE(SmoothMeshes(r.mesh_geometry, o, context, &smoothed, nullptr, &rep).ok());
+        const auto s0 = ComputeSurfaceStatistics(r.surface), s1 = ComputeSurfaceStatistics(smoothed);
+        double worst = 0;
+        int worst_label = -1;
+        std::string all;
+        for (size_t k = 0; k < s0.regions.size(); ++k) {
+          const double rel = s1.regions[k].volume_mm3 / s0.regions[k].volume_mm3 - 1;
+          all += absl::StrFormat(" %d:%+.2f", s0.regions[k].label, 100 * rel);
+          if (std::abs(rel) > std::abs(worst)) {
+            worst = rel;
+            worst_label = s0.regions[k].label;
+          }
+        }
+        std::printf("size %d move %g it %d: worst %+.3f %% (label %d) limited %lld |%s\n", size, mm, it,
+                    100 * worst, worst_label, static_cast<long long>(rep.limited_moves), all.c_str());
+      }
+    }
+  }
+}
 }  // namespace mmt

@@ -2,17 +2,18 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "absl/container/flat_hash_map.h"
 #include "core/refine/surface_topology.h"
+#include "core/refine/windowed_sinc.h"
 #include "core/status_macros.h"
 #include "core/thread_pool.h"
 #include "core/vec3.h"
 
 namespace mmt {
 namespace {
-
 
 // Cells in this library's convention, as tetrahedra (for their volumes).
 constexpr int kPyramidTets[2][4] = {{0, 1, 2, 4}, {0, 2, 3, 4}};
@@ -24,8 +25,8 @@ struct Vertices {
   std::vector<uint8_t> box;
   // Neighbours whose mean the vertex moves towards (CSR); empty for fixed vertices.
   std::vector<int32_t> start, neighbours;
-  std::vector<int32_t> volume_of;      // unified -> volume vertex, or -1
-  std::vector<int32_t> from_volume;    // volume vertex -> unified
+  std::vector<int32_t> volume_of;    // unified -> volume vertex, or -1
+  std::vector<int32_t> from_volume;  // volume vertex -> unified
 };
 
 struct Cell {
@@ -51,6 +52,13 @@ double MinTet6(const int32_t* v, int n, Pos pos) {
 }
 
 }  // namespace
+
+double MaxMoveMm(const SmoothingOptions& options, const VolumeGeometry& geometry) {
+  if (options.max_move_mm > 0) return options.max_move_mm;  // +inf too
+  if (options.max_move_mm < 0) return std::numeric_limits<double>::infinity();
+  return kDefaultMaxMoveVoxels *
+         *std::min_element(geometry.spacing.begin(), geometry.spacing.end());
+}
 
 absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions& options,
                           const ExecutionContext& context, InterfaceMesh* surface,
@@ -78,8 +86,8 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   if (volume != nullptr) {
     absl::flat_hash_map<uint64_t, int32_t> surface_at;
     auto key = [](const GridPoint& g) {
-      return (uint64_t{static_cast<uint32_t>(g.z)} << 42) ^ (uint64_t{static_cast<uint32_t>(g.y)} << 21) ^
-             uint64_t{static_cast<uint32_t>(g.x)};
+      return (uint64_t{static_cast<uint32_t>(g.z)} << 42) ^
+             (uint64_t{static_cast<uint32_t>(g.y)} << 21) ^ uint64_t { static_cast<uint32_t>(g.x) };
     };
     surface_at.reserve(ns);
     for (size_t v = 0; v < ns; ++v) surface_at[key(surface->grid[v])] = static_cast<int32_t>(v);
@@ -214,9 +222,9 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   std::vector<float> volume0(n_cells);
   for (size_t c = 0; c < n_cells; ++c) {
     const Cell cell = cell_at(c);
-    volume0[c] = static_cast<float>(MinTet6(cell.v, cell.n, [&](int32_t v) { return vx.position[unified(v)]; }));
+    volume0[c] = static_cast<float>(
+        MinTet6(cell.v, cell.n, [&](int32_t v) { return vx.position[unified(v)]; }));
   }
-
 
   std::vector<Vec3> d(nu), next(nu);  // a step's move, and where it takes the vertex
   std::vector<float> scale(nu);
@@ -250,39 +258,28 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   std::vector<int32_t> offenders, to_check;
   std::vector<uint32_t> checked(ne, 0);  // == round stamp: queued in this round
   uint32_t round_stamp = 0;
-  std::vector<double> weights;
-  for (int i = 0; i < options.iterations; ++i) {
-    weights.push_back(options.lambda);
-    if (options.method == SmoothingMethod::kTaubin) weights.push_back(options.mu);
-  }
   int64_t limited = 0;
-  for (size_t step = 0; step < weights.size(); ++step) {
-    MMT_RETURN_IF_ERROR(context.CheckContinue());
-    const double w = weights[step];
-    // The step's moves, from the current positions (all vertices at once).
-    team.Run(vblocks, [&](int, int64_t b) {
-      for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
-        const int32_t s = vx.start[u], e = vx.start[u + 1];
-        const Vec3& p = vx.position[u];
-        scale[u] = 1.0f;
-        if (s == e) {
-          d[u] = {0, 0, 0};
-          next[u] = p;
-          continue;
-        }
-        Vec3 mean = {0, 0, 0};
-        for (int32_t k = s; k < e; ++k) {
-          for (int a = 0; a < 3; ++a) mean[a] += vx.position[vx.neighbours[k]][a];
-        }
-        const double inv = 1.0 / (e - s);
-        Vec3 m = {w * (mean[0] * inv - p[0]), w * (mean[1] * inv - p[1]), w * (mean[2] * inv - p[2])};
-        if (vx.box[u] != 0) m = planes.Project(m, vx.box[u]);
-        d[u] = m;
-        next[u] = Add(p, m);
+  const double max_move = MaxMoveMm(options, geometry);
+  const bool bounded = std::isfinite(max_move);
+  // Where every vertex began, for max_move.
+  const std::vector<Vec3> start = bounded ? vx.position : std::vector<Vec3>{};
+  // Shortens move d[u] of vertex u (now at vx.position[u]) so that it ends within max_move of
+  // its start; sets next[u]. The ball is convex: any scaled-back move stays within it too.
+  auto bound_move = [&](int64_t u) {
+    if (bounded) {
+      const Vec3 from = Sub(vx.position[u], start[u]);
+      const Vec3 to = Add(from, d[u]);
+      const double len2 = Dot(to, to);
+      if (len2 > max_move * max_move) {
+        d[u] = Sub(Scale(to, max_move / std::sqrt(len2)), from);
       }
-    });
-    // Scale back the moves of the corners of elements the step would spoil, until none is:
-    // all elements in the first round, then those around a vertex that moved back.
+    }
+    next[u] = Add(vx.position[u], d[u]);
+  };
+  // Scales back the moves d (next = position + d, scale 1) of the corners of elements they
+  // would spoil, until none is: all elements in the first round, then those around a vertex
+  // that moved back. Then makes `next` the positions.
+  auto limit_and_apply = [&]() {
     team.Run(eblocks, [&](int, int64_t b) {
       std::vector<int32_t>& out = block_offenders[b];
       out.clear();
@@ -291,7 +288,8 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       }
     });
     offenders.clear();
-    for (const auto& part : block_offenders) offenders.insert(offenders.end(), part.begin(), part.end());
+    for (const auto& part : block_offenders)
+      offenders.insert(offenders.end(), part.begin(), part.end());
     for (int round = 0;; ++round) {
       std::sort(offenders.begin(), offenders.end());
       offenders.erase(std::unique(offenders.begin(), offenders.end()), offenders.end());
@@ -321,13 +319,107 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         if (spoilt(e)) corners(e, [&](int32_t v) { offenders.push_back(v); });
       }
     }
-    vx.position.swap(next);  // next is rewritten whole by the next step
-    context.ReportProgress("smooth", static_cast<double>(step + 1) / weights.size());
+    vx.position.swap(next);  // next is rewritten whole before it is read again
+  };
+  // Half the umbrella step of vertex u from positions `p`: 0.5 (mean of neighbours - p[u]),
+  // projected onto u's box planes; zero for fixed vertices.
+  auto half_step = [&](const std::vector<Vec3>& p, int64_t u, double w) -> Vec3 {
+    const int32_t s = vx.start[u], e = vx.start[u + 1];
+    if (s == e) return {0, 0, 0};
+    double mx = 0, my = 0, mz = 0;
+    for (int32_t k = s; k < e; ++k) {
+      const Vec3& q = p[vx.neighbours[k]];
+      mx += q[0];
+      my += q[1];
+      mz += q[2];
+    }
+    const double inv = 1.0 / (e - s);
+    const Vec3& o = p[u];
+    Vec3 m = {w * (mx * inv - o[0]), w * (my * inv - o[1]), w * (mz * inv - o[2])};
+    if (vx.box[u] != 0) m = planes.Project(m, vx.box[u]);
+    return m;
+  };
+
+  if (options.method == SmoothingMethod::kSinc) {
+    MMT_ASSIGN_OR_RETURN(const std::vector<double> c,
+                         WindowedSincCoefficients(options.iterations, options.pass_band));
+    // The Chebyshev recursion P_i = 2 M P_{i-1} - P_{i-2} (P_1 = M P_0), M p = p + half_step,
+    // with P_{i-2} overwritten by P_i in place (only vertex u reads P_{i-2}[u]); the filtered
+    // move sum_{i>=1} c_i (P_i - P_0) accumulates in d (sum c_i = 1: see windowed_sinc.h).
+    const std::vector<Vec3>& p0 = vx.position;
+    std::vector<Vec3> older(nu), cur(nu);
+    for (int i = 1; i <= options.iterations; ++i) {
+      MMT_RETURN_IF_ERROR(context.CheckContinue());
+      const double ci = c[i];
+      const std::vector<Vec3>& from = i == 1 ? p0 : cur;
+      team.Run(vblocks, [&](int, int64_t b) {
+        for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
+          const Vec3 m = half_step(from, u, 0.5);
+          const Vec3& q = from[u];
+          Vec3 pi;
+          if (i == 1) {
+            pi = {q[0] + m[0], q[1] + m[1], q[2] + m[2]};
+            d[u] = {0, 0, 0};
+          } else {
+            const Vec3& r = older[u];
+            pi = {2 * (q[0] + m[0]) - r[0], 2 * (q[1] + m[1]) - r[1], 2 * (q[2] + m[2]) - r[2]};
+          }
+          const Vec3& s0 = p0[u];
+          d[u] = {d[u][0] + ci * (pi[0] - s0[0]), d[u][1] + ci * (pi[1] - s0[1]),
+                  d[u][2] + ci * (pi[2] - s0[2])};
+          older[u] = pi;
+        }
+      });
+      // older holds P_i, cur P_{i-1}: swap so that cur is the newest.
+      if (i == 1) {
+        cur.swap(older);
+        older = p0;
+      } else {
+        cur.swap(older);
+      }
+      context.ReportProgress("smooth", static_cast<double>(i) / (options.iterations + 1));
+    }
+    // Box vertices: the recursion keeps them on their planes up to rounding; project the
+    // filtered move once more so they stay there exactly.
+    team.Run(vblocks, [&](int, int64_t b) {
+      for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
+        scale[u] = 1.0f;
+        if (vx.start[u] == vx.start[u + 1]) {
+          d[u] = {0, 0, 0};
+        } else if (vx.box[u] != 0) {
+          d[u] = planes.Project(d[u], vx.box[u]);
+        }
+        bound_move(u);
+      }
+    });
+    limit_and_apply();
+    context.ReportProgress("smooth", 1.0);
+  } else {
+    std::vector<double> weights;
+    for (int i = 0; i < options.iterations; ++i) {
+      weights.push_back(options.lambda);
+      if (options.method == SmoothingMethod::kTaubin) weights.push_back(options.mu);
+    }
+    for (size_t step = 0; step < weights.size(); ++step) {
+      MMT_RETURN_IF_ERROR(context.CheckContinue());
+      const double w = weights[step];
+      // The step's moves, from the current positions (all vertices at once).
+      team.Run(vblocks, [&](int, int64_t b) {
+        for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
+          scale[u] = 1.0f;
+          d[u] = half_step(vx.position, u, w);
+          bound_move(u);
+        }
+      });
+      limit_and_apply();
+      context.ReportProgress("smooth", static_cast<double>(step + 1) / weights.size());
+    }
   }
   // Back into the meshes.
   for (size_t v = 0; v < ns; ++v) surface->positions[v] = vx.position[v];
   if (volume != nullptr) {
-    for (size_t v = 0; v < volume->num_vertices(); ++v) volume->positions[v] = vx.position[vx.from_volume[v]];
+    for (size_t v = 0; v < volume->num_vertices(); ++v)
+      volume->positions[v] = vx.position[vx.from_volume[v]];
   }
   if (report != nullptr) report->limited_moves = limited;
   return absl::OkStatus();
