@@ -61,8 +61,11 @@ std::vector<Case> Cases() {
   // Large enough that the ribs are more than a voxel thick.
   cases.push_back({"mouse", MousePhantom(96).value(), true});
   cases.push_back({"spheres", SpheresPhantom(28, 4).value(), true});
-  cases.push_back({"random4", testing::RandomVolume({14, 13, 12}, {0, 1, 2, 3}, LabelType::kUint8, 5), false});
-  cases.push_back({"random8", testing::RandomVolume({13, 12, 11}, {0, 1, 2, 3, 4, 5, 6, 7}, LabelType::kUint8, 6), false});
+  cases.push_back(
+      {"random4", testing::RandomVolume({14, 13, 12}, {0, 1, 2, 3}, LabelType::kUint8, 5), false});
+  cases.push_back(
+      {"random8",
+       testing::RandomVolume({13, 12, 11}, {0, 1, 2, 3, 4, 5, 6, 7}, LabelType::kUint8, 6), false});
   return cases;
 }
 
@@ -117,7 +120,8 @@ Junctions JunctionsOf(const InterfaceMesh& m) {
 // Box vertices on their box planes; "" when all are.
 std::string CheckBoxVertices(const InterfaceMesh& m, const VolumeGeometry& g) {
   const BoxPlanes planes = MakeBoxPlanes(g);
-  const double tol = 1e-9 * (g.spacing[0] + g.spacing[1] + g.spacing[2]) * (g.dims[0] + g.dims[1] + g.dims[2]);
+  const double tol =
+      1e-9 * (g.spacing[0] + g.spacing[1] + g.spacing[2]) * (g.dims[0] + g.dims[1] + g.dims[2]);
   for (size_t v = 0; v < m.num_vertices(); ++v) {
     const uint8_t mask = BoxMask(m.grid[v], g.dims);
     for (int a = 0; a < 3; ++a) {
@@ -143,11 +147,13 @@ std::string CheckNotFlipped(const InterfaceMesh& now, const InterfaceMesh& raw) 
     auto normal = [](const InterfaceMesh& m, size_t t) {
       const auto& tri = m.triangles[t];
       const Vec3 &a = m.positions[tri[0]], &b = m.positions[tri[1]], &c = m.positions[tri[2]];
-      const Vec3 u = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, w = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+      const Vec3 u = {b[0] - a[0], b[1] - a[1], b[2] - a[2]},
+                 w = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
       return Vec3{u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
     };
     const Vec3 a = normal(now, t), b = normal(raw, t);
-    if (!(a[0] * b[0] + a[1] * b[1] + a[2] * b[2] > 0)) return "triangle " + std::to_string(t) + " flipped";
+    if (!(a[0] * b[0] + a[1] * b[1] + a[2] * b[2] > 0))
+      return "triangle " + std::to_string(t) + " flipped";
   }
   return "";
 }
@@ -164,15 +170,16 @@ void CheckEverything(const InterfaceMesh& now, const InterfaceMesh& raw, const C
   EXPECT_EQ(CheckNotFlipped(now, raw), "") << where;
   EXPECT_EQ(CheckBoxVertices(now, g), "") << where;
   EXPECT_EQ(CheckNoSelfIntersection(now), "") << where;
-  // Region volumes: within volume_tolerance on the phantoms; on random labels, whose regions are all
-  // boundary, within the region's area times the largest move (half a voxel).
+  // Region volumes: within volume_tolerance on the phantoms; on random labels, whose regions are
+  // all boundary, within the region's area times the largest move (half a voxel).
   const auto s0 = ComputeSurfaceStatistics(raw), s1 = ComputeSurfaceStatistics(now);
   ASSERT_EQ(s0.regions.size(), s1.regions.size()) << where;
   const double half_voxel = 0.5 * *std::min_element(g.spacing.begin(), g.spacing.end());
   for (size_t r = 0; r < s0.regions.size(); ++r) {
     const RegionStatistics &a = s0.regions[r], &b = s1.regions[r];
     ASSERT_EQ(a.label, b.label);
-    const double tolerance = c.phantom ? volume_tolerance * std::abs(a.volume_mm3) : a.area_mm2 * half_voxel;
+    const double tolerance =
+        c.phantom ? volume_tolerance * std::abs(a.volume_mm3) : a.area_mm2 * half_voxel;
     EXPECT_NEAR(b.volume_mm3, a.volume_mm3, tolerance) << where << " region " << a.label;
   }
   const Junctions j0 = JunctionsOf(raw), j1 = JunctionsOf(now);
@@ -191,13 +198,15 @@ TEST(Smoothing, TaubinKeepsEverything) {
     ExecutionContext context;
     ASSERT_TRUE(SmoothMeshes(r.mesh_geometry, o, context, &smoothed, nullptr, nullptr).ok());
     EXPECT_NE(std::memcmp(smoothed.positions.data(), r.surface.positions.data(),
-                          smoothed.positions.size() * sizeof(Vec3)), 0) << "nothing moved";
+                          smoothed.positions.size() * sizeof(Vec3)),
+              0)
+        << "nothing moved";
     CheckEverything(smoothed, r.surface, c, r.mesh_geometry, "after smoothing", 0.03);
   }
 }
 
 // The default method (windowed sinc) at 40 iterations, and on one thread the same positions.
-TEST(Smoothing, DISABLED_SincKeepsEverything) {
+TEST(Smoothing, SincKeepsEverything) {
   for (const Case& c : Cases()) {
     const MeshResult r = Mesh(c.volume);
     InterfaceMesh smoothed = r.surface, one = r.surface;
@@ -209,14 +218,19 @@ TEST(Smoothing, DISABLED_SincKeepsEverything) {
     o.threads = 1;
     ASSERT_TRUE(SmoothMeshes(r.mesh_geometry, o, context, &one, nullptr, nullptr).ok());
     EXPECT_EQ(std::memcmp(smoothed.positions.data(), one.positions.data(),
-                          smoothed.positions.size() * sizeof(Vec3)), 0) << c.name << ": threads";
+                          smoothed.positions.size() * sizeof(Vec3)),
+              0)
+        << c.name << ": threads";
     EXPECT_NE(std::memcmp(smoothed.positions.data(), r.surface.positions.data(),
-                          smoothed.positions.size() * sizeof(Vec3)), 0) << "nothing moved";
+                          smoothed.positions.size() * sizeof(Vec3)),
+              0)
+        << "nothing moved";
     CheckEverything(smoothed, r.surface, c, r.mesh_geometry, "after sinc smoothing", 0.01);
     // Every vertex within the largest move of where it was extracted.
     const double max_move = MaxMoveMm(o, r.mesh_geometry);
     for (size_t v = 0; v < smoothed.num_vertices(); ++v) {
-      ASSERT_LE(Norm(Sub(smoothed.positions[v], r.surface.positions[v])), max_move * (1 + 1e-12)) << v;
+      ASSERT_LE(Norm(Sub(smoothed.positions[v], r.surface.positions[v])), max_move * (1 + 1e-12))
+          << v;
     }
   }
 }
@@ -284,13 +298,16 @@ TEST(Simplification, LevelsOfDetailFromOneRunAndAnyThreadCount) {
   const size_t n = r.surface.num_triangles();
   for (size_t l = 0; l < 3; ++l) {
     EXPECT_EQ(one[l].fraction, o.fractions[l]);  // in the order asked for
-    EXPECT_LE(one[l].mesh.num_triangles(), static_cast<size_t>(std::llround(o.fractions[l] * n)) + 1);
+    EXPECT_LE(one[l].mesh.num_triangles(),
+              static_cast<size_t>(std::llround(o.fractions[l] * n)) + 1);
     EXPECT_GE(one[l].mesh.num_triangles(), static_cast<size_t>(0.9 * o.fractions[l] * n));
     ASSERT_EQ(one[l].mesh.num_triangles(), two[l].mesh.num_triangles());
     EXPECT_EQ(std::memcmp(one[l].mesh.positions.data(), two[l].mesh.positions.data(),
-                          one[l].mesh.positions.size() * sizeof(Vec3)), 0);
+                          one[l].mesh.positions.size() * sizeof(Vec3)),
+              0);
     EXPECT_EQ(std::memcmp(one[l].mesh.triangles.data(), two[l].mesh.triangles.data(),
-                          one[l].mesh.triangles.size() * sizeof(Triangle)), 0);
+                          one[l].mesh.triangles.size() * sizeof(Triangle)),
+              0);
   }
 }
 
@@ -503,7 +520,8 @@ TEST(Smoothing, SincRemovesTheStaircaseOfNestedSpheres) {
       const SphereFidelity raw = MeasureSphere(r.surface, static_cast<int32_t>(s + 1), c, radii[s]);
       const SphereFidelity f = MeasureSphere(smoothed, static_cast<int32_t>(s + 1), c, radii[s]);
       const std::string where = absl::StrFormat(
-          "%d iterations, radius %g: mean %.2f deg (raw %.1f), p95 %.2f, rms %.3f (raw %.3f), volume %+.3f %%",
+          "%d iterations, radius %g: mean %.2f deg (raw %.1f), p95 %.2f, rms %.3f (raw %.3f), "
+          "volume %+.3f %%",
           iterations, radii[s], f.mean_angle_deg, raw.mean_angle_deg, f.p95_angle_deg, f.rms_radial,
           raw.rms_radial, 100 * (f.volume / raw.volume - 1));
       // The raw staircase fails every one of these: the test measures the smoothing.
@@ -524,39 +542,4 @@ TEST(Smoothing, SincRemovesTheStaircaseOfNestedSpheres) {
 }
 
 }  // namespace
-}  // namespace mmt
-namespace mmt {
-TEST(Experiment, Mouse) {
-  if (!std::getenv("MMT_EXP")) GTEST_SKIP();
-  for (int size : {64, 96, 128}) {
-    const MeshResult r = Mesh(MousePhantom(size).value());
-    for (double mm : {0.5, 0.75, 1.0, -1.0}) {
-      for (int it : {20, 40}) {
-        InterfaceMesh smoothed = r.surface;
-        SmoothingOptions o;
-        o.iterations = it;
-        const double voxel = *std::min_element(r.mesh_geometry.spacing.begin(), r.mesh_geometry.spacing.end());
-        o.max_move_mm = mm > 0 ? mm * voxel : mm;
-        o.threads = 2;
-        SmoothingReport rep;
-        ExecutionContext context;
-        ASSERT_TRUE(SmoothMeshes(r.mesh_geometry, o, context, &smoothed, nullptr, &rep).ok());
-        const auto s0 = ComputeSurfaceStatistics(r.surface), s1 = ComputeSurfaceStatistics(smoothed);
-        double worst = 0;
-        int worst_label = -1;
-        std::string all;
-        for (size_t k = 0; k < s0.regions.size(); ++k) {
-          const double rel = s1.regions[k].volume_mm3 / s0.regions[k].volume_mm3 - 1;
-          all += absl::StrFormat(" %d:%+.2f", s0.regions[k].label, 100 * rel);
-          if (std::abs(rel) > std::abs(worst)) {
-            worst = rel;
-            worst_label = s0.regions[k].label;
-          }
-        }
-        std::printf("size %d move %g it %d: worst %+.3f %% (label %d) limited %lld |%s\n", size, mm, it,
-                    100 * worst, worst_label, static_cast<long long>(rep.limited_moves), all.c_str());
-      }
-    }
-  }
-}
 }  // namespace mmt

@@ -7,6 +7,8 @@
 
 #include "absl/container/flat_hash_map.h"
 #include "core/refine/surface_topology.h"
+#include "core/refine/triangle_grid.h"
+#include "core/refine/triangle_intersection.h"
 #include "core/refine/windowed_sinc.h"
 #include "core/status_macros.h"
 #include "core/thread_pool.h"
@@ -49,6 +51,134 @@ double MinTet6(const int32_t* v, int n, Pos pos) {
     for (const auto& t : kPrismTets) m = std::min(m, tet(t[0], t[1], t[2], t[3]));
   }
   return m;
+}
+
+// Each region's enclosed volume (mm^3, about the first vertex), regions by label, in
+// increasing order, and the interfaces between two regions (not the box) by label pair.
+struct RegionVolumes {
+  std::vector<int32_t> labels;
+  std::vector<double> volume;
+};
+RegionVolumes MeasureRegionVolumes(const InterfaceMesh& mesh, const std::vector<Vec3>& pos) {
+  RegionVolumes r;
+  for (const LabelPair& l : mesh.labels) {
+    r.labels.push_back(l[0]);
+    if (l[1] != kOutsideLabel) r.labels.push_back(l[1]);
+  }
+  std::sort(r.labels.begin(), r.labels.end());
+  r.labels.erase(std::unique(r.labels.begin(), r.labels.end()), r.labels.end());
+  r.volume.assign(r.labels.size(), 0.0);
+  if (mesh.num_vertices() == 0) return r;
+  const Vec3 o = pos[0];
+  auto index = [&](int32_t label) {
+    return std::lower_bound(r.labels.begin(), r.labels.end(), label) - r.labels.begin();
+  };
+  for (size_t t = 0; t < mesh.num_triangles(); ++t) {
+    const Triangle& tri = mesh.triangles[t];
+    const double v6 = Dot(Sub(pos[tri[0]], o), Cross(Sub(pos[tri[1]], o), Sub(pos[tri[2]], o)));
+    // The normal points out of labels[0], into labels[1].
+    r.volume[index(mesh.labels[t][0])] += v6 / 6;
+    if (mesh.labels[t][1] != kOutsideLabel) r.volume[index(mesh.labels[t][1])] -= v6 / 6;
+  }
+  return r;
+}
+
+// Sets d to the moves that give every region of `mesh` (at `pos`) back its volume in `target`,
+// to first order (see the caller), zero for vertices that are not patch vertices.
+void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology,
+                    const RegionVolumes& target, const std::vector<Vec3>& pos,
+                    const BoxPlanes& planes, std::vector<Vec3>* d) {
+  const RegionVolumes now = MeasureRegionVolumes(mesh, pos);
+  const size_t nr = target.labels.size();
+  std::fill(d->begin(), d->end(), Vec3{0, 0, 0});
+  if (now.labels != target.labels || nr < 2) return;
+  auto index = [&](int32_t label) {
+    return static_cast<int32_t>(
+        std::lower_bound(target.labels.begin(), target.labels.end(), label) -
+        target.labels.begin());
+  };
+  // Interfaces between two regions, by label pair, and their areas.
+  std::vector<std::pair<int32_t, int32_t>> pairs;
+  for (const LabelPair& l : mesh.labels) {
+    if (l[1] != kOutsideLabel) pairs.push_back({index(l[0]), index(l[1])});
+  }
+  std::sort(pairs.begin(), pairs.end());
+  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+  auto pair_index = [&](const LabelPair& l) -> int32_t {
+    if (l[1] == kOutsideLabel) return -1;
+    const std::pair<int32_t, int32_t> p{index(l[0]), index(l[1])};
+    return static_cast<int32_t>(std::lower_bound(pairs.begin(), pairs.end(), p) - pairs.begin());
+  };
+  std::vector<double> area(pairs.size(), 0.0);
+  std::vector<int32_t> tri_pair(mesh.num_triangles());
+  for (size_t t = 0; t < mesh.num_triangles(); ++t) {
+    tri_pair[t] = pair_index(mesh.labels[t]);
+    if (tri_pair[t] < 0) continue;
+    const Triangle& tri = mesh.triangles[t];
+    area[tri_pair[t]] +=
+        0.5 * Norm(Cross(Sub(pos[tri[1]], pos[tri[0]]), Sub(pos[tri[2]], pos[tri[0]])));
+  }
+  // L lambda = lack, by conjugate gradients (L is positive semi-definite; the lacks sum to
+  // about zero when the box stays, and the regularization keeps it definite).
+  std::vector<double> lack(nr), x(nr, 0.0), r(nr), p(nr), q(nr), diag(nr, 0.0);
+  for (size_t i = 0; i < nr; ++i) lack[i] = target.volume[i] - now.volume[i];
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    diag[pairs[i].first] += area[i];
+    diag[pairs[i].second] += area[i];
+  }
+  const double eps = 1e-9 * (*std::max_element(diag.begin(), diag.end()) + 1e-300);
+  auto apply = [&](const std::vector<double>& v, std::vector<double>* out) {
+    for (size_t i = 0; i < nr; ++i) (*out)[i] = (diag[i] + eps) * v[i];
+    for (size_t i = 0; i < pairs.size(); ++i) {
+      (*out)[pairs[i].first] -= area[i] * v[pairs[i].second];
+      (*out)[pairs[i].second] -= area[i] * v[pairs[i].first];
+    }
+  };
+  r = lack;
+  p = r;
+  double rr = 0, rr0;
+  for (double v : r) rr += v * v;
+  rr0 = rr;
+  for (size_t it = 0; it < 4 * nr + 20 && rr > 1e-28 * rr0 && rr > 0; ++it) {
+    apply(p, &q);
+    double pq = 0;
+    for (size_t i = 0; i < nr; ++i) pq += p[i] * q[i];
+    if (!(pq > 0)) break;
+    const double alpha = rr / pq;
+    double rr_next = 0;
+    for (size_t i = 0; i < nr; ++i) {
+      x[i] += alpha * p[i];
+      r[i] -= alpha * q[i];
+      rr_next += r[i] * r[i];
+    }
+    const double beta = rr_next / rr;
+    rr = rr_next;
+    for (size_t i = 0; i < nr; ++i) p[i] = r[i] + beta * p[i];
+  }
+  std::vector<double> offset(pairs.size());
+  for (size_t i = 0; i < pairs.size(); ++i) offset[i] = x[pairs[i].first] - x[pairs[i].second];
+  // Patch vertices along their unit normal (area-weighted over their triangles, all of one
+  // interface and orientation), projected onto their box planes.
+  const size_t ns = mesh.num_vertices();
+  for (size_t u = 0; u < ns; ++u) {
+    if (topology.role[u] != VertexRole::kPatch) continue;
+    const int32_t s = topology.triangles_around.start[u],
+                  e = topology.triangles_around.start[u + 1];
+    if (s == e) continue;
+    const int32_t pair = tri_pair[topology.triangles_around.triangles[s]];
+    if (pair < 0) continue;
+    Vec3 n{0, 0, 0};
+    for (int32_t k = s; k < e; ++k) {
+      const Triangle& tri = mesh.triangles[topology.triangles_around.triangles[k]];
+      n = Add(n, Cross(Sub(pos[tri[1]], pos[tri[0]]), Sub(pos[tri[2]], pos[tri[0]])));
+    }
+    const double len = Norm(n);
+    if (!(len > 0)) continue;
+    // The normal points out of labels[0] (region a): a positive offset grows a.
+    Vec3 m = Scale(n, offset[pair] / len);
+    if (topology.box[u] != 0) m = planes.Project(m, topology.box[u]);
+    (*d)[u] = m;
+  }
 }
 
 }  // namespace
@@ -259,6 +389,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   std::vector<uint32_t> checked(ne, 0);  // == round stamp: queued in this round
   uint32_t round_stamp = 0;
   int64_t limited = 0;
+  std::vector<int32_t> moved_back;  // vertices whose moves were scaled back
   const double max_move = MaxMoveMm(options, geometry);
   const bool bounded = std::isfinite(max_move);
   // Where every vertex began, for max_move.
@@ -279,18 +410,10 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   // Scales back the moves d (next = position + d, scale 1) of the corners of elements they
   // would spoil, until none is: all elements in the first round, then those around a vertex
   // that moved back. Then makes `next` the positions.
-  auto limit_and_apply = [&]() {
-    team.Run(eblocks, [&](int, int64_t b) {
-      std::vector<int32_t>& out = block_offenders[b];
-      out.clear();
-      for (int64_t e = b * kBlock; e < std::min(ne, (b + 1) * kBlock); ++e) {
-        if (spoilt(e)) corners(e, [&](int32_t v) { out.push_back(v); });
-      }
-    });
-    offenders.clear();
-    for (const auto& part : block_offenders)
-      offenders.insert(offenders.end(), part.begin(), part.end());
-    for (int round = 0;; ++round) {
+  // Scales back by half (four times, then wholly) the moves of `offenders`, then checks the
+  // elements around them again, until no element is spoilt; `offenders` ends empty.
+  auto settle = [&](int round0) {
+    for (int round = round0;; ++round) {
       std::sort(offenders.begin(), offenders.end());
       offenders.erase(std::unique(offenders.begin(), offenders.end()), offenders.end());
       // Halve for a few rounds, then give up on the vertex's move (the previous state is valid,
@@ -300,6 +423,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         if (scale[u] == 0) continue;
         scale[u] = round < 4 ? scale[u] * 0.5f : 0.0f;
         next[u] = Add(vx.position[u], Scale(d[u], scale[u]));
+        moved_back.push_back(u);
         ++limited;
         any = true;
       }
@@ -317,6 +441,139 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       offenders.clear();
       for (int32_t e : to_check) {
         if (spoilt(e)) corners(e, [&](int32_t v) { offenders.push_back(v); });
+      }
+    }
+    offenders.clear();
+  };
+  // The corners of surface triangles (all, or those around `around`'s vertices) that meet
+  // another triangle at the `next` positions other than in the vertices and edge they share,
+  // into `offenders` (sorted, each once).
+  const double tolerance = 1e-10 * [&] {
+    Box3 b{vx.position.empty() ? Vec3{0, 0, 0} : vx.position[0], b.lo};
+    for (size_t v = 0; v < ns; ++v) {
+      for (int k = 0; k < 3; ++k) {
+        b.lo[k] = std::min(b.lo[k], vx.position[v][k]);
+        b.hi[k] = std::max(b.hi[k], vx.position[v][k]);
+      }
+    }
+    return Norm(Sub(b.hi, b.lo)) + 1.0;
+  }();
+  std::vector<Box3> boxes;
+  std::vector<int32_t> ids;
+  TriangleGrid grid;
+  auto find_intersections = [&](const std::vector<int32_t>* around) {
+    boxes.resize(nt);
+    ids.resize(nt);
+    Box3 bounds{{1e300, 1e300, 1e300}, {-1e300, -1e300, -1e300}};
+    double extent = 0;
+    for (size_t t = 0; t < nt; ++t) {
+      const Triangle& tri = surface->triangles[t];
+      boxes[t] = Box3::Of({next[tri[0]], next[tri[1]], next[tri[2]]});
+      boxes[t].Grow(2 * tolerance);
+      ids[t] = static_cast<int32_t>(t);
+      extent += std::max({boxes[t].hi[0] - boxes[t].lo[0], boxes[t].hi[1] - boxes[t].lo[1],
+                          boxes[t].hi[2] - boxes[t].lo[2]});
+      for (int k = 0; k < 3; ++k) {
+        bounds.lo[k] = std::min(bounds.lo[k], boxes[t].lo[k]);
+        bounds.hi[k] = std::max(bounds.hi[k], boxes[t].hi[k]);
+      }
+    }
+    if (nt == 0) return;
+    grid.Build(bounds, 1.5 * extent / static_cast<double>(nt), 2 * static_cast<int64_t>(nt) + 1,
+               ids, boxes);
+    std::vector<int32_t> candidates;
+    if (around != nullptr) {
+      ++round_stamp;
+      for (int32_t u : *around) {
+        if (u >= static_cast<int32_t>(ns)) continue;
+        for (int32_t k = topology.triangles_around.start[u];
+             k < topology.triangles_around.start[u + 1]; ++k) {
+          const int32_t t = topology.triangles_around.triangles[k];
+          if (checked[t] == round_stamp) continue;
+          checked[t] = round_stamp;
+          candidates.push_back(t);
+        }
+      }
+      std::sort(candidates.begin(), candidates.end());
+    }
+    const int64_t n_candidates =
+        around != nullptr ? static_cast<int64_t>(candidates.size()) : static_cast<int64_t>(nt);
+    const int64_t cblocks = (n_candidates + kBlock - 1) / kBlock;
+    std::vector<std::vector<int32_t>> found(cblocks);
+    team.Run(cblocks, [&](int, int64_t b) {
+      std::vector<int32_t>& out = found[b];
+      for (int64_t i = b * kBlock; i < std::min(n_candidates, (b + 1) * kBlock); ++i) {
+        const int32_t t = around != nullptr ? candidates[i] : static_cast<int32_t>(i);
+        const Triangle& a = surface->triangles[t];
+        const PlanarTriangle pa =
+            MakePlanarTriangle({next[a[0]], next[a[1]], next[a[2]]}, tolerance);
+        grid.ForEach(boxes[t], [&](const TriangleGrid::Entry& entry) {
+          const int32_t o = entry.id;
+          if (o == t || !boxes[o].Overlaps(boxes[t])) return;
+          // Each pair once: the smaller id tests, unless only t is a candidate.
+          if (around == nullptr && o < t) return;
+          if (around != nullptr && o < t &&
+              std::binary_search(candidates.begin(), candidates.end(), o))
+            return;
+          const Triangle& bt = surface->triangles[o];
+          int ia[3], ib[3], shared = 0;
+          bool used_a[3] = {false, false, false}, used_b[3] = {false, false, false};
+          for (int x = 0; x < 3; ++x) {
+            for (int y = 0; y < 3; ++y) {
+              if (a[x] == bt[y]) {
+                ia[shared] = x;
+                ib[shared] = y;
+                used_a[x] = used_b[y] = true;
+                ++shared;
+              }
+            }
+          }
+          if (shared == 3) return;
+          int na = shared, nb = shared;
+          for (int x = 0; x < 3; ++x) {
+            if (!used_a[x]) ia[na++] = x;
+            if (!used_b[x]) ib[nb++] = x;
+          }
+          const PlanarTriangle pb =
+              MakePlanarTriangle({next[bt[0]], next[bt[1]], next[bt[2]]}, tolerance);
+          if (TrianglesIntersect(pa, ia, pb, ib, shared, tolerance)) {
+            out.insert(out.end(), a.begin(), a.end());
+            out.insert(out.end(), bt.begin(), bt.end());
+          }
+        });
+      }
+    });
+    offenders.clear();
+    for (const auto& part : found) offenders.insert(offenders.end(), part.begin(), part.end());
+    std::sort(offenders.begin(), offenders.end());
+    offenders.erase(std::unique(offenders.begin(), offenders.end()), offenders.end());
+  };
+  // Makes the moves d (next = position + d, scale 1) valid, then `next` the positions: scales
+  // back the moves of the corners of elements they would spoil, until none is (all elements
+  // in the first round, then those around a vertex that moved back); with `disjoint`, then also
+  // those of surface triangles that would meet another, and again, until neither happens (the
+  // positions before the moves are valid: this ends, at worst there).
+  auto limit_and_apply = [&](bool disjoint) {
+    team.Run(eblocks, [&](int, int64_t b) {
+      std::vector<int32_t>& out = block_offenders[b];
+      out.clear();
+      for (int64_t e = b * kBlock; e < std::min(ne, (b + 1) * kBlock); ++e) {
+        if (spoilt(e)) corners(e, [&](int32_t v) { out.push_back(v); });
+      }
+    });
+    offenders.clear();
+    for (const auto& part : block_offenders)
+      offenders.insert(offenders.end(), part.begin(), part.end());
+    moved_back.clear();
+    settle(0);
+    if (disjoint) {
+      find_intersections(nullptr);
+      for (int round = 0; !offenders.empty(); ++round) {
+        moved_back.clear();
+        settle(round);
+        std::sort(moved_back.begin(), moved_back.end());
+        moved_back.erase(std::unique(moved_back.begin(), moved_back.end()), moved_back.end());
+        find_intersections(&moved_back);
       }
     }
     vx.position.swap(next);  // next is rewritten whole before it is read again
@@ -340,6 +597,10 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     return m;
   };
 
+  const RegionVolumes start_volumes =
+      options.method == SmoothingMethod::kSinc && options.preserve_volume
+          ? MeasureRegionVolumes(*surface, vx.position)
+          : RegionVolumes{};
   if (options.method == SmoothingMethod::kSinc) {
     MMT_ASSIGN_OR_RETURN(const std::vector<double> c,
                          WindowedSincCoefficients(options.iterations, options.pass_band));
@@ -392,7 +653,27 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         bound_move(u);
       }
     });
-    limit_and_apply();
+    limit_and_apply(true);
+    // The filter shrinks what is small against its pass band (a thin rib, a small sphere):
+    // give each region back its volume by moving each interface along its normal by one
+    // offset t_i, the smallest (sum of area_i t_i^2) that restores every region's volume:
+    // t_i = lambda_a - lambda_b over interface i between regions a and b, where L lambda = the
+    // volume each region lacks, L the graph Laplacian of the regions weighted by interface
+    // areas. Patch vertices move (their box planes still apply), curves and corners stay: so
+    // twice, each pass checked like the filter's move.
+    if (options.preserve_volume) {
+      for (int pass = 0; pass < 2; ++pass) {
+        MMT_RETURN_IF_ERROR(context.CheckContinue());
+        RestoreVolumes(*surface, topology, start_volumes, vx.position, planes, &d);
+        team.Run(vblocks, [&](int, int64_t b) {
+          for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
+            scale[u] = 1.0f;
+            bound_move(u);
+          }
+        });
+        limit_and_apply(true);
+      }
+    }
     context.ReportProgress("smooth", 1.0);
   } else {
     std::vector<double> weights;
@@ -411,7 +692,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
           bound_move(u);
         }
       });
-      limit_and_apply();
+      limit_and_apply(false);
       context.ReportProgress("smooth", static_cast<double>(step + 1) / weights.size());
     }
   }

@@ -30,6 +30,8 @@ struct SmoothingOptions {
   // Every vertex stays within this distance (mm) of where it started; 0: the default,
   // kDefaultMaxMoveVoxels times the smallest voxel spacing; infinite (or negative): no limit.
   double max_move_mm = 0;
+  // Sinc: then give every region back the volume it enclosed (see SmoothMeshes).
+  bool preserve_volume = true;
   int threads = 1;
 };
 inline constexpr double kDefaultMaxMoveVoxels = 1.0;
