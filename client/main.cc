@@ -46,7 +46,14 @@ int main(int argc, char** argv) {
   mesh_cmd->add_flag("--binary", mesh.binary, "Binary Gmsh .msh output (surface and volume)");
   mesh_cmd->add_option("--smooth", mesh.smooth, "Smoothing iterations (surface, and volume if asked)")
       ->capture_default_str();
-  mesh_cmd->add_option("--smooth-method", mesh.smooth_method, "taubin (no shrinkage) or laplacian")
+  mesh_cmd->add_option("--smooth-method", mesh.smooth_method,
+                       "sinc (windowed-sinc low pass, volumes kept), taubin (no shrinkage) or laplacian")
+      ->capture_default_str();
+  mesh_cmd->add_option("--pass-band", mesh.pass_band, "Sinc: pass band in (0, 2); lower is smoother")
+      ->capture_default_str();
+  mesh_cmd->add_option("--max-move", mesh.max_move,
+                       "Keep every vertex within D mm of where it was extracted (0: one voxel; "
+                       "negative: no limit)")
       ->capture_default_str();
   mesh_cmd->add_option("--lambda", mesh.lambda, "Smoothing step factor")->capture_default_str();
   mesh_cmd->add_option("--mu", mesh.mu, "Taubin's second step factor (negative)")->capture_default_str();

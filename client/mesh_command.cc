@@ -181,10 +181,14 @@ absl::Status Validate(const MeshCommandOptions& o) {
   if (o.smooth < 0 || o.smooth_after < 0) {
     return absl::InvalidArgumentError("--smooth and --smooth-after take a number of iterations >= 0");
   }
-  if (o.smooth_method != "taubin" && o.smooth_method != "laplacian") {
+  if (o.smooth_method != "sinc" && o.smooth_method != "taubin" && o.smooth_method != "laplacian") {
     return absl::InvalidArgumentError(absl::StrFormat(
-        "--smooth-method '%s' must be taubin or laplacian", o.smooth_method));
+        "--smooth-method '%s' must be sinc, taubin or laplacian", o.smooth_method));
   }
+  if (!(o.pass_band > 0 && o.pass_band < kMaxPassBand)) {
+    return absl::InvalidArgumentError("--pass-band must be in (0, 2)");
+  }
+  if (std::isnan(o.max_move)) return absl::InvalidArgumentError("--max-move must be a distance in mm");
   if (!(o.lambda > 0 && o.lambda <= 1)) return absl::InvalidArgumentError("--lambda must be in (0, 1]");
   if (!(o.mu < 0 && o.mu > -1)) return absl::InvalidArgumentError("--mu must be in (-1, 0)");
   if (absl::Status s = ParseLevels(o.simplify, o.target_triangles).status(); !s.ok()) return s;
@@ -359,7 +363,11 @@ absl::StatusOr<MeshJobOptions> JobOptionsFromFlags(const MeshCommandOptions& o,
     if (!box.ok()) return box.status();
     m.crop = *box;
   }
-  job.smoothing.method = o.smooth_method == "laplacian" ? SmoothingMethod::kLaplacian : SmoothingMethod::kTaubin;
+  job.smoothing.method = o.smooth_method == "laplacian" ? SmoothingMethod::kLaplacian
+                         : o.smooth_method == "sinc"    ? SmoothingMethod::kSinc
+                                                        : SmoothingMethod::kTaubin;
+  job.smoothing.pass_band = o.pass_band;
+  job.smoothing.max_move_mm = o.max_move;
   job.smoothing.lambda = o.lambda;
   job.smoothing.mu = o.mu;
   job.smoothing.iterations = o.smooth;

@@ -22,7 +22,9 @@ struct MeshCommandOptions {
   std::string crop;               // "x0:x1,y0:y1,z0:z1", or empty
   bool binary = false;            // binary Gmsh output
   int smooth = 0;                 // smoothing iterations before simplification
-  std::string smooth_method = "taubin";
+  std::string smooth_method = "sinc";
+  double pass_band = 0.002;       // sinc
+  double max_move = 0;            // mm; 0: one voxel; negative: no limit
   double lambda = 0.5, mu = -0.53;
   int smooth_after = 0;           // iterations on each simplified surface
   std::string simplify;           // kept fractions and/or triangle counts "0.5,0.2,50000t", or empty

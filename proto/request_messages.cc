@@ -110,13 +110,16 @@ absl::StatusOr<VolumeRequest> ParseVolumeHeader(const v1::VolumeHeader& h) {
   }
   const v1::Smoothing& sm = o.smoothing();
   job.smoothing.iterations = sm.iterations();
-  job.smoothing.method =
-      sm.method() == v1::Smoothing::METHOD_LAPLACIAN ? SmoothingMethod::kLaplacian : SmoothingMethod::kTaubin;
+  job.smoothing.method = sm.method() == v1::Smoothing::METHOD_LAPLACIAN ? SmoothingMethod::kLaplacian
+                         : sm.method() == v1::Smoothing::METHOD_SINC    ? SmoothingMethod::kSinc
+                                                                        : SmoothingMethod::kTaubin;
   if (!v1::Smoothing::Method_IsValid(sm.method())) {
     return absl::InvalidArgumentError("options: unknown smoothing method");
   }
   if (sm.lambda() != 0) job.smoothing.lambda = sm.lambda();
   if (sm.mu() != 0) job.smoothing.mu = sm.mu();
+  if (sm.pass_band() != 0) job.smoothing.pass_band = sm.pass_band();
+  job.smoothing.max_move_mm = sm.max_move_mm();
   if (o.has_simplification()) {
     const v1::Simplification& si = o.simplification();
     SimplifyOptions simplify;
@@ -190,7 +193,10 @@ v1::VolumeHeader MakeVolumeHeader(const VolumeRequest& r) {
   v1::Smoothing* sm = o->mutable_smoothing();
   sm->set_iterations(job.smoothing.iterations);
   sm->set_method(job.smoothing.method == SmoothingMethod::kLaplacian ? v1::Smoothing::METHOD_LAPLACIAN
+                 : job.smoothing.method == SmoothingMethod::kSinc    ? v1::Smoothing::METHOD_SINC
                                                                      : v1::Smoothing::METHOD_TAUBIN);
+  sm->set_pass_band(job.smoothing.pass_band);
+  sm->set_max_move_mm(std::isinf(job.smoothing.max_move_mm) ? -1.0 : job.smoothing.max_move_mm);
   sm->set_lambda(job.smoothing.lambda);
   sm->set_mu(job.smoothing.mu);
   if (job.simplify.has_value()) {

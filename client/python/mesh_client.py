@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """Meshes a NIfTI label volume on an mmt-server: a short, complete client in Python.
 
-Usage: mesh_client.py HOST:PORT INPUT.nii[.gz] OUT_PREFIX [--volume] [--smooth N]
+Usage: mesh_client.py HOST:PORT INPUT.nii[.gz] OUT_PREFIX [--volume] [--smooth N
+                      [--smooth-method sinc|taubin|laplacian] [--pass-band K] [--max-move D]]
                       [--simplify F | --target-triangles N] [--mesh-encoding compact|plain]
                       [--proto-dir DIR]
 
@@ -170,7 +171,13 @@ def main():
     parser.add_argument("input")
     parser.add_argument("out_prefix")
     parser.add_argument("--volume", action="store_true", help="also the volume mesh (tetrahedra)")
-    parser.add_argument("--smooth", type=int, default=0, help="Taubin smoothing iterations")
+    parser.add_argument("--smooth", type=int, default=0, help="smoothing iterations")
+    parser.add_argument("--smooth-method", choices=["sinc", "taubin", "laplacian"], default="sinc",
+                        help="sinc: windowed-sinc low pass, region volumes kept (default)")
+    parser.add_argument("--pass-band", type=float, default=0.0,
+                        help="sinc pass band in (0, 2); 0: the server's default, 0.002")
+    parser.add_argument("--max-move", type=float, default=0.0,
+                        help="mm each vertex may move; 0: one voxel; negative: no limit")
     parser.add_argument("--simplify", type=float, default=0, help="fraction of triangles to keep")
     parser.add_argument("--mesh-encoding", choices=["compact", "plain"],
                         default="compact" if zstandard else "plain",
@@ -185,7 +192,12 @@ def main():
     pb, rpc = load_stubs(os.path.abspath(args.proto_dir))
     data, dims, spacing, origin, direction = read_nifti(args.input)
     options = pb.MeshOptions(surface=True, volume=args.volume, pure_tets=args.volume,
-                             smoothing=pb.Smoothing(iterations=args.smooth))
+                             smoothing=pb.Smoothing(
+                                 iterations=args.smooth,
+                                 method={"sinc": pb.Smoothing.METHOD_SINC,
+                                         "taubin": pb.Smoothing.METHOD_TAUBIN,
+                                         "laplacian": pb.Smoothing.METHOD_LAPLACIAN}[args.smooth_method],
+                                 pass_band=args.pass_band, max_move_mm=args.max_move))
     if args.simplify and args.target_triangles:
         parser.error("--simplify and --target-triangles: one level, one of them")
     if args.simplify:
