@@ -25,14 +25,16 @@ struct CommandResult {
 
 class Cli : public ::testing::Test {
  protected:
-  void SetUp() override { dir_ = testing::MakeTempDir(::testing::UnitTest::GetInstance()->current_test_info()->name()); }
+  void SetUp() override {
+    dir_ = testing::MakeTempDir(::testing::UnitTest::GetInstance()->current_test_info()->name());
+  }
 
   CommandResult Mmt(const std::string& args) {
     const std::string out = dir_ + "/.stdout", err = dir_ + "/.stderr";
     const std::string cmd = std::string(MMT_BINARY) + " " + args + " >" + out + " 2>" + err;
     const int status = std::system(cmd.c_str());
     CommandResult r{WIFEXITED(status) ? WEXITSTATUS(status) : -1, testing::ReadFileBytes(out),
-          testing::ReadFileBytes(err)};
+                    testing::ReadFileBytes(err)};
     fs::remove(out);
     fs::remove(err);
     return r;
@@ -69,7 +71,9 @@ class Cli : public ::testing::Test {
   std::string dir_;
 };
 
-TEST_F(Cli, MissingInput) { ExpectOneLineError("mesh " + P("nope.nii.gz") + " --surface " + P("s.vtu"), "no such file"); }
+TEST_F(Cli, MissingInput) {
+  ExpectOneLineError("mesh " + P("nope.nii.gz") + " --surface " + P("s.vtu"), "no such file");
+}
 
 TEST_F(Cli, UnreadableFormat) {
   std::ofstream(P("junk.nii")) << "this is not a NIfTI file at all, just text";
@@ -116,7 +120,8 @@ TEST_F(Cli, TooManyLabelsForTheOutputType) {
 
 TEST_F(Cli, UnwritableOrUnknownOutput) {
   ASSERT_EQ(Mmt("phantom spheres " + P("s.nii.gz") + " --size 12").exit_code, 0);
-  ExpectOneLineError("mesh " + P("s.nii.gz") + " --surface " + P("no/such/dir/s.vtu"), "does not exist");
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --surface " + P("no/such/dir/s.vtu"),
+                     "does not exist");
   ExpectOneLineError("mesh " + P("s.nii.gz") + " --surface " + P("s.xyz"), "unknown format");
   ExpectOneLineError("mesh " + P("s.nii.gz") + " --surface /proc/mmt_test.vtu", "cannot write");
   ExpectOneLineError("mesh " + P("s.nii.gz"), "nothing to write");
@@ -136,8 +141,8 @@ TEST_F(Cli, OutputsAreIdenticalForAnyThreadCount) {
     std::string first;
     for (int threads : {1, 2, 7}) {
       const std::string out = P(absl::StrCat("m", threads, ".", ext));
-      const CommandResult r = Mmt("mesh " + P("m.nii.gz") + " -q --threads " + std::to_string(threads) +
-                        " --surface " + out);
+      const CommandResult r = Mmt("mesh " + P("m.nii.gz") + " -q --threads " +
+                                  std::to_string(threads) + " --surface " + out);
       ASSERT_EQ(r.exit_code, 0) << r.err;
       const std::string bytes = testing::ReadFileBytes(out);
       ASSERT_GT(bytes.size(), 1000u);
@@ -152,8 +157,9 @@ TEST_F(Cli, OutputsAreIdenticalForAnyThreadCount) {
 
 TEST_F(Cli, ReportDescribesInputSurfaceAndTimings) {
   ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 32").exit_code, 0);
-  const CommandResult r = Mmt("mesh " + P("m.nii.gz") + " --surface " + P("m.vtu") + " --region-surfaces " +
-                    P("regions") + " --region-format off --report " + P("r.json"));
+  const CommandResult r =
+      Mmt("mesh " + P("m.nii.gz") + " --surface " + P("m.vtu") + " --region-surfaces " +
+          P("regions") + " --region-format off --report " + P("r.json"));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("triangles"), std::string::npos);
   const nlohmann::json j = nlohmann::json::parse(testing::ReadFileBytes(P("r.json")));
@@ -169,7 +175,8 @@ TEST_F(Cli, ReportDescribesInputSurfaceAndTimings) {
     EXPECT_EQ(region["open_edges"], 0);
     EXPECT_EQ(region["nonmanifold_edges"], 0);
     EXPECT_GT(region["volume_mm3"].get<double>(), 0.0);
-    EXPECT_TRUE(fs::exists(P("regions/region_" + std::to_string(region["label"].get<int>()) + ".off")));
+    EXPECT_TRUE(
+        fs::exists(P("regions/region_" + std::to_string(region["label"].get<int>()) + ".off")));
   }
   for (const char* t : {"read_s", "extract_s", "write_s", "total_s"}) {
     ASSERT_TRUE(j["timings"].contains(t)) << t;
@@ -181,9 +188,11 @@ TEST_F(Cli, VolumeOptionsAreChecked) {
   ASSERT_EQ(Mmt("phantom spheres " + P("s.nii.gz") + " --size 12").exit_code, 0);
   ExpectOneLineError("mesh " + P("s.nii.gz") + " --volume mmc:" + P("m"), "--pure-tets");
   ExpectOneLineError("mesh " + P("s.nii.gz") + " --volume " + P("v.node"), "--pure-tets");
-  ExpectOneLineError("mesh " + P("s.nii.gz") + " --surface " + P("a.vtu") + " --pure-tets", "--volume");
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --surface " + P("a.vtu") + " --pure-tets",
+                     "--volume");
   ExpectOneLineError("mesh " + P("s.nii.gz") + " --volume " + P("v.xyz"), "unknown format");
-  ExpectOneLineError("mesh " + P("s.nii.gz") + " --volume " + P("v.vtu") + " --exclude 1,x", "--exclude");
+  ExpectOneLineError("mesh " + P("s.nii.gz") + " --volume " + P("v.vtu") + " --exclude 1,x",
+                     "--exclude");
   ExpectOneLineError("mesh " + P("s.nii.gz") + " --volume " + P("nodir/v.vtu"), "does not exist");
   EXPECT_EQ(Files(), std::vector<std::string>{"s.nii.gz"});
 }
@@ -195,10 +204,10 @@ TEST_F(Cli, VolumeFilesAreIdenticalForAnyThreadCount) {
     std::vector<std::string> files;
     bool pure;
   };
-  for (const Out& o : {Out{"v.vtu", {"v.vtu"}, false}, Out{"v.msh", {"v.msh"}, false},
-                       Out{"v.mesh", {"v.mesh"}, false},
-                       Out{"t.ele", {"t.node", "t.ele", "t.face"}, true},
-                       Out{"mmc:k", {"node_k.dat", "elem_k.dat"}, true}}) {
+  for (const Out& o :
+       {Out{"v.vtu", {"v.vtu"}, false}, Out{"v.msh", {"v.msh"}, false},
+        Out{"v.mesh", {"v.mesh"}, false}, Out{"t.ele", {"t.node", "t.ele", "t.face"}, true},
+        Out{"mmc:k", {"node_k.dat", "elem_k.dat"}, true}}) {
     std::vector<std::string> first;
     for (int threads : {1, 2, 7}) {
       const std::string arg = o.arg.rfind("mmc:", 0) == 0 ? "mmc:" + P(o.arg.substr(4)) : P(o.arg);
@@ -252,7 +261,11 @@ TEST_F(Cli, SmoothingAndSimplificationOptionsAreChecked) {
   ASSERT_EQ(Mmt("phantom spheres " + P("s.nii.gz") + " --size 12").exit_code, 0);
   const std::string base = "mesh " + P("s.nii.gz") + " --surface " + P("a.vtu") + " ";
   ExpectOneLineError(base + "--smooth -1", "--smooth");
-  ExpectOneLineError(base + "--smooth 2 --smooth-method wiggle", "taubin or laplacian");
+  ExpectOneLineError(base + "--smooth 2 --smooth-method wiggle", "sinc, taubin or laplacian");
+  ExpectOneLineError(base + "--smooth 2 --pass-band 0", "--pass-band");
+  ExpectOneLineError(base + "--smooth 2 --pass-band 2", "--pass-band");
+  ExpectOneLineError(base + "--smooth 2 --pass-band nan", "--pass-band");
+  ExpectOneLineError(base + "--smooth 2 --max-move nan", "--max-move");
   ExpectOneLineError(base + "--smooth 2 --lambda 0", "--lambda");
   ExpectOneLineError(base + "--smooth 2 --lambda nan", "--lambda");
   ExpectOneLineError(base + "--smooth 2 --mu 0.2", "--mu");
@@ -277,13 +290,16 @@ TEST_F(Cli, SmoothingAndSimplificationOptionsAreChecked) {
 
 TEST_F(Cli, LevelsOfDetailFromOneRun) {
   ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 40").exit_code, 0);
-  ASSERT_EQ(Mmt("mesh " + P("m.nii.gz") + " -q --surface " + P("raw.vtu") + " --report " +
-                P("raw.json")).exit_code, 0);
+  ASSERT_EQ(
+      Mmt("mesh " + P("m.nii.gz") + " -q --surface " + P("raw.vtu") + " --report " + P("raw.json"))
+          .exit_code,
+      0);
   const CommandResult r =
       Mmt("mesh " + P("m.nii.gz") + " --surface " + P("s.vtu") + " --region-surfaces " +
           P("regions") + " --smooth 3 --simplify 0.5,0.2 --smooth-after 2 --report " + P("r.json"));
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  for (const char* f : {"s_0.5.vtu", "s_0.2.vtu", "regions_0.5/region_1.stl", "regions_0.2/region_8.stl"}) {
+  for (const char* f :
+       {"s_0.5.vtu", "s_0.2.vtu", "regions_0.5/region_1.stl", "regions_0.2/region_8.stl"}) {
     EXPECT_TRUE(fs::exists(P(f))) << f;
   }
   EXPECT_FALSE(fs::exists(P("s.vtu")));
@@ -349,9 +365,9 @@ TEST_F(Cli, SmoothedAndSimplifiedFilesAreIdenticalForAnyThreadCount) {
   ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 36").exit_code, 0);
   std::string first_surface, first_volume;
   for (int threads : {1, 2, 7}) {
-    const CommandResult r = Mmt(absl::StrCat(
-        "mesh ", P("m.nii.gz"), " -q --threads ", threads, " --surface ", P("s.vtu"),
-        " --volume ", P("v.vtu"), " --smooth 4 --simplify 0.3 --smooth-after 2"));
+    const CommandResult r = Mmt(absl::StrCat("mesh ", P("m.nii.gz"), " -q --threads ", threads,
+                                             " --surface ", P("s.vtu"), " --volume ", P("v.vtu"),
+                                             " --smooth 4 --simplify 0.3 --smooth-after 2"));
     ASSERT_EQ(r.exit_code, 0) << r.err;
     const std::string surface = testing::ReadFileBytes(P("s.vtu"));
     const std::string volume = testing::ReadFileBytes(P("v.vtu"));

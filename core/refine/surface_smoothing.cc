@@ -194,6 +194,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
                           const ExecutionContext& context, InterfaceMesh* surface,
                           VolumeMesh* volume, SmoothingReport* report) {
   if (options.iterations <= 0) return absl::OkStatus();
+
   const int threads = std::max(1, options.threads);
   const size_t ns = surface->num_vertices();
   const SurfaceTopology topology = AnalyseTopology(*surface, geometry.dims, threads);
@@ -461,26 +462,88 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   std::vector<Box3> boxes;
   std::vector<int32_t> ids;
   TriangleGrid grid;
-  auto find_intersections = [&](const std::vector<int32_t>* around) {
-    boxes.resize(nt);
-    ids.resize(nt);
-    Box3 bounds{{1e300, 1e300, 1e300}, {-1e300, -1e300, -1e300}};
-    double extent = 0;
-    for (size_t t = 0; t < nt; ++t) {
-      const Triangle& tri = surface->triangles[t];
-      boxes[t] = Box3::Of({next[tri[0]], next[tri[1]], next[tri[2]]});
-      boxes[t].Grow(2 * tolerance);
-      ids[t] = static_cast<int32_t>(t);
-      extent += std::max({boxes[t].hi[0] - boxes[t].lo[0], boxes[t].hi[1] - boxes[t].lo[1],
-                          boxes[t].hi[2] - boxes[t].lo[2]});
-      for (int k = 0; k < 3; ++k) {
-        bounds.lo[k] = std::min(bounds.lo[k], boxes[t].lo[k]);
-        bounds.hi[k] = std::max(bounds.hi[k], boxes[t].hi[k]);
-      }
+  // Whether the triangles around patch vertex v (at `next`) form a disc that projects one to
+  // one onto a plane: each turns counter-clockwise about v by less than half a turn (with a
+  // margin) and together they wind around v once. Then no two of them meet but in the edges
+  // they share (two points with one projection would need overlapping projected sectors): a
+  // sufficient test that spares the pairwise one for triangles sharing v.
+  std::vector<uint8_t> fan_ok;
+  auto fan_embedded = [&](int32_t v) -> bool {
+    if (v >= static_cast<int32_t>(ns) || topology.role[v] != VertexRole::kPatch) return false;
+    constexpr int kMax = 64;
+    const int32_t s = topology.triangles_around.start[v],
+                  e = topology.triangles_around.start[v + 1];
+    const int k = e - s;
+    if (k < 3 || k > kMax) return false;
+    int32_t from[kMax], to[kMax];
+    const Vec3& p = next[v];
+    Vec3 n{0, 0, 0};
+    for (int i = 0; i < k; ++i) {
+      const Triangle& ids = surface->triangles[topology.triangles_around.triangles[s + i]];
+      const int r = ids[0] == v ? 0 : ids[1] == v ? 1 : 2;
+      from[i] = ids[(r + 1) % 3];
+      to[i] = ids[(r + 2) % 3];
+      n = Add(n, Cross(Sub(next[from[i]], p), Sub(next[to[i]], p)));
     }
+    for (int i = 0; i < k; ++i) {
+      int ends = 0;
+      for (int j = 0; j < k; ++j) ends += to[j] == from[i];
+      if (ends != 1) return false;
+    }
+    const double len = Norm(n);
+    if (!(len > 0)) return false;
+    n = Scale(n, 1.0 / len);
+    Vec3 e1 = Cross(n, std::abs(n[0]) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0});
+    e1 = Scale(e1, 1.0 / Norm(e1));
+    const Vec3 e2 = Cross(n, e1);
+    constexpr double kMargin = 1e-6;  // sine of the smallest projected angle accepted
+    int crossings = 0;
+    for (int i = 0; i < k; ++i) {
+      const Vec3 da = Sub(next[from[i]], p), db = Sub(next[to[i]], p);
+      const double ax = Dot(da, e1), ay = Dot(da, e2), bx = Dot(db, e1), by = Dot(db, e2);
+      const double cross = ax * by - ay * bx;
+      if (!(cross > kMargin * std::hypot(ax, ay) * std::hypot(bx, by))) return false;
+      crossings += ay < 0 && by >= 0;
+    }
+    return crossings == 1;
+  };
+  auto find_intersections = [&](const std::vector<int32_t>* around) {
     if (nt == 0) return;
-    grid.Build(bounds, 1.5 * extent / static_cast<double>(nt), 2 * static_cast<int64_t>(nt) + 1,
-               ids, boxes);
+    // Fans: at the positions of a full check only (a partial one tests every pair).
+    const bool use_fans = around == nullptr;
+    if (use_fans) {
+      fan_ok.assign(ns, 0);
+      team.Run(static_cast<int64_t>(ns + kBlock - 1) / kBlock, [&](int, int64_t b) {
+        for (int64_t v = b * kBlock; v < std::min<int64_t>(ns, (b + 1) * kBlock); ++v) {
+          fan_ok[v] = fan_embedded(static_cast<int32_t>(v));
+        }
+      });
+    }
+    auto box_of = [&](size_t t) {
+      const Triangle& tri = surface->triangles[t];
+      Box3 b = Box3::Of({next[tri[0]], next[tri[1]], next[tri[2]]});
+      b.Grow(2 * tolerance);
+      return b;
+    };
+    if (around == nullptr) {
+      // All triangles, into a new grid.
+      boxes.resize(nt);
+      ids.resize(nt);
+      Box3 bounds{{1e300, 1e300, 1e300}, {-1e300, -1e300, -1e300}};
+      double extent = 0;
+      for (size_t t = 0; t < nt; ++t) {
+        boxes[t] = box_of(t);
+        ids[t] = static_cast<int32_t>(t);
+        extent += std::max({boxes[t].hi[0] - boxes[t].lo[0], boxes[t].hi[1] - boxes[t].lo[1],
+                            boxes[t].hi[2] - boxes[t].lo[2]});
+        for (int k = 0; k < 3; ++k) {
+          bounds.lo[k] = std::min(bounds.lo[k], boxes[t].lo[k]);
+          bounds.hi[k] = std::max(bounds.hi[k], boxes[t].hi[k]);
+        }
+      }
+      grid.Build(bounds, 1.5 * extent / static_cast<double>(nt), 2 * static_cast<int64_t>(nt) + 1,
+                 ids, boxes);
+    }
     std::vector<int32_t> candidates;
     if (around != nullptr) {
       ++round_stamp;
@@ -495,6 +558,11 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         }
       }
       std::sort(candidates.begin(), candidates.end());
+      // Moved triangles: found by their new boxes too (old entries stay; boxes[] is current).
+      for (int32_t t : candidates) {
+        boxes[t] = box_of(t);
+        grid.Add(t, boxes[t]);
+      }
     }
     const int64_t n_candidates =
         around != nullptr ? static_cast<int64_t>(candidates.size()) : static_cast<int64_t>(nt);
@@ -505,8 +573,11 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       for (int64_t i = b * kBlock; i < std::min(n_candidates, (b + 1) * kBlock); ++i) {
         const int32_t t = around != nullptr ? candidates[i] : static_cast<int32_t>(i);
         const Triangle& a = surface->triangles[t];
-        const PlanarTriangle pa =
-            MakePlanarTriangle({next[a[0]], next[a[1]], next[a[2]]}, tolerance);
+        const Vec3 a0 = next[a[0]];
+        const Vec3 na = Cross(Sub(next[a[1]], a0), Sub(next[a[2]], a0));
+        const double a_margin = 8 * tolerance * Norm(na);
+        bool have_pa = false;
+        PlanarTriangle pa;
         grid.ForEach(boxes[t], [&](const TriangleGrid::Entry& entry) {
           const int32_t o = entry.id;
           if (o == t || !boxes[o].Overlaps(boxes[t])) return;
@@ -529,10 +600,35 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
             }
           }
           if (shared == 3) return;
-          int na = shared, nb = shared;
+          if (use_fans) {
+            for (int x = 0; x < shared; ++x) {
+              if (fan_ok[a[ia[x]]]) return;
+            }
+          }
+          int ka = shared, kb = shared;
           for (int x = 0; x < 3; ++x) {
-            if (!used_a[x]) ia[na++] = x;
-            if (!used_b[x]) ib[nb++] = x;
+            if (!used_a[x]) ia[ka++] = x;
+            if (!used_b[x]) ib[kb++] = x;
+          }
+          // Wholly on one side of the other's plane, but for the shared vertices: they meet in
+          // those alone (a cheap, conservative test first, both ways).
+          auto one_side = [&](const Vec3& n, const Vec3& origin, double margin,
+                              const Triangle& other, const int* order) {
+            int above = 0, below = 0;
+            for (int x = shared; x < 3; ++x) {
+              const double dist = Dot(n, Sub(next[other[order[x]]], origin));
+              above += dist > margin;
+              below += dist < -margin;
+            }
+            return above == 3 - shared || below == 3 - shared;
+          };
+          if (one_side(na, a0, a_margin, bt, ib)) return;
+          const Vec3 b0 = next[bt[0]];
+          const Vec3 nb = Cross(Sub(next[bt[1]], b0), Sub(next[bt[2]], b0));
+          if (one_side(nb, b0, 8 * tolerance * Norm(nb), a, ia)) return;
+          if (!have_pa) {
+            pa = MakePlanarTriangle({next[a[0]], next[a[1]], next[a[2]]}, tolerance);
+            have_pa = true;
           }
           const PlanarTriangle pb =
               MakePlanarTriangle({next[bt[0]], next[bt[1]], next[bt[2]]}, tolerance);
@@ -653,26 +749,42 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         bound_move(u);
       }
     });
-    limit_and_apply(true);
     // The filter shrinks what is small against its pass band (a thin rib, a small sphere):
     // give each region back its volume by moving each interface along its normal by one
     // offset t_i, the smallest (sum of area_i t_i^2) that restores every region's volume:
     // t_i = lambda_a - lambda_b over interface i between regions a and b, where L lambda = the
     // volume each region lacks, L the graph Laplacian of the regions weighted by interface
     // areas. Patch vertices move (their box planes still apply), curves and corners stay: so
-    // twice, each pass checked like the filter's move.
+    // twice from the filtered positions, then once more from where the checks left them.
+    // Restores from the `next` positions into the moves d (and next): twice from the filtered
+    // positions, then once more after the checks have scaled some moves back.
+    std::vector<Vec3> extra(options.preserve_volume ? nu : 0);
+    auto restore = [&]() -> absl::Status {
+      MMT_RETURN_IF_ERROR(context.CheckContinue());
+      RestoreVolumes(*surface, topology, start_volumes, next, planes, &extra);
+      team.Run(vblocks, [&](int, int64_t b) {
+        for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
+          d[u] = Add(d[u], extra[u]);
+          bound_move(u);
+        }
+      });
+      return absl::OkStatus();
+    };
     if (options.preserve_volume) {
-      for (int pass = 0; pass < 2; ++pass) {
-        MMT_RETURN_IF_ERROR(context.CheckContinue());
-        RestoreVolumes(*surface, topology, start_volumes, vx.position, planes, &d);
-        team.Run(vblocks, [&](int, int64_t b) {
-          for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
-            scale[u] = 1.0f;
-            bound_move(u);
-          }
-        });
-        limit_and_apply(true);
-      }
+      MMT_RETURN_IF_ERROR(restore());
+      MMT_RETURN_IF_ERROR(restore());
+    }
+    limit_and_apply(true);
+    if (options.preserve_volume) {
+      team.Run(vblocks, [&](int, int64_t b) {
+        for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
+          scale[u] = 1.0f;
+          d[u] = {0, 0, 0};
+          next[u] = vx.position[u];
+        }
+      });
+      MMT_RETURN_IF_ERROR(restore());
+      limit_and_apply(true);
     }
     context.ReportProgress("smooth", 1.0);
   } else {
