@@ -15,8 +15,8 @@ Nested spheres (generated: an N^3 box, default 128, 1 mm voxels, concentric sphe
             every label but 0) and on mmt's raw surface; ratio VTK / mmt (>= 1: mmt as fast);
   fidelity: on the spheres, the area-weighted mean and 95th percentile of the angle between
             each triangle's normal and the sphere's, the RMS radial error of the vertices
-            (voxels) and the enclosed volume against the unsmoothed surface's, for mmt at N and
-            2N iterations and VTK (its surface, pass band 0.1 and 0.01).
+            (voxels) and (mmt) the enclosed volume against the unsmoothed surface's, for mmt at
+            N and 2N iterations and VTK (its surface, pass band 0.1 and 0.01).
 """
 import json
 import os
@@ -233,7 +233,9 @@ def main():
                     key = "mmt" if label.startswith("mmt") else "vtk"
                     if "raw" in label:
                         base[(key, j)] = vol
-                    cells.append(f"{m:5.2f} {p95:5.2f} {rms:.3f} {100 * (vol / base[(key, j)] - 1):+.3f}")
+                    # Flying edges gives every interface twice, once per region: no volume.
+                    change = f"{100 * (vol / base[(key, j)] - 1):+.3f}" if key == "mmt" else "n/a"
+                    cells.append(f"{m:5.2f} {p95:5.2f} {rms:.3f} {change}")
                 print(f"  {label:26s} | " + " | ".join(cells))
 
 
