@@ -2,17 +2,20 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "absl/container/flat_hash_map.h"
 #include "core/refine/surface_topology.h"
+#include "core/refine/triangle_grid.h"
+#include "core/refine/triangle_intersection.h"
+#include "core/refine/windowed_sinc.h"
 #include "core/status_macros.h"
 #include "core/thread_pool.h"
 #include "core/vec3.h"
 
 namespace mmt {
 namespace {
-
 
 // Cells in this library's convention, as tetrahedra (for their volumes).
 constexpr int kPyramidTets[2][4] = {{0, 1, 2, 4}, {0, 2, 3, 4}};
@@ -24,8 +27,8 @@ struct Vertices {
   std::vector<uint8_t> box;
   // Neighbours whose mean the vertex moves towards (CSR); empty for fixed vertices.
   std::vector<int32_t> start, neighbours;
-  std::vector<int32_t> volume_of;      // unified -> volume vertex, or -1
-  std::vector<int32_t> from_volume;    // volume vertex -> unified
+  std::vector<int32_t> volume_of;    // unified -> volume vertex, or -1
+  std::vector<int32_t> from_volume;  // volume vertex -> unified
 };
 
 struct Cell {
@@ -50,12 +53,148 @@ double MinTet6(const int32_t* v, int n, Pos pos) {
   return m;
 }
 
+// Each region's enclosed volume (mm^3, about the first vertex), regions by label, in
+// increasing order, and the interfaces between two regions (not the box) by label pair.
+struct RegionVolumes {
+  std::vector<int32_t> labels;
+  std::vector<double> volume;
+};
+RegionVolumes MeasureRegionVolumes(const InterfaceMesh& mesh, const std::vector<Vec3>& pos) {
+  RegionVolumes r;
+  for (const LabelPair& l : mesh.labels) {
+    r.labels.push_back(l[0]);
+    if (l[1] != kOutsideLabel) r.labels.push_back(l[1]);
+  }
+  std::sort(r.labels.begin(), r.labels.end());
+  r.labels.erase(std::unique(r.labels.begin(), r.labels.end()), r.labels.end());
+  r.volume.assign(r.labels.size(), 0.0);
+  if (mesh.num_vertices() == 0) return r;
+  const Vec3 o = pos[0];
+  auto index = [&](int32_t label) {
+    return std::lower_bound(r.labels.begin(), r.labels.end(), label) - r.labels.begin();
+  };
+  for (size_t t = 0; t < mesh.num_triangles(); ++t) {
+    const Triangle& tri = mesh.triangles[t];
+    const double v6 = Dot(Sub(pos[tri[0]], o), Cross(Sub(pos[tri[1]], o), Sub(pos[tri[2]], o)));
+    // The normal points out of labels[0], into labels[1].
+    r.volume[index(mesh.labels[t][0])] += v6 / 6;
+    if (mesh.labels[t][1] != kOutsideLabel) r.volume[index(mesh.labels[t][1])] -= v6 / 6;
+  }
+  return r;
+}
+
+// Sets d to the moves that give every region of `mesh` (at `pos`) back its volume in `target`,
+// to first order (see the caller), zero for vertices that are not patch vertices.
+void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology,
+                    const RegionVolumes& target, const std::vector<Vec3>& pos,
+                    const BoxPlanes& planes, std::vector<Vec3>* d) {
+  const RegionVolumes now = MeasureRegionVolumes(mesh, pos);
+  const size_t nr = target.labels.size();
+  std::fill(d->begin(), d->end(), Vec3{0, 0, 0});
+  if (now.labels != target.labels || nr < 2) return;
+  auto index = [&](int32_t label) {
+    return static_cast<int32_t>(
+        std::lower_bound(target.labels.begin(), target.labels.end(), label) -
+        target.labels.begin());
+  };
+  // Interfaces between two regions, by label pair, and their areas.
+  std::vector<std::pair<int32_t, int32_t>> pairs;
+  for (const LabelPair& l : mesh.labels) {
+    if (l[1] != kOutsideLabel) pairs.push_back({index(l[0]), index(l[1])});
+  }
+  std::sort(pairs.begin(), pairs.end());
+  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+  auto pair_index = [&](const LabelPair& l) -> int32_t {
+    if (l[1] == kOutsideLabel) return -1;
+    const std::pair<int32_t, int32_t> p{index(l[0]), index(l[1])};
+    return static_cast<int32_t>(std::lower_bound(pairs.begin(), pairs.end(), p) - pairs.begin());
+  };
+  std::vector<double> area(pairs.size(), 0.0);
+  std::vector<int32_t> tri_pair(mesh.num_triangles());
+  for (size_t t = 0; t < mesh.num_triangles(); ++t) {
+    tri_pair[t] = pair_index(mesh.labels[t]);
+    if (tri_pair[t] < 0) continue;
+    const Triangle& tri = mesh.triangles[t];
+    area[tri_pair[t]] +=
+        0.5 * Norm(Cross(Sub(pos[tri[1]], pos[tri[0]]), Sub(pos[tri[2]], pos[tri[0]])));
+  }
+  // L lambda = lack, by conjugate gradients (L is positive semi-definite; the lacks sum to
+  // about zero when the box stays, and the regularization keeps it definite).
+  std::vector<double> lack(nr), x(nr, 0.0), r(nr), p(nr), q(nr), diag(nr, 0.0);
+  for (size_t i = 0; i < nr; ++i) lack[i] = target.volume[i] - now.volume[i];
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    diag[pairs[i].first] += area[i];
+    diag[pairs[i].second] += area[i];
+  }
+  const double eps = 1e-9 * (*std::max_element(diag.begin(), diag.end()) + 1e-300);
+  auto apply = [&](const std::vector<double>& v, std::vector<double>* out) {
+    for (size_t i = 0; i < nr; ++i) (*out)[i] = (diag[i] + eps) * v[i];
+    for (size_t i = 0; i < pairs.size(); ++i) {
+      (*out)[pairs[i].first] -= area[i] * v[pairs[i].second];
+      (*out)[pairs[i].second] -= area[i] * v[pairs[i].first];
+    }
+  };
+  r = lack;
+  p = r;
+  double rr = 0, rr0;
+  for (double v : r) rr += v * v;
+  rr0 = rr;
+  for (size_t it = 0; it < 4 * nr + 20 && rr > 1e-28 * rr0 && rr > 0; ++it) {
+    apply(p, &q);
+    double pq = 0;
+    for (size_t i = 0; i < nr; ++i) pq += p[i] * q[i];
+    if (!(pq > 0)) break;
+    const double alpha = rr / pq;
+    double rr_next = 0;
+    for (size_t i = 0; i < nr; ++i) {
+      x[i] += alpha * p[i];
+      r[i] -= alpha * q[i];
+      rr_next += r[i] * r[i];
+    }
+    const double beta = rr_next / rr;
+    rr = rr_next;
+    for (size_t i = 0; i < nr; ++i) p[i] = r[i] + beta * p[i];
+  }
+  std::vector<double> offset(pairs.size());
+  for (size_t i = 0; i < pairs.size(); ++i) offset[i] = x[pairs[i].first] - x[pairs[i].second];
+  // Patch vertices along their unit normal (area-weighted over their triangles, all of one
+  // interface and orientation), projected onto their box planes.
+  const size_t ns = mesh.num_vertices();
+  for (size_t u = 0; u < ns; ++u) {
+    if (topology.role[u] != VertexRole::kPatch) continue;
+    const int32_t s = topology.triangles_around.start[u],
+                  e = topology.triangles_around.start[u + 1];
+    if (s == e) continue;
+    const int32_t pair = tri_pair[topology.triangles_around.triangles[s]];
+    if (pair < 0) continue;
+    Vec3 n{0, 0, 0};
+    for (int32_t k = s; k < e; ++k) {
+      const Triangle& tri = mesh.triangles[topology.triangles_around.triangles[k]];
+      n = Add(n, Cross(Sub(pos[tri[1]], pos[tri[0]]), Sub(pos[tri[2]], pos[tri[0]])));
+    }
+    const double len = Norm(n);
+    if (!(len > 0)) continue;
+    // The normal points out of labels[0] (region a): a positive offset grows a.
+    Vec3 m = Scale(n, offset[pair] / len);
+    if (topology.box[u] != 0) m = planes.Project(m, topology.box[u]);
+    (*d)[u] = m;
+  }
+}
+
 }  // namespace
+
+double MaxMoveMm(const SmoothingOptions& options, const VolumeGeometry& geometry) {
+  if (options.max_move_mm > 0) return options.max_move_mm;  // +inf too
+  if (options.max_move_mm < 0) return std::numeric_limits<double>::infinity();
+  return kDefaultMaxMoveVoxels *
+         *std::min_element(geometry.spacing.begin(), geometry.spacing.end());
+}
 
 absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions& options,
                           const ExecutionContext& context, InterfaceMesh* surface,
                           VolumeMesh* volume, SmoothingReport* report) {
   if (options.iterations <= 0) return absl::OkStatus();
+
   const int threads = std::max(1, options.threads);
   const size_t ns = surface->num_vertices();
   const SurfaceTopology topology = AnalyseTopology(*surface, geometry.dims, threads);
@@ -78,8 +217,8 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   if (volume != nullptr) {
     absl::flat_hash_map<uint64_t, int32_t> surface_at;
     auto key = [](const GridPoint& g) {
-      return (uint64_t{static_cast<uint32_t>(g.z)} << 42) ^ (uint64_t{static_cast<uint32_t>(g.y)} << 21) ^
-             uint64_t{static_cast<uint32_t>(g.x)};
+      return (uint64_t{static_cast<uint32_t>(g.z)} << 42) ^
+             (uint64_t{static_cast<uint32_t>(g.y)} << 21) ^ uint64_t { static_cast<uint32_t>(g.x) };
     };
     surface_at.reserve(ns);
     for (size_t v = 0; v < ns; ++v) surface_at[key(surface->grid[v])] = static_cast<int32_t>(v);
@@ -214,9 +353,9 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   std::vector<float> volume0(n_cells);
   for (size_t c = 0; c < n_cells; ++c) {
     const Cell cell = cell_at(c);
-    volume0[c] = static_cast<float>(MinTet6(cell.v, cell.n, [&](int32_t v) { return vx.position[unified(v)]; }));
+    volume0[c] = static_cast<float>(
+        MinTet6(cell.v, cell.n, [&](int32_t v) { return vx.position[unified(v)]; }));
   }
-
 
   std::vector<Vec3> d(nu), next(nu);  // a step's move, and where it takes the vertex
   std::vector<float> scale(nu);
@@ -250,49 +389,32 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   std::vector<int32_t> offenders, to_check;
   std::vector<uint32_t> checked(ne, 0);  // == round stamp: queued in this round
   uint32_t round_stamp = 0;
-  std::vector<double> weights;
-  for (int i = 0; i < options.iterations; ++i) {
-    weights.push_back(options.lambda);
-    if (options.method == SmoothingMethod::kTaubin) weights.push_back(options.mu);
-  }
   int64_t limited = 0;
-  for (size_t step = 0; step < weights.size(); ++step) {
-    MMT_RETURN_IF_ERROR(context.CheckContinue());
-    const double w = weights[step];
-    // The step's moves, from the current positions (all vertices at once).
-    team.Run(vblocks, [&](int, int64_t b) {
-      for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
-        const int32_t s = vx.start[u], e = vx.start[u + 1];
-        const Vec3& p = vx.position[u];
-        scale[u] = 1.0f;
-        if (s == e) {
-          d[u] = {0, 0, 0};
-          next[u] = p;
-          continue;
-        }
-        Vec3 mean = {0, 0, 0};
-        for (int32_t k = s; k < e; ++k) {
-          for (int a = 0; a < 3; ++a) mean[a] += vx.position[vx.neighbours[k]][a];
-        }
-        const double inv = 1.0 / (e - s);
-        Vec3 m = {w * (mean[0] * inv - p[0]), w * (mean[1] * inv - p[1]), w * (mean[2] * inv - p[2])};
-        if (vx.box[u] != 0) m = planes.Project(m, vx.box[u]);
-        d[u] = m;
-        next[u] = Add(p, m);
+  std::vector<int32_t> moved_back;  // vertices whose moves were scaled back
+  const double max_move = MaxMoveMm(options, geometry);
+  const bool bounded = std::isfinite(max_move);
+  // Where every vertex began, for max_move.
+  const std::vector<Vec3> start = bounded ? vx.position : std::vector<Vec3>{};
+  // Shortens move d[u] of vertex u (now at vx.position[u]) so that it ends within max_move of
+  // its start; sets next[u]. The ball is convex: any scaled-back move stays within it too.
+  auto bound_move = [&](int64_t u) {
+    if (bounded) {
+      const Vec3 from = Sub(vx.position[u], start[u]);
+      const Vec3 to = Add(from, d[u]);
+      const double len2 = Dot(to, to);
+      if (len2 > max_move * max_move) {
+        d[u] = Sub(Scale(to, max_move / std::sqrt(len2)), from);
       }
-    });
-    // Scale back the moves of the corners of elements the step would spoil, until none is:
-    // all elements in the first round, then those around a vertex that moved back.
-    team.Run(eblocks, [&](int, int64_t b) {
-      std::vector<int32_t>& out = block_offenders[b];
-      out.clear();
-      for (int64_t e = b * kBlock; e < std::min(ne, (b + 1) * kBlock); ++e) {
-        if (spoilt(e)) corners(e, [&](int32_t v) { out.push_back(v); });
-      }
-    });
-    offenders.clear();
-    for (const auto& part : block_offenders) offenders.insert(offenders.end(), part.begin(), part.end());
-    for (int round = 0;; ++round) {
+    }
+    next[u] = Add(vx.position[u], d[u]);
+  };
+  // Scales back the moves d (next = position + d, scale 1) of the corners of elements they
+  // would spoil, until none is: all elements in the first round, then those around a vertex
+  // that moved back. Then makes `next` the positions.
+  // Scales back by half (four times, then wholly) the moves of `offenders`, then checks the
+  // elements around them again, until no element is spoilt; `offenders` ends empty.
+  auto settle = [&](int round0) {
+    for (int round = round0;; ++round) {
       std::sort(offenders.begin(), offenders.end());
       offenders.erase(std::unique(offenders.begin(), offenders.end()), offenders.end());
       // Halve for a few rounds, then give up on the vertex's move (the previous state is valid,
@@ -302,6 +424,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         if (scale[u] == 0) continue;
         scale[u] = round < 4 ? scale[u] * 0.5f : 0.0f;
         next[u] = Add(vx.position[u], Scale(d[u], scale[u]));
+        moved_back.push_back(u);
         ++limited;
         any = true;
       }
@@ -321,13 +444,375 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         if (spoilt(e)) corners(e, [&](int32_t v) { offenders.push_back(v); });
       }
     }
-    vx.position.swap(next);  // next is rewritten whole by the next step
-    context.ReportProgress("smooth", static_cast<double>(step + 1) / weights.size());
+    offenders.clear();
+  };
+  // The corners of surface triangles (all, or those around `around`'s vertices) that meet
+  // another triangle at the `next` positions other than in the vertices and edge they share,
+  // into `offenders` (sorted, each once).
+  const double tolerance = 1e-10 * [&] {
+    Box3 b{vx.position.empty() ? Vec3{0, 0, 0} : vx.position[0], b.lo};
+    for (size_t v = 0; v < ns; ++v) {
+      for (int k = 0; k < 3; ++k) {
+        b.lo[k] = std::min(b.lo[k], vx.position[v][k]);
+        b.hi[k] = std::max(b.hi[k], vx.position[v][k]);
+      }
+    }
+    return Norm(Sub(b.hi, b.lo)) + 1.0;
+  }();
+  std::vector<Box3> boxes;
+  std::vector<int32_t> ids;
+  TriangleGrid grid;
+  // Whether the triangles around patch vertex v (at `next`) form a disc that projects one to
+  // one onto a plane: each turns counter-clockwise about v by less than half a turn (with a
+  // margin) and together they wind around v once. Then no two of them meet but in the edges
+  // they share (two points with one projection would need overlapping projected sectors): a
+  // sufficient test that spares the pairwise one for triangles sharing v.
+  std::vector<uint8_t> fan_ok;
+  auto fan_embedded = [&](int32_t v) -> bool {
+    if (v >= static_cast<int32_t>(ns) || topology.role[v] != VertexRole::kPatch) return false;
+    constexpr int kMax = 64;
+    const int32_t s = topology.triangles_around.start[v],
+                  e = topology.triangles_around.start[v + 1];
+    const int k = e - s;
+    if (k < 3 || k > kMax) return false;
+    int32_t from[kMax], to[kMax];
+    const Vec3& p = next[v];
+    Vec3 n{0, 0, 0};
+    for (int i = 0; i < k; ++i) {
+      const Triangle& ids = surface->triangles[topology.triangles_around.triangles[s + i]];
+      const int r = ids[0] == v ? 0 : ids[1] == v ? 1 : 2;
+      from[i] = ids[(r + 1) % 3];
+      to[i] = ids[(r + 2) % 3];
+      n = Add(n, Cross(Sub(next[from[i]], p), Sub(next[to[i]], p)));
+    }
+    for (int i = 0; i < k; ++i) {
+      int ends = 0;
+      for (int j = 0; j < k; ++j) ends += to[j] == from[i];
+      if (ends != 1) return false;
+    }
+    const double len = Norm(n);
+    if (!(len > 0)) return false;
+    n = Scale(n, 1.0 / len);
+    Vec3 e1 = Cross(n, std::abs(n[0]) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0});
+    e1 = Scale(e1, 1.0 / Norm(e1));
+    const Vec3 e2 = Cross(n, e1);
+    constexpr double kMargin = 1e-6;  // sine of the smallest projected angle accepted
+    int crossings = 0;
+    for (int i = 0; i < k; ++i) {
+      const Vec3 da = Sub(next[from[i]], p), db = Sub(next[to[i]], p);
+      const double ax = Dot(da, e1), ay = Dot(da, e2), bx = Dot(db, e1), by = Dot(db, e2);
+      const double cross = ax * by - ay * bx;
+      if (!(cross > kMargin * std::hypot(ax, ay) * std::hypot(bx, by))) return false;
+      crossings += ay < 0 && by >= 0;
+    }
+    return crossings == 1;
+  };
+  auto find_intersections = [&](const std::vector<int32_t>* around) {
+    if (nt == 0) return;
+    // Fans: at the positions of a full check only (a partial one tests every pair).
+    const bool use_fans = around == nullptr;
+    if (use_fans) {
+      fan_ok.assign(ns, 0);
+      team.Run(static_cast<int64_t>(ns + kBlock - 1) / kBlock, [&](int, int64_t b) {
+        for (int64_t v = b * kBlock; v < std::min<int64_t>(ns, (b + 1) * kBlock); ++v) {
+          fan_ok[v] = fan_embedded(static_cast<int32_t>(v));
+        }
+      });
+    }
+    auto box_of = [&](size_t t) {
+      const Triangle& tri = surface->triangles[t];
+      Box3 b = Box3::Of({next[tri[0]], next[tri[1]], next[tri[2]]});
+      b.Grow(2 * tolerance);
+      return b;
+    };
+    if (around == nullptr) {
+      // All triangles, into a new grid.
+      boxes.resize(nt);
+      ids.resize(nt);
+      Box3 bounds{{1e300, 1e300, 1e300}, {-1e300, -1e300, -1e300}};
+      double extent = 0;
+      for (size_t t = 0; t < nt; ++t) {
+        boxes[t] = box_of(t);
+        ids[t] = static_cast<int32_t>(t);
+        extent += std::max({boxes[t].hi[0] - boxes[t].lo[0], boxes[t].hi[1] - boxes[t].lo[1],
+                            boxes[t].hi[2] - boxes[t].lo[2]});
+        for (int k = 0; k < 3; ++k) {
+          bounds.lo[k] = std::min(bounds.lo[k], boxes[t].lo[k]);
+          bounds.hi[k] = std::max(bounds.hi[k], boxes[t].hi[k]);
+        }
+      }
+      grid.Build(bounds, 1.5 * extent / static_cast<double>(nt), 2 * static_cast<int64_t>(nt) + 1,
+                 ids, boxes);
+    }
+    std::vector<int32_t> candidates;
+    if (around != nullptr) {
+      ++round_stamp;
+      for (int32_t u : *around) {
+        if (u >= static_cast<int32_t>(ns)) continue;
+        for (int32_t k = topology.triangles_around.start[u];
+             k < topology.triangles_around.start[u + 1]; ++k) {
+          const int32_t t = topology.triangles_around.triangles[k];
+          if (checked[t] == round_stamp) continue;
+          checked[t] = round_stamp;
+          candidates.push_back(t);
+        }
+      }
+      std::sort(candidates.begin(), candidates.end());
+      // Moved triangles: found by their new boxes too (old entries stay; boxes[] is current).
+      for (int32_t t : candidates) {
+        boxes[t] = box_of(t);
+        grid.Add(t, boxes[t]);
+      }
+    }
+    const int64_t n_candidates =
+        around != nullptr ? static_cast<int64_t>(candidates.size()) : static_cast<int64_t>(nt);
+    const int64_t cblocks = (n_candidates + kBlock - 1) / kBlock;
+    std::vector<std::vector<int32_t>> found(cblocks);
+    team.Run(cblocks, [&](int, int64_t b) {
+      std::vector<int32_t>& out = found[b];
+      for (int64_t i = b * kBlock; i < std::min(n_candidates, (b + 1) * kBlock); ++i) {
+        const int32_t t = around != nullptr ? candidates[i] : static_cast<int32_t>(i);
+        const Triangle& a = surface->triangles[t];
+        const Vec3 a0 = next[a[0]];
+        const Vec3 na = Cross(Sub(next[a[1]], a0), Sub(next[a[2]], a0));
+        const double a_margin = 8 * tolerance * Norm(na);
+        bool have_pa = false;
+        PlanarTriangle pa;
+        grid.ForEach(boxes[t], [&](const TriangleGrid::Entry& entry) {
+          const int32_t o = entry.id;
+          if (o == t || !boxes[o].Overlaps(boxes[t])) return;
+          // Each pair once: the smaller id tests, unless only t is a candidate.
+          if (around == nullptr && o < t) return;
+          if (around != nullptr && o < t &&
+              std::binary_search(candidates.begin(), candidates.end(), o))
+            return;
+          const Triangle& bt = surface->triangles[o];
+          int ia[3], ib[3], shared = 0;
+          bool used_a[3] = {false, false, false}, used_b[3] = {false, false, false};
+          for (int x = 0; x < 3; ++x) {
+            for (int y = 0; y < 3; ++y) {
+              if (a[x] == bt[y]) {
+                ia[shared] = x;
+                ib[shared] = y;
+                used_a[x] = used_b[y] = true;
+                ++shared;
+              }
+            }
+          }
+          if (shared == 3) return;
+          if (use_fans) {
+            for (int x = 0; x < shared; ++x) {
+              if (fan_ok[a[ia[x]]]) return;
+            }
+          }
+          int ka = shared, kb = shared;
+          for (int x = 0; x < 3; ++x) {
+            if (!used_a[x]) ia[ka++] = x;
+            if (!used_b[x]) ib[kb++] = x;
+          }
+          // Wholly on one side of the other's plane, but for the shared vertices: they meet in
+          // those alone (a cheap, conservative test first, both ways).
+          auto one_side = [&](const Vec3& n, const Vec3& origin, double margin,
+                              const Triangle& other, const int* order) {
+            int above = 0, below = 0;
+            for (int x = shared; x < 3; ++x) {
+              const double dist = Dot(n, Sub(next[other[order[x]]], origin));
+              above += dist > margin;
+              below += dist < -margin;
+            }
+            return above == 3 - shared || below == 3 - shared;
+          };
+          if (one_side(na, a0, a_margin, bt, ib)) return;
+          const Vec3 b0 = next[bt[0]];
+          const Vec3 nb = Cross(Sub(next[bt[1]], b0), Sub(next[bt[2]], b0));
+          if (one_side(nb, b0, 8 * tolerance * Norm(nb), a, ia)) return;
+          if (!have_pa) {
+            pa = MakePlanarTriangle({next[a[0]], next[a[1]], next[a[2]]}, tolerance);
+            have_pa = true;
+          }
+          const PlanarTriangle pb =
+              MakePlanarTriangle({next[bt[0]], next[bt[1]], next[bt[2]]}, tolerance);
+          if (TrianglesIntersect(pa, ia, pb, ib, shared, tolerance)) {
+            out.insert(out.end(), a.begin(), a.end());
+            out.insert(out.end(), bt.begin(), bt.end());
+          }
+        });
+      }
+    });
+    offenders.clear();
+    for (const auto& part : found) offenders.insert(offenders.end(), part.begin(), part.end());
+    std::sort(offenders.begin(), offenders.end());
+    offenders.erase(std::unique(offenders.begin(), offenders.end()), offenders.end());
+  };
+  // Makes the moves d (next = position + d, scale 1) valid, then `next` the positions: scales
+  // back the moves of the corners of elements they would spoil, until none is (all elements
+  // in the first round, then those around a vertex that moved back); with `disjoint`, then also
+  // those of surface triangles that would meet another, and again, until neither happens (the
+  // positions before the moves are valid: this ends, at worst there).
+  auto limit_and_apply = [&](bool disjoint) {
+    team.Run(eblocks, [&](int, int64_t b) {
+      std::vector<int32_t>& out = block_offenders[b];
+      out.clear();
+      for (int64_t e = b * kBlock; e < std::min(ne, (b + 1) * kBlock); ++e) {
+        if (spoilt(e)) corners(e, [&](int32_t v) { out.push_back(v); });
+      }
+    });
+    offenders.clear();
+    for (const auto& part : block_offenders)
+      offenders.insert(offenders.end(), part.begin(), part.end());
+    moved_back.clear();
+    settle(0);
+    if (disjoint) {
+      find_intersections(nullptr);
+      for (int round = 0; !offenders.empty(); ++round) {
+        moved_back.clear();
+        settle(round);
+        std::sort(moved_back.begin(), moved_back.end());
+        moved_back.erase(std::unique(moved_back.begin(), moved_back.end()), moved_back.end());
+        find_intersections(&moved_back);
+      }
+    }
+    vx.position.swap(next);  // next is rewritten whole before it is read again
+  };
+  // Half the umbrella step of vertex u from positions `p`: 0.5 (mean of neighbours - p[u]),
+  // projected onto u's box planes; zero for fixed vertices.
+  auto half_step = [&](const std::vector<Vec3>& p, int64_t u, double w) -> Vec3 {
+    const int32_t s = vx.start[u], e = vx.start[u + 1];
+    if (s == e) return {0, 0, 0};
+    double mx = 0, my = 0, mz = 0;
+    for (int32_t k = s; k < e; ++k) {
+      const Vec3& q = p[vx.neighbours[k]];
+      mx += q[0];
+      my += q[1];
+      mz += q[2];
+    }
+    const double inv = 1.0 / (e - s);
+    const Vec3& o = p[u];
+    Vec3 m = {w * (mx * inv - o[0]), w * (my * inv - o[1]), w * (mz * inv - o[2])};
+    if (vx.box[u] != 0) m = planes.Project(m, vx.box[u]);
+    return m;
+  };
+
+  const RegionVolumes start_volumes =
+      options.method == SmoothingMethod::kSinc && options.preserve_volume
+          ? MeasureRegionVolumes(*surface, vx.position)
+          : RegionVolumes{};
+  if (options.method == SmoothingMethod::kSinc) {
+    MMT_ASSIGN_OR_RETURN(const std::vector<double> c,
+                         WindowedSincCoefficients(options.iterations, options.pass_band));
+    // The Chebyshev recursion P_i = 2 M P_{i-1} - P_{i-2} (P_1 = M P_0), M p = p + half_step,
+    // with P_{i-2} overwritten by P_i in place (only vertex u reads P_{i-2}[u]); the filtered
+    // move sum_{i>=1} c_i (P_i - P_0) accumulates in d (sum c_i = 1: see windowed_sinc.h).
+    const std::vector<Vec3>& p0 = vx.position;
+    std::vector<Vec3> older(nu), cur(nu);
+    for (int i = 1; i <= options.iterations; ++i) {
+      MMT_RETURN_IF_ERROR(context.CheckContinue());
+      const double ci = c[i];
+      const std::vector<Vec3>& from = i == 1 ? p0 : cur;
+      team.Run(vblocks, [&](int, int64_t b) {
+        for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
+          const Vec3 m = half_step(from, u, 0.5);
+          const Vec3& q = from[u];
+          Vec3 pi;
+          if (i == 1) {
+            pi = {q[0] + m[0], q[1] + m[1], q[2] + m[2]};
+            d[u] = {0, 0, 0};
+          } else {
+            const Vec3& r = older[u];
+            pi = {2 * (q[0] + m[0]) - r[0], 2 * (q[1] + m[1]) - r[1], 2 * (q[2] + m[2]) - r[2]};
+          }
+          const Vec3& s0 = p0[u];
+          d[u] = {d[u][0] + ci * (pi[0] - s0[0]), d[u][1] + ci * (pi[1] - s0[1]),
+                  d[u][2] + ci * (pi[2] - s0[2])};
+          older[u] = pi;
+        }
+      });
+      // older holds P_i, cur P_{i-1}: swap so that cur is the newest.
+      if (i == 1) {
+        cur.swap(older);
+        older = p0;
+      } else {
+        cur.swap(older);
+      }
+      context.ReportProgress("smooth", static_cast<double>(i) / (options.iterations + 1));
+    }
+    // Box vertices: the recursion keeps them on their planes up to rounding; project the
+    // filtered move once more so they stay there exactly.
+    team.Run(vblocks, [&](int, int64_t b) {
+      for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
+        scale[u] = 1.0f;
+        if (vx.start[u] == vx.start[u + 1]) {
+          d[u] = {0, 0, 0};
+        } else if (vx.box[u] != 0) {
+          d[u] = planes.Project(d[u], vx.box[u]);
+        }
+        bound_move(u);
+      }
+    });
+    // The filter shrinks what is small against its pass band (a thin rib, a small sphere):
+    // give each region back its volume by moving each interface along its normal by one
+    // offset t_i, the smallest (sum of area_i t_i^2) that restores every region's volume:
+    // t_i = lambda_a - lambda_b over interface i between regions a and b, where L lambda = the
+    // volume each region lacks, L the graph Laplacian of the regions weighted by interface
+    // areas. Patch vertices move (their box planes still apply), curves and corners stay: so
+    // twice from the filtered positions, then once more from where the checks left them.
+    // Restores from the `next` positions into the moves d (and next): twice from the filtered
+    // positions, then once more after the checks have scaled some moves back.
+    std::vector<Vec3> extra(options.preserve_volume ? nu : 0);
+    auto restore = [&]() -> absl::Status {
+      MMT_RETURN_IF_ERROR(context.CheckContinue());
+      RestoreVolumes(*surface, topology, start_volumes, next, planes, &extra);
+      team.Run(vblocks, [&](int, int64_t b) {
+        for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
+          d[u] = Add(d[u], extra[u]);
+          bound_move(u);
+        }
+      });
+      return absl::OkStatus();
+    };
+    if (options.preserve_volume) {
+      MMT_RETURN_IF_ERROR(restore());
+      MMT_RETURN_IF_ERROR(restore());
+    }
+    limit_and_apply(true);
+    if (options.preserve_volume) {
+      team.Run(vblocks, [&](int, int64_t b) {
+        for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
+          scale[u] = 1.0f;
+          d[u] = {0, 0, 0};
+          next[u] = vx.position[u];
+        }
+      });
+      MMT_RETURN_IF_ERROR(restore());
+      limit_and_apply(true);
+    }
+    context.ReportProgress("smooth", 1.0);
+  } else {
+    std::vector<double> weights;
+    for (int i = 0; i < options.iterations; ++i) {
+      weights.push_back(options.lambda);
+      if (options.method == SmoothingMethod::kTaubin) weights.push_back(options.mu);
+    }
+    for (size_t step = 0; step < weights.size(); ++step) {
+      MMT_RETURN_IF_ERROR(context.CheckContinue());
+      const double w = weights[step];
+      // The step's moves, from the current positions (all vertices at once).
+      team.Run(vblocks, [&](int, int64_t b) {
+        for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
+          scale[u] = 1.0f;
+          d[u] = half_step(vx.position, u, w);
+          bound_move(u);
+        }
+      });
+      limit_and_apply(false);
+      context.ReportProgress("smooth", static_cast<double>(step + 1) / weights.size());
+    }
   }
   // Back into the meshes.
   for (size_t v = 0; v < ns; ++v) surface->positions[v] = vx.position[v];
   if (volume != nullptr) {
-    for (size_t v = 0; v < volume->num_vertices(); ++v) volume->positions[v] = vx.position[vx.from_volume[v]];
+    for (size_t v = 0; v < volume->num_vertices(); ++v)
+      volume->positions[v] = vx.position[vx.from_volume[v]];
   }
   if (report != nullptr) report->limited_moves = limited;
   return absl::OkStatus();
