@@ -1,5 +1,6 @@
 # mmt_core: the meshing algorithms. No gRPC, no image library, no logging.
 add_library(mmt_core
+  fe/tetrahedral_mesher.cc
   grid/label_volume.cc
   grid/mode_downsample.cc
   grid/phantom.cc
@@ -28,10 +29,14 @@ add_library(mmt_core
   thread_pool.cc
 )
 find_package(OpenMesh REQUIRED)
+# TetGen 1.5 (AGPL-3.0; Debian libtet1.5-dev): the FE mesher's constrained tetrahedralization.
+find_path(TETGEN_INCLUDE_DIR tetgen.h REQUIRED)
+find_library(TETGEN_LIBRARY tet REQUIRED)
 target_include_directories(mmt_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(mmt_core
   PUBLIC absl::status absl::statusor absl::strings absl::str_format absl::time
          absl::flat_hash_map absl::flat_hash_set Threads::Threads
-  PRIVATE OpenMeshCore
+  PRIVATE OpenMeshCore ${TETGEN_LIBRARY}
 )
+target_include_directories(mmt_core PRIVATE ${TETGEN_INCLUDE_DIR})
 add_subdirectory(io)

@@ -1,0 +1,581 @@
+#include "core/fe/tetrahedral_mesher.h"
+
+// The library is built with TETLIBRARY: errors throw an int instead of exiting.
+#define TETLIBRARY
+#include <tetgen.h>
+
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <array>
+#include <cmath>
+#include <ctime>
+#include <mutex>
+#include <numeric>
+#include <string>
+#include <utility>
+
+#include "absl/container/flat_hash_map.h"
+#include "absl/container/flat_hash_set.h"
+#include "absl/status/status.h"
+#include "absl/strings/str_format.h"
+#include "core/thread_pool.h"
+
+namespace mmt {
+namespace {
+
+Vec3 Sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+Vec3 Cross(const Vec3& a, const Vec3& b) {
+  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+double Dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+double Norm(const Vec3& a) { return std::sqrt(Dot(a, a)); }
+
+using FaceKey = std::array<int32_t, 3>;  // vertex indices, sorted
+FaceKey SortedKey(int32_t a, int32_t b, int32_t c) {
+  FaceKey k = {a, b, c};
+  std::sort(k.begin(), k.end());
+  return k;
+}
+// The same triangle up to a cyclic rotation (the same orientation).
+bool SameOrientation(const Triangle& t, int32_t a, int32_t b, int32_t c) {
+  return (t[0] == a && t[1] == b && t[2] == c) || (t[0] == b && t[1] == c && t[2] == a) ||
+         (t[0] == c && t[1] == a && t[2] == b);
+}
+
+// Whether segment pq meets triangle abc (closed; a conservative floating-point test).
+bool SegmentMeetsTriangle(const Vec3& p, const Vec3& q, const Vec3& a, const Vec3& b,
+                          const Vec3& c) {
+  const Vec3 d = Sub(q, p), e1 = Sub(b, a), e2 = Sub(c, a);
+  const Vec3 h = Cross(d, e2);
+  const double det = Dot(e1, h);
+  const double scale = Norm(d) * Norm(e1) * Norm(e2);
+  if (std::abs(det) <= 1e-12 * scale) {
+    // Parallel: count it as meeting when the segment is close to the triangle's plane.
+    const Vec3 n = Cross(e1, e2);
+    const double nn = Norm(n);
+    if (nn == 0) return false;
+    return std::abs(Dot(n, Sub(p, a))) <= 1e-9 * nn * Norm(e1);
+  }
+  const double inv = 1.0 / det;
+  const Vec3 s = Sub(p, a);
+  const double u = Dot(s, h) * inv;
+  const double eps = 1e-9;
+  if (u < -eps || u > 1 + eps) return false;
+  const Vec3 qv = Cross(s, e1);
+  const double v = Dot(d, qv) * inv;
+  if (v < -eps || u + v > 1 + eps) return false;
+  const double t = Dot(e2, qv) * inv;
+  return t >= -eps && t <= 1 + eps;
+}
+
+// One region's tetrahedralization in its surface's numbering: points [0, surface points) are
+// the surface's, the rest interior points.
+struct RegionTets {
+  std::vector<Vec3> interior_points;
+  std::vector<Tetrahedron> tets;
+  absl::Status status;
+};
+
+std::string TetgenError(int code) {
+  switch (code) {
+    case 1:
+      return "out of memory";
+    case 2:
+      return "internal error";
+    case 3:
+      return "its surface intersects itself";
+    case 4:
+      return "its surface has a feature too small (points or facets too close together)";
+    case 5:
+      return "two of its surface's segments are very close";
+    case 10:
+      return "its surface has duplicated or degenerate triangles";
+    default:
+      return absl::StrFormat("TetGen error %d", code);
+  }
+}
+
+// TetGen's predicates keep their constants in globals that its tetrahedralize() recomputes
+// step by step on every call, which regions meshed at the same time would race on: they are
+// set here once, with the static filter (which depends on each input's box) off, and the steps
+// of a -p run are driven from here in TetGen's order (-Y: boundary recovery without points on
+// the surface, holes, Steiner point suppression, Delaunay recovery, -q refinement, -O
+// optimisation), none of which prints with -Q.
+void InitTetgenOnce() {
+  static std::once_flag once;
+  std::call_once(once, [] { exactinit(0, 0, /*nofilter=*/1, 1.0, 1.0, 1.0); });
+}
+
+// On an error TetGen frees the mesh's memory and throws an int, and its mesh's destructor would
+// free it again: the mesh object is then left undeleted (its memory is already freed).
+absl::Status RunTetgen(tetgenbehavior* b, tetgenio* in, tetgenio* out) {
+  InitTetgenOnce();
+  auto* m = new tetgenmesh();
+  try {
+    m->b = b;
+    m->in = in;
+    m->addin = nullptr;
+    m->initializepools();
+    m->transfernodes();
+    clock_t timer = 0;
+    m->incrementaldelaunay(timer);
+    m->meshsurface();
+    m->recoverboundary(timer);
+    m->carveholes();
+    if (m->subvertstack->objects > 0) m->suppresssteinerpoints();
+    m->recoverdelaunay();
+    if (b->quality) m->delaunayrefinement();
+    if (b->optlevel > 0) m->optimizemesh();
+    out->firstnumber = in->firstnumber;
+    out->mesh_dim = 3;
+    m->outnodes(out);
+    if (m->tetrahedrons->items > 0) m->outelements(out);
+  } catch (int code) {
+    return absl::InvalidArgumentError(TetgenError(code));
+  } catch (...) {
+    return absl::InvalidArgumentError("TetGen failed");
+  }
+  delete m;
+  return absl::OkStatus();
+}
+
+// Points just outside each edge-connected component of the region's closed surface (on the
+// outer side of its largest triangle, the segment to it crossing no other triangle): TetGen
+// removes everything reached from them, the cavities of other regions and the outside.
+std::vector<Vec3> HolePoints(const RegionSurface& r) {
+  const int32_t n = static_cast<int32_t>(r.triangles.size());
+  std::vector<int32_t> parent(n);
+  std::iota(parent.begin(), parent.end(), 0);
+  auto find = [&](int32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  absl::flat_hash_map<std::pair<int32_t, int32_t>, int32_t> edge_triangle;
+  edge_triangle.reserve(3 * static_cast<size_t>(n) / 2 + 1);
+  for (int32_t t = 0; t < n; ++t) {
+    for (int e = 0; e < 3; ++e) {
+      int32_t a = r.triangles[t][e], b = r.triangles[t][(e + 1) % 3];
+      if (a > b) std::swap(a, b);
+      auto [it, inserted] = edge_triangle.try_emplace({a, b}, t);
+      if (!inserted) parent[find(t)] = find(it->second);
+    }
+  }
+  // The largest triangle of each component, components in order of their first triangle.
+  absl::flat_hash_map<int32_t, int32_t> best;  // root -> triangle
+  std::vector<int32_t> roots;
+  std::vector<double> area(n);
+  for (int32_t t = 0; t < n; ++t) {
+    const Triangle& tri = r.triangles[t];
+    area[t] = Norm(Cross(Sub(r.positions[tri[1]], r.positions[tri[0]]),
+                         Sub(r.positions[tri[2]], r.positions[tri[0]])));
+    auto [it, inserted] = best.try_emplace(find(t), t);
+    if (inserted) roots.push_back(it->first);
+    if (area[t] > area[it->second]) it->second = t;
+  }
+  std::vector<Vec3> holes;
+  for (int32_t root : roots) {
+    const int32_t t = best[root];
+    const Triangle& tri = r.triangles[t];
+    const Vec3 &a = r.positions[tri[0]], &b = r.positions[tri[1]], &c = r.positions[tri[2]];
+    const Vec3 centre = {(a[0] + b[0] + c[0]) / 3, (a[1] + b[1] + c[1]) / 3,
+                         (a[2] + b[2] + c[2]) / 3};
+    const Vec3 normal = Cross(Sub(b, a), Sub(c, a));
+    const double len = Norm(normal);
+    if (len == 0) continue;
+    const double perimeter = Norm(Sub(b, a)) + Norm(Sub(c, b)) + Norm(Sub(a, c));
+    double step = 0.25 * len / perimeter;  // a quarter of the inradius
+    for (int tries = 0; tries < 30; ++tries, step *= 0.5) {
+      const Vec3 p = {centre[0] + step * normal[0] / len, centre[1] + step * normal[1] / len,
+                      centre[2] + step * normal[2] / len};
+      // Twice as far, so that p is also clear of the triangles it would nearly touch.
+      const Vec3 q = {centre[0] + 2 * step * normal[0] / len,
+                      centre[1] + 2 * step * normal[1] / len,
+                      centre[2] + 2 * step * normal[2] / len};
+      bool clear = true;
+      for (int32_t o = 0; o < n && clear; ++o) {
+        if (o == t) continue;
+        const Triangle& ot = r.triangles[o];
+        clear = !SegmentMeetsTriangle(centre, q, r.positions[ot[0]], r.positions[ot[1]],
+                                      r.positions[ot[2]]);
+      }
+      if (clear) {
+        holes.push_back(p);
+        break;
+      }
+    }
+  }
+  return holes;
+}
+
+// TetGen's quality switches for one try.
+struct Attempt {
+  bool quality = true;
+  double radius_edge_ratio = 1.5, min_dihedral_deg = 10.0;
+};
+
+RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& options,
+                                const Attempt& attempt) {
+  RegionTets out;
+  const std::vector<Vec3> holes = HolePoints(r);
+  const int n_points = static_cast<int>(r.positions.size());
+  tetgenio in, result;
+  in.firstnumber = 0;
+  in.numberofpoints = n_points;
+  in.pointlist = new REAL[3 * static_cast<size_t>(n_points)];
+  for (int i = 0; i < n_points; ++i) {
+    for (int k = 0; k < 3; ++k) in.pointlist[3 * i + k] = r.positions[i][k];
+  }
+  const int n_facets = static_cast<int>(r.triangles.size());
+  in.numberoffacets = n_facets;
+  in.facetlist = new tetgenio::facet[n_facets];
+  for (int f = 0; f < n_facets; ++f) {
+    tetgenio::facet& facet = in.facetlist[f];
+    tetgenio::init(&facet);
+    facet.numberofpolygons = 1;
+    facet.polygonlist = new tetgenio::polygon[1];
+    tetgenio::init(&facet.polygonlist[0]);
+    facet.polygonlist[0].numberofvertices = 3;
+    facet.polygonlist[0].vertexlist = new int[3];
+    for (int k = 0; k < 3; ++k) facet.polygonlist[0].vertexlist[k] = r.triangles[f][k];
+  }
+  in.numberofholes = static_cast<int>(holes.size());
+  if (!holes.empty()) {
+    in.holelist = new REAL[3 * holes.size()];
+    for (size_t h = 0; h < holes.size(); ++h) {
+      for (int k = 0; k < 3; ++k) in.holelist[3 * h + k] = holes[h][k];
+    }
+  }
+  // p: a piecewise linear complex; Y: no point added on the surface; q: quality bound; J: keep
+  // the point numbering; X: no static filter (see InitTetgenOnce); Q: quiet.
+  std::string switches = "pYJXQ";
+  if (attempt.quality) {
+    switches += absl::StrFormat("q%.6g/%.6g", attempt.radius_edge_ratio, attempt.min_dihedral_deg);
+  }
+  if (options.max_edge_mm > 0) {
+    const double e = options.max_edge_mm;
+    switches += absl::StrFormat("a%.9g", e * e * e / (6.0 * std::sqrt(2.0)));
+  }
+  tetgenbehavior behavior;
+  std::vector<char> text(switches.begin(), switches.end());
+  text.push_back('\0');
+  if (!behavior.parse_commandline(text.data())) {
+    out.status = absl::InternalError("TetGen refused the switches " + switches);
+    return out;
+  }
+  if (absl::Status s = RunTetgen(&behavior, &in, &result); !s.ok()) {
+    out.status = absl::InvalidArgumentError(
+        absl::StrFormat("region %d cannot be tetrahedralized: %s", r.label, s.message()));
+    return out;
+  }
+  if (result.numberofpoints < n_points || result.numberofcorners != 4) {
+    out.status = absl::InvalidArgumentError(absl::StrFormat(
+        "region %d cannot be tetrahedralized: TetGen dropped surface points", r.label));
+    return out;
+  }
+  for (int i = 0; i < n_points; ++i) {
+    for (int k = 0; k < 3; ++k) {
+      if (result.pointlist[3 * i + k] != r.positions[i][k]) {
+        out.status = absl::InvalidArgumentError(absl::StrFormat(
+            "region %d cannot be tetrahedralized: TetGen moved surface point %d", r.label, i));
+        return out;
+      }
+    }
+  }
+  for (int i = n_points; i < result.numberofpoints; ++i) {
+    out.interior_points.push_back(
+        {result.pointlist[3 * i], result.pointlist[3 * i + 1], result.pointlist[3 * i + 2]});
+  }
+  // TetGen orients all its tetrahedra alike: swap two corners of each when that is the opposite
+  // of this library's (decided on the total signed volume, which is positive for the right one).
+  out.tets.resize(result.numberoftetrahedra);
+  double volume6 = 0;
+  auto point = [&](int i) -> Vec3 {
+    return {result.pointlist[3 * i], result.pointlist[3 * i + 1], result.pointlist[3 * i + 2]};
+  };
+  for (int t = 0; t < result.numberoftetrahedra; ++t) {
+    const int* v = result.tetrahedronlist + 4 * static_cast<size_t>(t);
+    const Vec3 a = point(v[0]);
+    volume6 += Dot(Sub(point(v[1]), a), Cross(Sub(point(v[2]), a), Sub(point(v[3]), a)));
+  }
+  const bool swap = volume6 < 0;
+  for (int t = 0; t < result.numberoftetrahedra; ++t) {
+    const int* v = result.tetrahedronlist + 4 * static_cast<size_t>(t);
+    out.tets[t] = swap ? Tetrahedron{v[0], v[1], v[3], v[2]} : Tetrahedron{v[0], v[1], v[2], v[3]};
+  }
+  // The faces on no other tetrahedron must be exactly the surface's triangles, each once, each
+  // with the tetrahedron on its inner side: else TetGen meshed a cavity or missed a part.
+  absl::flat_hash_map<FaceKey, int32_t> face_count;
+  face_count.reserve(out.tets.size() * 2);
+  for (const Tetrahedron& t : out.tets) {
+    const std::array<FaceKey, 4> faces = {SortedKey(t[1], t[2], t[3]), SortedKey(t[0], t[3], t[2]),
+                                          SortedKey(t[0], t[1], t[3]), SortedKey(t[0], t[2], t[1])};
+    for (const FaceKey& k : faces) ++face_count[k];
+  }
+  absl::flat_hash_map<FaceKey, int32_t> surface_face;
+  surface_face.reserve(r.triangles.size());
+  for (int32_t f = 0; f < n_facets; ++f) {
+    const Triangle& t = r.triangles[f];
+    surface_face[SortedKey(t[0], t[1], t[2])] = f;
+  }
+  int64_t boundary = 0;
+  for (const auto& [key, count] : face_count) {
+    if (count > 2 || (count == 1 && !surface_face.contains(key)) ||
+        (count == 2 && surface_face.contains(key))) {
+      out.status = absl::InvalidArgumentError(absl::StrFormat(
+          "region %d cannot be tetrahedralized: its tetrahedra do not fill exactly its surface "
+          "(is it closed and free of self-intersections?)",
+          r.label));
+      return out;
+    }
+    boundary += count == 1;
+  }
+  if (boundary != n_facets) {
+    out.status = absl::InvalidArgumentError(absl::StrFormat(
+        "region %d cannot be tetrahedralized: %d of its %d surface triangles bound no "
+        "tetrahedron",
+        r.label, n_facets - boundary, n_facets));
+    return out;
+  }
+  for (const Tetrahedron& t : out.tets) {
+    const std::array<std::array<int32_t, 3>, 4> faces = {
+        {{t[1], t[2], t[3]}, {t[0], t[3], t[2]}, {t[0], t[1], t[3]}, {t[0], t[2], t[1]}}};
+    for (const auto& f : faces) {
+      auto it = surface_face.find(SortedKey(f[0], f[1], f[2]));
+      if (it == surface_face.end() || face_count[it->first] != 1) continue;
+      if (!SameOrientation(r.triangles[it->second], f[0], f[1], f[2])) {
+        out.status = absl::InvalidArgumentError(absl::StrFormat(
+            "region %d cannot be tetrahedralized: tetrahedra outside its surface (a cavity "
+            "TetGen did not remove)",
+            r.label));
+        return out;
+      }
+    }
+  }
+  return out;
+}
+
+// The result through a pipe from a child process: status code, message, interior points,
+// tetrahedra.
+void WriteAll(int fd, const void* data, size_t n) {
+  const char* p = static_cast<const char*>(data);
+  while (n > 0) {
+    const ssize_t w = write(fd, p, n);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) _exit(3);
+    p += w;
+    n -= static_cast<size_t>(w);
+  }
+}
+
+void SendRegionTets(int fd, const RegionTets& m) {
+  const int32_t code = static_cast<int32_t>(m.status.code());
+  const std::string message(m.status.message());
+  const uint64_t sizes[3] = {message.size(), m.interior_points.size(), m.tets.size()};
+  WriteAll(fd, &code, sizeof code);
+  WriteAll(fd, sizes, sizeof sizes);
+  WriteAll(fd, message.data(), message.size());
+  WriteAll(fd, m.interior_points.data(), m.interior_points.size() * sizeof(Vec3));
+  WriteAll(fd, m.tets.data(), m.tets.size() * sizeof(Tetrahedron));
+}
+
+// Reads the child's whole output; false when it is cut short.
+bool ReceiveRegionTets(const std::string& bytes, RegionTets* m) {
+  int32_t code;
+  uint64_t sizes[3];
+  if (bytes.size() < sizeof code + sizeof sizes) return false;
+  std::memcpy(&code, bytes.data(), sizeof code);
+  std::memcpy(sizes, bytes.data() + sizeof code, sizeof sizes);
+  const size_t head = sizeof code + sizeof sizes;
+  if (sizes[1] > bytes.size() || sizes[2] > bytes.size() ||
+      bytes.size() != head + sizes[0] + sizes[1] * sizeof(Vec3) + sizes[2] * sizeof(Tetrahedron)) {
+    return false;
+  }
+  const char* p = bytes.data() + head;
+  m->status = absl::Status(static_cast<absl::StatusCode>(code), std::string(p, sizes[0]));
+  p += sizes[0];
+  m->interior_points.resize(sizes[1]);
+  std::memcpy(m->interior_points.data(), p, sizes[1] * sizeof(Vec3));
+  p += sizes[1] * sizeof(Vec3);
+  m->tets.resize(sizes[2]);
+  std::memcpy(m->tets.data(), p, sizes[2] * sizeof(Tetrahedron));
+  return true;
+}
+
+// One try in a child process of its own: TetGen 1.5 aborts on its internal assertions (seen on
+// lattice-aligned input in its refinement), which must not take the program down. The child
+// shares the parent's memory copy-on-write, runs only TetGen and this file's code, and _exits.
+RegionTets TetrahedralizeRegionIsolated(const RegionSurface& r, const FeMeshOptions& options,
+                                        const Attempt& attempt) {
+  RegionTets out;
+  int fds[2];
+  if (pipe2(fds, O_CLOEXEC) != 0) {
+    out.status = absl::InternalError("cannot make a pipe for TetGen's process");
+    return out;
+  }
+  const pid_t pid = fork();
+  if (pid < 0) {
+    close(fds[0]);
+    close(fds[1]);
+    out.status = absl::ResourceExhaustedError("cannot start TetGen's process");
+    return out;
+  }
+  if (pid == 0) {
+    close(fds[0]);
+    // TetGen's messages (its assertions') are not the program's.
+    const int null = open("/dev/null", O_WRONLY);
+    if (null >= 0) {
+      dup2(null, STDOUT_FILENO);
+      dup2(null, STDERR_FILENO);
+    }
+    SendRegionTets(fds[1], TetrahedralizeRegion(r, options, attempt));
+    close(fds[1]);
+    _exit(0);
+  }
+  close(fds[1]);
+  std::string bytes;
+  char buffer[1 << 16];
+  for (;;) {
+    const ssize_t n = read(fds[0], buffer, sizeof buffer);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    bytes.append(buffer, static_cast<size_t>(n));
+  }
+  close(fds[0]);
+  int wstatus = 0;
+  while (waitpid(pid, &wstatus, 0) < 0 && errno == EINTR) {
+  }
+  if (WIFSIGNALED(wstatus)) {
+    out.status = absl::InvalidArgumentError(absl::StrFormat(
+        "region %d cannot be tetrahedralized: TetGen stopped on signal %d (an internal "
+        "assertion)",
+        r.label, WTERMSIG(wstatus)));
+    return out;
+  }
+  if (!WIFEXITED(wstatus) || WEXITSTATUS(wstatus) != 0 || !ReceiveRegionTets(bytes, &out)) {
+    out = RegionTets();
+    out.status = absl::InternalError(
+        absl::StrFormat("region %d: TetGen's process ended without its result", r.label));
+  }
+  return out;
+}
+
+// The quality asked for, then looser bounds, then none, until TetGen gets through.
+RegionTets MeshRegion(const RegionSurface& r, const FeMeshOptions& options) {
+  const Attempt attempts[] = {
+      {true, options.radius_edge_ratio, options.min_dihedral_deg},
+      {true, options.radius_edge_ratio * 1.1, options.min_dihedral_deg * 0.5},
+      {false, 0, 0},
+  };
+  RegionTets first;
+  for (size_t a = 0; a < std::size(attempts); ++a) {
+    RegionTets m = TetrahedralizeRegionIsolated(r, options, attempts[a]);
+    if (m.status.ok() || m.status.code() != absl::StatusCode::kInvalidArgument) return m;
+    if (getenv("MMT_FE_DEBUG")) fprintf(stderr, "attempt %zu: %s\n", a, std::string(m.status.message()).c_str());
+    if (a == 0) first = std::move(m);
+  }
+  return first;
+}
+
+}  // namespace
+
+absl::StatusOr<VolumeMesh> TetrahedralizeInterfaceMesh(const InterfaceMesh& surface,
+                                                       const FeMeshOptions& options) {
+  if (!(options.radius_edge_ratio >= 1.0)) {
+    return absl::InvalidArgumentError("the FE quality bound (radius-edge ratio) must be >= 1");
+  }
+  if (!(options.max_edge_mm >= 0)) {
+    return absl::InvalidArgumentError("the FE largest edge must be a positive length in mm");
+  }
+  if (!(options.min_dihedral_deg >= 0 && options.min_dihedral_deg < 70)) {
+    return absl::InvalidArgumentError("the FE dihedral bound must be in [0, 70) degrees");
+  }
+  const absl::flat_hash_set<int32_t> excluded(options.exclude.begin(), options.exclude.end());
+  std::vector<RegionSurface> all = ExtractRegionSurfaces(surface);
+  std::vector<RegionSurface> regions;
+  for (RegionSurface& r : all) {
+    if (!excluded.contains(r.label) && !r.triangles.empty()) regions.push_back(std::move(r));
+  }
+  // Largest regions first, so that the threads finish together; results kept by region.
+  std::vector<int64_t> order(regions.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int64_t a, int64_t b) {
+    return regions[a].triangles.size() > regions[b].triangles.size();
+  });
+  std::vector<RegionTets> meshed(regions.size());
+  {
+    const int threads =
+        std::max(1, std::min<int>(ResolveThreadCount(options.threads), regions.size()));
+    WorkerTeam team(threads);
+    team.Run(static_cast<int64_t>(order.size()), [&](int, int64_t i) {
+      meshed[order[i]] = MeshRegion(regions[order[i]], options);
+    });
+  }
+  for (const RegionTets& m : meshed) {
+    if (!m.status.ok()) return m.status;
+  }
+
+  VolumeMesh mesh;
+  // The surface vertices that bound a meshed region, in the surface's order.
+  std::vector<int32_t> global(surface.num_vertices(), -1);
+  std::vector<uint8_t> kept_face(surface.num_triangles(), 0);
+  for (size_t f = 0; f < surface.num_triangles(); ++f) {
+    const LabelPair& l = surface.labels[f];
+    const auto meshed_label = [&](int32_t label) {
+      return label != -1 && !excluded.contains(label);
+    };
+    if (!meshed_label(l[0]) && !meshed_label(l[1])) continue;
+    kept_face[f] = 1;
+    for (int32_t v : surface.triangles[f]) global[v] = 0;
+  }
+  size_t n_vertices = 0;
+  for (int32_t& g : global) {
+    if (g == 0) g = static_cast<int32_t>(n_vertices++);
+  }
+  size_t n_tets = 0, n_faces = 0;
+  for (const RegionTets& m : meshed) {
+    n_vertices += m.interior_points.size();
+    n_tets += m.tets.size();
+  }
+  for (uint8_t k : kept_face) n_faces += k;
+  mesh.positions.resize(n_vertices);
+  for (size_t v = 0; v < surface.num_vertices(); ++v) {
+    if (global[v] >= 0) mesh.positions[global[v]] = surface.positions[v];
+  }
+  mesh.tets.resize(n_tets);
+  mesh.tet_regions.resize(n_tets);
+  size_t next_vertex = n_vertices, next_tet = 0;
+  for (const RegionTets& m : meshed) next_vertex -= m.interior_points.size();
+  for (size_t i = 0; i < regions.size(); ++i) {
+    const RegionSurface& r = regions[i];
+    const RegionTets& m = meshed[i];
+    const int32_t n_surface = static_cast<int32_t>(r.positions.size());
+    const int32_t first_interior = static_cast<int32_t>(next_vertex);
+    for (const Vec3& p : m.interior_points) mesh.positions[next_vertex++] = p;
+    for (const Tetrahedron& t : m.tets) {
+      Tetrahedron g;
+      for (int k = 0; k < 4; ++k) {
+        g[k] = t[k] < n_surface ? global[r.source_vertex[t[k]]]
+                                : first_interior + (t[k] - n_surface);
+      }
+      mesh.tets[next_tet] = g;
+      mesh.tet_regions[next_tet++] = r.label;
+    }
+  }
+  mesh.face_triangles.resize(n_faces);
+  mesh.face_triangle_labels.resize(n_faces);
+  size_t next_face = 0;
+  for (size_t f = 0; f < surface.num_triangles(); ++f) {
+    if (!kept_face[f]) continue;
+    const Triangle& t = surface.triangles[f];
+    mesh.face_triangles[next_face] = {global[t[0]], global[t[1]], global[t[2]]};
+    mesh.face_triangle_labels[next_face++] = surface.labels[f];
+  }
+  return mesh;
+}
+
+}  // namespace mmt

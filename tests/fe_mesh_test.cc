@@ -1,0 +1,303 @@
+// The FE mesh (TetGen on the simplified surface): positive tetrahedra, conforming faces, the
+// surface's triangles exactly as its boundary and interfaces, region volumes and components
+// as the surface's, a clear error for a surface that cannot be meshed, threads-independence.
+#include "core/fe/tetrahedral_mesher.h"
+
+#include <algorithm>
+#include <map>
+#include <numeric>
+#include <set>
+#include <string>
+
+#include "absl/container/flat_hash_map.h"
+#include "absl/strings/str_format.h"
+#include "core/execution_context.h"
+#include "core/grid/label_set.h"
+#include "core/grid/phantom.h"
+#include "core/measure/volume_statistics.h"
+#include "core/mesh_pipeline.h"
+#include "core/refine/surface_simplification.h"
+#include "gtest/gtest.h"
+#include "tests/test_support.h"
+#include "tests/volume_support.h"
+
+namespace mmt {
+namespace {
+
+struct Level {
+  std::string name;
+  InterfaceMesh mesh;
+};
+
+// The volume's surface simplified to each fraction.
+std::vector<Level> Levels(const std::string& name, const LabelVolume& volume,
+                          const std::vector<double>& fractions) {
+  MeshOptions o;
+  o.threads = 2;
+  ExecutionContext context;
+  MeshResult r = MeshVolume(volume, o, context).value();
+  SimplifyOptions s;
+  s.fractions = fractions;
+  std::vector<SimplifyLevel> levels =
+      SimplifyInterfaceMesh(r.surface, r.mesh_geometry, s, context, 2).value();
+  std::vector<Level> out;
+  for (SimplifyLevel& l : levels) {
+    out.push_back({absl::StrFormat("%s at %g", name, l.fraction), std::move(l.mesh)});
+  }
+  return out;
+}
+
+std::array<int32_t, 3> Sorted3(int32_t a, int32_t b, int32_t c) {
+  std::array<int32_t, 3> k = {a, b, c};
+  std::sort(k.begin(), k.end());
+  return k;
+}
+std::array<int32_t, 3> Canonical3(std::array<int32_t, 3> c) {
+  std::rotate(c.begin(), std::min_element(c.begin(), c.end()), c.end());
+  return c;
+}
+
+// Outward faces of a positive tetrahedron (this library's convention).
+std::array<std::array<int32_t, 3>, 4> OutwardFaces(const Tetrahedron& v) {
+  return {{{v[1], v[2], v[3]}, {v[0], v[3], v[2]}, {v[0], v[1], v[3]}, {v[0], v[2], v[1]}}};
+}
+
+// Every tetrahedron positive and of a meshed region; every face on two tetrahedra with opposite
+// orientations, or on one and then a listed face with that tetrahedron's region on the side
+// its label pair says; every listed face between two meshed regions on two tetrahedra, with
+// the regions on the right sides. "" when all hold.
+std::string CheckFeConformity(const VolumeMesh& m, const LabelSet& excluded) {
+  for (size_t t = 0; t < m.tets.size(); ++t) {
+    const Tetrahedron& v = m.tets[t];
+    if (!(testing::Tet6(m.positions[v[0]], m.positions[v[1]], m.positions[v[2]],
+                        m.positions[v[3]]) > 0)) {
+      return absl::StrFormat("tetrahedron %d is not positively oriented", t);
+    }
+    if (excluded.Contains(m.tet_regions[t])) return "a tetrahedron of an excluded region";
+  }
+  // Sorted face -> (outward cycle, region) of the tetrahedra on it.
+  absl::flat_hash_map<std::array<int32_t, 3>, std::vector<std::pair<std::array<int32_t, 3>, int32_t>>> faces;
+  for (size_t t = 0; t < m.tets.size(); ++t) {
+    for (const auto& f : OutwardFaces(m.tets[t])) {
+      faces[Sorted3(f[0], f[1], f[2])].push_back({Canonical3(f), m.tet_regions[t]});
+    }
+  }
+  std::map<std::array<int32_t, 3>, std::pair<std::array<int32_t, 3>, LabelPair>> listed;
+  for (size_t t = 0; t < m.face_triangles.size(); ++t) {
+    const Triangle& f = m.face_triangles[t];
+    if (!listed.emplace(Sorted3(f[0], f[1], f[2]), std::make_pair(Canonical3(f), m.face_triangle_labels[t]))
+             .second) {
+      return "a face triangle is listed twice";
+    }
+  }
+  for (const auto& [key, cells] : faces) {
+    const auto it = listed.find(key);
+    if (cells.size() > 2) return "a face is shared by more than two tetrahedra";
+    if (cells.size() == 2) {
+      if (cells[0].first != Canonical3({cells[1].first[0], cells[1].first[2], cells[1].first[1]})) {
+        return "two tetrahedra share a face with the same orientation";
+      }
+      if (it == listed.end()) {
+        if (cells[0].second != cells[1].second) return "an unlisted face between two regions";
+        continue;
+      }
+    } else if (it == listed.end()) {
+      return "a face of one tetrahedron only is not a listed face: the mesh is not conforming";
+    }
+    // A listed face: the triangle's normal points from labels[0] into labels[1].
+    const LabelPair l = it->second.second;
+    for (const auto& [cycle, region] : cells) {
+      const bool outward = cycle == it->second.first;  // same orientation as the triangle
+      if (region != (outward ? l[0] : l[1])) {
+        return absl::StrFormat("a tetrahedron of region %d on the wrong side of face (%d, %d)",
+                               region, l[0], l[1]);
+      }
+    }
+    const bool meshed0 = !excluded.Contains(l[0]);
+    const bool meshed1 = l[1] != kOutsideLabel && !excluded.Contains(l[1]);
+    if (static_cast<int>(cells.size()) != meshed0 + meshed1) {
+      return absl::StrFormat("face (%d, %d) bounds %d tetrahedra", l[0], l[1], cells.size());
+    }
+  }
+  for (const auto& [key, value] : listed) {
+    if (!faces.contains(key)) return "a listed face bounds no tetrahedron";
+  }
+  return "";
+}
+
+int32_t Find(std::vector<int32_t>& parent, int32_t x) {
+  while (parent[x] != x) x = parent[x] = parent[parent[x]];
+  return x;
+}
+
+// Per region: the tetrahedra's face-connected components against the surface's: every
+// edge-connected component of the region's surface bounds tetrahedra of one component, and
+// there are as many tetrahedron components as surface components enclosing positive volume
+// (outer boundaries; the others bound cavities). "" when all hold.
+std::string CheckComponents(const VolumeMesh& m, const InterfaceMesh& s, const LabelSet& excluded) {
+  // Tetrahedron components, all regions at once (joined only within a region).
+  const int32_t n = static_cast<int32_t>(m.tets.size());
+  std::vector<int32_t> parent(n);
+  std::iota(parent.begin(), parent.end(), 0);
+  absl::flat_hash_map<std::array<int32_t, 3>, std::vector<int32_t>> on_face;
+  for (int32_t t = 0; t < n; ++t) {
+    for (const auto& f : OutwardFaces(m.tets[t])) {
+      std::vector<int32_t>& tets = on_face[Sorted3(f[0], f[1], f[2])];
+      if (!tets.empty() && m.tet_regions[tets[0]] == m.tet_regions[t]) {
+        parent[Find(parent, t)] = Find(parent, tets[0]);
+      }
+      tets.push_back(t);
+    }
+  }
+  // Surface vertices by position in the volume mesh's numbering.
+  std::map<Vec3, int32_t> vertex_of;
+  for (size_t v = 0; v < m.positions.size(); ++v) vertex_of[m.positions[v]] = static_cast<int32_t>(v);
+  for (const RegionSurface& r : ExtractRegionSurfaces(s)) {
+    if (excluded.Contains(r.label)) continue;
+    const int32_t nt = static_cast<int32_t>(r.triangles.size());
+    std::vector<int32_t> sp(nt);
+    std::iota(sp.begin(), sp.end(), 0);
+    std::map<std::pair<int32_t, int32_t>, int32_t> edge;
+    for (int32_t t = 0; t < nt; ++t) {
+      for (int e = 0; e < 3; ++e) {
+        int32_t a = r.triangles[t][e], b = r.triangles[t][(e + 1) % 3];
+        auto [it, inserted] = edge.emplace(std::make_pair(std::min(a, b), std::max(a, b)), t);
+        if (!inserted) sp[Find(sp, t)] = Find(sp, it->second);
+      }
+    }
+    std::map<int32_t, double> volume6;           // surface component -> 6 x enclosed volume
+    std::map<int32_t, std::set<int32_t>> solids;  // surface component -> tetrahedron components
+    std::set<int32_t> region_solids;
+    for (int32_t t = 0; t < nt; ++t) {
+      const Triangle& tri = r.triangles[t];
+      const Vec3 &a = r.positions[tri[0]], &b = r.positions[tri[1]], &c = r.positions[tri[2]];
+      volume6[Find(sp, t)] += testing::Tet6({0, 0, 0}, a, b, c);
+      const auto key = Sorted3(vertex_of.at(a), vertex_of.at(b), vertex_of.at(c));
+      const auto f = on_face.find(key);
+      if (f == on_face.end()) return absl::StrFormat("region %d: a surface triangle bounds nothing", r.label);
+      int32_t tet = -1;  // this region's tetrahedron on the face
+      for (int32_t u : f->second) {
+        if (m.tet_regions[u] == r.label) tet = u;
+      }
+      if (tet < 0) return absl::StrFormat("region %d: a surface triangle bounds none of its tetrahedra", r.label);
+      solids[Find(sp, t)].insert(Find(parent, tet));
+      region_solids.insert(Find(parent, tet));
+    }
+    int outer = 0;
+    for (const auto& [c, v] : volume6) {
+      outer += v > 0;
+      if (solids[c].size() != 1) {
+        return absl::StrFormat("region %d: a surface component bounds %d tetrahedron components",
+                               r.label, solids[c].size());
+      }
+    }
+    std::set<int32_t> all_solids;
+    for (int32_t t = 0; t < n; ++t) {
+      if (m.tet_regions[t] == r.label) all_solids.insert(Find(parent, t));
+    }
+    if (all_solids != region_solids) {
+      return absl::StrFormat("region %d: tetrahedra not reached from its surface", r.label);
+    }
+    if (static_cast<int>(all_solids.size()) != outer) {
+      return absl::StrFormat("region %d: %d tetrahedron components, %d outer surface components",
+                             r.label, all_solids.size(), outer);
+    }
+  }
+  return "";
+}
+
+void CheckLevel(const Level& level, const FeMeshOptions& options) {
+  SCOPED_TRACE(level.name);
+  const LabelSet excluded(options.exclude);
+  absl::StatusOr<VolumeMesh> mesh = TetrahedralizeInterfaceMesh(level.mesh, options);
+  ASSERT_TRUE(mesh.ok()) << mesh.status();
+  ASSERT_GT(mesh->tets.size(), 0u);
+  EXPECT_EQ(CheckFeConformity(*mesh, excluded), "");
+  EXPECT_EQ(testing::CheckAgreesWithSurface(*mesh, level.mesh, excluded, 1e-9), "");
+  EXPECT_EQ(CheckComponents(*mesh, level.mesh, excluded), "");
+  // No point added on the surface: the mesh's surface vertices are the level's.
+  std::set<Vec3> surface_points(level.mesh.positions.begin(), level.mesh.positions.end());
+  for (const Triangle& f : mesh->face_triangles) {
+    for (int32_t v : f) EXPECT_TRUE(surface_points.contains(mesh->positions[v]));
+  }
+  // The same mesh from one thread.
+  FeMeshOptions one = options;
+  one.threads = 1;
+  absl::StatusOr<VolumeMesh> again = TetrahedralizeInterfaceMesh(level.mesh, one);
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_TRUE(again->positions == mesh->positions);
+  EXPECT_TRUE(again->tets == mesh->tets);
+  EXPECT_TRUE(again->tet_regions == mesh->tet_regions);
+}
+
+TEST(FeMesh, RandomMultiLabel) {
+  const LabelVolume v = RandomPhantom(24, 4, 3).value();
+  for (const Level& l : Levels("random 24", v, {0.1, 0.02})) {
+    FeMeshOptions o;
+    o.threads = 2;
+    CheckLevel(l, o);
+  }
+}
+
+TEST(FeMesh, RandomNothingExcluded) {
+  const LabelVolume v = testing::RandomVolume({12, 11, 10}, {0, 1, 2}, LabelType::kUint8, 7);
+  for (const Level& l : Levels("iid random", v, {0.1})) {
+    FeMeshOptions o;
+    o.threads = 2;
+    o.exclude = {};
+    CheckLevel(l, o);
+  }
+}
+
+TEST(FeMesh, MousePhantom) {
+  const LabelVolume v = MousePhantom(64).value();
+  for (const Level& l : Levels("mouse 64", v, {0.1, 0.02})) {
+    FeMeshOptions o;
+    o.threads = 2;
+    CheckLevel(l, o);
+    // A largest edge makes more, smaller tetrahedra.
+    FeMeshOptions fine = o;
+    fine.max_edge_mm = 1.0;
+    const VolumeMesh coarse = TetrahedralizeInterfaceMesh(l.mesh, o).value();
+    const VolumeMesh bounded = TetrahedralizeInterfaceMesh(l.mesh, fine).value();
+    EXPECT_GT(bounded.tets.size(), coarse.tets.size());
+  }
+}
+
+// Two cubes of region 1 and 2 that overlap (a surface made by hand that intersects itself).
+TEST(FeMesh, SelfIntersectingSurfaceIsOneClearError) {
+  InterfaceMesh m;
+  auto add_cube = [&](double shift, int32_t label) {
+    const int32_t base = static_cast<int32_t>(m.positions.size());
+    for (int i = 0; i < 8; ++i) {
+      m.positions.push_back({shift + (i & 1), static_cast<double>((i >> 1) & 1),
+                             static_cast<double>((i >> 2) & 1)});
+      m.grid.push_back({0, 0, 0});
+    }
+    // Outward triangles of the unit cube.
+    const int32_t quads[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4},
+                                 {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+    for (const auto& q : quads) {
+      m.triangles.push_back({base + q[0], base + q[1], base + q[2]});
+      m.triangles.push_back({base + q[0], base + q[2], base + q[3]});
+      m.labels.push_back({label, kOutsideLabel});
+      m.labels.push_back({label, kOutsideLabel});
+    }
+  };
+  add_cube(0.0, 1);
+  // A good region on its own meshes.
+  FeMeshOptions o;
+  o.exclude = {};
+  absl::StatusOr<VolumeMesh> ok = TetrahedralizeInterfaceMesh(m, o);
+  ASSERT_TRUE(ok.ok()) << ok.status();
+  EXPECT_NEAR(testing::CellVolume(*ok), 1.0, 1e-12);
+  // Region 1 made of two overlapping cubes.
+  add_cube(0.5, 1);
+  absl::StatusOr<VolumeMesh> bad = TetrahedralizeInterfaceMesh(m, o);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(bad.status().message().find("region 1"), std::string::npos) << bad.status();
+}
+
+}  // namespace
+}  // namespace mmt
