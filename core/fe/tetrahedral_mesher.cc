@@ -252,7 +252,7 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
   }
   // p: a piecewise linear complex; Y: no point added on the surface; q: quality bound; J: keep
   // the point numbering; X: no static filter (see InitTetgenOnce); Q: quiet.
-  std::string switches = "pYJXQ";
+  std::string switches = "pYJXQT1e-16";
   if (attempt.quality) {
     switches += absl::StrFormat("q%.6g/%.6g", attempt.radius_edge_ratio, attempt.min_dihedral_deg);
   }
@@ -475,7 +475,6 @@ RegionTets MeshRegion(const RegionSurface& r, const FeMeshOptions& options) {
   for (size_t a = 0; a < std::size(attempts); ++a) {
     RegionTets m = TetrahedralizeRegionIsolated(r, options, attempts[a]);
     if (m.status.ok() || m.status.code() != absl::StatusCode::kInvalidArgument) return m;
-    if (getenv("MMT_FE_DEBUG")) fprintf(stderr, "attempt %zu: %s\n", a, std::string(m.status.message()).c_str());
     if (a == 0) first = std::move(m);
   }
   return first;
