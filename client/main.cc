@@ -67,6 +67,15 @@ int main(int argc, char** argv) {
   mesh_cmd->add_option("--smooth-after", mesh.smooth_after,
                        "Smoothing iterations on each simplified surface")
       ->capture_default_str();
+  mesh_cmd->add_option("--fe-volume", mesh.fe_volume,
+                       "Finite-element tetrahedral mesh of each surface level (TetGen; the "
+                       "surface kept exactly): .vtu, .msh, .mesh, .node/.ele or mmc:PREFIX");
+  mesh_cmd->add_option("--fe-max-edge", mesh.fe_max_edge,
+                       "With --fe-volume: largest interior edge wanted, mm (0: graded freely)")
+      ->capture_default_str();
+  mesh_cmd->add_option("--fe-quality", mesh.fe_quality,
+                       "With --fe-volume: largest radius-edge ratio of interior tetrahedra (>= 1)")
+      ->capture_default_str();
   mesh_cmd->add_flag("-q,--quiet", mesh.quiet, "No summary on stdout");
   mesh_cmd->add_option("--server", mesh.server,
                        "Mesh on an mmt-server at HOST:PORT (same options, same files); several, "

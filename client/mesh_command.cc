@@ -16,6 +16,7 @@
 #include "client/remote_mesh.h"
 #include "client/scale_out.h"
 #include "core/execution_context.h"
+#include "core/fe/tetrahedral_mesher.h"
 #include "core/io/atomic_file.h"
 #include "core/io/flag_file.h"
 #include "core/io/image_io.h"
@@ -148,9 +149,25 @@ std::vector<std::string> ServerList(const std::string& flag) {
 }
 
 absl::Status Validate(const MeshCommandOptions& o) {
-  if (o.surface.empty() && o.region_surfaces.empty() && o.volume.empty()) {
+  if (o.surface.empty() && o.region_surfaces.empty() && o.volume.empty() && o.fe_volume.empty()) {
     return absl::InvalidArgumentError(
-        "nothing to write: give --surface FILE, --region-surfaces DIR and/or --volume FILE");
+        "nothing to write: give --surface FILE, --region-surfaces DIR, --volume FILE and/or "
+        "--fe-volume FILE");
+  }
+  if (!o.fe_volume.empty()) {
+    if (absl::Status s = VolumeFormatOfPath(o.fe_volume).status(); !s.ok()) return s;
+    for (const std::string& f : VolumeFilesOfPath(o.fe_volume)) {
+      if (absl::Status s = CheckOutputPath(f); !s.ok()) return s;
+    }
+  }
+  if (!(o.fe_quality >= 1.0)) {
+    return absl::InvalidArgumentError("--fe-quality must be a radius-edge ratio of 1 or more");
+  }
+  if (!(o.fe_max_edge >= 0)) {
+    return absl::InvalidArgumentError("--fe-max-edge must be a positive length in mm (0: no bound)");
+  }
+  if (o.fe_volume.empty() && (o.fe_max_edge != 0.0 || o.fe_quality != 1.5)) {
+    return absl::InvalidArgumentError("--fe-max-edge and --fe-quality go with --fe-volume FILE");
   }
   if (!o.volume.empty()) {
     absl::StatusOr<VolumeFormat> format = VolumeFormatOfPath(o.volume);
@@ -196,10 +213,10 @@ absl::Status Validate(const MeshCommandOptions& o) {
     return absl::InvalidArgumentError("--min-angle must be in [0, 60) degrees");
   }
   if ((!o.simplify.empty() || o.target_triangles > 0 || o.max_error > 0) && o.surface.empty() &&
-      o.region_surfaces.empty()) {
+      o.region_surfaces.empty() && o.fe_volume.empty()) {
     return absl::InvalidArgumentError(
         "--simplify and --max-error apply to surfaces (volume meshes are not simplified): add "
-        "--surface FILE or --region-surfaces DIR");
+        "--surface FILE, --region-surfaces DIR or --fe-volume FILE");
   }
   if (o.smooth_after > 0 && o.simplify.empty() && o.target_triangles == 0 && o.max_error == 0) {
     return absl::InvalidArgumentError("--smooth-after smooths the simplified surface: add --simplify or --max-error");
@@ -299,6 +316,18 @@ void PrintSummary(const MeshSummary& s, const MeshCommandOptions& o) {
   if (!o.volume.empty()) {
     for (const std::string& f : VolumeFilesOfPath(o.volume)) std::printf("wrote    %s\n", f.c_str());
   }
+  for (const FeSummary& f : s.fe) {
+    std::printf("fe mesh  %ld vertices, %ld tetrahedra in %.3f s (%.0f/s), smallest dihedral %.2f deg "
+                "(1st percentile %.1f, 5th %.1f), largest %.1f\n",
+                static_cast<long>(f.volume.vertices), static_cast<long>(f.volume.tets), f.seconds,
+                f.seconds > 0 ? f.volume.tets / f.seconds : 0.0, f.volume.min_dihedral_deg,
+                f.min_dihedral_p1_deg, f.min_dihedral_p5_deg, f.volume.max_dihedral_deg);
+    for (const VolumeRegionStatistics& r : f.volume.regions) {
+      std::printf("  %8d %10ld elements %14.4f mm^3\n", r.label, static_cast<long>(r.cells),
+                  r.volume_mm3);
+    }
+    for (const std::string& p : VolumeFilesOfPath(f.path)) std::printf("wrote    %s\n", p.c_str());
+  }
   if (!o.report.empty()) std::printf("wrote    %s\n", o.report.c_str());
 }
 
@@ -350,7 +379,7 @@ absl::StatusOr<MeshJobOptions> JobOptionsFromFlags(const MeshCommandOptions& o,
   m.threads = o.threads;
   m.downsample = o.downsample;
   // Smoothing a volume mesh moves its interface vertices with the surface: make both.
-  m.surface = !o.surface.empty() || !o.region_surfaces.empty() || o.smooth > 0;
+  m.surface = !o.surface.empty() || !o.region_surfaces.empty() || o.smooth > 0 || !o.fe_volume.empty();
   m.volume = !o.volume.empty();
   m.pure_tets = o.pure_tets;
   m.exclude = *ParseLabelList(o.exclude);
@@ -481,6 +510,53 @@ absl::Status Run(const MeshCommandOptions& o) {
                          : WithLevel(o.surface, level.fraction, level.target_triangles);
     summary.simplified.push_back(s);
   }
+  // The FE meshes: one per level (the surface itself without levels), named like the levels.
+  struct FeMesh {
+    std::string path;
+    VolumeMesh mesh;
+  };
+  std::vector<FeMesh> fe_meshes;
+  const Clock::time_point fe_start = Clock::now();
+  if (!o.fe_volume.empty()) {
+    FeMeshOptions fe;
+    fe.exclude = job->mesh.exclude;
+    fe.max_edge_mm = o.fe_max_edge;
+    fe.radius_edge_ratio = o.fe_quality;
+    fe.threads = summary.threads;
+    auto make = [&](const InterfaceMesh& surface, double fraction, int64_t target,
+                    const std::string& path) -> absl::Status {
+      progress.Update("tetrahedralizing", -1);
+      const Clock::time_point t0 = Clock::now();
+      absl::StatusOr<VolumeMesh> mesh = TetrahedralizeInterfaceMesh(surface, fe);
+      if (!mesh.ok()) return mesh.status();
+      FeSummary f;
+      f.seconds = Seconds(t0, Clock::now());
+      f.fraction = fraction;
+      f.target_triangles = target;
+      f.path = path;
+      f.volume = ComputeVolumeStatistics(*mesh, summary.threads);
+      const double q[2] = {0.01, 0.05};
+      const std::vector<double> quantiles = TetMinDihedralQuantiles(*mesh, q);
+      f.min_dihedral_p1_deg = quantiles[0];
+      f.min_dihedral_p5_deg = quantiles[1];
+      summary.fe.push_back(f);
+      fe_meshes.push_back({path, *std::move(mesh)});
+      return absl::OkStatus();
+    };
+    if (levels.empty()) {
+      if (absl::Status s = make(result->surface, 1.0, 0, o.fe_volume); !s.ok()) return s;
+    } else {
+      for (const SimplifyLevel& level : levels) {
+        const std::string path = levels.size() == 1
+                                     ? o.fe_volume
+                                     : WithLevel(o.fe_volume, level.fraction, level.target_triangles);
+        if (absl::Status s = make(level.mesh, level.fraction, level.target_triangles, path); !s.ok()) {
+          return s;
+        }
+      }
+    }
+  }
+  const double fe_s = Seconds(fe_start, Clock::now());
   const Clock::time_point simplified_done = Clock::now();
 
   WrittenFiles written;
@@ -519,6 +595,10 @@ absl::Status Run(const MeshCommandOptions& o) {
     if (absl::Status s = WriteVolumeMesh(o.volume, result->volume, o.binary); !s.ok()) return s;
     for (const std::string& p : VolumeFilesOfPath(o.volume)) written.Add(p);
   }
+  for (const FeMesh& f : fe_meshes) {
+    if (absl::Status s = WriteVolumeMesh(f.path, f.mesh, o.binary); !s.ok()) return s;
+    for (const std::string& p : VolumeFilesOfPath(f.path)) written.Add(p);
+  }
   const Clock::time_point write_done = Clock::now();
   progress.Clear();
 
@@ -530,6 +610,7 @@ absl::Status Run(const MeshCommandOptions& o) {
                      {"statistics_s", Seconds(smooth_done, stats_done)}};
   if (summary.has_volume) summary.timings.push_back({"volume_s", Seconds(stats_done, volume_done)});
   summary.timings.push_back({"simplify_s", simplify_s});
+  if (!o.fe_volume.empty()) summary.timings.push_back({"fe_s", fe_s});
   summary.timings.push_back({"write_s", Seconds(simplified_done, write_done)});
   summary.timings.push_back({"total_s", Seconds(start, Clock::now())});
   if (!o.report.empty()) {

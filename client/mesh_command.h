@@ -31,6 +31,10 @@ struct MeshCommandOptions {
   double min_angle = 5.0;         // degrees
   double max_distance = 0.0;      // mm; 0: half the smallest voxel spacing
   bool quiet = false;             // no summary on stdout
+  // Finite-element volume meshes (TetGen on each surface level), or empty.
+  std::string fe_volume;          // .vtu, .msh, .mesh, .node/.ele, mmc:P; one per level
+  double fe_max_edge = 0.0;       // mm; 0: no bound
+  double fe_quality = 1.5;        // largest radius-edge ratio of interior tetrahedra
   // Remote meshing on an mmt-server (empty: in this process).
   // host:port; several, comma-separated: the volume is split among them (scale-out).
   std::string server;

@@ -1,8 +1,6 @@
 // The FE mesh (TetGen on the simplified surface): positive tetrahedra, conforming faces, the
 // surface's triangles exactly as its boundary and interfaces, region volumes and components
 // as the surface's, a clear error for a surface that cannot be meshed, threads-independence.
-#include "core/fe/tetrahedral_mesher.h"
-
 #include <algorithm>
 #include <map>
 #include <numeric>
@@ -12,6 +10,7 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_format.h"
 #include "core/execution_context.h"
+#include "core/fe/tetrahedral_mesher.h"
 #include "core/grid/label_set.h"
 #include "core/grid/phantom.h"
 #include "core/measure/volume_statistics.h"
@@ -76,7 +75,9 @@ std::string CheckFeConformity(const VolumeMesh& m, const LabelSet& excluded) {
     if (excluded.Contains(m.tet_regions[t])) return "a tetrahedron of an excluded region";
   }
   // Sorted face -> (outward cycle, region) of the tetrahedra on it.
-  absl::flat_hash_map<std::array<int32_t, 3>, std::vector<std::pair<std::array<int32_t, 3>, int32_t>>> faces;
+  absl::flat_hash_map<std::array<int32_t, 3>,
+                      std::vector<std::pair<std::array<int32_t, 3>, int32_t>>>
+      faces;
   for (size_t t = 0; t < m.tets.size(); ++t) {
     for (const auto& f : OutwardFaces(m.tets[t])) {
       faces[Sorted3(f[0], f[1], f[2])].push_back({Canonical3(f), m.tet_regions[t]});
@@ -85,7 +86,9 @@ std::string CheckFeConformity(const VolumeMesh& m, const LabelSet& excluded) {
   std::map<std::array<int32_t, 3>, std::pair<std::array<int32_t, 3>, LabelPair>> listed;
   for (size_t t = 0; t < m.face_triangles.size(); ++t) {
     const Triangle& f = m.face_triangles[t];
-    if (!listed.emplace(Sorted3(f[0], f[1], f[2]), std::make_pair(Canonical3(f), m.face_triangle_labels[t]))
+    if (!listed
+             .emplace(Sorted3(f[0], f[1], f[2]),
+                      std::make_pair(Canonical3(f), m.face_triangle_labels[t]))
              .second) {
       return "a face triangle is listed twice";
     }
@@ -151,7 +154,8 @@ std::string CheckComponents(const VolumeMesh& m, const InterfaceMesh& s, const L
   }
   // Surface vertices by position in the volume mesh's numbering.
   std::map<Vec3, int32_t> vertex_of;
-  for (size_t v = 0; v < m.positions.size(); ++v) vertex_of[m.positions[v]] = static_cast<int32_t>(v);
+  for (size_t v = 0; v < m.positions.size(); ++v)
+    vertex_of[m.positions[v]] = static_cast<int32_t>(v);
   for (const RegionSurface& r : ExtractRegionSurfaces(s)) {
     if (excluded.Contains(r.label)) continue;
     const int32_t nt = static_cast<int32_t>(r.triangles.size());
@@ -165,7 +169,7 @@ std::string CheckComponents(const VolumeMesh& m, const InterfaceMesh& s, const L
         if (!inserted) sp[Find(sp, t)] = Find(sp, it->second);
       }
     }
-    std::map<int32_t, double> volume6;           // surface component -> 6 x enclosed volume
+    std::map<int32_t, double> volume6;            // surface component -> 6 x enclosed volume
     std::map<int32_t, std::set<int32_t>> solids;  // surface component -> tetrahedron components
     std::set<int32_t> region_solids;
     for (int32_t t = 0; t < nt; ++t) {
@@ -174,12 +178,15 @@ std::string CheckComponents(const VolumeMesh& m, const InterfaceMesh& s, const L
       volume6[Find(sp, t)] += testing::Tet6({0, 0, 0}, a, b, c);
       const auto key = Sorted3(vertex_of.at(a), vertex_of.at(b), vertex_of.at(c));
       const auto f = on_face.find(key);
-      if (f == on_face.end()) return absl::StrFormat("region %d: a surface triangle bounds nothing", r.label);
+      if (f == on_face.end())
+        return absl::StrFormat("region %d: a surface triangle bounds nothing", r.label);
       int32_t tet = -1;  // this region's tetrahedron on the face
       for (int32_t u : f->second) {
         if (m.tet_regions[u] == r.label) tet = u;
       }
-      if (tet < 0) return absl::StrFormat("region %d: a surface triangle bounds none of its tetrahedra", r.label);
+      if (tet < 0)
+        return absl::StrFormat("region %d: a surface triangle bounds none of its tetrahedra",
+                               r.label);
       solids[Find(sp, t)].insert(Find(parent, tet));
       region_solids.insert(Find(parent, tet));
     }
@@ -273,8 +280,8 @@ TEST(FeMesh, SelfIntersectingSurfaceIsOneClearError) {
   auto add_cube = [&](double shift, int32_t label) {
     const int32_t base = static_cast<int32_t>(m.positions.size());
     for (int i = 0; i < 8; ++i) {
-      m.positions.push_back({shift + (i & 1), static_cast<double>((i >> 1) & 1),
-                             static_cast<double>((i >> 2) & 1)});
+      m.positions.push_back(
+          {shift + (i & 1), static_cast<double>((i >> 1) & 1), static_cast<double>((i >> 2) & 1)});
       m.grid.push_back({0, 0, 0});
     }
     // Outward triangles of the unit cube.

@@ -2,17 +2,16 @@
 
 // The library is built with TETLIBRARY: errors throw an int instead of exiting.
 #define TETLIBRARY
-#include <tetgen.h>
-
 #include <fcntl.h>
 #include <sys/wait.h>
+#include <tetgen.h>
 #include <unistd.h>
 
 #include <algorithm>
-#include <cerrno>
-#include <cstring>
 #include <array>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <ctime>
 #include <mutex>
 #include <numeric>
@@ -510,9 +509,8 @@ absl::StatusOr<VolumeMesh> TetrahedralizeInterfaceMesh(const InterfaceMesh& surf
     const int threads =
         std::max(1, std::min<int>(ResolveThreadCount(options.threads), regions.size()));
     WorkerTeam team(threads);
-    team.Run(static_cast<int64_t>(order.size()), [&](int, int64_t i) {
-      meshed[order[i]] = MeshRegion(regions[order[i]], options);
-    });
+    team.Run(static_cast<int64_t>(order.size()),
+             [&](int, int64_t i) { meshed[order[i]] = MeshRegion(regions[order[i]], options); });
   }
   for (const RegionTets& m : meshed) {
     if (!m.status.ok()) return m.status;
@@ -558,8 +556,8 @@ absl::StatusOr<VolumeMesh> TetrahedralizeInterfaceMesh(const InterfaceMesh& surf
     for (const Tetrahedron& t : m.tets) {
       Tetrahedron g;
       for (int k = 0; k < 4; ++k) {
-        g[k] = t[k] < n_surface ? global[r.source_vertex[t[k]]]
-                                : first_interior + (t[k] - n_surface);
+        g[k] =
+            t[k] < n_surface ? global[r.source_vertex[t[k]]] : first_interior + (t[k] - n_surface);
       }
       mesh.tets[next_tet] = g;
       mesh.tet_regions[next_tet++] = r.label;

@@ -99,6 +99,34 @@ std::string SummaryToJson(const MeshSummary& s) {
            {"max_angle_deg", l.shape.max_angle_deg}}},
          {"regions", lregions}});
   }
+  Json fe = Json::array();
+  for (const FeSummary& f : s.fe) {
+    const VolumeStatistics& v = f.volume;
+    Json fregions = Json::array();
+    for (const VolumeRegionStatistics& r : v.regions) {
+      fregions.push_back({{"label", r.label}, {"elements", r.cells}, {"volume_mm3", r.volume_mm3}});
+    }
+    fe.push_back(
+        {{"fraction", f.fraction},
+         {"target_triangles", f.target_triangles > 0 ? Json(f.target_triangles) : Json(nullptr)},
+         {"file", f.path},
+         {"excluded_labels", s.excluded},
+         {"vertices", v.vertices},
+         {"elements", v.tets},
+         {"boundary_faces", v.face_triangles},
+         {"regions", fregions},
+         {"min_dihedral_deg", v.min_dihedral_deg},
+         {"min_dihedral_p1_deg", f.min_dihedral_p1_deg},
+         {"min_dihedral_p5_deg", f.min_dihedral_p5_deg},
+         {"max_dihedral_deg", v.max_dihedral_deg},
+         {"worst_element", v.worst_index < 0 ? Json(nullptr)
+                                              : Json{{"type", "tetrahedron"},
+                                                     {"region", v.worst_region},
+                                                     {"location", v.worst_centroid},
+                                                     {"min_dihedral_deg", v.min_dihedral_deg}}},
+         {"seconds", f.seconds},
+         {"tets_per_s", f.seconds > 0 ? Json(v.tets / f.seconds) : Json(nullptr)}});
+  }
   Json timings = Json::object();
   for (const auto& [name, seconds] : s.timings) timings[name] = seconds;
 
@@ -110,6 +138,7 @@ std::string SummaryToJson(const MeshSummary& s) {
               {"simplified", simplified},
               {"volume", volume},
               {"timings", timings}};
+  if (!s.fe.empty()) out["fe_volumes"] = fe;
   if (!s.server_timings.empty()) {
     Json server = Json::object();
     for (const auto& [name, seconds] : s.server_timings) server[name] = seconds;

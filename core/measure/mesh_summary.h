@@ -26,6 +26,16 @@ struct SimplifiedSummary {
   TriangleShape shape;
 };
 
+// A finite-element volume mesh (TetGen on a surface level, or on the whole surface).
+struct FeSummary {
+  double fraction = 1.0;         // of the level it was made from (1: the unsimplified surface)
+  int64_t target_triangles = 0;  // of that level; 0: by fraction
+  std::string path;              // where it was written
+  VolumeStatistics volume;
+  double min_dihedral_p1_deg = 0, min_dihedral_p5_deg = 0;  // quantiles of tets' smallest angles
+  double seconds = 0;            // the tetrahedralization's wall time
+};
+
 struct MeshSummary {
   std::string input_path;
   VolumeGeometry input_geometry;
@@ -46,6 +56,7 @@ struct MeshSummary {
   VolumeStatistics volume;
   int64_t smoothing_limited_moves = 0;     // vertex steps scaled back to keep elements valid
   std::vector<SimplifiedSummary> simplified;
+  std::vector<FeSummary> fe;         // one per FE mesh written (--fe-volume)
   // Seconds per phase, in the order they ran ("read_s", "extract_s", ...); "total_s" last.
   std::vector<std::pair<std::string, double>> timings;
   // When a server did the meshing: its phases, as it reported them.

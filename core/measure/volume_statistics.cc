@@ -193,4 +193,24 @@ VolumeStatistics ComputeVolumeStatistics(const VolumeMesh& mesh, int threads) {
   return out;
 }
 
+std::vector<double> TetMinDihedralQuantiles(const VolumeMesh& mesh, std::span<const double> q) {
+  std::vector<double> angles(mesh.tets.size());
+  for (size_t t = 0; t < mesh.tets.size(); ++t) {
+    const Vec3 v[4] = {mesh.positions[mesh.tets[t][0]], mesh.positions[mesh.tets[t][1]],
+                       mesh.positions[mesh.tets[t][2]], mesh.positions[mesh.tets[t][3]]};
+    angles[t] = DihedralRange(CellKind::kTet, std::span<const Vec3>(v, 4))[0];
+  }
+  std::sort(angles.begin(), angles.end());
+  std::vector<double> out;
+  for (double f : q) {
+    if (angles.empty()) {
+      out.push_back(0);
+      continue;
+    }
+    const size_t i = std::min(angles.size() - 1, static_cast<size_t>(f * (angles.size() - 1)));
+    out.push_back(angles[i]);
+  }
+  return out;
+}
+
 }  // namespace mmt

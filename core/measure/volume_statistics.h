@@ -42,6 +42,10 @@ struct VolumeStatistics {
 // `threads` share the work; the result does not depend on their number.
 VolumeStatistics ComputeVolumeStatistics(const VolumeMesh& mesh, int threads = 1);
 
+// Quantiles (each in [0, 1]) of the tetrahedra's smallest dihedral angles, degrees: e.g. 0.01
+// gives the angle that 1 % of the tetrahedra are below. 0 for a mesh without tetrahedra.
+std::vector<double> TetMinDihedralQuantiles(const VolumeMesh& mesh, std::span<const double> q);
+
 }  // namespace mmt
 
 #endif  // MMT_CORE_MEASURE_VOLUME_STATISTICS_H_
