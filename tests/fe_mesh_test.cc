@@ -95,7 +95,12 @@ std::string CheckFeConformity(const VolumeMesh& m, const LabelSet& excluded) {
   }
   for (const auto& [key, cells] : faces) {
     const auto it = listed.find(key);
-    if (cells.size() > 2) return "a face is shared by more than two tetrahedra";
+    if (cells.size() > 2) {
+      std::string regions;
+      for (const auto& c : cells) regions += absl::StrFormat(" %d", c.second);
+      return absl::StrFormat("a face is shared by %d tetrahedra (regions%s, %s)", cells.size(),
+                             regions, it == listed.end() ? "not listed" : "listed");
+    }
     if (cells.size() == 2) {
       if (cells[0].first != Canonical3({cells[1].first[0], cells[1].first[2], cells[1].first[1]})) {
         return "two tetrahedra share a face with the same orientation";
@@ -237,9 +242,10 @@ void CheckLevel(const Level& level, const FeMeshOptions& options) {
   EXPECT_TRUE(again->tet_regions == mesh->tet_regions);
 }
 
-// Open: on i.i.d. random 16^3 volumes simplified, some components get no hole point and a face
-// ends up on three tetrahedra; RandomPhantom(24) regions hit TetGen 1.5.0's insphere_s
-// assertion (isolated: an error naming the region) or lose a tiny cavity's faces.
+// Open: on this i.i.d. random 16^3 volume simplified, an interface triangle between regions 1
+// and 2 ends up with a tetrahedron of each on the same side (two regions' meshes overlap
+// although each passed its own check); RandomPhantom(24) regions hit TetGen 1.5.0's
+// insphere_s assertion (isolated: an error naming the region) or lose a tiny cavity's faces.
 TEST(FeMesh, DISABLED_RandomMultiLabel) {
   const LabelVolume v = testing::RandomVolume({16, 15, 14}, {0, 1, 2, 3}, LabelType::kUint8, 3);
   for (const Level& l : Levels("iid random 16", v, {0.1, 0.02})) {

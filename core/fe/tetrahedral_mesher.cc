@@ -54,11 +54,16 @@ bool SegmentMeetsTriangle(const Vec3& p, const Vec3& q, const Vec3& a, const Vec
   const double det = Dot(e1, h);
   const double scale = Norm(d) * Norm(e1) * Norm(e2);
   if (std::abs(det) <= 1e-12 * scale) {
-    // Parallel: count it as meeting when the segment is close to the triangle's plane.
+    // Parallel: count it as meeting when the segment lies in the triangle's plane and within
+    // its bounding box (conservative, and local: voxel surfaces have many parallel planes).
     const Vec3 n = Cross(e1, e2);
     const double nn = Norm(n);
-    if (nn == 0) return false;
-    return std::abs(Dot(n, Sub(p, a))) <= 1e-9 * nn * Norm(e1);
+    if (nn == 0 || std::abs(Dot(n, Sub(p, a))) > 1e-9 * nn * Norm(e1)) return false;
+    for (int k = 0; k < 3; ++k) {
+      const double lo = std::min({a[k], b[k], c[k]}), hi = std::max({a[k], b[k], c[k]});
+      if (std::max(p[k], q[k]) < lo || std::min(p[k], q[k]) > hi) return false;
+    }
+    return true;
   }
   const double inv = 1.0 / det;
   const Vec3 s = Sub(p, a);
