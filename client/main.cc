@@ -34,25 +34,22 @@ int main(int argc, char** argv) {
   mesh_cmd->add_option("--report", mesh.report, "JSON report of input, meshes and timings");
   mesh_cmd->add_option("--threads", mesh.threads, "Worker threads (0: all cores)")
       ->capture_default_str();
-  mesh_cmd
-      ->add_option("--exclude", mesh.exclude,
-                   "Labels left out of the volume mesh (comma-separated) or 'none'")
+  mesh_cmd->add_option("--exclude", mesh.exclude,
+                       "Labels left out of the volume mesh (comma-separated) or 'none'")
       ->capture_default_str();
-  mesh_cmd
-      ->add_option("--downsample", mesh.downsample, "Mode filter over KxKxK blocks before meshing")
+  mesh_cmd->add_option("--downsample", mesh.downsample,
+                       "Mode filter over KxKxK blocks before meshing")
       ->capture_default_str();
   mesh_cmd->add_option("--crop", mesh.crop,
                        "Mesh only the voxel index box x0:x1,y0:y1,z0:z1 (half-open; empty bounds "
                        "mean the volume's ends)");
   mesh_cmd->add_flag("--binary", mesh.binary, "Binary Gmsh .msh output (surface and volume)");
-  mesh_cmd
-      ->add_option("--smooth", mesh.smooth, "Smoothing iterations (surface, and volume if asked)")
+  mesh_cmd->add_option("--smooth", mesh.smooth, "Smoothing iterations (surface, and volume if asked)")
       ->capture_default_str();
   mesh_cmd->add_option("--smooth-method", mesh.smooth_method, "taubin (no shrinkage) or laplacian")
       ->capture_default_str();
   mesh_cmd->add_option("--lambda", mesh.lambda, "Smoothing step factor")->capture_default_str();
-  mesh_cmd->add_option("--mu", mesh.mu, "Taubin's second step factor (negative)")
-      ->capture_default_str();
+  mesh_cmd->add_option("--mu", mesh.mu, "Taubin's second step factor (negative)")->capture_default_str();
   mesh_cmd->add_option("--simplify", mesh.simplify,
                        "Keep these fractions of the surface's triangles, e.g. 0.1 or 0.5,0.2,0.05, "
                        "and/or these triangle counts, e.g. 50000t (one surface per level, the "
@@ -64,24 +61,20 @@ int main(int argc, char** argv) {
   mesh_cmd->add_option("--max-distance", mesh.max_distance,
                        "Keep every vertex of the extracted surface within this distance of the "
                        "simplified one (mm; default half the smallest voxel spacing)");
-  mesh_cmd
-      ->add_option("--min-angle", mesh.min_angle,
-                   "Refuse collapses that make triangles with a smaller angle (degrees)")
+  mesh_cmd->add_option("--min-angle", mesh.min_angle,
+                       "Refuse collapses that make triangles with a smaller angle (degrees)")
       ->capture_default_str();
-  mesh_cmd
-      ->add_option("--smooth-after", mesh.smooth_after,
-                   "Smoothing iterations on each simplified surface")
+  mesh_cmd->add_option("--smooth-after", mesh.smooth_after,
+                       "Smoothing iterations on each simplified surface")
       ->capture_default_str();
   mesh_cmd->add_option("--fe-volume", mesh.fe_volume,
                        "Finite-element tetrahedral mesh of each surface level (TetGen; the "
                        "surface kept exactly): .vtu, .msh, .mesh, .node/.ele or mmc:PREFIX");
-  mesh_cmd
-      ->add_option("--fe-max-edge", mesh.fe_max_edge,
-                   "With --fe-volume: largest interior edge wanted, mm (0: graded freely)")
+  mesh_cmd->add_option("--fe-max-edge", mesh.fe_max_edge,
+                       "With --fe-volume: largest interior edge wanted, mm (0: graded freely)")
       ->capture_default_str();
-  mesh_cmd
-      ->add_option("--fe-quality", mesh.fe_quality,
-                   "With --fe-volume: largest radius-edge ratio of interior tetrahedra (>= 1)")
+  mesh_cmd->add_option("--fe-quality", mesh.fe_quality,
+                       "With --fe-volume: largest radius-edge ratio of interior tetrahedra (>= 1)")
       ->capture_default_str();
   mesh_cmd->add_flag("-q,--quiet", mesh.quiet, "No summary on stdout");
   mesh_cmd->add_option("--server", mesh.server,
@@ -89,16 +82,13 @@ int main(int argc, char** argv) {
                        "comma-separated: split the volume among them (scale-out)");
   mesh_cmd->add_flag("--scale-out", mesh.scale_out,
                      "With --server HOST:PORT: split the volume among all of HOST's addresses");
-  mesh_cmd
-      ->add_option("--deadline", mesh.deadline,
-                   "With --server: give up after this many seconds (0: never)")
+  mesh_cmd->add_option("--deadline", mesh.deadline,
+                       "With --server: give up after this many seconds (0: never)")
       ->capture_default_str();
-  mesh_cmd
-      ->add_option("--retries", mesh.retries,
-                   "With --server: retries when it is unavailable or full")
+  mesh_cmd->add_option("--retries", mesh.retries,
+                       "With --server: retries when it is unavailable or full")
       ->capture_default_str();
-  mesh_cmd
-      ->add_option("--codec", mesh.codec, "With --server: upload compression, none|deflate|zstd")
+  mesh_cmd->add_option("--codec", mesh.codec, "With --server: upload compression, none|deflate|zstd")
       ->capture_default_str();
   mesh_cmd->add_flag("--tls", mesh.tls, "With --server: TLS (the system's CAs, or --tls-ca)");
   mesh_cmd->add_option("--tls-ca", mesh.tls_ca, "With --tls: the CA that signed the server (PEM)");
@@ -106,12 +96,11 @@ int main(int argc, char** argv) {
   mesh_cmd->add_option("--tls-key", mesh.tls_key, "With --tls: the client certificate's key (PEM)");
   mesh_cmd->add_option("--token-file", mesh.token_file,
                        "With --server: a file holding the bearer token (default: $MMT_TOKEN)");
-  mesh_cmd
-      ->add_option("--chunk-kib", mesh.chunk_kib, "With --server: largest response message, KiB")
+  mesh_cmd->add_option("--chunk-kib", mesh.chunk_kib,
+                       "With --server: largest response message, KiB")
       ->capture_default_str();
-  mesh_cmd
-      ->add_option("--mesh-encoding", mesh.mesh_encoding,
-                   "With --server: how meshes come back, compact|plain (same files)")
+  mesh_cmd->add_option("--mesh-encoding", mesh.mesh_encoding,
+                       "With --server: how meshes come back, compact|plain (same files)")
       ->capture_default_str();
 
   mmt::PhantomCommandOptions phantom;
@@ -130,14 +119,12 @@ int main(int argc, char** argv) {
   mmt::HealthCommandOptions health;
   CLI::App* health_cmd = app.add_subcommand("health", "A server's health (exit 0 when SERVING)");
   health_cmd->add_option("--server", health.server, "HOST:PORT")->required();
-  health_cmd
-      ->add_option("--service", health.service,
-                   "'' (overall; NOT_SERVING while draining), mmt.v1.MeshService, or liveness")
+  health_cmd->add_option("--service", health.service,
+                         "'' (overall; NOT_SERVING while draining), mmt.v1.MeshService, or liveness")
       ->capture_default_str();
   health_cmd->add_option("--timeout", health.timeout_s, "Seconds")->capture_default_str();
   health_cmd->add_flag("--tls", health.tls, "TLS (the system's CAs, or --tls-ca)");
-  health_cmd->add_option("--tls-ca", health.tls_ca,
-                         "With --tls: the CA that signed the server (PEM)");
+  health_cmd->add_option("--tls-ca", health.tls_ca, "With --tls: the CA that signed the server (PEM)");
 
   try {
     app.parse(argc, argv);

@@ -138,8 +138,7 @@ absl::Status CheckOutputPath(const std::string& path) {
         absl::StrFormat("cannot write '%s': directory '%s' does not exist", path, dir.string()));
   }
   if (fs::is_directory(path, ec)) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("cannot write '%s': it is a directory", path));
+    return absl::InvalidArgumentError(absl::StrFormat("cannot write '%s': it is a directory", path));
   }
   return absl::OkStatus();
 }
@@ -165,8 +164,7 @@ absl::Status Validate(const MeshCommandOptions& o) {
     return absl::InvalidArgumentError("--fe-quality must be a radius-edge ratio of 1 or more");
   }
   if (!(o.fe_max_edge >= 0)) {
-    return absl::InvalidArgumentError(
-        "--fe-max-edge must be a positive length in mm (0: no bound)");
+    return absl::InvalidArgumentError("--fe-max-edge must be a positive length in mm (0: no bound)");
   }
   if (o.fe_volume.empty() && (o.fe_max_edge != 0.0 || o.fe_quality != 1.5)) {
     return absl::InvalidArgumentError("--fe-max-edge and --fe-quality go with --fe-volume FILE");
@@ -198,19 +196,16 @@ absl::Status Validate(const MeshCommandOptions& o) {
   }
   if (o.threads < 0) return absl::InvalidArgumentError("--threads must be 0 (all cores) or more");
   if (o.smooth < 0 || o.smooth_after < 0) {
-    return absl::InvalidArgumentError(
-        "--smooth and --smooth-after take a number of iterations >= 0");
+    return absl::InvalidArgumentError("--smooth and --smooth-after take a number of iterations >= 0");
   }
   if (o.smooth_method != "taubin" && o.smooth_method != "laplacian") {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("--smooth-method '%s' must be taubin or laplacian", o.smooth_method));
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "--smooth-method '%s' must be taubin or laplacian", o.smooth_method));
   }
-  if (!(o.lambda > 0 && o.lambda <= 1))
-    return absl::InvalidArgumentError("--lambda must be in (0, 1]");
+  if (!(o.lambda > 0 && o.lambda <= 1)) return absl::InvalidArgumentError("--lambda must be in (0, 1]");
   if (!(o.mu < 0 && o.mu > -1)) return absl::InvalidArgumentError("--mu must be in (-1, 0)");
   if (absl::Status s = ParseLevels(o.simplify, o.target_triangles).status(); !s.ok()) return s;
-  if (!(o.max_error >= 0))
-    return absl::InvalidArgumentError("--max-error must be a positive distance in mm");
+  if (!(o.max_error >= 0)) return absl::InvalidArgumentError("--max-error must be a positive distance in mm");
   if (!(o.max_distance >= 0)) {
     return absl::InvalidArgumentError("--max-distance must be a positive distance in mm");
   }
@@ -224,8 +219,7 @@ absl::Status Validate(const MeshCommandOptions& o) {
         "--surface FILE, --region-surfaces DIR or --fe-volume FILE");
   }
   if (o.smooth_after > 0 && o.simplify.empty() && o.target_triangles == 0 && o.max_error == 0) {
-    return absl::InvalidArgumentError(
-        "--smooth-after smooths the simplified surface: add --simplify or --max-error");
+    return absl::InvalidArgumentError("--smooth-after smooths the simplified surface: add --simplify or --max-error");
   }
   if (o.downsample < 1) return absl::InvalidArgumentError("--downsample must be 1 or more");
   if (absl::Status s = ParseCodec(o.codec).status(); !s.ok()) return s;
@@ -248,10 +242,8 @@ absl::Status Validate(const MeshCommandOptions& o) {
   }
   if (o.retries < 0) return absl::InvalidArgumentError("--retries must be 0 or more");
   if (o.chunk_kib < 64) return absl::InvalidArgumentError("--chunk-kib must be 64 or more");
-  if ((o.tls || !o.tls_ca.empty() || !o.tls_cert.empty() || !o.token_file.empty()) &&
-      o.server.empty()) {
-    return absl::InvalidArgumentError(
-        "--tls, --tls-ca, --tls-cert and --token-file go with --server");
+  if ((o.tls || !o.tls_ca.empty() || !o.tls_cert.empty() || !o.token_file.empty()) && o.server.empty()) {
+    return absl::InvalidArgumentError("--tls, --tls-ca, --tls-cert and --token-file go with --server");
   }
   if (o.tls_cert.empty() != o.tls_key.empty()) {
     return absl::InvalidArgumentError("--tls-cert and --tls-key go together");
@@ -285,12 +277,11 @@ void PrintSummary(const MeshSummary& s, const MeshCommandOptions& o) {
   }
   if (s.has_volume) {
     const VolumeStatistics& v = s.volume;
-    std::printf(
-        "volume   %ld vertices, %ld elements (%ld tetrahedra, %ld pyramids, %ld prisms), "
-        "dihedral angles %.1f to %.1f degrees\n",
-        static_cast<long>(v.vertices), static_cast<long>(v.tets + v.pyramids + v.prisms),
-        static_cast<long>(v.tets), static_cast<long>(v.pyramids), static_cast<long>(v.prisms),
-        v.min_dihedral_deg, v.max_dihedral_deg);
+    std::printf("volume   %ld vertices, %ld elements (%ld tetrahedra, %ld pyramids, %ld prisms), "
+                "dihedral angles %.1f to %.1f degrees\n",
+                static_cast<long>(v.vertices), static_cast<long>(v.tets + v.pyramids + v.prisms),
+                static_cast<long>(v.tets), static_cast<long>(v.pyramids),
+                static_cast<long>(v.prisms), v.min_dihedral_deg, v.max_dihedral_deg);
     for (const VolumeRegionStatistics& r : v.regions) {
       std::printf("  %8d %10ld elements %14.4f mm^3\n", r.label, static_cast<long>(r.cells),
                   r.volume_mm3);
@@ -310,8 +301,7 @@ void PrintSummary(const MeshSummary& s, const MeshCommandOptions& o) {
         l.max_error_mm, l.shape.min_angle_deg, l.shape.min_angle_p1_deg, l.shape.min_angle_p5_deg,
         l.surface_path.empty() ? "" : ": ", l.surface_path.c_str());
   }
-  if (!o.surface.empty() && s.simplified.size() <= 1)
-    std::printf("wrote    %s\n", o.surface.c_str());
+  if (!o.surface.empty() && s.simplified.size() <= 1) std::printf("wrote    %s\n", o.surface.c_str());
   if (!o.region_surfaces.empty()) {
     if (s.simplified.size() <= 1) {
       std::printf("wrote    %zu region surfaces in %s\n", s.surface.regions.size(),
@@ -324,16 +314,14 @@ void PrintSummary(const MeshSummary& s, const MeshCommandOptions& o) {
     }
   }
   if (!o.volume.empty()) {
-    for (const std::string& f : VolumeFilesOfPath(o.volume))
-      std::printf("wrote    %s\n", f.c_str());
+    for (const std::string& f : VolumeFilesOfPath(o.volume)) std::printf("wrote    %s\n", f.c_str());
   }
   for (const FeSummary& f : s.fe) {
-    std::printf(
-        "fe mesh  %ld vertices, %ld tetrahedra in %.3f s (%.0f/s), smallest dihedral %.2f deg "
-        "(1st percentile %.1f, 5th %.1f), largest %.1f\n",
-        static_cast<long>(f.volume.vertices), static_cast<long>(f.volume.tets), f.seconds,
-        f.seconds > 0 ? f.volume.tets / f.seconds : 0.0, f.volume.min_dihedral_deg,
-        f.min_dihedral_p1_deg, f.min_dihedral_p5_deg, f.volume.max_dihedral_deg);
+    std::printf("fe mesh  %ld vertices, %ld tetrahedra in %.3f s (%.0f/s), smallest dihedral %.2f deg "
+                "(1st percentile %.1f, 5th %.1f), largest %.1f\n",
+                static_cast<long>(f.volume.vertices), static_cast<long>(f.volume.tets), f.seconds,
+                f.seconds > 0 ? f.volume.tets / f.seconds : 0.0, f.volume.min_dihedral_deg,
+                f.min_dihedral_p1_deg, f.min_dihedral_p5_deg, f.volume.max_dihedral_deg);
     for (const VolumeRegionStatistics& r : f.volume.regions) {
       std::printf("  %8d %10ld elements %14.4f mm^3\n", r.label, static_cast<long>(r.cells),
                   r.volume_mm3);
@@ -391,8 +379,7 @@ absl::StatusOr<MeshJobOptions> JobOptionsFromFlags(const MeshCommandOptions& o,
   m.threads = o.threads;
   m.downsample = o.downsample;
   // Smoothing a volume mesh moves its interface vertices with the surface: make both.
-  m.surface =
-      !o.surface.empty() || !o.region_surfaces.empty() || o.smooth > 0 || !o.fe_volume.empty();
+  m.surface = !o.surface.empty() || !o.region_surfaces.empty() || o.smooth > 0 || !o.fe_volume.empty();
   m.volume = !o.volume.empty();
   m.pure_tets = o.pure_tets;
   m.exclude = *ParseLabelList(o.exclude);
@@ -401,8 +388,7 @@ absl::StatusOr<MeshJobOptions> JobOptionsFromFlags(const MeshCommandOptions& o,
     if (!box.ok()) return box.status();
     m.crop = *box;
   }
-  job.smoothing.method =
-      o.smooth_method == "laplacian" ? SmoothingMethod::kLaplacian : SmoothingMethod::kTaubin;
+  job.smoothing.method = o.smooth_method == "laplacian" ? SmoothingMethod::kLaplacian : SmoothingMethod::kTaubin;
   job.smoothing.lambda = o.lambda;
   job.smoothing.mu = o.mu;
   job.smoothing.iterations = o.smooth;
@@ -465,8 +451,7 @@ absl::Status Run(const MeshCommandOptions& o) {
     remote.retries = o.retries;
     remote.codec = *ParseCodec(o.codec);
     remote.chunk_bytes = static_cast<uint32_t>(o.chunk_kib) << 10;
-    remote.mesh_encoding =
-        o.mesh_encoding == "plain" ? v1::MESH_ENCODING_PLAIN : v1::MESH_ENCODING_COMPACT;
+    remote.mesh_encoding = o.mesh_encoding == "plain" ? v1::MESH_ENCODING_PLAIN : v1::MESH_ENCODING_COMPACT;
     absl::Status read = ReadRemoteSecrets(o, &remote);
     if (!read.ok()) return read;
     const auto show = [&progress](std::string_view phase, double f) { progress.Update(phase, f); };
@@ -483,9 +468,8 @@ absl::Status Run(const MeshCommandOptions& o) {
     }
     // Scale-out smooths and simplifies here, after joining the pieces.
     const bool split = servers.size() > 1 || o.scale_out;
-    absl::StatusOr<RemoteMeshes> meshes =
-        split ? MeshAcrossServers(*volume, *job, remote, servers, show, note)
-              : MeshRemotely(*volume, *job, remote, show, note);
+    absl::StatusOr<RemoteMeshes> meshes = split ? MeshAcrossServers(*volume, *job, remote, servers, show, note)
+                                                : MeshRemotely(*volume, *job, remote, show, note);
     if (!meshes.ok()) return meshes.status();
     extract_done = Clock::now();
     if (job->simplify.has_value() && summary.has_surface && !split) {
@@ -496,8 +480,7 @@ absl::Status Run(const MeshCommandOptions& o) {
     result = std::move(meshes->result);
     refined = std::move(meshes->refined);
     summary.server_timings = meshes->server_timings;
-    summary.wire_encoding =
-        meshes->mesh_encoding == v1::MESH_ENCODING_COMPACT ? "compact" : "plain";
+    summary.wire_encoding = meshes->mesh_encoding == v1::MESH_ENCODING_COMPACT ? "compact" : "plain";
     summary.wire_sent_bytes = meshes->sent_bytes;
     summary.wire_received_bytes = meshes->received_bytes;
   }
@@ -508,9 +491,8 @@ absl::Status Run(const MeshCommandOptions& o) {
 
   progress.Update("measuring", -1);
   if (summary.has_surface) {
-    summary.surface = remote_surface.has_value()
-                          ? *remote_surface
-                          : ComputeSurfaceStatistics(result->surface, summary.threads);
+    summary.surface = remote_surface.has_value() ? *remote_surface
+                                                 : ComputeSurfaceStatistics(result->surface, summary.threads);
   }
   const Clock::time_point stats_done = Clock::now();
   if (summary.has_volume) summary.volume = ComputeVolumeStatistics(result->volume, summary.threads);
@@ -565,11 +547,10 @@ absl::Status Run(const MeshCommandOptions& o) {
       if (absl::Status s = make(result->surface, 1.0, 0, o.fe_volume); !s.ok()) return s;
     } else {
       for (const SimplifyLevel& level : levels) {
-        const std::string path =
-            levels.size() == 1 ? o.fe_volume
-                               : WithLevel(o.fe_volume, level.fraction, level.target_triangles);
-        if (absl::Status s = make(level.mesh, level.fraction, level.target_triangles, path);
-            !s.ok()) {
+        const std::string path = levels.size() == 1
+                                     ? o.fe_volume
+                                     : WithLevel(o.fe_volume, level.fraction, level.target_triangles);
+        if (absl::Status s = make(level.mesh, level.fraction, level.target_triangles, path); !s.ok()) {
           return s;
         }
       }
@@ -596,8 +577,7 @@ absl::Status Run(const MeshCommandOptions& o) {
     return absl::OkStatus();
   };
   if (levels.empty()) {
-    if (absl::Status s = write_surfaces(result->surface, o.surface, o.region_surfaces); !s.ok())
-      return s;
+    if (absl::Status s = write_surfaces(result->surface, o.surface, o.region_surfaces); !s.ok()) return s;
   } else {
     for (const SimplifyLevel& level : levels) {
       const bool one = levels.size() == 1;
@@ -624,11 +604,10 @@ absl::Status Run(const MeshCommandOptions& o) {
 
   // Remote: the whole call (upload, meshing, download) as remote_s; the server's own phases
   // under server_timings.
-  summary.timings = {
-      {"read_s", Seconds(start, read_done)},
-      {o.server.empty() ? "extract_s" : "remote_s", Seconds(read_done, extract_done)},
-      {"smooth_s", smooth_s},
-      {"statistics_s", Seconds(smooth_done, stats_done)}};
+  summary.timings = {{"read_s", Seconds(start, read_done)},
+                     {o.server.empty() ? "extract_s" : "remote_s", Seconds(read_done, extract_done)},
+                     {"smooth_s", smooth_s},
+                     {"statistics_s", Seconds(smooth_done, stats_done)}};
   if (summary.has_volume) summary.timings.push_back({"volume_s", Seconds(stats_done, volume_done)});
   summary.timings.push_back({"simplify_s", simplify_s});
   if (!o.fe_volume.empty()) summary.timings.push_back({"fe_s", fe_s});

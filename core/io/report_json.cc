@@ -10,8 +10,10 @@ namespace {
 using Json = nlohmann::ordered_json;
 
 Json GeometryJson(const VolumeGeometry& g) {
-  return Json{
-      {"dims", g.dims}, {"spacing", g.spacing}, {"origin", g.origin}, {"direction", g.direction}};
+  return Json{{"dims", g.dims},
+              {"spacing", g.spacing},
+              {"origin", g.origin},
+              {"direction", g.direction}};
 }
 
 Json RegionsJson(const std::vector<RegionStatistics>& regions) {
@@ -61,25 +63,22 @@ std::string SummaryToJson(const MeshSummary& s) {
     for (const VolumeRegionStatistics& r : v.regions) {
       vregions.push_back({{"label", r.label}, {"elements", r.cells}, {"volume_mm3", r.volume_mm3}});
     }
-    const char* kind = v.worst_kind == CellKind::kTet       ? "tetrahedron"
-                       : v.worst_kind == CellKind::kPyramid ? "pyramid"
-                                                            : "prism";
+    const char* kind = v.worst_kind == CellKind::kTet ? "tetrahedron"
+                       : v.worst_kind == CellKind::kPyramid ? "pyramid" : "prism";
     volume = {{"pure_tets", s.pure_tets},
               {"excluded_labels", s.excluded},
               {"vertices", v.vertices},
               {"elements", v.tets + v.pyramids + v.prisms},
-              {"elements_by_type",
-               {{"tetrahedra", v.tets}, {"pyramids", v.pyramids}, {"prisms", v.prisms}}},
+              {"elements_by_type", {{"tetrahedra", v.tets}, {"pyramids", v.pyramids}, {"prisms", v.prisms}}},
               {"boundary_faces", {{"triangles", v.face_triangles}, {"quads", v.face_quads}}},
               {"regions", s.measured ? vregions : unknown},
               {"min_dihedral_deg", s.measured ? Json(v.min_dihedral_deg) : unknown},
               {"max_dihedral_deg", s.measured ? Json(v.max_dihedral_deg) : unknown},
-              {"worst_element", !s.measured || v.worst_index < 0
-                                    ? Json(nullptr)
-                                    : Json{{"type", kind},
-                                           {"region", v.worst_region},
-                                           {"location", v.worst_centroid},
-                                           {"min_dihedral_deg", v.min_dihedral_deg}}},
+              {"worst_element", !s.measured || v.worst_index < 0 ? Json(nullptr)
+                                                  : Json{{"type", kind},
+                                                         {"region", v.worst_region},
+                                                         {"location", v.worst_centroid},
+                                                         {"min_dihedral_deg", v.min_dihedral_deg}}},
               {"simplified", false}};
   }
   Json simplified = Json::array();
@@ -121,10 +120,10 @@ std::string SummaryToJson(const MeshSummary& s) {
          {"min_dihedral_p5_deg", f.min_dihedral_p5_deg},
          {"max_dihedral_deg", v.max_dihedral_deg},
          {"worst_element", v.worst_index < 0 ? Json(nullptr)
-                                             : Json{{"type", "tetrahedron"},
-                                                    {"region", v.worst_region},
-                                                    {"location", v.worst_centroid},
-                                                    {"min_dihedral_deg", v.min_dihedral_deg}}},
+                                              : Json{{"type", "tetrahedron"},
+                                                     {"region", v.worst_region},
+                                                     {"location", v.worst_centroid},
+                                                     {"min_dihedral_deg", v.min_dihedral_deg}}},
          {"seconds", f.seconds},
          {"tets_per_s", f.seconds > 0 ? Json(v.tets / f.seconds) : Json(nullptr)}});
   }

@@ -33,15 +33,15 @@ struct FeSummary {
   std::string path;              // where it was written
   VolumeStatistics volume;
   double min_dihedral_p1_deg = 0, min_dihedral_p5_deg = 0;  // quantiles of tets' smallest angles
-  double seconds = 0;                                       // the tetrahedralization's wall time
+  double seconds = 0;            // the tetrahedralization's wall time
 };
 
 struct MeshSummary {
   std::string input_path;
   VolumeGeometry input_geometry;
   LabelType label_type = LabelType::kUint8;
-  LabelCounts input_labels;      // voxels per label of the input
-  VolumeGeometry mesh_geometry;  // after crop and downsampling
+  LabelCounts input_labels;          // voxels per label of the input
+  VolumeGeometry mesh_geometry;      // after crop and downsampling
   std::optional<CropBox> crop;
   int downsample = 1;
   int threads = 1;
@@ -52,11 +52,11 @@ struct MeshSummary {
   SurfaceStatistics surface;
   bool has_volume = false;
   bool pure_tets = false;
-  std::vector<int32_t> excluded;  // labels left out of the volume mesh
+  std::vector<int32_t> excluded;     // labels left out of the volume mesh
   VolumeStatistics volume;
-  int64_t smoothing_limited_moves = 0;  // vertex steps scaled back to keep elements valid
+  int64_t smoothing_limited_moves = 0;     // vertex steps scaled back to keep elements valid
   std::vector<SimplifiedSummary> simplified;
-  std::vector<FeSummary> fe;  // one per FE mesh written (--fe-volume)
+  std::vector<FeSummary> fe;         // one per FE mesh written (--fe-volume)
   // Seconds per phase, in the order they ran ("read_s", "extract_s", ...); "total_s" last.
   std::vector<std::pair<std::string, double>> timings;
   // When a server did the meshing: its phases, as it reported them.

@@ -13,6 +13,7 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
+
 // Faces as outward cycles, per cell kind (this library's convention), and the pairs of faces
 // meeting at each edge.
 struct Shape {
@@ -120,9 +121,7 @@ VolumeStatistics ComputeVolumeStatistics(const VolumeMesh& mesh, int threads) {
   constexpr int64_t kBlock = 65536;
   std::vector<Block> blocks;
   for (CellKind kind : {CellKind::kTet, CellKind::kPyramid, CellKind::kPrism}) {
-    const int64_t n = kind == CellKind::kTet       ? out.tets
-                      : kind == CellKind::kPyramid ? out.pyramids
-                                                   : out.prisms;
+    const int64_t n = kind == CellKind::kTet ? out.tets : kind == CellKind::kPyramid ? out.pyramids : out.prisms;
     for (int64_t b = 0; b < n; b += kBlock) blocks.push_back({kind, b, std::min(n, b + kBlock)});
   }
   std::vector<Partial> partial(blocks.size());
@@ -178,14 +177,12 @@ VolumeStatistics ComputeVolumeStatistics(const VolumeMesh& mesh, int threads) {
   }
   for (const auto& [label, r] : regions) out.regions.push_back(r);
   if (out.worst_index >= 0) {
-    const int32_t* ids = out.worst_kind == CellKind::kTet ? mesh.tets[out.worst_index].data()
-                         : out.worst_kind == CellKind::kPyramid
-                             ? mesh.pyramids[out.worst_index].data()
-                             : mesh.prisms[out.worst_index].data();
-    out.worst_region = out.worst_kind == CellKind::kTet ? mesh.tet_regions[out.worst_index]
-                       : out.worst_kind == CellKind::kPyramid
-                           ? mesh.pyramid_regions[out.worst_index]
-                           : mesh.prism_regions[out.worst_index];
+    const int32_t* ids = out.worst_kind == CellKind::kTet     ? mesh.tets[out.worst_index].data()
+                         : out.worst_kind == CellKind::kPyramid ? mesh.pyramids[out.worst_index].data()
+                                                                : mesh.prisms[out.worst_index].data();
+    out.worst_region = out.worst_kind == CellKind::kTet     ? mesh.tet_regions[out.worst_index]
+                       : out.worst_kind == CellKind::kPyramid ? mesh.pyramid_regions[out.worst_index]
+                                                              : mesh.prism_regions[out.worst_index];
     const int n = static_cast<int>(out.worst_kind);
     Vec3 c = {0, 0, 0};
     for (int k = 0; k < n; ++k) {
