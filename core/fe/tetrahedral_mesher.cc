@@ -484,6 +484,62 @@ RegionTets MeshRegion(const RegionSurface& r, const FeMeshOptions& options) {
   return first;
 }
 
+// Each region's mesh fills its own surface exactly (checked per region); the regions must also
+// meet only along their interfaces: every listed face bounds one tetrahedron per meshed side,
+// each on the side its labels say, and no other face of surface vertices only bounds more than
+// two. Fails when two regions' meshes overlap (their surfaces cross each other).
+absl::Status CheckRegionsMeet(const VolumeMesh& mesh, int32_t n_surface_vertices) {
+  struct Side {
+    int32_t count = 0;
+    int32_t region[3] = {0, 0, 0};
+    bool outward[3] = {false, false, false};  // the tetrahedron's outward face has key order
+  };
+  absl::flat_hash_map<FaceKey, Side> faces;
+  for (size_t t = 0; t < mesh.tets.size(); ++t) {
+    const Tetrahedron& v = mesh.tets[t];
+    const std::array<std::array<int32_t, 3>, 4> outward = {
+        {{v[1], v[2], v[3]}, {v[0], v[3], v[2]}, {v[0], v[1], v[3]}, {v[0], v[2], v[1]}}};
+    for (const auto& f : outward) {
+      if (f[0] >= n_surface_vertices || f[1] >= n_surface_vertices || f[2] >= n_surface_vertices) {
+        continue;
+      }
+      const FaceKey key = SortedKey(f[0], f[1], f[2]);
+      Side& side = faces[key];
+      if (side.count < 3) {
+        side.region[side.count] = mesh.tet_regions[t];
+        side.outward[side.count] = SameOrientation({key[0], key[1], key[2]}, f[0], f[1], f[2]);
+      }
+      ++side.count;
+    }
+  }
+  auto overlap = [&](int32_t a, int32_t b, const FaceKey& key) {
+    const Vec3& p = mesh.positions[key[0]];
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "regions %d and %d cannot be tetrahedralized together: their meshes overlap near "
+        "(%.4g, %.4g, %.4g) mm (their surfaces cross there)",
+        std::min(a, b), std::max(a, b), p[0], p[1], p[2]));
+  };
+  for (size_t f = 0; f < mesh.face_triangles.size(); ++f) {
+    const Triangle& t = mesh.face_triangles[f];
+    const FaceKey key = SortedKey(t[0], t[1], t[2]);
+    auto it = faces.find(key);
+    if (it == faces.end()) continue;  // an internal error the per-region check rules out
+    const Side& side = it->second;
+    const bool key_is_triangle = SameOrientation(t, key[0], key[1], key[2]);
+    for (int k = 0; k < std::min(side.count, 3); ++k) {
+      // Outward along the triangle's normal: the tetrahedron is in labels[0].
+      const bool along = side.outward[k] == key_is_triangle;
+      const int32_t expected = mesh.face_triangle_labels[f][along ? 0 : 1];
+      if (side.region[k] != expected) return overlap(side.region[k], expected, key);
+    }
+    if (side.count > 2) return overlap(side.region[0], side.region[1], key);
+  }
+  for (const auto& [key, side] : faces) {
+    if (side.count > 2) return overlap(side.region[0], side.region[2], key);
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::StatusOr<VolumeMesh> TetrahedralizeInterfaceMesh(const InterfaceMesh& surface,
@@ -538,6 +594,7 @@ absl::StatusOr<VolumeMesh> TetrahedralizeInterfaceMesh(const InterfaceMesh& surf
   for (int32_t& g : global) {
     if (g == 0) g = static_cast<int32_t>(n_vertices++);
   }
+  const int32_t n_surface_vertices = static_cast<int32_t>(n_vertices);
   size_t n_tets = 0, n_faces = 0;
   for (const RegionTets& m : meshed) {
     n_vertices += m.interior_points.size();
@@ -577,6 +634,7 @@ absl::StatusOr<VolumeMesh> TetrahedralizeInterfaceMesh(const InterfaceMesh& surf
     mesh.face_triangles[next_face] = {global[t[0]], global[t[1]], global[t[2]]};
     mesh.face_triangle_labels[next_face++] = surface.labels[f];
   }
+  if (absl::Status s = CheckRegionsMeet(mesh, n_surface_vertices); !s.ok()) return s;
   return mesh;
 }
 
