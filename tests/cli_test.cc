@@ -366,5 +366,64 @@ TEST_F(Cli, SmoothedAndSimplifiedFilesAreIdenticalForAnyThreadCount) {
   }
 }
 
+TEST_F(Cli, FeOptionsAreChecked) {
+  ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 24").exit_code, 0);
+  ExpectOneLineError("mesh " + P("m.nii.gz") + " --fe-volume " + P("fe.vtu") + " --fe-quality 0.5",
+                     "--fe-quality");
+  ExpectOneLineError("mesh " + P("m.nii.gz") + " --surface " + P("s.vtu") + " --fe-max-edge 2",
+                     "--fe-volume");
+  ExpectOneLineError("mesh " + P("m.nii.gz") + " --fe-volume " + P("fe.xyz"), "fe.xyz");
+  ExpectOneLineError("mesh " + P("m.nii.gz") + " --fe-volume " + P("fe.vtu") + " --fe-max-edge -1",
+                     "--fe-max-edge");
+  EXPECT_EQ(Files(), std::vector<std::string>{"m.nii.gz"});
+}
+
+// One FE mesh per level, named like the levels; region volumes as the levels' surfaces enclose;
+// the same bytes for any thread count.
+TEST_F(Cli, FeMeshPerLevel) {
+  ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 40").exit_code, 0);
+  for (const char* threads : {"1", "2"}) {
+    const std::string dir = P(threads);
+    fs::create_directories(dir);
+    const CommandResult r = Mmt("mesh " + P("m.nii.gz") + " -q --smooth 3 --simplify 0.5,0.2 --fe-volume " +
+                                dir + "/fe.vtu --report " + dir + "/r.json --threads " + threads);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    ASSERT_EQ(Mmt("mesh " + P("m.nii.gz") + " -q --smooth 3 --simplify 0.2 --fe-volume " + dir +
+                  "/fe.mesh --threads " + threads).exit_code, 0);
+  }
+  for (const char* f : {"fe_0.5.vtu", "fe_0.2.vtu", "fe.mesh"}) {
+    ASSERT_TRUE(fs::exists(P(std::string("1/") + f))) << f;
+    EXPECT_EQ(testing::ReadFileBytes(P(std::string("1/") + f)), testing::ReadFileBytes(P(std::string("2/") + f)))
+        << f;
+  }
+  EXPECT_FALSE(fs::exists(P("1/fe.vtu")));
+  const nlohmann::json j = nlohmann::json::parse(testing::ReadFileBytes(P("2/r.json")));
+  ASSERT_EQ(j["fe_volumes"].size(), 2u);
+  ASSERT_EQ(j["simplified"].size(), 2u);
+  for (size_t l = 0; l < 2; ++l) {
+    const nlohmann::json& fe = j["fe_volumes"][l];
+    const nlohmann::json& level = j["simplified"][l];
+    EXPECT_EQ(fe["fraction"], level["fraction"]);
+    EXPECT_EQ(fe["file"].get<std::string>(), P(l == 0 ? "2/fe_0.5.vtu" : "2/fe_0.2.vtu"));
+    EXPECT_GT(fe["elements"].get<int64_t>(), 0);
+    EXPECT_GT(fe["min_dihedral_deg"].get<double>(), 0.0);
+    EXPECT_LE(fe["min_dihedral_deg"].get<double>(), fe["min_dihedral_p1_deg"].get<double>());
+    EXPECT_TRUE(fe["worst_element"].is_object());
+    // Every region but air (excluded), with the volume its simplified surface encloses.
+    for (const auto& region : level["regions"]) {
+      const int label = region["label"].get<int>();
+      bool found = false;
+      for (const auto& fr : fe["regions"]) {
+        if (fr["label"].get<int>() != label) continue;
+        found = true;
+        const double v = region["volume_mm3"].get<double>();
+        EXPECT_NEAR(fr["volume_mm3"].get<double>(), v, 1e-9 * std::abs(v)) << label;
+      }
+      EXPECT_EQ(found, label != 0) << label;
+    }
+  }
+  EXPECT_GT(j["timings"]["fe_s"].get<double>(), 0.0);
+}
+
 }  // namespace
 }  // namespace mmt
