@@ -34,8 +34,10 @@ struct FeMeshOptions {
 //  - face_triangles/face_triangle_labels: the surface's triangles with at least one meshed side,
 //    in the surface's order, orientation and labels.
 // Every region's volume is the volume its surface encloses. A region TetGen cannot mesh (its
-// surface intersects itself, is open, ...) gives InvalidArgument naming the region; nothing of
-// TetGen's reaches stdout and no exception escapes.
+// surface intersects itself, is open, TetGen aborts on it, ...) gives InvalidArgument naming
+// the region, as do two regions whose meshes overlap (their surfaces cross). TetGen runs in a
+// forked child process per region and try (see the .cc): nothing of TetGen's reaches stdout
+// or stderr, and neither its exceptions nor its aborts reach the caller.
 absl::StatusOr<VolumeMesh> TetrahedralizeInterfaceMesh(const InterfaceMesh& surface,
                                                        const FeMeshOptions& options);
 
