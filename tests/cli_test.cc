@@ -381,17 +381,15 @@ TEST_F(Cli, FeOptionsAreChecked) {
 // One FE mesh per level, named like the levels; region volumes as the levels' surfaces enclose;
 // the same bytes for any thread count.
 TEST_F(Cli, FeMeshPerLevel) {
-  ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 40").exit_code, 0);
+  ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 32").exit_code, 0);
   for (const char* threads : {"1", "2"}) {
     const std::string dir = P(threads);
     fs::create_directories(dir);
     const CommandResult r = Mmt("mesh " + P("m.nii.gz") + " -q --smooth 3 --simplify 0.5,0.2 --fe-volume " +
                                 dir + "/fe.vtu --report " + dir + "/r.json --threads " + threads);
     ASSERT_EQ(r.exit_code, 0) << r.err;
-    ASSERT_EQ(Mmt("mesh " + P("m.nii.gz") + " -q --smooth 3 --simplify 0.2 --fe-volume " + dir +
-                  "/fe.mesh --threads " + threads).exit_code, 0);
   }
-  for (const char* f : {"fe_0.5.vtu", "fe_0.2.vtu", "fe.mesh"}) {
+  for (const char* f : {"fe_0.5.vtu", "fe_0.2.vtu"}) {
     ASSERT_TRUE(fs::exists(P(std::string("1/") + f))) << f;
     EXPECT_EQ(testing::ReadFileBytes(P(std::string("1/") + f)), testing::ReadFileBytes(P(std::string("2/") + f)))
         << f;

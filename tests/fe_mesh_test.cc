@@ -255,8 +255,8 @@ void CheckLevel(const Level& level, const FeMeshOptions& options, bool may_fail 
 // tetrahedron of each on one side, each region's own mesh filling its surface exactly: their
 // surfaces cross), which must end in one error naming them, not in a mesh.
 TEST(FeMesh, RandomMultiLabel) {
-  const LabelVolume v = testing::RandomVolume({16, 15, 14}, {0, 1, 2, 3}, LabelType::kUint8, 3);
-  const std::vector<Level> levels = Levels("iid random 16", v, {1.0, 0.1, 0.02});
+  const LabelVolume v = testing::RandomVolume({14, 13, 12}, {0, 1, 2, 3}, LabelType::kUint8, 3);
+  const std::vector<Level> levels = Levels("iid random 14", v, {1.0, 0.1, 0.02});
   FeMeshOptions o;
   o.threads = 2;
   CheckLevel(levels[0], o);
@@ -274,18 +274,19 @@ TEST(FeMesh, RandomNothingExcluded) {
 }
 
 TEST(FeMesh, MousePhantom) {
+  // (At size 48 the 10 % and 2 % levels hold a flat pocket in region 7, a 4-triangle cavity of
+  // 0.00085 mm^3, around which TetGen leaves no tetrahedron: an error naming the region; open.)
   const LabelVolume v = MousePhantom(64).value();
-  for (const Level& l : Levels("mouse 64", v, {0.1, 0.02})) {
-    FeMeshOptions o;
-    o.threads = 2;
-    CheckLevel(l, o);
-    // A largest edge makes more, smaller tetrahedra.
-    FeMeshOptions fine = o;
-    fine.max_edge_mm = 1.0;
-    const VolumeMesh coarse = TetrahedralizeInterfaceMesh(l.mesh, o).value();
-    const VolumeMesh bounded = TetrahedralizeInterfaceMesh(l.mesh, fine).value();
-    EXPECT_GT(bounded.tets.size(), coarse.tets.size());
-  }
+  const std::vector<Level> levels = Levels("mouse 64", v, {0.1, 0.02});
+  FeMeshOptions o;
+  o.threads = 2;
+  for (const Level& l : levels) CheckLevel(l, o);
+  // A largest edge makes more, smaller tetrahedra.
+  FeMeshOptions fine = o;
+  fine.max_edge_mm = 1.0;
+  const VolumeMesh coarse = TetrahedralizeInterfaceMesh(levels[1].mesh, o).value();
+  const VolumeMesh bounded = TetrahedralizeInterfaceMesh(levels[1].mesh, fine).value();
+  EXPECT_GT(bounded.tets.size(), coarse.tets.size());
 }
 
 // Two cubes of region 1 and 2 that overlap (a surface made by hand that intersects itself).

@@ -170,7 +170,8 @@ std::vector<Vec3> HolePoints(const RegionSurface& r) {
     }
   }
   // The largest triangle of each component, components in order of their first triangle.
-  absl::flat_hash_map<int32_t, int32_t> best;  // root -> triangle
+  absl::flat_hash_map<int32_t, int32_t> best;                    // root -> triangle
+  absl::flat_hash_map<int32_t, std::pair<double, double>> size;  // root -> (6 V, 2 A)
   std::vector<int32_t> roots;
   std::vector<double> area(n);
   for (int32_t t = 0; t < n; ++t) {
@@ -180,6 +181,11 @@ std::vector<Vec3> HolePoints(const RegionSurface& r) {
     auto [it, inserted] = best.try_emplace(find(t), t);
     if (inserted) roots.push_back(it->first);
     if (area[t] > area[it->second]) it->second = t;
+    // 6 x enclosed volume and 2 x area of the component, for its thickness.
+    auto& [volume6, area2] = size[it->first];
+    const Vec3 &a = r.positions[tri[0]], &b = r.positions[tri[1]], &c = r.positions[tri[2]];
+    volume6 += Dot(a, Cross(b, c));
+    area2 += area[t];
   }
   std::vector<Vec3> holes;
   for (int32_t root : roots) {
@@ -192,7 +198,10 @@ std::vector<Vec3> HolePoints(const RegionSurface& r) {
     const double len = Norm(normal);
     if (len == 0) continue;
     const double perimeter = Norm(Sub(b, a)) + Norm(Sub(c, b)) + Norm(Sub(a, c));
-    double step = 0.25 * len / perimeter;  // a quarter of the inradius
+    // A quarter of the inradius, and a tenth of the component's mean thickness (3 V / A: a flat
+    // pocket is much thinner than its triangles are wide).
+    const auto [volume6, area2] = size[root];
+    double step = std::min(0.25 * len / perimeter, 0.1 * std::abs(volume6) / area2);
     for (int tries = 0; tries < 30; ++tries, step *= 0.5) {
       const Vec3 p = {centre[0] + step * normal[0] / len, centre[1] + step * normal[1] / len,
                       centre[2] + step * normal[2] / len};
@@ -339,10 +348,20 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
     boundary += count == 1;
   }
   if (boundary != n_facets) {
+    // Where, and the volume those triangles enclose (0 for a flat, degenerate component).
+    double volume6 = 0;
+    Vec3 at = {0, 0, 0};
+    for (int32_t f = 0; f < n_facets; ++f) {
+      const Triangle& t = r.triangles[f];
+      if (face_count.contains(SortedKey(t[0], t[1], t[2]))) continue;
+      const Vec3 &a = r.positions[t[0]], &b = r.positions[t[1]], &c = r.positions[t[2]];
+      volume6 += Dot(a, Cross(b, c));
+      at = a;
+    }
     out.status = absl::InvalidArgumentError(absl::StrFormat(
         "region %d cannot be tetrahedralized: %d of its %d surface triangles bound no "
-        "tetrahedron",
-        r.label, n_facets - boundary, n_facets));
+        "tetrahedron (near (%.4g, %.4g, %.4g) mm, enclosing %.3g mm^3)",
+        r.label, n_facets - boundary, n_facets, at[0], at[1], at[2], volume6 / 6));
     return out;
   }
   for (const Tetrahedron& t : out.tets) {
