@@ -172,6 +172,7 @@ std::vector<Vec3> HolePoints(const RegionSurface& r) {
   // The largest triangle of each component, components in order of their first triangle.
   absl::flat_hash_map<int32_t, int32_t> best;                    // root -> triangle
   absl::flat_hash_map<int32_t, std::pair<double, double>> size;  // root -> (6 V, 2 A)
+  absl::flat_hash_map<int32_t, int32_t> component_triangles;     // root -> triangles
   std::vector<int32_t> roots;
   std::vector<double> area(n);
   for (int32_t t = 0; t < n; ++t) {
@@ -186,9 +187,13 @@ std::vector<Vec3> HolePoints(const RegionSurface& r) {
     const Vec3 &a = r.positions[tri[0]], &b = r.positions[tri[1]], &c = r.positions[tri[2]];
     volume6 += Dot(a, Cross(b, c));
     area2 += area[t];
+    ++component_triangles[it->first];
   }
   std::vector<Vec3> holes;
   for (int32_t root : roots) {
+    // Small components get none: TetGen's carving from inside a flat pocket has been seen to
+    // leak out of it; their inside is dropped after (DropOutsideTets).
+    if (size[root].second > 0 && component_triangles[root] < 64) continue;
     const int32_t t = best[root];
     const Triangle& tri = r.triangles[t];
     const Vec3 &a = r.positions[tri[0]], &b = r.positions[tri[1]], &c = r.positions[tri[2]];
@@ -230,6 +235,88 @@ struct Attempt {
   bool quality = true;
   double radius_edge_ratio = 1.5, min_dihedral_deg = 10.0;
 };
+
+// Drops the tetrahedra outside the region's surface (in the small cavities left without a hole
+// point, see HolePoints): a tetrahedron on a surface triangle is inside when its outward face
+// there turns as the triangle does; the others take the side of their neighbours across faces
+// that are not surface triangles. Unused interior points go too, the rest keep their order.
+void DropOutsideTets(const RegionSurface& r, int n_points, RegionTets* m) {
+  const int64_t n = static_cast<int64_t>(m->tets.size());
+  auto outward = [&](int64_t t) {
+    const Tetrahedron& v = m->tets[t];
+    return std::array<std::array<int32_t, 3>, 4>{
+        {{v[1], v[2], v[3]}, {v[0], v[3], v[2]}, {v[0], v[1], v[3]}, {v[0], v[2], v[1]}}};
+  };
+  absl::flat_hash_map<FaceKey, std::array<int32_t, 2>> on_face;
+  on_face.reserve(static_cast<size_t>(2 * n));
+  for (int64_t t = 0; t < n; ++t) {
+    for (const auto& f : outward(t)) {
+      auto [it, inserted] =
+          on_face.try_emplace(SortedKey(f[0], f[1], f[2]), std::array<int32_t, 2>{-1, -1});
+      it->second[it->second[0] < 0 ? 0 : 1] = static_cast<int32_t>(t);
+    }
+  }
+  absl::flat_hash_map<FaceKey, int32_t> surface_face;
+  for (size_t f = 0; f < r.triangles.size(); ++f) {
+    const Triangle& t = r.triangles[f];
+    surface_face[SortedKey(t[0], t[1], t[2])] = static_cast<int32_t>(f);
+  }
+  std::vector<int8_t> side(n, 0);  // 1 inside, -1 outside, 0 not reached
+  std::vector<int32_t> queue;
+  for (const auto& [key, f] : surface_face) {
+    auto it = on_face.find(key);
+    if (it == on_face.end()) continue;
+    for (int32_t t : it->second) {
+      if (t < 0) continue;
+      for (const auto& g : outward(t)) {
+        if (SortedKey(g[0], g[1], g[2]) != key) continue;
+        const int8_t s = SameOrientation(r.triangles[f], g[0], g[1], g[2]) ? 1 : -1;
+        if (side[t] == 0) queue.push_back(t);
+        if (side[t] == 0 || s == 1) side[t] = s;  // inside wins: the check after catches a clash
+      }
+    }
+  }
+  while (!queue.empty()) {
+    const int32_t t = queue.back();
+    queue.pop_back();
+    for (const auto& g : outward(t)) {
+      const FaceKey key = SortedKey(g[0], g[1], g[2]);
+      if (surface_face.contains(key)) continue;
+      for (int32_t u : on_face[key]) {
+        if (u >= 0 && side[u] == 0) {
+          side[u] = side[t];
+          queue.push_back(u);
+        }
+      }
+    }
+  }
+  std::vector<Tetrahedron> kept;
+  kept.reserve(m->tets.size());
+  for (int64_t t = 0; t < n; ++t) {
+    if (side[t] >= 0) kept.push_back(m->tets[t]);
+  }
+  if (kept.size() == m->tets.size()) return;
+  std::vector<int32_t> index(m->interior_points.size(), -1);
+  for (const Tetrahedron& t : kept) {
+    for (int32_t v : t) {
+      if (v >= n_points) index[v - n_points] = 0;
+    }
+  }
+  std::vector<Vec3> points;
+  for (size_t i = 0; i < index.size(); ++i) {
+    if (index[i] == 0) {
+      index[i] = n_points + static_cast<int32_t>(points.size());
+      points.push_back(m->interior_points[i]);
+    }
+  }
+  for (Tetrahedron& t : kept) {
+    for (int32_t& v : t) {
+      if (v >= n_points) v = index[v - n_points];
+    }
+  }
+  m->tets = std::move(kept);
+  m->interior_points = std::move(points);
+}
 
 RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& options,
                                 const Attempt& attempt) {
@@ -320,6 +407,7 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
     const int* v = result.tetrahedronlist + 4 * static_cast<size_t>(t);
     out.tets[t] = swap ? Tetrahedron{v[0], v[1], v[3], v[2]} : Tetrahedron{v[0], v[1], v[2], v[3]};
   }
+  DropOutsideTets(r, n_points, &out);
   // The faces on no other tetrahedron must be exactly the surface's triangles, each once, each
   // with the tetrahedron on its inner side: else TetGen meshed a cavity or missed a part.
   absl::flat_hash_map<FaceKey, int32_t> face_count;
