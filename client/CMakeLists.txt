@@ -7,9 +7,10 @@ add_library(mmt_client_commands
   phantom_command.cc
   progress_bar.cc
   remote_mesh.cc
+  render_command.cc
   scale_out.cc
 )
-target_link_libraries(mmt_client_commands PUBLIC mmt_core mmt_io mmt_wire spdlog::spdlog)
+target_link_libraries(mmt_client_commands PUBLIC mmt_core mmt_io mmt_render mmt_wire spdlog::spdlog)
 
 add_executable(mmt main.cc)
 target_link_libraries(mmt PRIVATE mmt_client_commands CLI11::CLI11)

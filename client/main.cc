@@ -5,6 +5,7 @@
 #include "client/health_command.h"
 #include "client/mesh_command.h"
 #include "client/phantom_command.h"
+#include "client/render_command.h"
 #include "spdlog/sinks/stdout_color_sinks.h"
 #include "spdlog/spdlog.h"
 
@@ -94,6 +95,28 @@ int main(int argc, char** argv) {
                        "With --server: how meshes come back, compact|plain (same files)")
       ->capture_default_str();
 
+  mesh_cmd->add_option("--preview", mesh.preview,
+                       "A PNG of the meshes made: 3-D view, slices with the mesh, legend");
+  mesh_cmd->add_option("--preview-cut", mesh.preview_cut,
+                       "With --preview: cut the 3-D view along x, y or z (inner regions show)");
+  mesh_cmd->add_option("--preview-size", mesh.preview_size, "With --preview: WIDTHxHEIGHT pixels")
+      ->capture_default_str();
+
+  mmt::RenderCommandOptions render;
+  CLI::App* render_cmd =
+      app.add_subcommand("render", "Draw a surface or volume mesh mmt wrote (.vtu) to PNG, SVG or PDF");
+  render_cmd->add_option("MESH", render.mesh, "Interface or volume mesh (.vtu)")->required();
+  render_cmd->add_option("OUTPUT", render.output, "Picture: .png, .svg or .pdf")->required();
+  render_cmd->add_option("--view", render.view, "3d, slices or both")->capture_default_str();
+  render_cmd->add_option("--labels", render.labels,
+                         "Regions drawn in the 3-D view, comma-separated (default: all but 0)");
+  render_cmd->add_option("--cut", render.cut,
+                         "Cut away the half nearer the viewer along x, y or z");
+  render_cmd->add_option("--volume-image", render.volume_image,
+                         "The label volume the mesh was made from (for the slices)");
+  render_cmd->add_option("--size", render.size, "WIDTHxHEIGHT pixels")->capture_default_str();
+  render_cmd->add_flag("-q,--quiet", render.quiet, "No summary on stdout");
+
   mmt::PhantomCommandOptions phantom;
   CLI::App* phantom_cmd = app.add_subcommand("phantom", "Write a synthetic label volume");
   phantom_cmd->add_option("KIND", phantom.kind, "mouse, spheres or random")
@@ -129,6 +152,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (mesh_cmd->parsed()) return mmt::RunMeshCommand(mesh);
+  if (render_cmd->parsed()) return mmt::RunRenderCommand(render);
   if (phantom_cmd->parsed()) return mmt::RunPhantomCommand(phantom);
   if (health_cmd->parsed()) return mmt::RunHealthCommand(health);
   return 2;

@@ -14,6 +14,7 @@
 #include "absl/strings/str_split.h"
 #include "client/progress_bar.h"
 #include "client/remote_mesh.h"
+#include "client/render_command.h"
 #include "client/scale_out.h"
 #include "core/execution_context.h"
 #include "core/io/atomic_file.h"
@@ -30,6 +31,8 @@
 #include "core/mesh_pipeline.h"
 #include "core/refine/surface_simplification.h"
 #include "core/refine/surface_smoothing.h"
+#include "core/render/picture.h"
+#include "core/render/preview.h"
 #include "core/thread_pool.h"
 #include "spdlog/spdlog.h"
 
@@ -177,6 +180,23 @@ absl::Status Validate(const MeshCommandOptions& o) {
   if (!o.report.empty()) {
     if (absl::Status s = CheckOutputPath(o.report); !s.ok()) return s;
   }
+  if (!o.preview.empty()) {
+    absl::StatusOr<PictureFormat> format = PictureFormatOfPath(o.preview);
+    if (!format.ok()) return format.status();
+    if (*format != PictureFormat::kPng) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "--preview '%s' must be a .png (mmt render draws SVG and PDF)", o.preview));
+    }
+    if (absl::Status s = CheckOutputPath(o.preview); !s.ok()) return s;
+    if (absl::Status s = ParsePictureSize(o.preview_size, "--preview-size").status(); !s.ok()) {
+      return s;
+    }
+    if (!o.preview_cut.empty()) {
+      if (absl::Status s = ParseAxis(o.preview_cut, "--preview-cut").status(); !s.ok()) return s;
+    }
+  } else if (!o.preview_cut.empty()) {
+    return absl::InvalidArgumentError("--preview-cut goes with --preview OUT.png");
+  }
   if (o.threads < 0) return absl::InvalidArgumentError("--threads must be 0 (all cores) or more");
   if (o.smooth < 0 || o.smooth_after < 0) {
     return absl::InvalidArgumentError("--smooth and --smooth-after take a number of iterations >= 0");
@@ -300,6 +320,7 @@ void PrintSummary(const MeshSummary& s, const MeshCommandOptions& o) {
     for (const std::string& f : VolumeFilesOfPath(o.volume)) std::printf("wrote    %s\n", f.c_str());
   }
   if (!o.report.empty()) std::printf("wrote    %s\n", o.report.c_str());
+  if (!o.preview.empty()) std::printf("wrote    %s\n", o.preview.c_str());
 }
 
 // Removes the files written so far when a later step fails: all outputs or none.
@@ -519,6 +540,22 @@ absl::Status Run(const MeshCommandOptions& o) {
     if (absl::Status s = WriteVolumeMesh(o.volume, result->volume, o.binary); !s.ok()) return s;
     for (const std::string& p : VolumeFilesOfPath(o.volume)) written.Add(p);
   }
+  double preview_s = 0;
+  if (!o.preview.empty()) {
+    progress.Update("drawing", -1);
+    const Clock::time_point preview_start = Clock::now();
+    PreviewOptions preview;
+    std::tie(preview.width, preview.height) = *ParsePictureSize(o.preview_size, "--preview-size");
+    if (!o.preview_cut.empty()) preview.cut_axis = *ParseAxis(o.preview_cut, "--preview-cut");
+    const bool surface = result->surface.num_triangles() > 0;
+    absl::StatusOr<std::string> png =
+        RenderPreviewPng(surface ? &result->surface : nullptr,
+                         summary.has_volume ? &result->volume : nullptr, *volume, preview);
+    if (!png.ok()) return png.status();
+    if (absl::Status s = WritePictureBytes(o.preview, *png); !s.ok()) return s;
+    written.Add(o.preview);
+    preview_s = Seconds(preview_start, Clock::now());
+  }
   const Clock::time_point write_done = Clock::now();
   progress.Clear();
 
@@ -530,7 +567,8 @@ absl::Status Run(const MeshCommandOptions& o) {
                      {"statistics_s", Seconds(smooth_done, stats_done)}};
   if (summary.has_volume) summary.timings.push_back({"volume_s", Seconds(stats_done, volume_done)});
   summary.timings.push_back({"simplify_s", simplify_s});
-  summary.timings.push_back({"write_s", Seconds(simplified_done, write_done)});
+  summary.timings.push_back({"write_s", Seconds(simplified_done, write_done) - preview_s});
+  if (!o.preview.empty()) summary.timings.push_back({"preview_s", preview_s});
   summary.timings.push_back({"total_s", Seconds(start, Clock::now())});
   if (!o.report.empty()) {
     if (absl::Status s = WriteSummaryJson(o.report, summary); !s.ok()) return s;

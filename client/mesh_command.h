@@ -31,6 +31,9 @@ struct MeshCommandOptions {
   double min_angle = 5.0;         // degrees
   double max_distance = 0.0;      // mm; 0: half the smallest voxel spacing
   bool quiet = false;             // no summary on stdout
+  std::string preview;            // PNG of the meshes made, or empty
+  std::string preview_cut;        // x, y, z or empty
+  std::string preview_size = "1200x800";  // WIDTHxHEIGHT pixels
   // Remote meshing on an mmt-server (empty: in this process).
   // host:port; several, comma-separated: the volume is split among them (scale-out).
   std::string server;

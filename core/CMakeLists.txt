@@ -35,3 +35,4 @@ target_link_libraries(mmt_core
   PRIVATE OpenMeshCore
 )
 add_subdirectory(io)
+add_subdirectory(render)

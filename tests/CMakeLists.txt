@@ -66,3 +66,5 @@ add_dependencies(load_test mmt-server)
 # The container image (deploy/build-image.sh) where buildah is present; label "image".
 add_test(NAME image_build COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/image_build_check.sh)
 set_tests_properties(image_build PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 3600 LABELS image RUN_SERIAL TRUE)
+# Pictures (core/render): pixels, legend, VTU reader; SVG and PDF through independent readers.
+mmt_test(render_test mmt_render mmt_io PkgConfig::CAIRO)

@@ -18,6 +18,7 @@ add_library(mmt_io
   spacing_guard.cc
   surface_writers.cc
   volume_writers.cc
+  vtk_reader.cc
   vtk_writer.cc
 )
 find_package(ZLIB REQUIRED)

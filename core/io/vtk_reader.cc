@@ -1,0 +1,230 @@
+#include "core/io/vtk_reader.h"
+
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include "absl/strings/match.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_format.h"
+#include "core/io/vtk_writer.h"
+
+namespace mmt {
+namespace {
+
+// The value of attribute `name` in tag text `tag`, or "".
+std::string Attribute(const std::string& tag, const std::string& name) {
+  const std::string key = " " + name + "=\"";
+  const size_t at = tag.find(key);
+  if (at == std::string::npos) return "";
+  const size_t begin = at + key.size();
+  const size_t end = tag.find('"', begin);
+  return end == std::string::npos ? "" : tag.substr(begin, end - begin);
+}
+
+struct ArrayRef {
+  std::string type, name;
+  int components = 1;
+  uint64_t offset = 0;
+};
+
+size_t TypeSize(const std::string& type) {
+  if (type == "Float64" || type == "Int64" || type == "UInt64") return 8;
+  if (type == "Float32" || type == "Int32" || type == "UInt32") return 4;
+  if (type == "Int16" || type == "UInt16") return 2;
+  if (type == "Int8" || type == "UInt8") return 1;
+  return 0;
+}
+
+// Value i of a little-endian array of `type` (this machine is little-endian, as the writer).
+template <typename T>
+T Get(const char* data, const std::string& type, size_t i) {
+  auto read = [&](auto v) {
+    std::memcpy(&v, data + i * sizeof(v), sizeof(v));
+    return static_cast<T>(v);
+  };
+  if (type == "Float64") return read(double{});
+  if (type == "Float32") return read(float{});
+  if (type == "Int64") return read(int64_t{});
+  if (type == "UInt64") return read(uint64_t{});
+  if (type == "Int32") return read(int32_t{});
+  if (type == "UInt32") return read(uint32_t{});
+  if (type == "Int16") return read(int16_t{});
+  if (type == "UInt16") return read(uint16_t{});
+  if (type == "Int8") return read(int8_t{});
+  return read(uint8_t{});
+}
+
+}  // namespace
+
+absl::StatusOr<VtuGrid> ReadVtu(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return absl::NotFoundError(absl::StrFormat("cannot open '%s'", path));
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  const std::string file = buffer.str();
+  const auto bad = [&](const std::string& why) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("'%s' is not a VTU file mmt reads: %s", path, why));
+  };
+  const size_t appended = file.find("<AppendedData");
+  if (file.find("<VTKFile") == std::string::npos || appended == std::string::npos) {
+    return bad("expected a VTKFile with appended data");
+  }
+  const std::string header = file.substr(0, appended);
+  const size_t vtk_end = header.find('>', header.find("<VTKFile"));
+  const std::string vtk_tag = header.substr(header.find("<VTKFile"), vtk_end);
+  if (Attribute(vtk_tag, "type") != "UnstructuredGrid") return bad("not an UnstructuredGrid");
+  if (Attribute(vtk_tag, "byte_order") != "LittleEndian") return bad("not little-endian");
+  if (Attribute(vtk_tag, "header_type") != "UInt64") return bad("header_type is not UInt64");
+  if (!absl::StrContains(vtk_tag, "compressor=\"\"") && absl::StrContains(vtk_tag, "compressor")) {
+    return bad("compressed data");
+  }
+  const size_t appended_end = file.find('>', appended);
+  const std::string appended_tag = file.substr(appended, appended_end - appended);
+  if (Attribute(appended_tag, "encoding") != "raw") return bad("appended data is not raw");
+  const size_t underscore = file.find('_', appended_end);
+  if (underscore == std::string::npos) return bad("no appended data");
+  const size_t data_begin = underscore + 1;
+
+  int64_t points = -1, cells = -1;
+  {
+    const size_t piece = header.find("<Piece");
+    if (piece == std::string::npos || header.find("<Piece", piece + 1) != std::string::npos) {
+      return bad("expected exactly one Piece");
+    }
+    const std::string tag = header.substr(piece, header.find('>', piece) - piece);
+    if (!absl::SimpleAtoi(Attribute(tag, "NumberOfPoints"), &points) ||
+        !absl::SimpleAtoi(Attribute(tag, "NumberOfCells"), &cells) || points < 0 || cells < 0) {
+      return bad("bad NumberOfPoints or NumberOfCells");
+    }
+  }
+  VtuGrid grid;
+  const size_t cell_data = header.find("<CellData");
+  for (size_t at = header.find("<DataArray"); at != std::string::npos;
+       at = header.find("<DataArray", at + 1)) {
+    const std::string tag = header.substr(at, header.find('>', at) - at);
+    ArrayRef a;
+    a.type = Attribute(tag, "type");
+    a.name = Attribute(tag, "Name");
+    if (Attribute(tag, "format") != "appended") {
+      return bad(absl::StrFormat("array '%s' is not in appended format", a.name));
+    }
+    const std::string comps = Attribute(tag, "NumberOfComponents");
+    if (!comps.empty() && (!absl::SimpleAtoi(comps, &a.components) || a.components < 1)) {
+      return bad(absl::StrFormat("array '%s' has a bad NumberOfComponents", a.name));
+    }
+    if (!absl::SimpleAtoi(Attribute(tag, "offset"), &a.offset) || TypeSize(a.type) == 0) {
+      return bad(absl::StrFormat("array '%s' has a bad type or offset", a.name));
+    }
+    if (data_begin + a.offset + 8 > file.size()) return bad("array offset beyond the file");
+    uint64_t bytes = 0;
+    std::memcpy(&bytes, file.data() + data_begin + a.offset, 8);
+    if (bytes > file.size() - data_begin - a.offset - 8) return bad("array beyond the file");
+    const char* data = file.data() + data_begin + a.offset + 8;
+    const size_t n = bytes / TypeSize(a.type);
+    const bool in_cell_data = cell_data != std::string::npos && at > cell_data;
+    if (a.name == "Points" && !in_cell_data) {
+      if (a.components != 3 || n != static_cast<size_t>(3 * points)) return bad("bad Points");
+      grid.points.resize(points);
+      for (int64_t p = 0; p < points; ++p) {
+        for (int c = 0; c < 3; ++c) grid.points[p][c] = Get<double>(data, a.type, 3 * p + c);
+      }
+    } else if ((a.name == "connectivity" || a.name == "offsets") && !in_cell_data) {
+      std::vector<int32_t>& out = a.name == "connectivity" ? grid.connectivity : grid.offsets;
+      out.resize(n);
+      for (size_t i = 0; i < n; ++i) out[i] = Get<int32_t>(data, a.type, i);
+    } else if (a.name == "types" && !in_cell_data) {
+      grid.types.resize(n);
+      for (size_t i = 0; i < n; ++i) grid.types[i] = Get<uint8_t>(data, a.type, i);
+    } else if (in_cell_data) {
+      if (n != static_cast<size_t>(cells) * a.components) {
+        return bad(absl::StrFormat("cell array '%s' has %d values for %d cells", a.name, n, cells));
+      }
+      VtuCellArray c{a.name, a.components, std::vector<int32_t>(n)};
+      for (size_t i = 0; i < n; ++i) c.values[i] = Get<int32_t>(data, a.type, i);
+      grid.cell_data.push_back(std::move(c));
+    }
+  }
+  if (grid.points.size() != static_cast<size_t>(points)) return bad("no Points");
+  if (grid.offsets.size() != static_cast<size_t>(cells) ||
+      grid.types.size() != static_cast<size_t>(cells)) {
+    return bad("offsets or types do not match NumberOfCells");
+  }
+  int32_t previous = 0;
+  for (int32_t end : grid.offsets) {
+    if (end < previous || static_cast<size_t>(end) > grid.connectivity.size()) {
+      return bad("offsets are not increasing within the connectivity");
+    }
+    previous = end;
+  }
+  for (int32_t v : grid.connectivity) {
+    if (v < 0 || v >= points) return bad("a cell uses a point that does not exist");
+  }
+  return grid;
+}
+
+absl::StatusOr<MeshFile> ReadMeshFile(const std::string& path) {
+  if (!absl::EndsWithIgnoreCase(path, ".vtu")) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "cannot read '%s': mmt reads back its .vtu surface and volume meshes", path));
+  }
+  absl::StatusOr<VtuGrid> grid = ReadVtu(path);
+  if (!grid.ok()) return grid.status();
+  const auto array = [&](const char* name, int components) -> const VtuCellArray* {
+    for (const VtuCellArray& a : grid->cell_data) {
+      if (a.name == name && a.components == components) return &a;
+    }
+    return nullptr;
+  };
+  const auto bad = [&](const std::string& why) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("'%s' is not a mesh mmt wrote: %s", path, why));
+  };
+  MeshFile out;
+  const size_t cells = grid->types.size();
+  if (const VtuCellArray* labels = array("labels", 2); labels != nullptr) {
+    InterfaceMesh m;
+    m.positions.assign(grid->points.begin(), grid->points.end());
+    m.triangles.reserve(cells);
+    m.labels.reserve(cells);
+    for (size_t c = 0; c < cells; ++c) {
+      const int32_t begin = c == 0 ? 0 : grid->offsets[c - 1];
+      if (grid->types[c] != kVtkTriangle || grid->offsets[c] - begin != 3) {
+        return bad("an interface mesh of triangles only was expected");
+      }
+      const int32_t* v = grid->connectivity.data() + begin;
+      m.triangles.push_back({v[0], v[1], v[2]});
+      m.labels.push_back({labels->values[2 * c], labels->values[2 * c + 1]});
+    }
+    out.surface = std::move(m);
+    return out;
+  }
+  const VtuCellArray* region = array("region", 1);
+  if (region == nullptr) return bad("no cell array 'labels' (surface) or 'region' (volume)");
+  VolumeMesh m;
+  m.positions.assign(grid->points.begin(), grid->points.end());
+  for (size_t c = 0; c < cells; ++c) {
+    const int32_t begin = c == 0 ? 0 : grid->offsets[c - 1];
+    const int32_t n = grid->offsets[c] - begin;
+    const int32_t* v = grid->connectivity.data() + begin;
+    const int32_t r = region->values[c];
+    if (grid->types[c] == kVtkTetra && n == 4) {
+      m.tets.push_back({v[0], v[1], v[2], v[3]});
+      m.tet_regions.push_back(r);
+    } else if (grid->types[c] == kVtkPyramid && n == 5) {
+      m.pyramids.push_back({v[0], v[1], v[2], v[3], v[4]});
+      m.pyramid_regions.push_back(r);
+    } else if (grid->types[c] == kVtkWedge && n == 6) {
+      // The writer's wedge is (p0, p2, p1, p3, p5, p4): undo it.
+      m.prisms.push_back({v[0], v[2], v[1], v[3], v[5], v[4]});
+      m.prism_regions.push_back(r);
+    } else {
+      return bad("a volume mesh of tetrahedra, pyramids and wedges was expected");
+    }
+  }
+  out.volume = std::move(m);
+  return out;
+}
+
+}  // namespace mmt
