@@ -6,7 +6,8 @@
 #    MMT_ROOTFS_TAR=FILE imports a tar of a debootstrap root instead of running debootstrap.
 # 2. buildah bud --isolation chroot with deploy/Dockerfile.
 # 3. The smoke test: mount the image, run its server from its root with chroot as the image's
-#    user, mesh a phantom through it with the image's CLI, check the meshes, stop the server
+#    user, mesh a phantom through it with the image's CLI, check the meshes, draw a preview
+#    and a PDF (cairo and its fonts are in the image), stop the server
 #    with SIGTERM (it must exit 0), and print the image size.
 set -eu
 cd "$(dirname "$0")/.."
@@ -61,8 +62,13 @@ $as_user /usr/local/bin/mmt-server --listen "127.0.0.1:$port" --workers 2 &
 server=$!
 $as_user /usr/local/bin/mmt phantom mouse /work/mouse.nii.gz
 $as_user /usr/local/bin/mmt mesh /work/mouse.nii.gz --server "127.0.0.1:$port" --retries 8 \
-  --surface /work/mouse.vtu --volume /work/mouse_volume.vtu --report /work/report.json
+  --surface /work/mouse.vtu --volume /work/mouse_volume.vtu --report /work/report.json \
+  --preview /work/mouse_preview.png --preview-cut y
+$as_user /usr/local/bin/mmt render /work/mouse.vtu /work/mouse_render.pdf --view 3d --cut y
 test -s "$mnt/work/mouse.vtu" && test -s "$mnt/work/mouse_volume.vtu"
+# The pictures: a PNG signature, a PDF header.
+head -c 8 "$mnt/work/mouse_preview.png" | od -An -c | grep -q 'P   N   G'
+head -c 5 "$mnt/work/mouse_render.pdf" | grep -q '%PDF-'
 grep -q '"volume"' "$mnt/work/report.json"
 kill -TERM "$server"
 wait "$server"

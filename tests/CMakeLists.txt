@@ -68,3 +68,9 @@ add_test(NAME image_build COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/image_build_check.
 set_tests_properties(image_build PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 3600 LABELS image RUN_SERIAL TRUE)
 # Pictures (core/render): pixels, legend, VTU reader; SVG and PDF through independent readers.
 mmt_test(render_test mmt_render mmt_io PkgConfig::CAIRO)
+if(MMT_SYSTEM_PYTHON)
+  add_test(NAME render_readers
+           COMMAND ${MMT_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/render_readers_check.py
+                   $<TARGET_FILE:mmt> ${CMAKE_CURRENT_BINARY_DIR}/render_readers)
+  set_tests_properties(render_readers PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()

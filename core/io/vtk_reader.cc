@@ -2,7 +2,7 @@
 
 #include <cstring>
 #include <fstream>
-#include <sstream>
+#include <type_traits>
 
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
@@ -36,33 +36,61 @@ size_t TypeSize(const std::string& type) {
   return 0;
 }
 
-// Value i of a little-endian array of `type` (this machine is little-endian, as the writer).
+enum class Type { kF64, kF32, kI64, kU64, kI32, kU32, kI16, kU16, kI8, kU8, kBad };
+Type TypeOf(const std::string& t) {
+  if (t == "Float64") return Type::kF64;
+  if (t == "Float32") return Type::kF32;
+  if (t == "Int64") return Type::kI64;
+  if (t == "UInt64") return Type::kU64;
+  if (t == "Int32") return Type::kI32;
+  if (t == "UInt32") return Type::kU32;
+  if (t == "Int16") return Type::kI16;
+  if (t == "UInt16") return Type::kU16;
+  if (t == "Int8") return Type::kI8;
+  if (t == "UInt8") return Type::kU8;
+  return Type::kBad;
+}
+
+// n values of a little-endian array of `type` (this machine is little-endian, as the writer).
 template <typename T>
-T Get(const char* data, const std::string& type, size_t i) {
-  auto read = [&](auto v) {
-    std::memcpy(&v, data + i * sizeof(v), sizeof(v));
-    return static_cast<T>(v);
+void Convert(const char* data, Type type, size_t n, T* out) {
+  auto copy = [&](auto v) {
+    using V = decltype(v);
+    if constexpr (std::is_same_v<V, T>) {
+      std::memcpy(out, data, n * sizeof(T));
+    } else {
+      for (size_t i = 0; i < n; ++i) {
+        std::memcpy(&v, data + i * sizeof(V), sizeof(V));
+        out[i] = static_cast<T>(v);
+      }
+    }
   };
-  if (type == "Float64") return read(double{});
-  if (type == "Float32") return read(float{});
-  if (type == "Int64") return read(int64_t{});
-  if (type == "UInt64") return read(uint64_t{});
-  if (type == "Int32") return read(int32_t{});
-  if (type == "UInt32") return read(uint32_t{});
-  if (type == "Int16") return read(int16_t{});
-  if (type == "UInt16") return read(uint16_t{});
-  if (type == "Int8") return read(int8_t{});
-  return read(uint8_t{});
+  switch (type) {
+    case Type::kF64: return copy(double{});
+    case Type::kF32: return copy(float{});
+    case Type::kI64: return copy(int64_t{});
+    case Type::kU64: return copy(uint64_t{});
+    case Type::kI32: return copy(int32_t{});
+    case Type::kU32: return copy(uint32_t{});
+    case Type::kI16: return copy(int16_t{});
+    case Type::kU16: return copy(uint16_t{});
+    case Type::kI8: return copy(int8_t{});
+    default: return copy(uint8_t{});
+  }
 }
 
 }  // namespace
 
 absl::StatusOr<VtuGrid> ReadVtu(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::NotFoundError(absl::StrFormat("cannot open '%s'", path));
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  const std::string file = buffer.str();
+  std::string file;
+  {
+    std::ifstream in(path, std::ios::binary | std::ios::ate);
+    if (!in) return absl::NotFoundError(absl::StrFormat("cannot open '%s'", path));
+    file.resize(static_cast<size_t>(in.tellg()));
+    in.seekg(0);
+    in.read(file.data(), static_cast<std::streamsize>(file.size()));
+    if (!in) return absl::DataLossError(absl::StrFormat("cannot read '%s'", path));
+  }
   const auto bad = [&](const std::string& why) {
     return absl::InvalidArgumentError(
         absl::StrFormat("'%s' is not a VTU file mmt reads: %s", path, why));
@@ -127,22 +155,20 @@ absl::StatusOr<VtuGrid> ReadVtu(const std::string& path) {
     if (a.name == "Points" && !in_cell_data) {
       if (a.components != 3 || n != static_cast<size_t>(3 * points)) return bad("bad Points");
       grid.points.resize(points);
-      for (int64_t p = 0; p < points; ++p) {
-        for (int c = 0; c < 3; ++c) grid.points[p][c] = Get<double>(data, a.type, 3 * p + c);
-      }
+      Convert(data, TypeOf(a.type), n, grid.points.data()->data());
     } else if ((a.name == "connectivity" || a.name == "offsets") && !in_cell_data) {
       std::vector<int32_t>& out = a.name == "connectivity" ? grid.connectivity : grid.offsets;
       out.resize(n);
-      for (size_t i = 0; i < n; ++i) out[i] = Get<int32_t>(data, a.type, i);
+      Convert(data, TypeOf(a.type), n, out.data());
     } else if (a.name == "types" && !in_cell_data) {
       grid.types.resize(n);
-      for (size_t i = 0; i < n; ++i) grid.types[i] = Get<uint8_t>(data, a.type, i);
+      Convert(data, TypeOf(a.type), n, grid.types.data());
     } else if (in_cell_data) {
       if (n != static_cast<size_t>(cells) * a.components) {
         return bad(absl::StrFormat("cell array '%s' has %d values for %d cells", a.name, n, cells));
       }
       VtuCellArray c{a.name, a.components, std::vector<int32_t>(n)};
-      for (size_t i = 0; i < n; ++i) c.values[i] = Get<int32_t>(data, a.type, i);
+      Convert(data, TypeOf(a.type), n, c.values.data());
       grid.cell_data.push_back(std::move(c));
     }
   }

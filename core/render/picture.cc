@@ -348,6 +348,7 @@ absl::StatusOr<std::string> EncodePicture(const Picture& picture, PictureFormat 
       break;
     case PictureFormat::kSvg:
       surface = cairo_svg_surface_create_for_stream(Append, &out, picture.width, picture.height);
+      cairo_svg_surface_set_document_unit(surface, CAIRO_SVG_UNIT_PX);  // width="640px"
       break;
     case PictureFormat::kPdf:
       surface = cairo_pdf_surface_create_for_stream(Append, &out, picture.width, picture.height);
