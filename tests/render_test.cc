@@ -132,6 +132,13 @@ TEST(RenderTest, CutShowsTheInnerSphere) {
   EXPECT_TRUE(IsShadeOf(
       {static_cast<uint8_t>(p >> 16), static_cast<uint8_t>(p >> 8), static_cast<uint8_t>(p)},
       LabelColor(1)));
+  // The same pixels whatever the number of rasterizing threads.
+  o.cut_axis = 0;
+  o.threads = 1;
+  const std::vector<uint32_t> one = RenderSurfaceView(mesh, o).pixels;
+  o.threads = 3;
+  EXPECT_TRUE(one == RenderSurfaceView(mesh, o).pixels);
+  o.threads = 0;
   // Only the inner region drawn: its colour at the centre without a cut.
   o.cut_axis.reset();
   o.labels = {2};

@@ -66,16 +66,26 @@ void Convert(const char* data, Type type, size_t n, T* out) {
     }
   };
   switch (type) {
-    case Type::kF64: return copy(double{});
-    case Type::kF32: return copy(float{});
-    case Type::kI64: return copy(int64_t{});
-    case Type::kU64: return copy(uint64_t{});
-    case Type::kI32: return copy(int32_t{});
-    case Type::kU32: return copy(uint32_t{});
-    case Type::kI16: return copy(int16_t{});
-    case Type::kU16: return copy(uint16_t{});
-    case Type::kI8: return copy(int8_t{});
-    default: return copy(uint8_t{});
+    case Type::kF64:
+      return copy(double{});
+    case Type::kF32:
+      return copy(float{});
+    case Type::kI64:
+      return copy(int64_t{});
+    case Type::kU64:
+      return copy(uint64_t{});
+    case Type::kI32:
+      return copy(int32_t{});
+    case Type::kU32:
+      return copy(uint32_t{});
+    case Type::kI16:
+      return copy(int16_t{});
+    case Type::kU16:
+      return copy(uint16_t{});
+    case Type::kI8:
+      return copy(int8_t{});
+    default:
+      return copy(uint8_t{});
   }
 }
 

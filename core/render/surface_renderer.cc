@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <thread>
 
 #include "core/grid/label_volume.h"
 #include "core/render/label_colors.h"
@@ -133,6 +134,9 @@ RenderedView RenderSurfaceView(const RenderMesh& mesh, const ViewOptions& option
     const int32_t near = mesh.labels[t][normal_towards_viewer ? 1 : 0];
     const double lambert = std::fabs(Dot(n, light)) / len;
     if (shown(near)) {
+      // Without a cut every ray starts outside the drawn regions and enters one through a
+      // face seen from a region not drawn first: this face is hidden.
+      if (cut < 0) continue;
       // The ray is inside a drawn region: it came through the cut. The region's colour, flat,
       // so the cut reads as a section.
       tri_color[t] = Shade(LabelColor(near), kSectionShade);
@@ -146,62 +150,78 @@ RenderedView RenderSurfaceView(const RenderMesh& mesh, const ViewOptions& option
   view.edges = drawn <= options.edge_limit;
   const double edge_px = 1.0 * kSupersample;  // edge line half-width, supersampled pixels
 
-  // Pass 2: rasterize, nearest depth wins (ties: the earlier triangle).
-  for (size_t t = 0; t < nt; ++t) {
-    const uint32_t c = tri_color[t];
-    if (c == 0) continue;
-    const Triangle& tri = mesh.triangles[t];
-    const auto& a = screen[tri[0]];
-    const auto& b = screen[tri[1]];
-    const auto& d = screen[tri[2]];
-    double area = (b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0]);
-    if (area == 0) continue;
-    const double sign = area > 0 ? 1.0 : -1.0;
-    area *= sign;
-    const int x0 = std::max(0, static_cast<int>(std::floor(std::min({a[0], b[0], d[0]}))));
-    const int x1 = std::min(W - 1, static_cast<int>(std::ceil(std::max({a[0], b[0], d[0]}))));
-    const int y0 = std::max(0, static_cast<int>(std::floor(std::min({a[1], b[1], d[1]}))));
-    const int y1 = std::min(H - 1, static_cast<int>(std::ceil(std::max({a[1], b[1], d[1]}))));
-    if (x0 > x1 || y0 > y1) continue;
-    // Edge function of edge (p, q) at (x, y), positive inside: w = A x + B y + C.
-    struct Edge {
-      double A, B, C, inv_len;
-    };
-    auto edge = [&](const std::array<double, 4>& p, const std::array<double, 4>& q) {
-      Edge e{sign * (p[1] - q[1]), sign * (q[0] - p[0]), sign * (p[0] * q[1] - p[1] * q[0]), 0};
-      const double l = std::hypot(e.A, e.B);
-      e.inv_len = l > 0 ? 1.0 / l : 0.0;
-      return e;
-    };
-    const Edge e0 = edge(b, d), e1 = edge(d, a), e2 = edge(a, b);  // opposite a, b, d
-    const double inv_area = 1.0 / area;
-    const bool partial_cut = cut >= 0 && (a[3] > 0 || b[3] > 0 || d[3] > 0);
-    const uint32_t edge_color =
-        Shade({static_cast<uint8_t>((c >> 16) & 0xff), static_cast<uint8_t>((c >> 8) & 0xff),
-               static_cast<uint8_t>(c & 0xff)},
-              0.45);
-    for (int y = y0; y <= y1; ++y) {
-      const double py = y + 0.5;
-      for (int x = x0; x <= x1; ++x) {
-        const double px = x + 0.5;
-        const double w0 = e0.A * px + e0.B * py + e0.C;
-        const double w1 = e1.A * px + e1.B * py + e1.C;
-        const double w2 = e2.A * px + e2.B * py + e2.C;
-        if (w0 < 0 || w1 < 0 || w2 < 0) continue;
-        const double l0 = w0 * inv_area, l1 = w1 * inv_area, l2 = w2 * inv_area;
-        const float z = static_cast<float>(l0 * a[2] + l1 * b[2] + l2 * d[2]);
-        const size_t i = static_cast<size_t>(y) * W + x;
-        if (!(z < depth[i])) continue;
-        if (partial_cut && l0 * a[3] + l1 * b[3] + l2 * d[3] > 0) continue;
-        depth[i] = z;
-        bool on_edge = false;
-        if (view.edges) {
-          on_edge =
-              w0 * e0.inv_len < edge_px || w1 * e1.inv_len < edge_px || w2 * e2.inv_len < edge_px;
+  // Pass 2: rasterize, nearest depth wins (ties: the earlier triangle). Bands of rows go to
+  // threads; each band sees every triangle in order, so the result does not depend on them.
+  auto rasterize_band = [&](int band_y0, int band_y1) {
+    for (size_t t = 0; t < nt; ++t) {
+      const uint32_t c = tri_color[t];
+      if (c == 0) continue;
+      const Triangle& tri = mesh.triangles[t];
+      const auto& a = screen[tri[0]];
+      const auto& b = screen[tri[1]];
+      const auto& d = screen[tri[2]];
+      double area = (b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0]);
+      if (area == 0) continue;
+      const double sign = area > 0 ? 1.0 : -1.0;
+      area *= sign;
+      const int x0 = std::max(0, static_cast<int>(std::floor(std::min({a[0], b[0], d[0]}))));
+      const int x1 = std::min(W - 1, static_cast<int>(std::ceil(std::max({a[0], b[0], d[0]}))));
+      const int y0 = std::max(band_y0, static_cast<int>(std::floor(std::min({a[1], b[1], d[1]}))));
+      const int y1 =
+          std::min(band_y1 - 1, static_cast<int>(std::ceil(std::max({a[1], b[1], d[1]}))));
+      if (x0 > x1 || y0 > y1) continue;
+      // Edge function of edge (p, q) at (x, y), positive inside: w = A x + B y + C.
+      struct Edge {
+        double A, B, C, inv_len;
+      };
+      auto edge = [&](const std::array<double, 4>& p, const std::array<double, 4>& q) {
+        Edge e{sign * (p[1] - q[1]), sign * (q[0] - p[0]), sign * (p[0] * q[1] - p[1] * q[0]), 0};
+        const double l = std::hypot(e.A, e.B);
+        e.inv_len = l > 0 ? 1.0 / l : 0.0;
+        return e;
+      };
+      const Edge e0 = edge(b, d), e1 = edge(d, a), e2 = edge(a, b);  // opposite a, b, d
+      const double inv_area = 1.0 / area;
+      const bool partial_cut = cut >= 0 && (a[3] > 0 || b[3] > 0 || d[3] > 0);
+      const uint32_t edge_color =
+          Shade({static_cast<uint8_t>((c >> 16) & 0xff), static_cast<uint8_t>((c >> 8) & 0xff),
+                 static_cast<uint8_t>(c & 0xff)},
+                0.45);
+      for (int y = y0; y <= y1; ++y) {
+        const double py = y + 0.5;
+        for (int x = x0; x <= x1; ++x) {
+          const double px = x + 0.5;
+          const double w0 = e0.A * px + e0.B * py + e0.C;
+          const double w1 = e1.A * px + e1.B * py + e1.C;
+          const double w2 = e2.A * px + e2.B * py + e2.C;
+          if (w0 < 0 || w1 < 0 || w2 < 0) continue;
+          const double l0 = w0 * inv_area, l1 = w1 * inv_area, l2 = w2 * inv_area;
+          const float z = static_cast<float>(l0 * a[2] + l1 * b[2] + l2 * d[2]);
+          const size_t i = static_cast<size_t>(y) * W + x;
+          if (!(z < depth[i])) continue;
+          if (partial_cut && l0 * a[3] + l1 * b[3] + l2 * d[3] > 0) continue;
+          depth[i] = z;
+          bool on_edge = false;
+          if (view.edges) {
+            on_edge =
+                w0 * e0.inv_len < edge_px || w1 * e1.inv_len < edge_px || w2 * e2.inv_len < edge_px;
+          }
+          color[i] = on_edge ? edge_color : c;
         }
-        color[i] = on_edge ? edge_color : c;
       }
     }
+  };
+  const int threads = std::clamp(
+      options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency()),
+      1, 8);
+  {
+    std::vector<std::thread> workers;
+    const int rows = (H + threads - 1) / threads;
+    for (int i = 1; i < threads; ++i) {
+      workers.emplace_back(rasterize_band, std::min(H, i * rows), std::min(H, (i + 1) * rows));
+    }
+    rasterize_band(0, std::min(H, rows));
+    for (std::thread& w : workers) w.join();
   }
 
   // Box filter down to the output size.

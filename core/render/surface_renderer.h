@@ -21,6 +21,7 @@ struct ViewOptions {
   std::optional<int> cut_axis;
   // Triangle edges are drawn when at most this many triangles face the picture.
   int64_t edge_limit = 30000;
+  int threads = 0;  // rasterizing threads (0: the cores, up to 8); the picture is the same
 };
 
 // An orthographic camera: pixel (x, y) = centre + px_per_mm * (dot(p, right), -dot(p, up)).
