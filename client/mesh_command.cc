@@ -395,6 +395,12 @@ absl::StatusOr<MeshJobOptions> JobOptionsFromFlags(const MeshCommandOptions& o,
     job.simplify = simplify;
   }
   job.smooth_after = o.smooth_after;
+  if (!o.preview.empty()) {
+    PreviewOptions preview;
+    std::tie(preview.width, preview.height) = *ParsePictureSize(o.preview_size, "--preview-size");
+    if (!o.preview_cut.empty()) preview.cut_axis = *ParseAxis(o.preview_cut, "--preview-cut");
+    job.preview = preview;
+  }
   return job;
 }
 
@@ -426,6 +432,7 @@ absl::Status Run(const MeshCommandOptions& o) {
   absl::StatusOr<MeshResult> result;
   absl::StatusOr<RefinedMeshes> refined;
   std::optional<SurfaceStatistics> remote_surface;  // the extracted surface, when not sent
+  std::string remote_preview;  // the server's picture (empty: draw it here)
   Clock::time_point extract_done;
   if (o.server.empty()) {
     ExecutionContext context;
@@ -460,9 +467,14 @@ absl::Status Run(const MeshCommandOptions& o) {
     }
     // Scale-out smooths and simplifies here, after joining the pieces.
     const bool split = servers.size() > 1 || o.scale_out;
-    absl::StatusOr<RemoteMeshes> meshes = split ? MeshAcrossServers(*volume, *job, remote, servers, show, note)
-                                                : MeshRemotely(*volume, *job, remote, show, note);
+    // Pieces are not drawn by their servers: the preview of a split run is drawn here.
+    MeshJobOptions pieces_job = *job;
+    pieces_job.preview.reset();
+    absl::StatusOr<RemoteMeshes> meshes =
+        split ? MeshAcrossServers(*volume, pieces_job, remote, servers, show, note)
+              : MeshRemotely(*volume, *job, remote, show, note);
     if (!meshes.ok()) return meshes.status();
+    remote_preview = std::move(meshes->preview_png);
     extract_done = Clock::now();
     if (job->simplify.has_value() && summary.has_surface && !split) {
       absl::StatusOr<SurfaceStatistics> s = SurfaceStatisticsFromJson(meshes->server_report);
@@ -544,13 +556,13 @@ absl::Status Run(const MeshCommandOptions& o) {
   if (!o.preview.empty()) {
     progress.Update("drawing", -1);
     const Clock::time_point preview_start = Clock::now();
-    PreviewOptions preview;
-    std::tie(preview.width, preview.height) = *ParsePictureSize(o.preview_size, "--preview-size");
-    if (!o.preview_cut.empty()) preview.cut_axis = *ParseAxis(o.preview_cut, "--preview-cut");
-    const bool surface = result->surface.num_triangles() > 0;
-    absl::StatusOr<std::string> png =
-        RenderPreviewPng(surface ? &result->surface : nullptr,
-                         summary.has_volume ? &result->volume : nullptr, *volume, preview);
+    // The server's, or drawn here from the same meshes (the same bytes either way).
+    absl::StatusOr<std::string> png = std::move(remote_preview);
+    if (png->empty()) {
+      png = RenderPreviewPng(result->surface.num_triangles() > 0 ? &result->surface : nullptr,
+                             summary.has_volume ? &result->volume : nullptr, *volume,
+                             *job->preview);
+    }
     if (!png.ok()) return png.status();
     if (absl::Status s = WritePictureBytes(o.preview, *png); !s.ok()) return s;
     written.Add(o.preview);

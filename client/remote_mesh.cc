@@ -158,6 +158,7 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
     if (t.name() == "simplify_s") m.refined.simplify_s = t.seconds();
   }
   m.server_report = summary.report_json();
+  m.preview_png = summary.preview_png();
   m.sent_bytes = sent;
   m.received_bytes = received;
   m.mesh_encoding = summary.mesh_encoding();

@@ -72,6 +72,7 @@ struct RemoteMeshes {
   // Of the successful call: the messages' encoded sizes, each way; the server's block encoding.
   int64_t sent_bytes = 0, received_bytes = 0;
   v1::MeshEncoding mesh_encoding = v1::MESH_ENCODING_PLAIN;
+  std::string preview_png;  // when job.preview was asked for and the server drew it
 };
 
 // A channel to options.server with its TLS settings.

@@ -13,6 +13,7 @@
 #include "core/mesh_pipeline.h"
 #include "core/refine/surface_simplification.h"
 #include "core/refine/surface_smoothing.h"
+#include "core/render/preview.h"
 
 namespace mmt {
 
@@ -21,6 +22,7 @@ struct MeshJobOptions {
   SmoothingOptions smoothing;     // iterations 0: none; its threads are mesh.threads'
   std::optional<SimplifyOptions> simplify;  // absent: no simplification
   int smooth_after = 0;           // iterations on each simplified level
+  std::optional<PreviewOptions> preview;  // a picture of the meshes (core/render/preview.h)
 };
 
 // OK, or InvalidArgument naming the first option out of range.
@@ -28,7 +30,7 @@ absl::Status ValidateMeshJobOptions(const MeshJobOptions& options);
 
 // Whether the whole mesh must be in memory before any of it can go out.
 inline bool NeedsWholeMesh(const MeshJobOptions& o) {
-  return o.smoothing.iterations > 0 || o.simplify.has_value();
+  return o.smoothing.iterations > 0 || o.simplify.has_value() || o.preview.has_value();
 }
 
 struct RefinedMeshes {

@@ -117,6 +117,22 @@ absl::StatusOr<VolumeRequest> ParseVolumeHeader(const v1::VolumeHeader& h) {
   }
   if (sm.lambda() != 0) job.smoothing.lambda = sm.lambda();
   if (sm.mu() != 0) job.smoothing.mu = sm.mu();
+  if (o.has_preview()) {
+    const v1::PreviewOptions& pv = o.preview();
+    PreviewOptions preview;
+    if (pv.width() != 0) preview.width = pv.width();
+    if (pv.height() != 0) preview.height = pv.height();
+    if (preview.width < 320 || preview.width > 16384 || preview.height < 240 ||
+        preview.height > 16384) {
+      return absl::InvalidArgumentError(
+          "options: preview size must be from 320x240 to 16384x16384 pixels");
+    }
+    if (!v1::PreviewOptions::Cut_IsValid(pv.cut())) {
+      return absl::InvalidArgumentError("options: unknown preview cut");
+    }
+    if (pv.cut() != v1::PreviewOptions::CUT_NONE) preview.cut_axis = static_cast<int>(pv.cut()) - 1;
+    job.preview = preview;
+  }
   if (o.has_simplification()) {
     const v1::Simplification& si = o.simplification();
     SimplifyOptions simplify;
@@ -201,6 +217,14 @@ v1::VolumeHeader MakeVolumeHeader(const VolumeRequest& r) {
     if (job.simplify->max_distance_mm > 0) si->set_max_distance_mm(job.simplify->max_distance_mm);
     si->set_min_angle_deg(job.simplify->min_angle_deg > 0 ? job.simplify->min_angle_deg : -1);
     si->set_smooth_after(job.smooth_after);
+  }
+  if (job.preview.has_value()) {
+    v1::PreviewOptions* pv = o->mutable_preview();
+    pv->set_width(job.preview->width);
+    pv->set_height(job.preview->height);
+    pv->set_cut(job.preview->cut_axis.has_value()
+                    ? static_cast<v1::PreviewOptions::Cut>(*job.preview->cut_axis + 1)
+                    : v1::PreviewOptions::CUT_NONE);
   }
   o->set_max_chunk_bytes(r.max_chunk_bytes);
   if (job.mesh.piece.has_value()) {

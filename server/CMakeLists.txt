@@ -12,7 +12,7 @@ add_library(mmt_service
   mesh_server.cc
   service_metrics.cc
 )
-target_link_libraries(mmt_service PUBLIC mmt_wire mmt_report spdlog::spdlog ${GRPCPP_REFLECTION}
+target_link_libraries(mmt_service PUBLIC mmt_wire mmt_report mmt_render spdlog::spdlog ${GRPCPP_REFLECTION}
                       PRIVATE prometheus-cpp::pull prometheus-cpp::core)
 
 add_executable(mmt-server server_main.cc)

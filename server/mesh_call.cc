@@ -11,6 +11,7 @@
 #include "core/measure/volume_statistics.h"
 #include "core/mesh_job.h"
 #include "core/mesh_pipeline.h"
+#include "core/render/preview.h"
 #include "core/status_macros.h"
 #include "proto/slab_codec.h"
 #include "proto/slab_stream.h"
@@ -227,7 +228,7 @@ absl::Status MeshCall::Admit() {
   env_->log->info("request {} from {}{}: {}x{}x{} {} voxels, surface {} volume {}{}, queued", id_,
                   context_->peer(), user_ == nullptr ? "" : " (user " + user_->name + ")", g.dims[0], g.dims[1], g.dims[2], LabelTypeName(request_.type),
                   request_.job.mesh.surface, request_.job.mesh.volume,
-                  NeedsWholeMesh(request_.job) ? " (whole mesh: smoothing or simplification)"
+                  NeedsWholeMesh(request_.job) ? " (whole mesh: smoothing, simplification or preview)"
                   : request_.job.mesh.piece ? absl::StrFormat(" (piece: slices %d to %d)",
                                                               request_.job.mesh.piece->first_slice,
                                                               request_.job.mesh.piece->end_slice - 1)
@@ -378,6 +379,15 @@ absl::Status MeshCall::RunJob() {
   encoder.set_transform(transform);
   whole_sink.Start(transform);
 
+  // A preview draws slices of the volume: a copy of it, filled as it comes.
+  std::optional<LabelVolume> input;
+  int64_t input_slices = 0;
+  if (r.job.preview.has_value()) {
+    absl::StatusOr<LabelVolume> v = LabelVolume::Create(r.geometry, r.type);
+    if (!v.ok()) return v.status();
+    input = *std::move(v);
+  }
+
   // The upload, meshed as it comes.
   SlabStream upload(r, env_->limits.max_labels);
   while (!upload.complete()) {
@@ -392,6 +402,10 @@ absl::Status MeshCall::RunJob() {
       SliceRef slice;
       slice.data = reinterpret_cast<const uint8_t*>((*data)->data()) + i * upload.slice_bytes();
       slice.keep_alive = *data;
+      if (input.has_value() && input_slices < r.geometry.dims[2]) {
+        std::copy_n(slice.data, upload.slice_bytes(),
+                    input->mutable_bytes().data() + input_slices++ * upload.slice_bytes());
+      }
       MMT_RETURN_IF_ERROR((*pipeline)->AddSlice(slice));
     }
     if (env_->metrics != nullptr) {
@@ -459,6 +473,17 @@ absl::Status MeshCall::RunJob() {
       l->set_max_angle_deg(s.shape.max_angle_deg);
     }
     summary.timings.push_back({"statistics_s", Seconds(absl::Now() - measuring)});
+    if (input.has_value()) {
+      // As `mmt mesh --preview` draws it: the same meshes give the same bytes.
+      const absl::Time drawing = absl::Now();
+      absl::StatusOr<std::string> png = RenderPreviewPng(
+          result.surface.num_triangles() > 0 ? &result.surface : nullptr,
+          r.job.mesh.volume ? &result.volume : nullptr, *input, *r.job.preview);
+      if (!png.ok()) return png.status();
+      out->set_preview_png(*std::move(png));
+      *input = LabelVolume();
+      summary.timings.push_back({"preview_s", Seconds(absl::Now() - drawing)});
+    }
     const absl::Time sending = absl::Now();
     // Each mesh freed once sent (the send path holds at most the outbox besides).
     if (refined->levels.empty()) {

@@ -578,6 +578,37 @@ TEST_F(Service, CommandLineRemoteRunWritesTheSameFiles) {
   EXPECT_NE(message.find("UNAVAILABLE"), std::string::npos) << message;
 }
 
+// --preview: the server draws the picture (Summary.preview_png), the same bytes as a local run.
+TEST_F(Service, PreviewFromTheServerEqualsTheLocalOne) {
+  auto server = StartServer(2, 4, /*port=*/true);
+  const std::string dir = testing::MakeTempDir("service_preview");
+  const std::string input = dir + "/m.nii.gz";
+  auto run = [](const std::string& args) {
+    return std::system((std::string(MMT_BINARY) + " " + args + " -q 2>" + "/dev/null").c_str());
+  };
+  ASSERT_EQ(run("phantom mouse " + input + " --size 24"), 0);
+  const std::string remote = " --server 127.0.0.1:" + std::to_string(server->port());
+  for (const std::string& options : {std::string(" --volume " + dir + "/v.vtu --preview-cut y"),
+                                     std::string(" --smooth 1 --preview-size 640x480")}) {
+    for (const std::string& where : {std::string("local"), std::string("remote")}) {
+      ASSERT_EQ(run("mesh " + input + " --surface " + dir + "/s.vtu --preview " + dir + "/" + where +
+                    ".png --report " + dir + "/" + where + ".json" + options +
+                    (where == "remote" ? remote : "")),
+                0)
+          << where << options;
+    }
+    const std::string png = testing::ReadFileBytes(dir + "/local.png");
+    EXPECT_EQ(png.substr(1, 3), "PNG");
+    EXPECT_TRUE(png == testing::ReadFileBytes(dir + "/remote.png")) << options;
+    // Drawn by the server: its timings (in the report's server_timings) have preview_s.
+    const std::string report = testing::ReadFileBytes(dir + "/remote.json");
+    const size_t first = report.find("\"preview_s\"");
+    ASSERT_NE(first, std::string::npos);
+    EXPECT_NE(report.find("\"preview_s\"", first + 1), std::string::npos) << report;
+  }
+  server->Stop(absl::Now() + absl::Seconds(5));
+}
+
 // GET http://127.0.0.1:port/metrics, the body.
 std::string FetchMetrics(int port) {
   const int fd = socket(AF_INET, SOCK_STREAM, 0);
