@@ -100,9 +100,9 @@ absl::StatusOr<std::pair<int, int>> ParsePictureSize(const std::string& text, co
   std::pair<int, int> out;
   if (wh.size() != 2 || !absl::SimpleAtoi(wh[0], &out.first) ||
       !absl::SimpleAtoi(wh[1], &out.second) || out.first < 320 || out.second < 240 ||
-      out.first > 16384 || out.second > 16384) {
+      out.first > 4096 || out.second > 4096) {
     return absl::InvalidArgumentError(absl::StrFormat(
-        "%s '%s' must be WIDTHxHEIGHT in pixels, from 320x240 to 16384x16384", flag, text));
+        "%s '%s' must be WIDTHxHEIGHT in pixels, from 320x240 to 4096x4096", flag, text));
   }
   return out;
 }

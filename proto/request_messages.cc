@@ -122,10 +122,10 @@ absl::StatusOr<VolumeRequest> ParseVolumeHeader(const v1::VolumeHeader& h) {
     PreviewOptions preview;
     if (pv.width() != 0) preview.width = pv.width();
     if (pv.height() != 0) preview.height = pv.height();
-    if (preview.width < 320 || preview.width > 16384 || preview.height < 240 ||
-        preview.height > 16384) {
+    if (preview.width < 320 || preview.width > 4096 || preview.height < 240 ||
+        preview.height > 4096) {
       return absl::InvalidArgumentError(
-          "options: preview size must be from 320x240 to 16384x16384 pixels");
+          "options: preview size must be from 320x240 to 4096x4096 pixels");
     }
     if (!v1::PreviewOptions::Cut_IsValid(pv.cut())) {
       return absl::InvalidArgumentError("options: unknown preview cut");

@@ -355,6 +355,13 @@ TEST(RenderTest, RefusesWhatItCannotDraw) {
   o.width = 100;
   EXPECT_FALSE(ComposePicture(mesh, &v, o).ok());
   EXPECT_FALSE(PictureFormatOfPath("a.jpg").ok());
+  // Regions that are not there: an empty view, a sane scale.
+  ViewOptions vo;
+  vo.labels = {99};
+  const RenderedView empty = RenderSurfaceView(mesh, vo);
+  EXPECT_TRUE(std::all_of(empty.pixels.begin(), empty.pixels.end(),
+                          [](uint32_t p) { return p == 0xffffffffu; }));
+  EXPECT_EQ(empty.camera.px_per_mm, 1.0);
   // kBoth without the volume: the 3-D view alone.
   o.width = 800;
   const Picture p = ComposePicture(mesh, nullptr, o).value();

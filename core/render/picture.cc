@@ -216,9 +216,9 @@ double NiceLength(double max_mm) {
 
 absl::StatusOr<Picture> ComposePicture(const RenderMesh& mesh, const LabelVolume* volume,
                                        const PictureOptions& o) {
-  if (o.width < 320 || o.height < 240 || o.width > 16384 || o.height > 16384) {
+  if (o.width < 320 || o.height < 240 || o.width > 4096 || o.height > 4096) {
     return absl::InvalidArgumentError(absl::StrFormat(
-        "picture size %dx%d must be from 320x240 to 16384x16384 pixels", o.width, o.height));
+        "picture size %dx%d must be from 320x240 to 4096x4096 pixels", o.width, o.height));
   }
   if (o.view == PictureView::kSlices && volume == nullptr) {
     return absl::InvalidArgumentError("slices need the label volume the mesh was made from");

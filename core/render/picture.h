@@ -23,7 +23,9 @@ enum class PictureView { k3d, kSlices, kBoth };
 enum class PictureFormat { kPng, kSvg, kPdf };
 
 struct PictureOptions {
-  int width = 1200, height = 800;  // pixels (PNG) or points (SVG, PDF); >= 320 x 240
+  // Pixels (PNG, SVG) or points (PDF), from 320 x 240 to 4096 x 4096 (the 3-D view's buffers
+  // take 32 bytes per pixel).
+  int width = 1200, height = 800;
   // kSlices and kBoth need the label volume; kBoth without it draws the 3-D view alone.
   PictureView view = PictureView::kBoth;
   std::vector<int32_t> labels;  // regions drawn in the 3-D view; empty: all but 0

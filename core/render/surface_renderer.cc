@@ -91,8 +91,11 @@ RenderedView RenderSurfaceView(const RenderMesh& mesh, const ViewOptions& option
     extent_r = std::max(extent_r, std::fabs(Dot(d, cam.right)));
     extent_u = std::max(extent_u, std::fabs(Dot(d, cam.up)));
   }
-  cam.px_per_mm = std::min(0.46 * options.width / std::max(extent_r, 1e-9),
-                           0.46 * options.height / std::max(extent_u, 1e-9));
+  // Nothing drawn, or a single point: 1 pixel per mm.
+  cam.px_per_mm = extent_r > 0 || extent_u > 0
+                      ? std::min(0.46 * options.width / std::max(extent_r, 1e-9),
+                                 0.46 * options.height / std::max(extent_u, 1e-9))
+                      : 1.0;
 
   const int W = options.width * kSupersample, H = options.height * kSupersample;
   const uint32_t background = Pack(kBackground.r, kBackground.g, kBackground.b);
