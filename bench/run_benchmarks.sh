@@ -2,7 +2,7 @@
 # Benchmarks against the anchors of DESIGN.md section 5, measured in the same run:
 #   surfaces against VTK's vtkDiscreteFlyingEdges3D, volume meshes against CGAL Mesh_3,
 #   smoothing and simplification against VTK's windowed sinc and quadric decimation,
-#   the service on loopback against in-process runs.
+#   pictures against making the mesh drawn, the service on loopback against in-process runs.
 #   bench/run_benchmarks.sh [BUILD_DIR]    (default: build)
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
@@ -23,6 +23,9 @@ echo "== smoothing and simplification"
 /usr/bin/python3 "$here/smooth_simplify_vs_vtk.py" "$build" "$build/bench-data/mouse128.nii.gz"
 [ -f "$data/mcxlab_colin27.nii.gz" ] &&
   /usr/bin/python3 "$here/smooth_simplify_vs_vtk.py" "$build" "$data/mcxlab_colin27.nii.gz" --downsample 2
+echo
+echo "== pictures"
+/usr/bin/python3 "$here/render_bench.py" "$build"
 echo
 echo "== the service on loopback"
 /usr/bin/python3 "$here/service_bench.py" "$build"

@@ -559,7 +559,9 @@ absl::Status Run(const MeshCommandOptions& o) {
     // The server's, or drawn here from the same meshes (the same bytes either way).
     absl::StatusOr<std::string> png = std::move(remote_preview);
     if (png->empty()) {
-      png = RenderPreviewPng(result->surface.num_triangles() > 0 ? &result->surface : nullptr,
+      // The surface written: the extracted one, or the last simplified level.
+      const InterfaceMesh& drawn = levels.empty() ? result->surface : levels.back().mesh;
+      png = RenderPreviewPng(drawn.num_triangles() > 0 ? &drawn : nullptr,
                              summary.has_volume ? &result->volume : nullptr, *volume,
                              *job->preview);
     }

@@ -475,10 +475,13 @@ absl::Status MeshCall::RunJob() {
     summary.timings.push_back({"statistics_s", Seconds(absl::Now() - measuring)});
     if (input.has_value()) {
       // As `mmt mesh --preview` draws it: the same meshes give the same bytes.
+      // The surface: the extracted one, or the last simplified level.
       const absl::Time drawing = absl::Now();
-      absl::StatusOr<std::string> png = RenderPreviewPng(
-          result.surface.num_triangles() > 0 ? &result.surface : nullptr,
-          r.job.mesh.volume ? &result.volume : nullptr, *input, *r.job.preview);
+      const InterfaceMesh& drawn =
+          refined->levels.empty() ? result.surface : refined->levels.back().mesh;
+      absl::StatusOr<std::string> png =
+          RenderPreviewPng(drawn.num_triangles() > 0 ? &drawn : nullptr,
+                           r.job.mesh.volume ? &result.volume : nullptr, *input, *r.job.preview);
       if (!png.ok()) return png.status();
       out->set_preview_png(*std::move(png));
       *input = LabelVolume();

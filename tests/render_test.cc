@@ -80,11 +80,10 @@ Image DecodePng(const std::string& png) {
 
 // Whether `p` is `c` shaded: p = k c (within rounding) for one k in [0.2, 1].
 bool IsShadeOf(Rgb p, Rgb c) {
-  const double dot = double{p.r} * c.r + double{p.g} * c.g + double{p.b} * c.b;
-  const double k = dot / (double{c.r} * c.r + double{c.g} * c.g + double{c.b} * c.b);
+  const double pr = p.r, pg = p.g, pb = p.b, cr = c.r, cg = c.g, cb = c.b;
+  const double k = (pr * cr + pg * cg + pb * cb) / (cr * cr + cg * cg + cb * cb);
   if (k < 0.2 || k > 1.01) return false;
-  return std::fabs(p.r - k * c.r) <= 3 && std::fabs(p.g - k * c.g) <= 3 &&
-         std::fabs(p.b - k * c.b) <= 3;
+  return std::fabs(pr - k * cr) <= 3 && std::fabs(pg - k * cg) <= 3 && std::fabs(pb - k * cb) <= 3;
 }
 
 TEST(RenderTest, SphereHasItsColourAtTheCentreAndBackgroundAtTheCorners) {

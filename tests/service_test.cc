@@ -589,7 +589,8 @@ TEST_F(Service, PreviewFromTheServerEqualsTheLocalOne) {
   ASSERT_EQ(run("phantom mouse " + input + " --size 24"), 0);
   const std::string remote = " --server 127.0.0.1:" + std::to_string(server->port());
   for (const std::string& options : {std::string(" --volume " + dir + "/v.vtu --preview-cut y"),
-                                     std::string(" --smooth 1 --preview-size 640x480")}) {
+                                     std::string(" --smooth 1 --preview-size 640x480"),
+                                     std::string(" --simplify 0.2")}) {
     for (const std::string& where : {std::string("local"), std::string("remote")}) {
       ASSERT_EQ(run("mesh " + input + " --surface " + dir + "/s.vtu --preview " + dir + "/" + where +
                     ".png --report " + dir + "/" + where + ".json" + options +

@@ -21,7 +21,8 @@ struct PreviewOptions {
 };
 
 // A PNG: the 3-D view of the volume mesh when one was made (its worst element marked), else of
-// the surface, beside three slices of `input` with the mesh's lines, a legend and scale bars.
+// the surface (the callers pass the one written: the extracted surface or the last simplified
+// level), beside three slices of `input` with the mesh's lines, a legend and scale bars.
 absl::StatusOr<std::string> RenderPreviewPng(const InterfaceMesh* surface, const VolumeMesh* volume,
                                              const LabelVolume& input,
                                              const PreviewOptions& options);
