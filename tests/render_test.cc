@@ -228,7 +228,9 @@ TEST(RenderTest, LegendListsEveryLabel) {
         EXPECT_GT(row.count, 0);
         // Within 10% of the label's voxel volume (the surface cuts the voxels' corners).
         const double voxels = counts[i].second * v.geometry().VoxelVolume();
-        if (row.label != 0) EXPECT_NEAR(row.volume_mm3, voxels, 0.1 * voxels + 2.0) << row.label;
+        if (row.label != 0) {
+          EXPECT_NEAR(row.volume_mm3, voxels, 0.1 * voxels + 2.0) << row.label;
+        }
       }
     }
     EXPECT_EQ(p.worst.has_value(), volume);
@@ -246,7 +248,9 @@ TEST(RenderTest, LegendListsEveryLabel) {
   for (int32_t l = 0; l < 300; ++l) {
     const Rgb c = LabelColor(l);
     EXPECT_FALSE(c == kBackground || c == kLineColor || c == kMarkColor) << l;
-    if (l <= 20) EXPECT_TRUE(seen.insert({c.r, c.g, c.b}).second) << l;
+    if (l <= 20) {
+      EXPECT_TRUE(seen.insert({c.r, c.g, c.b}).second) << l;
+    }
   }
 }
 
@@ -330,7 +334,9 @@ TEST(RenderTest, EncodingsAreDeterministicAndSized) {
     const std::string b =
         EncodePicture(ComposePicture(RenderMeshOfVolume(r.volume), &v, o).value(), f).value();
     // SVG ids count cairo surfaces made in the process: compared across runs by the CLI check.
-    if (f != PictureFormat::kSvg) EXPECT_EQ(a, b) << static_cast<int>(f);
+    if (f != PictureFormat::kSvg) {
+      EXPECT_EQ(a, b) << static_cast<int>(f);
+    }
     EXPECT_GT(a.size(), 1000u);
     if (f == PictureFormat::kPng) {
       const Image image = DecodePng(a);
