@@ -1,7 +1,12 @@
 #include "core/io/vtk_reader.h"
 
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cstring>
-#include <fstream>
+#include <string_view>
 #include <type_traits>
 
 #include "absl/strings/match.h"
@@ -89,18 +94,52 @@ void Convert(const char* data, Type type, size_t n, T* out) {
   }
 }
 
+// A file mapped read-only for as long as this lives.
+class MappedFile {
+ public:
+  MappedFile() = default;
+  MappedFile(const MappedFile&) = delete;
+  MappedFile& operator=(const MappedFile&) = delete;
+  ~MappedFile() {
+    if (data_ != nullptr) munmap(data_, size_);
+  }
+  absl::Status Open(const std::string& path) {
+    const int fd = open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) return absl::NotFoundError(absl::StrFormat("cannot open '%s'", path));
+    struct stat st;
+    if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+      close(fd);
+      return absl::InvalidArgumentError(absl::StrFormat("'%s' is not a regular file", path));
+    }
+    size_ = static_cast<size_t>(st.st_size);
+    if (size_ > 0) {
+      void* p = mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd, 0);
+      if (p == MAP_FAILED) {
+        close(fd);
+        return absl::DataLossError(absl::StrFormat("cannot read '%s'", path));
+      }
+      data_ = p;
+    }
+    close(fd);
+    return absl::OkStatus();
+  }
+  std::string_view view() const {
+    return data_ == nullptr ? std::string_view()
+                            : std::string_view(static_cast<const char*>(data_), size_);
+  }
+
+ private:
+  void* data_ = nullptr;
+  size_t size_ = 0;
+};
+
 }  // namespace
 
 absl::StatusOr<VtuGrid> ReadVtu(const std::string& path) {
-  std::string file;
-  {
-    std::ifstream in(path, std::ios::binary | std::ios::ate);
-    if (!in) return absl::NotFoundError(absl::StrFormat("cannot open '%s'", path));
-    file.resize(static_cast<size_t>(in.tellg()));
-    in.seekg(0);
-    in.read(file.data(), static_cast<std::streamsize>(file.size()));
-    if (!in) return absl::DataLossError(absl::StrFormat("cannot read '%s'", path));
-  }
+  // Mapped, not read: no copy of the (large) file in memory.
+  MappedFile mapped;
+  if (absl::Status s = mapped.Open(path); !s.ok()) return s;
+  const std::string_view file = mapped.view();
   const auto bad = [&](const std::string& why) {
     return absl::InvalidArgumentError(
         absl::StrFormat("'%s' is not a VTU file mmt reads: %s", path, why));
@@ -109,7 +148,7 @@ absl::StatusOr<VtuGrid> ReadVtu(const std::string& path) {
   if (file.find("<VTKFile") == std::string::npos || appended == std::string::npos) {
     return bad("expected a VTKFile with appended data");
   }
-  const std::string header = file.substr(0, appended);
+  const std::string header(file.substr(0, appended));
   const size_t vtk_end = header.find('>', header.find("<VTKFile"));
   const std::string vtk_tag = header.substr(header.find("<VTKFile"), vtk_end);
   if (Attribute(vtk_tag, "type") != "UnstructuredGrid") return bad("not an UnstructuredGrid");
@@ -119,7 +158,7 @@ absl::StatusOr<VtuGrid> ReadVtu(const std::string& path) {
     return bad("compressed data");
   }
   const size_t appended_end = file.find('>', appended);
-  const std::string appended_tag = file.substr(appended, appended_end - appended);
+  const std::string appended_tag(file.substr(appended, appended_end - appended));
   if (Attribute(appended_tag, "encoding") != "raw") return bad("appended data is not raw");
   const size_t underscore = file.find('_', appended_end);
   if (underscore == std::string::npos) return bad("no appended data");
