@@ -104,8 +104,8 @@ int main(int argc, char** argv) {
 
   mmt::RenderCommandOptions render;
   CLI::App* render_cmd =
-      app.add_subcommand("render", "Draw a surface or volume mesh mmt wrote (.vtu) to PNG, SVG or PDF");
-  render_cmd->add_option("MESH", render.mesh, "Interface or volume mesh (.vtu)")->required();
+      app.add_subcommand("render", "Draw a surface or volume mesh mmt wrote (.vtu, .vtk) to PNG, SVG or PDF");
+  render_cmd->add_option("MESH", render.mesh, "Interface or volume mesh (.vtu; .vtk surface)")->required();
   render_cmd->add_option("OUTPUT", render.output, "Picture: .png, .svg or .pdf")->required();
   render_cmd->add_option("--view", render.view, "3d, slices or both")->capture_default_str();
   render_cmd->add_option("--labels", render.labels,

@@ -308,9 +308,39 @@ TEST(RenderTest, VtuReaderReadsWhatTheWritersWrite) {
   EXPECT_TRUE(SameBytes(m.volume->prisms, r.volume.prisms));
   EXPECT_TRUE(SameBytes(m.volume->pyramids, r.volume.pyramids));
   EXPECT_GT(r.volume.prisms.size(), 0u);
-  // Not mmt's: refused with a message.
+  // The legacy .vtk surface too.
   ASSERT_TRUE(WriteInterfaceMesh(dir + "/s.vtk", r.surface).ok());
-  EXPECT_FALSE(ReadMeshFile(dir + "/s.vtk").ok());
+  const MeshFile k = ReadMeshFile(dir + "/s.vtk").value();
+  ASSERT_TRUE(k.surface.has_value());
+  EXPECT_TRUE(SameBytes(k.surface->positions, r.surface.positions));
+  EXPECT_TRUE(SameBytes(k.surface->triangles, r.surface.triangles));
+  EXPECT_TRUE(SameBytes(k.surface->labels, r.surface.labels));
+  // Other formats, and damaged files: refused with a message.
+  ASSERT_TRUE(WriteInterfaceMesh(dir + "/s.ply", r.surface).ok());
+  EXPECT_FALSE(ReadMeshFile(dir + "/s.ply").ok());
+  {
+    std::string vtk = ReadFileBytes(dir + "/s.vtk");
+    vtk.resize(vtk.size() * 2 / 3);
+    FILE* f = std::fopen((dir + "/cut.vtk").c_str(), "wb");
+    std::fwrite(vtk.data(), 1, vtk.size(), f);
+    std::fclose(f);
+  }
+  EXPECT_FALSE(ReadMeshFile(dir + "/cut.vtk").ok());
+  // Cut anywhere (the header included): an error or, past the data, the mesh; never a crash.
+  for (const char* name : {"/s.vtu", "/s.vtk"}) {
+    const std::string whole = ReadFileBytes(dir + name);
+    const std::string cut = dir + "/cut" + std::string(name).substr(2);
+    for (size_t size : {size_t{0}, size_t{10}, size_t{100}, size_t{300}, size_t{700}, size_t{1500},
+                        whole.size() / 7, whole.size() / 3, whole.size() - 40, whole.size() - 1}) {
+      FILE* f = std::fopen(cut.c_str(), "wb");
+      std::fwrite(whole.data(), 1, std::min(size, whole.size()), f);
+      std::fclose(f);
+      absl::StatusOr<MeshFile> m = ReadMeshFile(cut);
+      if (m.ok()) {
+        EXPECT_GT(size, whole.size() / 2) << name << " " << size;
+      }
+    }
+  }
   std::string bytes = ReadFileBytes(dir + "/s.vtu");
   bytes.resize(bytes.size() / 2);
   {

@@ -5,6 +5,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstring>
 #include <string_view>
 #include <type_traits>
@@ -12,6 +13,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
 #include "core/io/vtk_writer.h"
 
 namespace mmt {
@@ -239,12 +241,111 @@ absl::StatusOr<VtuGrid> ReadVtu(const std::string& path) {
   return grid;
 }
 
-absl::StatusOr<MeshFile> ReadMeshFile(const std::string& path) {
-  if (!absl::EndsWithIgnoreCase(path, ".vtu")) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "cannot read '%s': mmt reads back its .vtu surface and volume meshes", path));
+absl::StatusOr<VtuGrid> ReadLegacyVtk(const std::string& path) {
+  MappedFile mapped;
+  if (absl::Status s = mapped.Open(path); !s.ok()) return s;
+  const std::string_view file = mapped.view();
+  const auto bad = [&](const std::string& why) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("'%s' is not a legacy VTK file mmt reads: %s", path, why));
+  };
+  size_t at = 0;
+  // The next non-empty text line.
+  const auto line = [&]() -> std::string {
+    while (at < file.size() && file[at] == '\n') ++at;
+    const size_t end = std::min(file.find('\n', at), file.size());
+    std::string l(file.substr(at, end - at));
+    at = end < file.size() ? end + 1 : end;
+    return l;
+  };
+  // `count` big-endian values of type V, as T.
+  const auto big = [&]<typename V, typename T>(int64_t count, std::vector<T>* out) -> bool {
+    if (count < 0 || static_cast<uint64_t>(count) > (file.size() - at) / sizeof(V)) return false;
+    out->resize(count);
+    for (int64_t i = 0; i < count; ++i) {
+      unsigned char b[sizeof(V)];
+      std::memcpy(b, file.data() + at + i * sizeof(V), sizeof(V));
+      std::reverse(b, b + sizeof(V));
+      V v;
+      std::memcpy(&v, b, sizeof(V));
+      (*out)[i] = static_cast<T>(v);
+    }
+    at += count * sizeof(V);
+    return true;
+  };
+  if (!absl::StartsWith(line(), "# vtk DataFile")) return bad("no '# vtk DataFile' header");
+  line();  // title
+  if (line() != "BINARY") return bad("not BINARY");
+  if (line() != "DATASET UNSTRUCTURED_GRID") return bad("not an UNSTRUCTURED_GRID");
+  std::vector<std::string> words = absl::StrSplit(line(), ' ');
+  int64_t points = 0, cells = 0, total = 0;
+  if (words.size() != 3 || words[0] != "POINTS" || !absl::SimpleAtoi(words[1], &points) ||
+      words[2] != "double") {
+    return bad("expected POINTS n double");
   }
-  absl::StatusOr<VtuGrid> grid = ReadVtu(path);
+  VtuGrid grid;
+  std::vector<double> xyz;
+  if (!big.operator()<double>(3 * points, &xyz)) return bad("points beyond the file");
+  grid.points.resize(points);
+  std::memcpy(grid.points.data(), xyz.data(), xyz.size() * sizeof(double));
+  words = absl::StrSplit(line(), ' ');
+  if (words.size() != 3 || words[0] != "CELLS" || !absl::SimpleAtoi(words[1], &cells) ||
+      !absl::SimpleAtoi(words[2], &total) || cells < 0 || total < cells) {
+    return bad("expected CELLS n size");
+  }
+  std::vector<int32_t> list;
+  if (!big.operator()<int32_t>(total, &list)) return bad("cells beyond the file");
+  for (int64_t i = 0, c = 0; c < cells; ++c) {
+    const int32_t n = list[i];
+    if (n < 0 || i + 1 + n > total) return bad("a cell runs past the list");
+    grid.connectivity.insert(grid.connectivity.end(), list.begin() + i + 1,
+                             list.begin() + i + 1 + n);
+    grid.offsets.push_back(static_cast<int32_t>(grid.connectivity.size()));
+    i += 1 + n;
+  }
+  words = absl::StrSplit(line(), ' ');
+  int64_t n = 0;
+  if (words.size() != 2 || words[0] != "CELL_TYPES" || !absl::SimpleAtoi(words[1], &n) ||
+      n != cells) {
+    return bad("expected CELL_TYPES n");
+  }
+  if (!big.operator()<int32_t>(cells, &grid.types)) return bad("cell types beyond the file");
+  words = absl::StrSplit(line(), ' ');
+  if (words.size() == 2 && words[0] == "CELL_DATA") {
+    words = absl::StrSplit(line(), ' ');
+    int64_t arrays = 0;
+    if (words.size() != 3 || words[0] != "FIELD" || !absl::SimpleAtoi(words[2], &arrays)) {
+      return bad("expected FIELD FieldData n");
+    }
+    for (int64_t k = 0; k < arrays; ++k) {
+      words = absl::StrSplit(line(), ' ');
+      VtuCellArray a;
+      int64_t tuples = 0;
+      if (words.size() != 4 || !absl::SimpleAtoi(words[1], &a.components) ||
+          !absl::SimpleAtoi(words[2], &tuples) || words[3] != "int" || tuples != cells ||
+          a.components < 1) {
+        return bad("expected a field array NAME COMPONENTS CELLS int");
+      }
+      a.name = words[0];
+      if (!big.operator()<int32_t>(tuples * a.components, &a.values)) {
+        return bad("field array beyond the file");
+      }
+      grid.cell_data.push_back(std::move(a));
+    }
+  }
+  for (int32_t v : grid.connectivity) {
+    if (v < 0 || v >= points) return bad("a cell uses a point that does not exist");
+  }
+  return grid;
+}
+
+absl::StatusOr<MeshFile> ReadMeshFile(const std::string& path) {
+  const bool legacy = absl::EndsWithIgnoreCase(path, ".vtk");
+  if (!legacy && !absl::EndsWithIgnoreCase(path, ".vtu")) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("cannot read '%s': mmt reads back its .vtu and .vtk meshes", path));
+  }
+  absl::StatusOr<VtuGrid> grid = legacy ? ReadLegacyVtk(path) : ReadVtu(path);
   if (!grid.ok()) return grid.status();
   const auto array = [&](const char* name, int components) -> const VtuCellArray* {
     for (const VtuCellArray& a : grid->cell_data) {

@@ -1,5 +1,6 @@
-// Reads back the VTK XML unstructured grids (.vtu) mmt writes (see vtk_writer.h): appended raw
-// binary data, UInt64 headers, little-endian. Other encodings are refused with a message.
+// Reads back the VTK unstructured grids mmt writes (see vtk_writer.h): XML .vtu with appended
+// raw binary data, UInt64 headers, little-endian, and legacy binary .vtk. Other encodings are
+// refused with a message.
 #ifndef MMT_CORE_IO_VTK_READER_H_
 #define MMT_CORE_IO_VTK_READER_H_
 
@@ -32,9 +33,13 @@ struct VtuGrid {
 // one tuple per cell.
 absl::StatusOr<VtuGrid> ReadVtu(const std::string& path);
 
-// A mesh file mmt wrote, by its content: triangles with cell array "labels" (2 components) are
-// an interface mesh; tetrahedra, pyramids and wedges with "region" a volume mesh (wedges turned
-// back to this library's prism convention; faces left empty).
+// The legacy binary .vtk unstructured grids mmt writes (big-endian, double points, int32 cells,
+// int field arrays), into the same structure.
+absl::StatusOr<VtuGrid> ReadLegacyVtk(const std::string& path);
+
+// A mesh file mmt wrote (.vtu, or .vtk legacy), by its content: triangles with cell array "labels"
+// (2 components) are an interface mesh; tetrahedra, pyramids and wedges with "region" a volume mesh
+// (wedges turned back to this library's prism convention; faces left empty).
 struct MeshFile {
   std::optional<InterfaceMesh> surface;
   std::optional<VolumeMesh> volume;
