@@ -48,7 +48,7 @@ def main():
     try:
         local = os.path.join(work, "local")
         subprocess.run([mmt, "mesh", volume, "--surface", local + ".vtu", "--volume", local + "_v.vtu",
-                        "--pure-tets", "-q"], check=True)
+                        "--pure-tets", "--preview", local + "_preview.png", "-q"], check=True)
         encodings = ["plain"]
         try:
             import zstandard  # noqa: F401
@@ -59,13 +59,16 @@ def main():
             out = os.path.join(work, "py_" + encoding)
             for attempt in range(50):  # until the server listens
                 r = subprocess.run([sys.executable, client, f"127.0.0.1:{port}", volume, out, "--volume",
-                                    "--mesh-encoding", encoding], capture_output=True, text=True)
+                                    "--mesh-encoding", encoding, "--preview"],
+                                   capture_output=True, text=True)
                 if r.returncode == 0 or "UNAVAILABLE" not in r.stderr:
                     break
                 time.sleep(0.1)
             if r.returncode != 0:
                 sys.exit(f"client failed: {r.stderr}")
             print(r.stdout, end="")
+            with open(out + "_preview.png", "rb") as f, open(local + "_preview.png", "rb") as g:
+                assert f.read() == g.read(), f"{encoding}: the server's preview is not the CLI's"
             a, b = read_grid(out + "_surface.vtk"), read_grid(local + ".vtu")
             pa = numpy_support.vtk_to_numpy(a.GetPoints().GetData())
             pb = numpy_support.vtk_to_numpy(b.GetPoints().GetData())

@@ -177,6 +177,8 @@ def main():
                         help="how meshes come back (compact needs python3-zstandard)")
     parser.add_argument("--target-triangles", type=int, default=0,
                         help="number of triangles to keep (instead of --simplify)")
+    parser.add_argument("--preview", action="store_true",
+                        help="the server's picture of the meshes -> OUT_PREFIX_preview.png")
     parser.add_argument("--proto-dir", default=os.path.join(HERE, "..", "..", "proto"))
     args = parser.parse_args()
     if args.mesh_encoding == "compact" and zstandard is None:
@@ -186,6 +188,8 @@ def main():
     data, dims, spacing, origin, direction = read_nifti(args.input)
     options = pb.MeshOptions(surface=True, volume=args.volume, pure_tets=args.volume,
                              smoothing=pb.Smoothing(iterations=args.smooth))
+    if args.preview:
+        options.preview.width, options.preview.height = 1200, 800
     if args.simplify and args.target_triangles:
         parser.error("--simplify and --target-triangles: one level, one of them")
     if args.simplify:
@@ -241,6 +245,10 @@ def main():
         regions = stacked(volume["regions"], 1, np.int32)
         write_vtk(f"{args.out_prefix}_volume.vtk", "mmt volume mesh", vpoints, tets, 10, "region", regions)
         print(f"volume: {len(vpoints)} vertices, {len(tets)} tetrahedra -> {args.out_prefix}_volume.vtk")
+    if args.preview:
+        with open(f"{args.out_prefix}_preview.png", "wb") as f:
+            f.write(summary.preview_png)
+        print(f"preview: {len(summary.preview_png)} bytes -> {args.out_prefix}_preview.png")
     print(f"server: {summary.surface_triangles} triangles, {summary.volume_cells} cells, "
           f"{summary.response_bytes} bytes sent")
     for lv in summary.levels:
