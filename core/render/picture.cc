@@ -153,10 +153,12 @@ void Draw(cairo_t* cr, const Picture& p) {
   // Legend.
   const Rect& l = p.legend_rect;
   double y = l.y + 12;
+  // Columns: swatch, label, count, volume (the legend is 200 to 320 wide).
+  const double count_x = l.x + 22 + 0.2 * l.w, volume_x = l.x + 4 + 0.6 * l.w;
   SetColor(cr, kLineColor);
   Text(cr, l.x + 22, y, "label");
-  Text(cr, l.x + 70, y, p.count_name);
-  Text(cr, l.x + 160, y, "volume mm³");
+  Text(cr, count_x, y, p.count_name);
+  Text(cr, volume_x, y, "volume mm³");
   y += kRowHeight;
   for (int i = 0; i < p.legend_rows_shown; ++i) {
     const LegendRow& row = p.legend[i];
@@ -166,10 +168,10 @@ void Draw(cairo_t* cr, const Picture& p) {
     SetColor(cr, kLineColor);
     Text(cr, l.x + 22, y, absl::StrFormat("%d%s", row.label, row.drawn ? "" : "*"));
     if (row.in_mesh) {
-      Text(cr, l.x + 70, y, absl::StrFormat("%d", row.count));
-      Text(cr, l.x + 160, y, absl::StrFormat("%.1f", row.volume_mm3));
+      Text(cr, count_x, y, absl::StrFormat("%d", row.count));
+      Text(cr, volume_x, y, absl::StrFormat("%.1f", row.volume_mm3));
     } else {
-      Text(cr, l.x + 70, y, "not meshed");
+      Text(cr, count_x, y, "not meshed");
     }
     y += kRowHeight;
   }
