@@ -14,6 +14,7 @@
 #include "absl/strings/str_split.h"
 #include "client/progress_bar.h"
 #include "client/remote_mesh.h"
+#include "client/render_command.h"
 #include "client/scale_out.h"
 #include "core/execution_context.h"
 #include "core/fe/tetrahedral_mesher.h"
@@ -31,6 +32,8 @@
 #include "core/mesh_pipeline.h"
 #include "core/refine/surface_simplification.h"
 #include "core/refine/surface_smoothing.h"
+#include "core/render/picture.h"
+#include "core/render/preview.h"
 #include "core/thread_pool.h"
 #include "spdlog/spdlog.h"
 
@@ -194,6 +197,23 @@ absl::Status Validate(const MeshCommandOptions& o) {
   if (!o.report.empty()) {
     if (absl::Status s = CheckOutputPath(o.report); !s.ok()) return s;
   }
+  if (!o.preview.empty()) {
+    absl::StatusOr<PictureFormat> format = PictureFormatOfPath(o.preview);
+    if (!format.ok()) return format.status();
+    if (*format != PictureFormat::kPng) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "--preview '%s' must be a .png (mmt render draws SVG and PDF)", o.preview));
+    }
+    if (absl::Status s = CheckOutputPath(o.preview); !s.ok()) return s;
+    if (absl::Status s = ParsePictureSize(o.preview_size, "--preview-size").status(); !s.ok()) {
+      return s;
+    }
+    if (!o.preview_cut.empty()) {
+      if (absl::Status s = ParseAxis(o.preview_cut, "--preview-cut").status(); !s.ok()) return s;
+    }
+  } else if (!o.preview_cut.empty()) {
+    return absl::InvalidArgumentError("--preview-cut goes with --preview OUT.png");
+  }
   if (o.threads < 0) return absl::InvalidArgumentError("--threads must be 0 (all cores) or more");
   if (o.smooth < 0 || o.smooth_after < 0) {
     return absl::InvalidArgumentError("--smooth and --smooth-after take a number of iterations >= 0");
@@ -333,6 +353,7 @@ void PrintSummary(const MeshSummary& s, const MeshCommandOptions& o) {
     for (const std::string& p : VolumeFilesOfPath(f.path)) std::printf("wrote    %s\n", p.c_str());
   }
   if (!o.report.empty()) std::printf("wrote    %s\n", o.report.c_str());
+  if (!o.preview.empty()) std::printf("wrote    %s\n", o.preview.c_str());
 }
 
 // Removes the files written so far when a later step fails: all outputs or none.
@@ -411,6 +432,12 @@ absl::StatusOr<MeshJobOptions> JobOptionsFromFlags(const MeshCommandOptions& o,
     job.simplify = simplify;
   }
   job.smooth_after = o.smooth_after;
+  if (!o.preview.empty()) {
+    PreviewOptions preview;
+    std::tie(preview.width, preview.height) = *ParsePictureSize(o.preview_size, "--preview-size");
+    if (!o.preview_cut.empty()) preview.cut_axis = *ParseAxis(o.preview_cut, "--preview-cut");
+    job.preview = preview;
+  }
   return job;
 }
 
@@ -442,6 +469,7 @@ absl::Status Run(const MeshCommandOptions& o) {
   absl::StatusOr<MeshResult> result;
   absl::StatusOr<RefinedMeshes> refined;
   std::optional<SurfaceStatistics> remote_surface;  // the extracted surface, when not sent
+  std::string remote_preview;  // the server's picture (empty: draw it here)
   Clock::time_point extract_done;
   if (o.server.empty()) {
     ExecutionContext context;
@@ -476,9 +504,14 @@ absl::Status Run(const MeshCommandOptions& o) {
     }
     // Scale-out smooths and simplifies here, after joining the pieces.
     const bool split = servers.size() > 1 || o.scale_out;
-    absl::StatusOr<RemoteMeshes> meshes = split ? MeshAcrossServers(*volume, *job, remote, servers, show, note)
-                                                : MeshRemotely(*volume, *job, remote, show, note);
+    // Pieces are not drawn by their servers: the preview of a split run is drawn here.
+    MeshJobOptions pieces_job = *job;
+    pieces_job.preview.reset();
+    absl::StatusOr<RemoteMeshes> meshes =
+        split ? MeshAcrossServers(*volume, pieces_job, remote, servers, show, note)
+              : MeshRemotely(*volume, *job, remote, show, note);
     if (!meshes.ok()) return meshes.status();
+    remote_preview = std::move(meshes->preview_png);
     extract_done = Clock::now();
     if (job->simplify.has_value() && summary.has_surface && !split) {
       absl::StatusOr<SurfaceStatistics> s = SurfaceStatisticsFromJson(meshes->server_report);
@@ -607,6 +640,24 @@ absl::Status Run(const MeshCommandOptions& o) {
     if (absl::Status s = WriteVolumeMesh(f.path, f.mesh, o.binary); !s.ok()) return s;
     for (const std::string& p : VolumeFilesOfPath(f.path)) written.Add(p);
   }
+  double preview_s = 0;
+  if (!o.preview.empty()) {
+    progress.Update("drawing", -1);
+    const Clock::time_point preview_start = Clock::now();
+    // The server's, or drawn here from the same meshes (the same bytes either way).
+    absl::StatusOr<std::string> png = std::move(remote_preview);
+    if (png->empty()) {
+      // The surface written: the extracted one, or the last simplified level.
+      const InterfaceMesh& drawn = levels.empty() ? result->surface : levels.back().mesh;
+      png = RenderPreviewPng(drawn.num_triangles() > 0 ? &drawn : nullptr,
+                             summary.has_volume ? &result->volume : nullptr, *volume,
+                             *job->preview);
+    }
+    if (!png.ok()) return png.status();
+    if (absl::Status s = WritePictureBytes(o.preview, *png); !s.ok()) return s;
+    written.Add(o.preview);
+    preview_s = Seconds(preview_start, Clock::now());
+  }
   const Clock::time_point write_done = Clock::now();
   progress.Clear();
 
@@ -619,7 +670,8 @@ absl::Status Run(const MeshCommandOptions& o) {
   if (summary.has_volume) summary.timings.push_back({"volume_s", Seconds(stats_done, volume_done)});
   summary.timings.push_back({"simplify_s", simplify_s});
   if (!o.fe_volume.empty()) summary.timings.push_back({"fe_s", fe_s});
-  summary.timings.push_back({"write_s", Seconds(simplified_done, write_done)});
+  summary.timings.push_back({"write_s", Seconds(simplified_done, write_done) - preview_s});
+  if (!o.preview.empty()) summary.timings.push_back({"preview_s", preview_s});
   summary.timings.push_back({"total_s", Seconds(start, Clock::now())});
   if (!o.report.empty()) {
     if (absl::Status s = WriteSummaryJson(o.report, summary); !s.ok()) return s;

@@ -37,6 +37,9 @@ struct MeshCommandOptions {
   std::string fe_volume;          // .vtu, .msh, .mesh, .node/.ele, mmc:P; one per level
   double fe_max_edge = 0.0;       // mm; 0: no bound
   double fe_quality = 1.5;        // largest radius-edge ratio of interior tetrahedra
+  std::string preview;            // PNG of the meshes made, or empty
+  std::string preview_cut;        // x, y, z or empty
+  std::string preview_size = "1200x800";  // WIDTHxHEIGHT pixels
   // Remote meshing on an mmt-server (empty: in this process).
   // host:port; several, comma-separated: the volume is split among them (scale-out).
   std::string server;

@@ -41,3 +41,4 @@ target_link_libraries(mmt_core
 )
 target_include_directories(mmt_core PRIVATE ${TETGEN_INCLUDE_DIR})
 add_subdirectory(io)
+add_subdirectory(render)

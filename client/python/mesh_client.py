@@ -184,6 +184,8 @@ def main():
                         help="how meshes come back (compact needs python3-zstandard)")
     parser.add_argument("--target-triangles", type=int, default=0,
                         help="number of triangles to keep (instead of --simplify)")
+    parser.add_argument("--preview", action="store_true",
+                        help="the server's picture of the meshes -> OUT_PREFIX_preview.png")
     parser.add_argument("--proto-dir", default=os.path.join(HERE, "..", "..", "proto"))
     args = parser.parse_args()
     if args.mesh_encoding == "compact" and zstandard is None:
@@ -198,6 +200,8 @@ def main():
                                          "taubin": pb.Smoothing.METHOD_TAUBIN,
                                          "laplacian": pb.Smoothing.METHOD_LAPLACIAN}[args.smooth_method],
                                  pass_band=args.pass_band, max_move_mm=args.max_move))
+    if args.preview:
+        options.preview.width, options.preview.height = 1200, 800
     if args.simplify and args.target_triangles:
         parser.error("--simplify and --target-triangles: one level, one of them")
     if args.simplify:
@@ -253,6 +257,10 @@ def main():
         regions = stacked(volume["regions"], 1, np.int32)
         write_vtk(f"{args.out_prefix}_volume.vtk", "mmt volume mesh", vpoints, tets, 10, "region", regions)
         print(f"volume: {len(vpoints)} vertices, {len(tets)} tetrahedra -> {args.out_prefix}_volume.vtk")
+    if args.preview:
+        with open(f"{args.out_prefix}_preview.png", "wb") as f:
+            f.write(summary.preview_png)
+        print(f"preview: {len(summary.preview_png)} bytes -> {args.out_prefix}_preview.png")
     print(f"server: {summary.surface_triangles} triangles, {summary.volume_cells} cells, "
           f"{summary.response_bytes} bytes sent")
     for lv in summary.levels:
