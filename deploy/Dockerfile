@@ -16,7 +16,7 @@ FROM ${BASE} AS runtime
 RUN apt-get update -q \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends \
       ca-certificates libabsl20220623 libgrpc++1.51 libgrpc29 libprotobuf32 libspdlog1.10 libfmt9 \
-      libinsighttoolkit5.2 libprometheus-cpp-core1.0 libprometheus-cpp-pull1.0 libzstd1 zlib1g \
+      libinsighttoolkit5.2 libprometheus-cpp-core1.0 libprometheus-cpp-pull1.0 libzstd1 zlib1g libbz2-1.0 \
  && rm -rf /var/lib/apt/lists/* /var/cache/apt/archives/*.deb \
  && useradd --system --uid 10001 --home-dir /work --create-home --shell /usr/sbin/nologin mmt
 COPY --from=build /opt/mmt/bin/mmt /opt/mmt/bin/mmt-server /usr/local/bin/

@@ -7,7 +7,7 @@ set -eu
 packages="build-essential cmake pkg-config git ca-certificates
   libabsl-dev libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
   libspdlog-dev libopenmesh-dev libinsighttoolkit5-dev libcli11-dev nlohmann-json3-dev
-  zlib1g-dev libzstd-dev libgtest-dev libgmock-dev libbenchmark-dev prometheus-cpp-dev"
+  zlib1g-dev libbz2-dev libzstd-dev libgtest-dev libgmock-dev libbenchmark-dev prometheus-cpp-dev"
 if [ "${1:-}" = "--test" ]; then
   packages="$packages libcgal-dev python3 python3-numpy python3-meshio python3-vtk9
     python3-grpcio python3-grpc-tools python3-nibabel python3-zstandard openssl clang libclang-rt-14-dev"

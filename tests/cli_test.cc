@@ -79,6 +79,32 @@ TEST_F(Cli, UnreadableFormat) {
   EXPECT_FALSE(fs::exists(P("s.vtu")));
 }
 
+// A cut or changed input file ends with exit status 1 and one line naming the file and the
+// bytes expected and found; no output appears.
+TEST_F(Cli, DamagedInputFilesAreRefused) {
+  ASSERT_EQ(Mmt("phantom mouse " + P("m.nii.gz") + " --size 24 -q").exit_code, 0);
+  ASSERT_EQ(Mmt("phantom mouse " + P("m.nii") + " --size 24 -q").exit_code, 0);
+  const std::string gz = testing::ReadFileBytes(P("m.nii.gz")),
+                    nii = testing::ReadFileBytes(P("m.nii"));
+  auto refused = [&](const std::string& name, const std::string& bytes, const std::string& what) {
+    std::ofstream(P(name), std::ios::binary) << bytes;
+    const CommandResult r = Mmt("mesh " + P(name) + " --surface " + P("s.vtu"));
+    EXPECT_EQ(r.exit_code, 1) << name << ": " << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_NE(r.err.find(P(name)), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(what), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(P("s.vtu")));
+  };
+  refused("cut.nii.gz", gz.substr(0, gz.size() / 3), "bytes its header implies");
+  refused("half.nii", nii.substr(0, nii.size() / 2), "the file holds");
+  std::string flipped = gz;
+  flipped[flipped.size() / 2] = static_cast<char>(flipped[flipped.size() / 2] ^ 0x10);
+  refused("flipped.nii.gz", flipped, "bytes");
+  std::string trailer = gz;
+  trailer[trailer.size() - 6] = static_cast<char>(trailer[trailer.size() - 6] ^ 0x01);  // CRC-32
+  refused("crc.nii.gz", trailer, "CRC-32");
+}
+
 TEST_F(Cli, OneVoxelThickVolume) {
   WriteMha("flat.mha", "8 8 1", "1 1 1", 64);
   ExpectOneLineError("mesh " + P("flat.mha") + " --surface " + P("s.vtu"), "1 voxel thick");

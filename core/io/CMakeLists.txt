@@ -13,6 +13,7 @@ add_library(mmt_report
 target_link_libraries(mmt_report PUBLIC mmt_core PRIVATE nlohmann_json::nlohmann_json)
 
 add_library(mmt_io
+  data_completeness.cc
   gmsh_writer.cc
   image_io.cc
   spacing_guard.cc
@@ -21,6 +22,7 @@ add_library(mmt_io
   vtk_writer.cc
 )
 find_package(ZLIB REQUIRED)
+find_package(BZip2 REQUIRED)
 target_link_libraries(mmt_io PUBLIC mmt_core mmt_report
-                      PRIVATE ${ITK_LIBRARIES} nlohmann_json::nlohmann_json ZLIB::ZLIB)
+                      PRIVATE ${ITK_LIBRARIES} nlohmann_json::nlohmann_json ZLIB::ZLIB BZip2::BZip2)
 target_include_directories(mmt_io SYSTEM PRIVATE ${ITK_INCLUDE_DIRS})

@@ -9,6 +9,8 @@
 #include <cstring>
 #include <iostream>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <limits>
 #include <mutex>
 #include <vector>
@@ -18,6 +20,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "core/io/atomic_file.h"
+#include "core/io/data_completeness.h"
 #include "core/io/spacing_guard.h"
 #include "itkImageIOBase.h"
 #include "itkImageIOFactory.h"
@@ -172,6 +175,35 @@ absl::StatusOr<LabelVolume> ToLabels(const std::vector<char>& raw, const VolumeG
   return out;
 }
 
+// MetaIO names a .mhd's data file after the header it writes, here the temporary one: the data
+// goes to PATH's stem + ".raw" beside it, and the header (still temporary, renamed after this)
+// is made to name that.
+absl::Status PlaceDetachedData(const std::string& path, const std::string& temp_path) {
+  namespace fs = std::filesystem;
+  const fs::path temp_data = fs::path(temp_path).replace_extension(".raw");
+  const fs::path data = fs::path(path).replace_extension(".raw");
+  std::ifstream in(temp_path, std::ios::binary);
+  std::string header((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  in.close();
+  const std::string key = "ElementDataFile = ";
+  const size_t at = header.rfind(key);
+  std::error_code ec;
+  if (at == std::string::npos || !fs::exists(temp_data, ec)) {
+    fs::remove(temp_data, ec);
+    return absl::InternalError(absl::StrFormat("cannot write '%s': MetaIO wrote no data file", path));
+  }
+  header = header.substr(0, at) + key + data.filename().string() + "\n";
+  std::ofstream out(temp_path, std::ios::binary | std::ios::trunc);
+  out << header;
+  out.close();
+  fs::rename(temp_data, data, ec);
+  if (!out || ec) {
+    fs::remove(temp_data, ec);
+    return absl::UnavailableError(absl::StrFormat("cannot write '%s'", data.string()));
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::StatusOr<LabelVolume> ReadLabelVolume(const std::string& path) {
@@ -188,6 +220,8 @@ absl::StatusOr<LabelVolume> ReadLabelVolume(const std::string& path) {
         path));
   }
   if (absl::Status s = CheckRawSpacing(path); !s.ok()) return s;
+  // A truncated or corrupted file is refused before ITK reads it as if whole.
+  if (absl::Status s = CheckImageDataComplete(path); !s.ok()) return s;
   RegisterImageFormats();
   StderrCapture capture;
   try {
@@ -323,6 +357,7 @@ absl::Status WriteLabelVolume(const std::string& path, const LabelVolume& volume
       io->SetIORegion(region);
       io->WriteImageInformation();
       io->Write(volume.bytes().data());
+      if (absl::EndsWithIgnoreCase(path, ".mhd")) return PlaceDetachedData(path, temp_path);
       return absl::OkStatus();
     } catch (const itk::ExceptionObject& e) {
       return absl::UnavailableError(absl::StrFormat("cannot write '%s': %s", path, ItkMessage(e)));
