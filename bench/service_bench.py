@@ -27,30 +27,28 @@ Usage: service_bench.py BUILD_DIR [--repeat N] [--only SECTION,...]
 """
 import json
 import os
-import socket
 import subprocess
 import sys
 import tempfile
 import time
 
 
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 class Server:
     def __init__(self, build, *flags):
-        self.port = free_port()
-        self.process = subprocess.Popen([f"{build}/server/mmt-server", "--listen", f"127.0.0.1:{self.port}",
-                                         "--log-level", "warn", *flags])
-        for _ in range(600):  # until it listens (slow to start on a loaded machine)
-            try:
-                socket.create_connection(("127.0.0.1", self.port), timeout=1).close()
+        # The server binds a free port itself and writes it to --port-file once it listens.
+        self.port_dir = tempfile.TemporaryDirectory()
+        port_file = os.path.join(self.port_dir.name, "port")
+        self.process = subprocess.Popen([f"{build}/server/mmt-server", "--listen", "127.0.0.1:0",
+                                         "--port-file", port_file, "--log-level", "warn", *flags],
+                                        stdout=subprocess.DEVNULL)
+        for _ in range(1200):  # slow to start on a loaded machine
+            if os.path.exists(port_file):
                 break
-            except OSError:
-                time.sleep(0.05)
+            if self.process.poll() is not None:
+                sys.exit(f"mmt-server exited with {self.process.returncode}")
+            time.sleep(0.05)
+        with open(port_file) as f:
+            self.port = int(f.read())
 
     def address(self):
         return f"127.0.0.1:{self.port}"

@@ -8,6 +8,7 @@ add_library(mmt_client_commands
   progress_bar.cc
   remote_mesh.cc
   scale_out.cc
+  transport_diagnosis.cc
 )
 target_link_libraries(mmt_client_commands PUBLIC mmt_core mmt_io mmt_wire spdlog::spdlog)
 

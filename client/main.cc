@@ -1,4 +1,7 @@
 // mmt: multiregional marching tetrahedra meshing of segmented label volumes.
+#include <grpc/support/log.h>
+
+#include <cstdlib>
 #include <string>
 
 #include "CLI/CLI.hpp"
@@ -94,6 +97,9 @@ int main(int argc, char** argv) {
                        "With --server: how meshes come back, compact|plain (same files)")
       ->capture_default_str();
 
+  bool verbose = false;
+  mesh_cmd->add_flag("--verbose", verbose, "With --server: gRPC's own log lines on stderr too");
+
   mmt::PhantomCommandOptions phantom;
   CLI::App* phantom_cmd = app.add_subcommand("phantom", "Write a synthetic label volume");
   phantom_cmd->add_option("KIND", phantom.kind, "mouse, spheres or random")
@@ -116,6 +122,7 @@ int main(int argc, char** argv) {
   health_cmd->add_option("--timeout", health.timeout_s, "Seconds")->capture_default_str();
   health_cmd->add_flag("--tls", health.tls, "TLS (the system's CAs, or --tls-ca)");
   health_cmd->add_option("--tls-ca", health.tls_ca, "With --tls: the CA that signed the server (PEM)");
+  health_cmd->add_flag("--verbose", verbose, "gRPC's own log lines on stderr too");
 
   try {
     app.parse(argc, argv);
@@ -127,6 +134,12 @@ int main(int argc, char** argv) {
     std::string what = e.what();
     spdlog::error("{} (see mmt --help)", what);
     return 2;
+  }
+  // gRPC logs its own view of a failure ("E1215 ... Handshake failed ...") on stderr; the
+  // user gets mmt's one line instead, which says the same and what to do. GRPC_VERBOSITY, when
+  // set, is the user's choice.
+  if (!verbose && std::getenv("GRPC_VERBOSITY") == nullptr) {
+    gpr_set_log_function([](gpr_log_func_args*) {});
   }
   if (mesh_cmd->parsed()) return mmt::RunMeshCommand(mesh);
   if (phantom_cmd->parsed()) return mmt::RunPhantomCommand(phantom);

@@ -9,8 +9,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "mmt/v1/mesh_service.grpc.pb.h"
+#include "client/transport_diagnosis.h"
 #include "core/grid/grid_transform.h"
+#include "mmt/v1/mesh_service.grpc.pb.h"
 #include "proto/mesh_messages.h"
 #include "proto/slab_codec.h"
 #include "proto/status_conversion.h"
@@ -29,7 +30,8 @@ struct Attempt {
 
 // One call: upload while a second thread reads.
 Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const VolumeRequest& request,
-             const VolumeGeometry& meshed, const RemoteOptions& o, std::optional<Clock::time_point> deadline,
+             const VolumeGeometry& meshed, const RemoteOptions& o,
+             std::optional<Clock::time_point> deadline,
              const std::function<void(std::string_view, double)>& progress) {
   Attempt a;
   grpc::ClientContext context;
@@ -77,14 +79,17 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
   sent += static_cast<int64_t>(header.ByteSizeLong());
   bool writing = stream->Write(header);
   const VolumeGeometry& g = volume.geometry();
-  const size_t slice_bytes = static_cast<size_t>(g.dims[0] * g.dims[1]) * LabelTypeSize(volume.type());
+  const size_t slice_bytes =
+      static_cast<size_t>(g.dims[0] * g.dims[1]) * LabelTypeSize(volume.type());
   const int64_t per_slab = std::max<int64_t>(1, static_cast<int64_t>(o.slab_bytes / slice_bytes));
-  const std::string_view bytes(reinterpret_cast<const char*>(volume.bytes().data()), volume.bytes().size());
+  const std::string_view bytes(reinterpret_cast<const char*>(volume.bytes().data()),
+                               volume.bytes().size());
   const std::optional<SlicePiece>& piece = request.job.mesh.piece;
   const int64_t first = piece ? piece->first_slice : 0, end = piece ? piece->end_slice : g.dims[2];
   for (int64_t k = first; writing && k < end; k += per_slab) {
     const int64_t n = std::min(per_slab, end - k);
-    absl::StatusOr<std::string> data = CompressSlab(request.codec, bytes.substr(k * slice_bytes, n * slice_bytes));
+    absl::StatusOr<std::string> data =
+        CompressSlab(request.codec, bytes.substr(k * slice_bytes, n * slice_bytes));
     if (!data.ok()) {
       a.status = data.status();
       context.TryCancel();
@@ -98,7 +103,8 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
     slab->set_data(*std::move(data));
     sent += static_cast<int64_t>(m.ByteSizeLong());
     writing = stream->Write(m);  // false: the server has ended the call (its status says why)
-    if (progress) progress("upload", static_cast<double>(k + n - first) / static_cast<double>(end - first));
+    if (progress)
+      progress("upload", static_cast<double>(k + n - first) / static_cast<double>(end - first));
   }
   if (writing) stream->WritesDone();
   reader.join();
@@ -111,11 +117,23 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
   if (!status.ok()) {
     a.status = FromGrpcStatus(status);
     a.retryable = status.error_code() == grpc::StatusCode::UNAVAILABLE;
+    // A TLS failure or a TLS server spoken to in plaintext is UNAVAILABLE too, but permanent:
+    // said so, not retried. (The server's own UNAVAILABLE, a drain, names itself.)
+    if (a.retryable && o.server != "in-process" &&
+        status.error_message().find("shutting down") == std::string::npos) {
+      if (std::optional<absl::Status> why =
+              DiagnoseTransportFailure(o.server, o.tls, status.error_message())) {
+        a.status = *why;
+        a.retryable = false;
+        return a;
+      }
+    }
     const auto& trailers = context.GetServerTrailingMetadata();
     const auto hint = trailers.find(kRetryAfterMetadata);
     if (status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED && hint != trailers.end()) {
       a.retryable = true;
-      a.retry_after_s = std::atof(std::string(hint->second.data(), hint->second.size()).c_str()) / 1000.0;
+      a.retry_after_s =
+          std::atof(std::string(hint->second.data(), hint->second.size()).c_str()) / 1000.0;
     }
     return a;
   }
@@ -123,7 +141,8 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
     a.status = absl::DataLossError("the server ended the call without a summary");
     return a;
   }
-  if (absl::Status s = assembler.Finish(static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
+  if (absl::Status s =
+          assembler.Finish(static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
       !s.ok()) {
     a.status = s;
     return a;
@@ -208,11 +227,10 @@ std::shared_ptr<grpc::Channel> MakeChannel(const RemoteOptions& o) {
   return grpc::CreateCustomChannel(o.server, credentials, args);
 }
 
-absl::StatusOr<RemoteMeshes> MeshRemotely(const LabelVolume& volume, const MeshJobOptions& job,
-                                          const RemoteOptions& o,
-                                          const std::function<void(std::string_view, double)>& progress,
-                                          const std::function<void(const std::string&)>& note,
-                                          std::shared_ptr<grpc::Channel> channel) {
+absl::StatusOr<RemoteMeshes> MeshRemotely(
+    const LabelVolume& volume, const MeshJobOptions& job, const RemoteOptions& o,
+    const std::function<void(std::string_view, double)>& progress,
+    const std::function<void(const std::string&)>& note, std::shared_ptr<grpc::Channel> channel) {
   VolumeRequest request;
   request.geometry = volume.geometry();
   request.type = volume.type();
@@ -227,7 +245,8 @@ absl::StatusOr<RemoteMeshes> MeshRemotely(const LabelVolume& volume, const MeshJ
   std::unique_ptr<v1::MeshService::Stub> stub = v1::MeshService::NewStub(channel);
   std::optional<Clock::time_point> deadline;
   if (o.deadline_s > 0) {
-    deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.deadline_s));
+    deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                  std::chrono::duration<double>(o.deadline_s));
   }
   for (int attempt = 0;; ++attempt) {
     Attempt a = Call(stub.get(), volume, request, *meshed, o, deadline, progress);

@@ -127,6 +127,12 @@ absl::StatusOr<VolumeRequest> ParseVolumeHeader(const v1::VolumeHeader& h) {
     if (si.max_distance_mm() < 0 || std::isnan(si.max_distance_mm())) {
       return absl::InvalidArgumentError("options: max_distance_mm must be 0 or more");
     }
+    if (!(si.min_angle_deg() < 60)) {  // NaN too
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "options: simplification.min_angle_deg is %g: it must be below 60 degrees (0: the "
+          "default, 5; negative: no limit)",
+          si.min_angle_deg()));
+    }
     if (si.min_angle_deg() != 0) simplify.min_angle_deg = std::max(0.0, si.min_angle_deg());
     job.smooth_after = si.smooth_after();
     if (!simplify.fractions.empty() || !simplify.target_triangles.empty() ||

@@ -11,6 +11,7 @@ add_library(mmt_service
   mesh_call.cc
   mesh_server.cc
   service_metrics.cc
+  upload_watchdog.cc
 )
 target_link_libraries(mmt_service PUBLIC mmt_wire mmt_report spdlog::spdlog ${GRPCPP_REFLECTION}
                       PRIVATE prometheus-cpp::pull prometheus-cpp::core)

@@ -36,6 +36,14 @@ absl::Status JobScheduler::Submit(std::function<void()> job) {
   return absl::OkStatus();
 }
 
+void JobScheduler::Resume(std::function<void()> job) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    queue_.push_front(std::move(job));
+  }
+  cv_.notify_one();
+}
+
 JobScheduler::Load JobScheduler::load() const {
   std::lock_guard<std::mutex> lock(mu_);
   return Load{running_, static_cast<int>(queue_.size()), workers_, max_queue_};

@@ -1,4 +1,5 @@
-// A bounded worker pool with a bounded queue: jobs beyond both are refused at once.
+// A bounded worker pool with a bounded queue: jobs beyond both are refused at once. A job may
+// run in parts (see Resume): between them it holds no worker and no place in the queue.
 #ifndef MMT_SERVER_JOB_SCHEDULER_H_
 #define MMT_SERVER_JOB_SCHEDULER_H_
 
@@ -27,6 +28,9 @@ class JobScheduler {
   // Runs `job` on a free worker, or queues it; ResourceExhausted naming the limits when every
   // worker is busy and the queue is full.
   absl::Status Submit(std::function<void()> job);
+  // Runs the next part of a job already admitted (one that gave its worker back while it
+  // waited for input): queued first, never refused, whatever the queue holds.
+  void Resume(std::function<void()> job);
 
   struct Load {
     int running = 0, queued = 0, workers = 0, max_queue = 0;

@@ -61,7 +61,9 @@ class StreamingSink final : public MeshSink {
 class WholeSink final : public MeshSink {
  public:
   void Start(const GridTransform& t) { builder_.emplace(t); }
-  absl::Status OnSurfaceChunk(const SurfaceChunk& c) override { return builder_->OnSurfaceChunk(c); }
+  absl::Status OnSurfaceChunk(const SurfaceChunk& c) override {
+    return builder_->OnSurfaceChunk(c);
+  }
   absl::Status OnVolumeChunk(const VolumeChunk& c) override { return builder_->OnVolumeChunk(c); }
   MeshBuilder& builder() { return *builder_; }
 
@@ -71,17 +73,46 @@ class WholeSink final : public MeshSink {
 
 }  // namespace
 
+// What a job keeps between its parts.
+struct MeshCall::JobState {
+  JobState(MeshCall* call, const VolumeRequest& r, int64_t max_labels)
+      : encoder(call, r.max_chunk_bytes, /*grid_points=*/r.job.mesh.piece.has_value(),
+                r.mesh_encoding),
+        whole(NeedsWholeMesh(r.job)),
+        streaming(&encoder),
+        upload(r, max_labels) {}
+
+  absl::Time job_start;
+  ExecutionContext context;
+  std::string last_phase;  // of the last progress message sent
+  absl::Time last_progress = absl::InfinitePast();
+  MeshEncoder encoder;
+  const bool whole;  // smoothing or simplification: the whole mesh is built, then sent
+  StreamingSink streaming;
+  WholeSink whole_sink;
+  std::unique_ptr<MeshPipeline> pipeline;
+  SlabStream upload;
+  bool extracted = false;  // the upload is meshed and the pipeline gone
+  VolumeGeometry mesh_geometry;
+  absl::Time extracted_at;
+};
+
+MeshCall::~MeshCall() = default;
+
 MeshCall::MeshCall(grpc::CallbackServerContext* context, const CallEnvironment* env)
     : context_(context), env_(env), id_((*env->next_request_id)++), start_(absl::Now()) {
+  last_receive_ = start_;
   ++*env_->active_calls;
   if (env_->tokens != nullptr) {
     const auto& metadata = context_->client_metadata();
     const auto it = metadata.find("authorization");
-    const std::string_view value =
-        it == metadata.end() ? std::string_view() : std::string_view(it->second.data(), it->second.size());
+    const std::string_view value = it == metadata.end()
+                                       ? std::string_view()
+                                       : std::string_view(it->second.data(), it->second.size());
     absl::StatusOr<const User*> user = env_->tokens->Authenticate(value);
     if (!user.ok()) {
-      env_->log->warn("request {} from {}: {}", id_, context_->peer(), std::string(user.status().message()));
+      env_->log->warn("request {} from {}: {}", id_, context_->peer(),
+                      std::string(user.status().message()));
       FinishOnce(ToGrpcStatus(user.status()));
       return;
     }
@@ -129,16 +160,20 @@ void MeshCall::FinishOnce(const grpc::Status& status) {
 
 void MeshCall::OnReadDone(bool ok) {
   if (!ok) {  // the client half-closed, or the call is over
-    bool job;
+    bool job, resume;
     {
       std::lock_guard<std::mutex> lock(mu_);
       upload_ended_ = true;
       job = have_header_;
+      resume = std::exchange(parked_, false);
     }
     cv_.notify_all();
+    if (resume) ResumeJob();
     if (!job) {
-      FinishOnce(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
-                              "the request stream ended before the volume header"));
+      FinishOnce(context_->IsCancelled()
+                     ? grpc::Status(grpc::StatusCode::CANCELLED, "the client cancelled the call")
+                     : grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                                    "the request stream ended before the volume header"));
     }
     return;
   }
@@ -147,6 +182,7 @@ void MeshCall::OnReadDone(bool ok) {
   {
     std::lock_guard<std::mutex> lock(mu_);
     first = !have_header_;
+    last_receive_ = absl::Now();
   }
   if (first) {
     absl::Status refused = Admit();
@@ -164,9 +200,11 @@ void MeshCall::OnReadDone(bool ok) {
   if (incoming_.has_header()) {
     bad = absl::InvalidArgumentError("the volume header was sent twice");
   } else if (!incoming_.has_slab()) {
-    bad = absl::InvalidArgumentError("a request holds neither a header nor a slab");
+    bad = absl::InvalidArgumentError(
+        "a request after the header is empty (neither a header nor a slab): send slabs, then "
+        "end the stream");
   }
-  bool resume = true;
+  bool resume = true, unpark;
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (!bad.ok()) {
@@ -180,8 +218,10 @@ void MeshCall::OnReadDone(bool ok) {
         resume = false;
       }
     }
+    unpark = std::exchange(parked_, false);
   }
   cv_.notify_all();
+  if (unpark) ResumeJob();
   if (resume) StartNextRead();
 }
 
@@ -190,7 +230,11 @@ absl::Status MeshCall::Admit() {
     return absl::UnavailableError("the server is shutting down; try another or retry later");
   }
   if (!incoming_.has_header()) {
-    return absl::InvalidArgumentError("the first request must be the volume header, not a slab");
+    return absl::InvalidArgumentError(
+        incoming_.has_slab()
+            ? "the first request must be the volume header, not a slab"
+            : "the first request is empty (neither a header nor a slab): it must be the volume "
+              "header");
   }
   absl::StatusOr<VolumeRequest> request = ParseVolumeHeader(incoming_.header());
   if (!request.ok()) return request.status();
@@ -212,8 +256,16 @@ absl::Status MeshCall::Admit() {
     std::lock_guard<std::mutex> lock(mu_);
     have_header_ = true;
   }
+  if (env_->watchdog != nullptr) {
+    registered_ = true;
+    env_->watchdog->Add(this);
+  }
   absl::Status submitted = env_->scheduler->Submit([this] { Job(); });
   if (!submitted.ok()) {
+    if (registered_) {
+      env_->watchdog->Remove(this);
+      registered_ = false;
+    }
     {
       std::lock_guard<std::mutex> lock(mu_);
       have_header_ = false;  // no job: this side finishes
@@ -224,14 +276,15 @@ absl::Status MeshCall::Admit() {
     return submitted;
   }
   if (env_->metrics != nullptr) env_->metrics->JobQueued();
-  env_->log->info("request {} from {}{}: {}x{}x{} {} voxels, surface {} volume {}{}, queued", id_,
-                  context_->peer(), user_ == nullptr ? "" : " (user " + user_->name + ")", g.dims[0], g.dims[1], g.dims[2], LabelTypeName(request_.type),
-                  request_.job.mesh.surface, request_.job.mesh.volume,
-                  NeedsWholeMesh(request_.job) ? " (whole mesh: smoothing or simplification)"
-                  : request_.job.mesh.piece ? absl::StrFormat(" (piece: slices %d to %d)",
-                                                              request_.job.mesh.piece->first_slice,
-                                                              request_.job.mesh.piece->end_slice - 1)
-                                            : "");
+  env_->log->info(
+      "request {} from {}{}: {}x{}x{} {} voxels, surface {} volume {}{}, queued", id_,
+      context_->peer(), user_ == nullptr ? "" : " (user " + user_->name + ")", g.dims[0], g.dims[1],
+      g.dims[2], LabelTypeName(request_.type), request_.job.mesh.surface, request_.job.mesh.volume,
+      NeedsWholeMesh(request_.job) ? " (whole mesh: smoothing or simplification)"
+      : request_.job.mesh.piece
+          ? absl::StrFormat(" (piece: slices %d to %d)", request_.job.mesh.piece->first_slice,
+                            request_.job.mesh.piece->end_slice - 1)
+          : "");
   return absl::OkStatus();
 }
 
@@ -262,10 +315,38 @@ void MeshCall::OnWriteDone(bool ok) {
 
 void MeshCall::OnCancel() {
   cancelled_ = true;
+  bool resume;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    resume = std::exchange(parked_, false);
+  }
   cv_.notify_all();
+  if (resume) ResumeJob();  // it ends at once, freeing its state
+}
+
+void MeshCall::ExpireIfIdle(absl::Time now, absl::Duration timeout) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (!parked_ || upload_ended_ || now - last_receive_ < timeout) return;
+    parked_ = false;
+    idle_expired_ = true;
+  }
+  ResumeJob();
+}
+
+void MeshCall::ResumeJob() {
+  env_->scheduler->Resume([this] { Job(); });
+}
+
+absl::Status MeshCall::StopStatus() const {
+  if (context_->deadline() <= std::chrono::system_clock::now()) {
+    return absl::DeadlineExceededError("the call's deadline passed");
+  }
+  return absl::CancelledError("the client cancelled the call");
 }
 
 void MeshCall::OnDone() {
+  if (registered_) env_->watchdog->Remove(this);
   if (user_ != nullptr) env_->quotas->Release(*user_);
   --*env_->active_calls;
   delete this;
@@ -311,26 +392,39 @@ void MeshCall::FinishAfterWrites(absl::Status status) {
   FinishOnce(g);
 }
 
-absl::StatusOr<std::optional<v1::Slab>> MeshCall::NextSlab() {
+absl::StatusOr<MeshCall::Next> MeshCall::TakeSlab(v1::Slab* slab) {
   std::unique_lock<std::mutex> lock(mu_);
-  cv_.wait(lock, [&] { return Stopped() || !inbox_.empty() || upload_ended_; });
-  if (cancelled_) return absl::CancelledError("the client cancelled the call");
+  if (cancelled_) return StopStatus();
   if (!inbox_.empty()) {
-    std::optional<v1::Slab> slab(std::move(inbox_.front()));
+    *slab = std::move(inbox_.front());
     inbox_.pop_front();
     const bool resume = read_paused_;
     read_paused_ = false;
     lock.unlock();
     if (resume) StartNextRead();
-    return slab;
+    return Next::kSlab;
+  }
+  if (idle_expired_) {
+    const double timeout = absl::ToDoubleSeconds(env_->watchdog->timeout());
+    return absl::DeadlineExceededError(absl::StrFormat(
+        "the upload sent nothing for %g s (--upload-idle-timeout %g): ended", timeout, timeout));
   }
   if (!upload_error_.ok()) return upload_error_;
-  return std::optional<v1::Slab>();
+  if (upload_ended_) {
+    // A read fails when the call is cancelled or past its deadline, too: say so, not "ended
+    // early".
+    if (context_->IsCancelled()) return StopStatus();
+    return Next::kEnd;
+  }
+  parked_ = true;
+  return Next::kPark;
 }
 
 void MeshCall::Job() {
-  if (env_->metrics != nullptr) env_->metrics->JobStarted();
-  const absl::Status status = RunJob();
+  if (job_ == nullptr && env_->metrics != nullptr) env_->metrics->JobStarted();
+  const absl::StatusOr<bool> done = RunJob();
+  if (done.ok() && !*done) return;  // parked: `this` is another part's now
+  const absl::Status status = done.status();
   const double seconds = Seconds(absl::Now() - start_);
   if (env_->metrics != nullptr) env_->metrics->JobEnded(seconds);
   if (status.ok()) {
@@ -338,76 +432,103 @@ void MeshCall::Job() {
                     context_->peer(), seconds, received_bytes_.load(), sent_bytes_.load());
   } else {
     env_->log->warn("request {} from {}: {} after {:.3f} s: {}", id_, context_->peer(),
-                    absl::StatusCodeToString(status.code()), seconds, std::string(status.message()));
+                    absl::StatusCodeToString(status.code()), seconds,
+                    std::string(status.message()));
   }
+  job_.reset();  // the pipeline's buffers go before the call ends
   FinishAfterWrites(status);
 }
 
-absl::Status MeshCall::RunJob() {
-  if (Stopped()) return absl::CancelledError("the call was cancelled before its job started");
-  const absl::Time job_start = absl::Now();
-  const VolumeRequest& r = request_;
-  ExecutionContext context;
-  context.set_cancel_predicate([this] { return Stopped(); });
+absl::Status MeshCall::StartJob() {
+  job_ = std::make_unique<JobState>(this, request_, env_->limits.max_labels);
+  JobState& j = *job_;
+  j.job_start = absl::Now();
+  j.context.set_cancel_predicate([this] { return Stopped(); });
   if (context_->deadline() != std::chrono::system_clock::time_point::max()) {
-    context.set_deadline(absl::FromChrono(context_->deadline()));
+    j.context.set_deadline(absl::FromChrono(context_->deadline()));
   }
-  std::string last_phase;
-  absl::Time last_progress = absl::InfinitePast();
-  context.set_progress_callback([&](std::string_view phase, double fraction) {
+  j.context.set_progress_callback([this](std::string_view phase, double fraction) {
+    JobState& j = *job_;
     const absl::Time now = absl::Now();
-    if (phase == last_phase && now - last_progress < absl::Milliseconds(100) && fraction < 1) return;
-    last_phase = std::string(phase);
-    last_progress = now;
+    if (phase == j.last_phase && now - j.last_progress < absl::Milliseconds(100) && fraction < 1)
+      return;
+    j.last_phase = std::string(phase);
+    j.last_progress = now;
     v1::MeshResponse p;
-    p.mutable_progress()->set_phase(last_phase);
+    p.mutable_progress()->set_phase(j.last_phase);
     p.mutable_progress()->set_fraction(fraction);
     Send(std::move(p)).IgnoreError();  // a stopped call shows at the next check
   });
-
-  MeshEncoder encoder(this, r.max_chunk_bytes, /*grid_points=*/r.job.mesh.piece.has_value(), r.mesh_encoding);
-  const bool whole = NeedsWholeMesh(r.job);
-  StreamingSink streaming(&encoder);
-  WholeSink whole_sink;
-  MeshSink* sink = whole ? static_cast<MeshSink*>(&whole_sink) : &streaming;
+  MeshSink* sink = j.whole ? static_cast<MeshSink*>(&j.whole_sink) : &j.streaming;
   absl::StatusOr<std::unique_ptr<MeshPipeline>> pipeline =
-      MeshPipeline::Create(r.geometry, r.type, r.job.mesh, sink, &context);
+      MeshPipeline::Create(request_.geometry, request_.type, request_.job.mesh, sink, &j.context);
   if (!pipeline.ok()) return pipeline.status();
-  const GridTransform transform((*pipeline)->mesh_geometry());
-  streaming.set_transform(transform);
-  encoder.set_transform(transform);
-  whole_sink.Start(transform);
+  j.pipeline = *std::move(pipeline);
+  const GridTransform transform(j.pipeline->mesh_geometry());
+  j.streaming.set_transform(transform);
+  j.encoder.set_transform(transform);
+  j.whole_sink.Start(transform);
+  return absl::OkStatus();
+}
 
-  // The upload, meshed as it comes.
-  SlabStream upload(r, env_->limits.max_labels);
-  while (!upload.complete()) {
+absl::StatusOr<bool> MeshCall::RunJob() {
+  if (job_ == nullptr) {
+    if (Stopped()) return absl::CancelledError("the call was cancelled before its job started");
+    MMT_RETURN_IF_ERROR(StartJob());
+  }
+  JobState& j = *job_;
+  const VolumeRequest& r = request_;
+  ExecutionContext& context = j.context;
+  SlabStream& upload = j.upload;
+  v1::Slab slab;
+
+  // The upload, meshed as it comes; the worker goes back whenever no slab waits.
+  while (!j.extracted && !upload.complete()) {
     MMT_RETURN_IF_ERROR(context.CheckContinue());
-    absl::StatusOr<std::optional<v1::Slab>> slab = NextSlab();
-    if (!slab.ok()) return slab.status();
-    if (!slab->has_value()) return upload.CheckComplete();
-    absl::StatusOr<std::shared_ptr<const std::string>> data = upload.Accept(**slab);
+    absl::StatusOr<Next> next = TakeSlab(&slab);
+    if (!next.ok()) return next.status();
+    if (*next == Next::kPark) return false;
+    if (*next == Next::kEnd) {
+      const absl::Status early = upload.CheckComplete();
+      return early.ok() ? absl::InternalError("the upload ended early") : early;
+    }
+    absl::StatusOr<std::shared_ptr<const std::string>> data = upload.Accept(slab);
     if (!data.ok()) return data.status();
-    const int32_t count = (*slab)->slice_count();
+    const int32_t count = slab.slice_count();
     for (int32_t i = 0; i < count; ++i) {
       SliceRef slice;
       slice.data = reinterpret_cast<const uint8_t*>((*data)->data()) + i * upload.slice_bytes();
       slice.keep_alive = *data;
-      MMT_RETURN_IF_ERROR((*pipeline)->AddSlice(slice));
+      MMT_RETURN_IF_ERROR(j.pipeline->AddSlice(slice));
     }
     if (env_->metrics != nullptr) {
       env_->metrics->Voxels(count * r.geometry.dims[0] * r.geometry.dims[1]);
     }
     context.ReportProgress("upload", upload.fraction());
   }
-  MMT_RETURN_IF_ERROR((*pipeline)->Finish());
-  // The sweep's buffers go before refinement, which holds the whole mesh.
-  const VolumeGeometry mesh_geometry = (*pipeline)->mesh_geometry();
-  pipeline->reset();
-  // The request stream ends after the last slice.
-  absl::StatusOr<std::optional<v1::Slab>> after = NextSlab();
+  if (!j.extracted) {
+    MMT_RETURN_IF_ERROR(j.pipeline->Finish());
+    // The sweep's buffers go before refinement, which holds the whole mesh.
+    j.mesh_geometry = j.pipeline->mesh_geometry();
+    j.pipeline.reset();
+    j.extracted = true;
+    j.extracted_at = absl::Now();
+  }
+  // The request stream ends after the last slice (waiting for that costs no worker either).
+  absl::StatusOr<Next> after = TakeSlab(&slab);
   if (!after.ok()) return after.status();
-  if (after->has_value()) return upload.Accept(**after).status();
-  const absl::Time extracted = absl::Now();
+  if (*after == Next::kPark) return false;
+  if (*after == Next::kSlab) {
+    const absl::Status extra = upload.Accept(slab).status();
+    return extra.ok() ? absl::InvalidArgumentError("a slab after the last slice") : extra;
+  }
+  MMT_RETURN_IF_ERROR(context.CheckContinue());
+  const VolumeGeometry mesh_geometry = j.mesh_geometry;
+  const absl::Time job_start = j.job_start, extracted = j.extracted_at;
+  const bool whole = j.whole;
+  MeshEncoder& encoder = j.encoder;
+  WholeSink& whole_sink = j.whole_sink;
+  StreamingSink& streaming = j.streaming;
 
   MeshSummary summary;
   summary.input_path = "(uploaded)";
@@ -436,8 +557,10 @@ absl::Status MeshCall::RunJob() {
     summary.timings.push_back({"smooth_s", refined->smooth_s});
     summary.timings.push_back({"simplify_s", refined->simplify_s});
     const absl::Time measuring = absl::Now();
-    if (summary.has_surface) summary.surface = ComputeSurfaceStatistics(result.surface, summary.threads);
-    if (summary.has_volume) summary.volume = ComputeVolumeStatistics(result.volume, summary.threads);
+    if (summary.has_surface)
+      summary.surface = ComputeSurfaceStatistics(result.surface, summary.threads);
+    if (summary.has_volume)
+      summary.volume = ComputeVolumeStatistics(result.volume, summary.threads);
     for (const SimplifyLevel& level : refined->levels) {
       SimplifiedSummary s;
       s.fraction = level.fraction;
@@ -481,10 +604,12 @@ absl::Status MeshCall::RunJob() {
   }
   summary.timings.push_back({"total_s", Seconds(absl::Now() - job_start)});
   out->set_report_json(SummaryToJson(summary));
-  out->set_surface_vertices(summary.simplified.empty() ? summary.surface.vertices
-                                                       : summary.simplified.back().surface.vertices);
-  out->set_surface_triangles(summary.simplified.empty() ? summary.surface.triangles
-                                                        : summary.simplified.back().surface.triangles);
+  out->set_surface_vertices(summary.simplified.empty()
+                                ? summary.surface.vertices
+                                : summary.simplified.back().surface.vertices);
+  out->set_surface_triangles(summary.simplified.empty()
+                                 ? summary.surface.triangles
+                                 : summary.simplified.back().surface.triangles);
   out->set_volume_vertices(summary.volume.vertices);
   out->set_volume_cells(summary.volume.tets + summary.volume.pyramids + summary.volume.prisms);
   out->set_smoothing_limited_moves(summary.smoothing_limited_moves);
@@ -501,7 +626,8 @@ absl::Status MeshCall::RunJob() {
     if (summary.simplified.empty()) elements += summary.surface.triangles;
     env_->metrics->Elements(elements);
   }
-  return Send(std::move(done));
+  MMT_RETURN_IF_ERROR(Send(std::move(done)));
+  return true;
 }
 
 }  // namespace mmt

@@ -1,5 +1,8 @@
 // One Mesh call: the reactor on gRPC's threads (reads, writes, one of each in flight) and the
-// job on a worker (slices into the core, meshes out as bounded blocks).
+// job on a worker (slices into the core, meshes out as bounded blocks). The job runs in parts:
+// it meshes the slabs received, and when none is waiting it gives its worker back ("parks")
+// until the next message arrives, the call is cancelled or the upload idles out; a client that
+// uploads slowly, or not at all, holds no worker while it does.
 #ifndef MMT_SERVER_MESH_CALL_H_
 #define MMT_SERVER_MESH_CALL_H_
 
@@ -22,6 +25,7 @@
 #include "server/access_control.h"
 #include "server/job_scheduler.h"
 #include "server/service_metrics.h"
+#include "server/upload_watchdog.h"
 #include "spdlog/logger.h"
 
 namespace mmt {
@@ -44,13 +48,16 @@ struct CallEnvironment {
   std::atomic<bool>* draining = nullptr;     // new calls are refused
   const TokenTable* tokens = nullptr;        // null: no authentication
   UserQuotas* quotas = nullptr;
-  ServiceMetrics* metrics = nullptr;         // null: none
+  ServiceMetrics* metrics = nullptr;   // null: none
+  UploadWatchdog* watchdog = nullptr;  // ends idle uploads; null: none
 };
 
 class MeshCall final : public grpc::ServerBidiReactor<v1::MeshRequest, v1::MeshResponse>,
-                       public ResponseWriter {
+                       public ResponseWriter,
+                       public UploadWatchdog::Watched {
  public:
   MeshCall(grpc::CallbackServerContext* context, const CallEnvironment* env);
+  ~MeshCall();
 
   // gRPC's side.
   void OnReadDone(bool ok) override;
@@ -61,13 +68,26 @@ class MeshCall final : public grpc::ServerBidiReactor<v1::MeshRequest, v1::MeshR
   // The job's side: queues a response, waiting while too much is queued already.
   absl::Status Send(v1::MeshResponse response) override;
 
+  // The watchdog's side: a parked job whose client has sent nothing for `timeout` ends.
+  void ExpireIfIdle(absl::Time now, absl::Duration timeout) override;
+
  private:
-  // The job, on a worker. Finishes the call at the end, after which nothing may touch `this`
-  // but gRPC (which deletes it in OnDone).
+  struct JobState;
+  // One part of the job, on a worker. Finishes the call at the end, after which nothing may
+  // touch `this` but gRPC (which deletes it in OnDone); after parking, nothing either (another
+  // part may already run).
   void Job();
-  absl::Status RunJob();
-  // The next slab from the client, or nullopt once the upload has ended; waits for it.
-  absl::StatusOr<std::optional<v1::Slab>> NextSlab();
+  // OK(true) when the job is done, OK(false) when it parked; the job's error otherwise.
+  absl::StatusOr<bool> RunJob();
+  absl::Status StartJob();
+  // The next slab from the client, without waiting: kSlab, kEnd (the upload has ended) or
+  // kPark (none yet: the job is parked, and resumed when one comes).
+  enum class Next { kSlab, kEnd, kPark };
+  absl::StatusOr<Next> TakeSlab(v1::Slab* slab);
+  // Unparks the job onto a worker; call with `resume` from under mu_ (parked_ cleared).
+  void ResumeJob();
+  // Why the job stops when the call has: the deadline passed, or the client cancelled.
+  absl::Status StopStatus() const;
   // Parses and checks the header, then queues the job; the refusal otherwise.
   absl::Status Admit();
   // Finishes with `status` once every queued response is written (at once for an error).
@@ -88,14 +108,19 @@ class MeshCall final : public grpc::ServerBidiReactor<v1::MeshRequest, v1::MeshR
   std::atomic<bool> cancelled_{false}, broken_{false};
   std::atomic<int64_t> sent_bytes_{0};      // written by the job
   std::atomic<int64_t> received_bytes_{0};  // written by the reactor
+  std::unique_ptr<JobState> job_;           // the job's state between its parts, on workers only
+  bool registered_ = false;                 // with the watchdog; set before the job is submitted
 
   std::mutex mu_;
   std::condition_variable cv_;
   // Under mu_.
   bool have_header_ = false;
   bool upload_ended_ = false;
-  bool read_paused_ = false;    // the inbox is full: the next read waits for the job
-  absl::Status upload_error_;   // a malformed message after the header
+  bool read_paused_ = false;   // the inbox is full: the next read waits for the job
+  bool parked_ = false;        // the job waits for input without a worker; unparking resumes it
+  bool idle_expired_ = false;  // the watchdog ended the upload
+  absl::Time last_receive_;    // when the last message came
+  absl::Status upload_error_;  // a malformed message after the header
   std::deque<v1::Slab> inbox_;
   std::deque<v1::MeshResponse> outbox_;
   size_t outbox_bytes_ = 0;

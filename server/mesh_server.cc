@@ -53,6 +53,11 @@ absl::StatusOr<std::unique_ptr<MeshServer>> MeshServer::Start(const ServerOption
     s->metrics_ = *std::move(metrics);
     s->env_.metrics = s->metrics_.get();
   }
+  if (!(options.upload_idle_timeout > absl::ZeroDuration())) {
+    return absl::InvalidArgumentError("--upload-idle-timeout must be positive");
+  }
+  s->watchdog_ = std::make_unique<UploadWatchdog>(options.upload_idle_timeout);
+  s->env_.watchdog = s->watchdog_.get();
   // The workers start after the environment they read is complete.
   s->scheduler_ = std::make_unique<JobScheduler>(workers, options.max_queue);
   s->env_.scheduler = s->scheduler_.get();
@@ -106,11 +111,13 @@ absl::StatusOr<std::unique_ptr<MeshServer>> MeshServer::Start(const ServerOption
   // Liveness: SERVING for as long as the process serves, through the drain (a liveness probe
   // must not kill a draining server); "" and the service turn NOT_SERVING when it drains.
   health->SetServingStatus(kLivenessService, true);
-  s->env_.log->info("serving on {}{}{} ({} workers, {} meshing threads per job, queue {})",
-                    options.listen.empty() ? "in-process" : absl::StrFormat("port %d", s->port_),
-                    options.tls_cert.empty() ? "" : " with TLS",
-                    s->tokens_ == nullptr ? "" : ", bearer tokens required", workers,
-                    s->env_.job_threads, options.max_queue);
+  s->env_.log->info(
+      "serving on {}{}{} ({} workers, {} meshing threads per job, queue {}, upload idle timeout {} "
+      "s)",
+      options.listen.empty() ? "in-process" : absl::StrFormat("port %d", s->port_),
+      options.tls_cert.empty() ? "" : " with TLS",
+      s->tokens_ == nullptr ? "" : ", bearer tokens required", workers, s->env_.job_threads,
+      options.max_queue, absl::ToDoubleSeconds(options.upload_idle_timeout));
   return s;
 }
 
@@ -147,6 +154,7 @@ void MeshServer::Stop(absl::Time deadline) {
   if (left > 0) env_.log->warn("drain timeout: cancelling {} calls", left);
   server_->Shutdown(absl::ToChronoTime(absl::Now()));  // cancels what is left, waits for it
   scheduler_.reset();  // the cancelled jobs end; then the workers join
+  watchdog_.reset();
   env_.log->info("stopped");
 }
 

@@ -34,6 +34,8 @@ struct ServerOptions {
   std::string tls_cert, tls_key, tls_client_ca;
   std::string tokens_file;  // "TOKEN USER QUOTA" lines; empty: no authentication
   std::string metrics_address;  // Prometheus /metrics on host:port (port 0 picks); empty: none
+  // An upload that sends nothing for this long ends (DEADLINE_EXCEEDED naming the flag).
+  absl::Duration upload_idle_timeout = absl::Seconds(10);
 };
 
 class MeshServer {
@@ -59,6 +61,7 @@ class MeshServer {
   MeshServer() = default;
 
   ServerOptions options_;
+  std::unique_ptr<UploadWatchdog> watchdog_;  // outlives the calls (reset after the scheduler)
   std::unique_ptr<JobScheduler> scheduler_;
   std::unique_ptr<TokenTable> tokens_;
   std::unique_ptr<ServiceMetrics> metrics_;

@@ -3,10 +3,13 @@
 #include <signal.h>
 
 #include <cstdio>
+#include <fstream>
 #include <string>
 
 #include "CLI/CLI.hpp"
+#include "absl/strings/str_format.h"
 #include "absl/time/clock.h"
+#include "core/io/atomic_file.h"
 #include "server/mesh_server.h"
 #include "spdlog/spdlog.h"
 
@@ -19,7 +22,14 @@ int main(int argc, char** argv) {
   mmt::ServerOptions o;
   double drain_timeout = 30, keepalive = 30;
   std::string log_level = "info";
-  app.add_option("--listen", o.listen, "Address to listen on, host:port")->capture_default_str();
+  std::string port_file;
+  app.add_option("--listen", o.listen,
+                 "Address to listen on, host:port; port 0: a free port, reported on stdout "
+                 "('listening on HOST:PORT') and in --port-file")
+      ->capture_default_str();
+  app.add_option("--port-file", port_file,
+                 "Once the port is bound, write its number here (atomically: the file appears "
+                 "complete, after the server listens)");
   app.add_option("--workers", o.workers, "Jobs meshed at once (0: the cores)")->capture_default_str();
   app.add_option("--max-queue", o.max_queue, "Jobs waiting for a worker, at most")->capture_default_str();
   app.add_option("--job-threads", o.job_threads,
@@ -34,6 +44,11 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--drain-timeout", drain_timeout,
                  "On SIGTERM, seconds to let calls in flight finish before cancelling them")
+      ->capture_default_str();
+  double upload_idle_timeout = 10;
+  app.add_option("--upload-idle-timeout", upload_idle_timeout,
+                 "Seconds an upload may send nothing before it is ended (DEADLINE_EXCEEDED); a "
+                 "call waiting for its client holds no worker meanwhile")
       ->capture_default_str();
   app.add_option("--keepalive", keepalive, "Seconds between keepalive pings on idle connections")
       ->capture_default_str();
@@ -54,9 +69,11 @@ int main(int argc, char** argv) {
   spdlog::set_level(spdlog::level::from_str(log_level));
   spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
   o.keepalive_time = absl::Seconds(keepalive);
+  o.upload_idle_timeout = absl::Seconds(upload_idle_timeout);
   if (metrics_port >= 0) o.metrics_address = "0.0.0.0:" + std::to_string(metrics_port);
   if (o.workers < 0 || o.job_threads < 0 || o.limits.max_voxels <= 0 || o.limits.max_labels <= 0 ||
-      o.limits.max_output_bytes <= 0 || drain_timeout < 0 || keepalive <= 0) {
+      o.limits.max_output_bytes <= 0 || drain_timeout < 0 || keepalive <= 0 ||
+      !(upload_idle_timeout > 0)) {
     spdlog::error("negative or zero limits are not allowed (see --help)");
     return 2;
   }
@@ -72,6 +89,25 @@ int main(int argc, char** argv) {
   if (!server.ok()) {
     spdlog::error("{}", std::string(server.status().message()));
     return 1;
+  }
+  // The bound port, for whoever started the server with port 0: one stdout line, and the
+  // port file, both written only once the server accepts calls on it.
+  const int port = (*server)->port();
+  const std::string host = o.listen.substr(0, o.listen.rfind(':'));
+  std::printf("listening on %s:%d\n", host.c_str(), port);
+  std::fflush(stdout);
+  if (!port_file.empty()) {
+    const absl::Status written = mmt::WriteFileAtomically(port_file, [&](const std::string& temp) {
+      std::ofstream out(temp);
+      out << port << "\n";
+      out.close();
+      return out ? absl::OkStatus()
+                 : absl::UnavailableError(absl::StrFormat("cannot write --port-file %s", port_file));
+    });
+    if (!written.ok()) {
+      spdlog::error("{}", std::string(written.message()));
+      return 1;
+    }
   }
   int signal = 0;
   sigwait(&signals, &signal);

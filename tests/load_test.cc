@@ -3,14 +3,12 @@
 // status its kind expects and none is lost; the server's memory returns to its baseline and
 // its health stays SERVING. Then a SIGTERM in the middle of more requests: each ends with a
 // status, and the server exits cleanly. Prints the figures.
-#include <arpa/inet.h>
 #include <grpcpp/grpcpp.h>
-#include <netinet/in.h>
 #include <signal.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -20,7 +18,9 @@
 #include <mutex>
 #include <random>
 #include <sstream>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include "core/grid/label_volume.h"
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -48,19 +48,6 @@ constexpr bool kSanitized = false;
 constexpr bool kSanitized = false;
 #endif
 
-int FreePort() {
-  // The kernel's choice for port 0, released again: good enough for a test.
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a));
-  socklen_t n = sizeof(a);
-  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n);
-  close(fd);
-  return ntohs(a.sin_port);
-}
-
 int64_t StatusKib(pid_t pid, const char* field) {
   std::ifstream in("/proc/" + std::to_string(pid) + "/status");
   std::string line;
@@ -70,17 +57,55 @@ int64_t StatusKib(pid_t pid, const char* field) {
   return -1;
 }
 
+// An mmt-server process on a port it binds itself (--listen 127.0.0.1:0): the port comes
+// back through --port-file, written once the server listens, so no other process can take
+// it in between and the health checked below is this server's own.
 class ServerProcess {
  public:
-  explicit ServerProcess(int port) : port_(port) {
+  explicit ServerProcess(std::vector<std::string> extra = {}) {
+    char dir[] = "/tmp/mmt_load_XXXXXX";
+    port_file_ = std::string(mkdtemp(dir)) + "/port";
+    std::vector<std::string> args = {MMT_SERVER_BINARY,
+                                     "--listen",
+                                     "127.0.0.1:0",
+                                     "--port-file",
+                                     port_file_,
+                                     "--workers",
+                                     "2",
+                                     "--max-queue",
+                                     "64",
+                                     "--log-level",
+                                     "error",
+                                     "--drain-timeout",
+                                     "20",
+                                     "--upload-idle-timeout",
+                                     "4"};
+    args.insert(args.end(), extra.begin(), extra.end());
     pid_ = fork();
     if (pid_ == 0) {
-      const std::string listen = "127.0.0.1:" + std::to_string(port);
-      execl(MMT_SERVER_BINARY, MMT_SERVER_BINARY, "--listen", listen.c_str(), "--workers", "2",
-            "--max-queue", "64", "--log-level", "error", "--drain-timeout", "20", nullptr);
+      std::vector<char*> argv;
+      for (std::string& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      // stdout carries the "listening on" line; the port file is what this test reads.
+      if (freopen("/dev/null", "w", stdout) == nullptr) _exit(126);
+      execv(MMT_SERVER_BINARY, argv.data());
       _exit(127);
     }
-    channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials());
+    // The port file appears complete (renamed into place) after the port is bound. A server
+    // that exits first fails the test at once instead of timing out.
+    for (int i = 0; i < 1200 && port_ == 0; ++i) {
+      std::ifstream in(port_file_);
+      if (!(in >> port_)) port_ = 0;
+      int status = 0;
+      if (port_ == 0 && waitpid(pid_, &status, WNOHANG) == pid_) {
+        pid_ = -1;
+        break;
+      }
+      if (port_ == 0) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    if (port_ == 0) return;
+    channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(port_),
+                                   grpc::InsecureChannelCredentials());
     channel_->WaitForConnected(std::chrono::system_clock::now() + std::chrono::seconds(10));
   }
   ~ServerProcess() {
@@ -88,7 +113,10 @@ class ServerProcess {
       kill(pid_, SIGKILL);
       waitpid(pid_, nullptr, 0);
     }
+    std::remove(port_file_.c_str());
+    std::remove(port_file_.substr(0, port_file_.rfind('/')).c_str());
   }
+  bool started() const { return port_ > 0 && pid_ > 0; }
   std::shared_ptr<grpc::Channel> channel() const { return channel_; }
   pid_t pid() const { return pid_; }
   int port() const { return port_; }
@@ -110,12 +138,14 @@ class ServerProcess {
     grpc::ClientContext context;
     grpc::health::v1::HealthCheckRequest request;
     grpc::health::v1::HealthCheckResponse response;
-    if (!stub->Check(&context, request, &response).ok()) return grpc::health::v1::HealthCheckResponse::UNKNOWN;
+    if (!stub->Check(&context, request, &response).ok())
+      return grpc::health::v1::HealthCheckResponse::UNKNOWN;
     return response.status();
   }
 
  private:
-  int port_;
+  std::string port_file_;
+  int port_ = 0;
   pid_t pid_ = -1;
   std::shared_ptr<grpc::Channel> channel_;
 };
@@ -135,11 +165,14 @@ Outcome RunRequest(std::shared_ptr<grpc::Channel> channel, Kind kind, uint64_t s
   VolumeGeometry g;
   g.dims = {side(rng), side(rng), side(rng)};
   const int labels = std::uniform_int_distribution<int>(2, 6)(rng);
-  LabelVolume volume = testing::RandomVolume(g.dims, [&] {
-    std::vector<int32_t> l(labels);
-    for (int i = 0; i < labels; ++i) l[i] = i;
-    return l;
-  }(), LabelType::kUint8, seed);
+  LabelVolume volume = testing::RandomVolume(
+      g.dims,
+      [&] {
+        std::vector<int32_t> l(labels);
+        for (int i = 0; i < labels; ++i) l[i] = i;
+        return l;
+      }(),
+      LabelType::kUint8, seed);
   VolumeRequest r;
   r.geometry = volume.geometry();
   r.type = volume.type();
@@ -153,7 +186,8 @@ Outcome RunRequest(std::shared_ptr<grpc::Channel> channel, Kind kind, uint64_t s
 
   grpc::ClientContext context;
   if (kind == Kind::kDeadline) {
-    context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(50 + seed % 100));
+    context.set_deadline(std::chrono::system_clock::now() +
+                         std::chrono::milliseconds(50 + seed % 100));
   } else {
     // Generous: queued behind 16 clients on 2 workers, in a sanitized build, takes minutes.
     context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(600));
@@ -180,7 +214,8 @@ Outcome RunRequest(std::shared_ptr<grpc::Channel> channel, Kind kind, uint64_t s
     v1::MeshRequest m;
     m.mutable_slab()->set_first_slice(k);
     m.mutable_slab()->set_slice_count(1);
-    const std::string_view raw(reinterpret_cast<const char*>(volume.bytes().data()) + k * slice, slice);
+    const std::string_view raw(reinterpret_cast<const char*>(volume.bytes().data()) + k * slice,
+                               slice);
     m.mutable_slab()->set_data(*CompressSlab(r.codec, raw));
     if (!stream->Write(m)) break;
   }
@@ -214,6 +249,89 @@ Outcome RunRequest(std::shared_ptr<grpc::Channel> channel, Kind kind, uint64_t s
   return Outcome{kind, s.error_code(), s.ok() && summary && consistent};
 }
 
+// Hostile or broken uploaders beside the load, 4 x the server's 2 workers: idle ones send a
+// header (and for some one slice), then nothing, until the server ends the call by its idle
+// timeout, and start again; trickling ones send a slice every 0.5 s (an eighth of the idle
+// timeout) of a volume too long to finish, until told to stop. Neither may hold a worker.
+struct Uploaders {
+  std::atomic<bool> stop{false};
+  std::atomic<int> idled_out{0}, wrong_status{0}, trickled_slices{0};
+  std::mutex mu;
+  std::string first_wrong;
+  std::vector<std::thread> threads;
+  std::vector<grpc::ClientContext*> open;  // under mu, cancelled at Stop
+
+  void Start(std::shared_ptr<grpc::Channel> channel, int count) {
+    for (int u = 0; u < count; ++u) {
+      threads.emplace_back([this, channel, u] {
+        const bool trickle = u % 2 == 1;
+        VolumeRequest r;
+        r.geometry.dims = {32, 32, trickle ? 100000 : 64};
+        r.type = LabelType::kUint8;
+        r.codec = v1::CODEC_NONE;
+        r.job.mesh.surface = true;
+        while (!stop.load()) {
+          grpc::ClientContext context;
+          {
+            std::lock_guard<std::mutex> lock(mu);
+            if (stop.load()) break;
+            open.push_back(&context);
+          }
+          auto stub = v1::MeshService::NewStub(channel);
+          auto stream = stub->Mesh(&context);
+          std::thread reader([&] {
+            v1::MeshResponse m;
+            while (stream->Read(&m)) {
+            }
+          });
+          v1::MeshRequest header;
+          *header.mutable_header() = MakeVolumeHeader(r);
+          stream->Write(header);
+          auto slice = [&](int64_t k) {
+            v1::MeshRequest m;
+            m.mutable_slab()->set_first_slice(k);
+            m.mutable_slab()->set_slice_count(1);
+            m.mutable_slab()->set_data(std::string(32 * 32, static_cast<char>(k % 3 == 0)));
+            return stream->Write(m);
+          };
+          if (trickle) {
+            for (int64_t k = 0; !stop.load() && slice(k); ++k) {
+              ++trickled_slices;
+              for (int t = 0; t < 50 && !stop.load(); ++t)
+                std::this_thread::sleep_for(std::chrono::milliseconds(10));
+            }
+          } else if (u % 4 == 2) {
+            slice(0);
+          }
+          reader.join();  // idle: the server ends the call; trickling: Stop cancels it
+          const grpc::Status s = stream->Finish();
+          {
+            std::lock_guard<std::mutex> lock(mu);
+            open.erase(std::find(open.begin(), open.end(), &context));
+            const bool stopped = stop.load() && s.error_code() == grpc::StatusCode::CANCELLED;
+            const bool idle_end =
+                s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED &&
+                s.error_message().find("--upload-idle-timeout 4") != std::string::npos;
+            if (idle_end) ++idled_out;
+            if (!stopped && !idle_end) {
+              if (wrong_status++ == 0)
+                first_wrong = std::to_string(s.error_code()) + " " + s.error_message();
+            }
+          }
+        }
+      });
+    }
+  }
+  void Stop() {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      stop = true;
+      for (grpc::ClientContext* c : open) c->TryCancel();
+    }
+    for (std::thread& t : threads) t.join();
+  }
+};
+
 grpc::StatusCode Expected(Kind kind) {
   switch (kind) {
     case Kind::kNormal:
@@ -229,7 +347,8 @@ grpc::StatusCode Expected(Kind kind) {
 }
 
 TEST(LoadTest, SixteenClientsTwoHundredRequests) {
-  ServerProcess server(FreePort());
+  ServerProcess server;
+  ASSERT_TRUE(server.started()) << "mmt-server did not report its port";
   ASSERT_EQ(server.Health(), grpc::health::v1::HealthCheckResponse::SERVING);
   // The server builds its case tables at start, so its idle footprint is the baseline.
   const int64_t baseline = StatusKib(server.pid(), "VmRSS:");
@@ -240,6 +359,11 @@ TEST(LoadTest, SixteenClientsTwoHundredRequests) {
   auto load_channel = grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(server.port()),
                                                 grpc::InsecureChannelCredentials(), args);
   constexpr int kRequests = 200, kClients = 16;
+  // The idle and trickling uploaders, on their own connection, throughout the load.
+  Uploaders uploaders;
+  uploaders.Start(grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(server.port()),
+                                            grpc::InsecureChannelCredentials(), args),
+                  4 * 2);
   std::vector<Outcome> outcomes(kRequests);
   std::atomic<int> next{0};
   std::vector<std::thread> clients;
@@ -248,15 +372,24 @@ TEST(LoadTest, SixteenClientsTwoHundredRequests) {
     clients.emplace_back([&] {
       for (int i; (i = next++) < kRequests;) {
         const int roll = i % 10;
-        const Kind kind = roll < 6 ? Kind::kNormal : roll == 6 ? Kind::kCancelled
-                          : roll == 7 ? Kind::kDeadline : Kind::kMalformed;
+        const Kind kind = roll < 6    ? Kind::kNormal
+                          : roll == 6 ? Kind::kCancelled
+                          : roll == 7 ? Kind::kDeadline
+                                      : Kind::kMalformed;
         outcomes[i] = RunRequest(load_channel, kind, 1000 + i);
       }
     });
   }
   for (std::thread& t : clients) t.join();
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  uploaders.Stop();
   load_channel.reset();
+  // Every idle upload ended by the idle timeout, naming it, or by the test's cancel at the end;
+  // the tricklers kept sending throughout.
+  EXPECT_EQ(uploaders.wrong_status.load(), 0) << uploaders.first_wrong;
+  EXPECT_GT(uploaders.idled_out.load(), 0);
+  EXPECT_GT(uploaders.trickled_slices.load(), 0);
 
   std::map<std::string, int> by_status;
   int expected = 0, good_meshes = 0, normal = 0;
@@ -284,7 +417,10 @@ TEST(LoadTest, SixteenClientsTwoHundredRequests) {
     EXPECT_LT(final_rss, baseline + kMarginKib) << "baseline " << baseline << " KiB";
   }
   std::ostringstream figures;
-  figures << "load: " << kRequests << " requests from " << kClients << " clients in " << seconds << " s;";
+  figures << "load: " << kRequests << " requests from " << kClients << " clients in " << seconds
+          << " s, beside " << 4 * 2 << " idle or trickling uploaders ("
+          << uploaders.idled_out.load() << " idle uploads ended by --upload-idle-timeout, "
+          << uploaders.trickled_slices.load() << " trickled slices);";
   for (const auto& [status, n] : by_status) figures << " " << status << " " << n;
   figures << "; server RSS: baseline " << baseline / 1024 << " MiB, peak " << peak / 1024
           << " MiB, after " << final_rss / 1024 << " MiB";
@@ -297,7 +433,8 @@ TEST(LoadTest, SixteenClientsTwoHundredRequests) {
   std::vector<std::thread> late_clients;
   for (int c = 0; c < 8; ++c) {
     late_clients.emplace_back([&] {
-      for (int i; (i = late_next++) < 32;) late[i] = RunRequest(server.channel(), Kind::kNormal, 5000 + i);
+      for (int i; (i = late_next++) < 32;)
+        late[i] = RunRequest(server.channel(), Kind::kNormal, 5000 + i);
     });
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(150));

@@ -7,7 +7,6 @@ grpcio, grpc-tools, nibabel or vtk are missing.
 """
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -24,10 +23,24 @@ except ImportError as e:
     sys.exit(77)
 
 
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+def start_server(server_binary, work):
+    """An mmt-server on a port it binds itself (port 0); the port comes back in --port-file,
+    written once the server listens, so no other process can take it in between."""
+    port_file = os.path.join(work, "server.port")
+    if os.path.exists(port_file):
+        os.remove(port_file)
+    server = subprocess.Popen([server_binary, "--listen", "127.0.0.1:0", "--port-file", port_file,
+                               "--workers", "1", "--log-level", "warn"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    for _ in range(1200):
+        if os.path.exists(port_file):
+            with open(port_file) as f:
+                return server, int(f.read())
+        if server.poll() is not None:
+            sys.exit(f"mmt-server exited with {server.returncode}: {server.stderr.read()}")
+        time.sleep(0.05)
+    server.kill()
+    sys.exit("mmt-server did not report its port within 60 s")
 
 
 def read_grid(path):
@@ -42,9 +55,7 @@ def main():
     os.makedirs(work, exist_ok=True)
     volume = os.path.join(work, "mouse.nii.gz")
     subprocess.run([mmt, "phantom", "mouse", volume, "--size", "40", "-q"], check=True)
-    port = free_port()
-    server = subprocess.Popen([server_binary, "--listen", f"127.0.0.1:{port}", "--workers", "1"],
-                              stderr=subprocess.PIPE, text=True)
+    server, port = start_server(server_binary, work)
     try:
         local = os.path.join(work, "local")
         subprocess.run([mmt, "mesh", volume, "--surface", local + ".vtu", "--volume", local + "_v.vtu",
@@ -57,12 +68,9 @@ def main():
             print("python3-zstandard missing: the compact encoding is not checked")
         for encoding in encodings:
             out = os.path.join(work, "py_" + encoding)
-            for attempt in range(50):  # until the server listens
-                r = subprocess.run([sys.executable, client, f"127.0.0.1:{port}", volume, out, "--volume",
-                                    "--mesh-encoding", encoding], capture_output=True, text=True)
-                if r.returncode == 0 or "UNAVAILABLE" not in r.stderr:
-                    break
-                time.sleep(0.1)
+            # The server listens already (it wrote its port file): no retry.
+            r = subprocess.run([sys.executable, client, f"127.0.0.1:{port}", volume, out, "--volume",
+                                "--mesh-encoding", encoding], capture_output=True, text=True)
             if r.returncode != 0:
                 sys.exit(f"client failed: {r.stderr}")
             print(r.stdout, end="")

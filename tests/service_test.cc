@@ -12,6 +12,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <future>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
@@ -337,6 +338,60 @@ TEST_F(Service, MalformedStreamsEndWithInvalidArgument) {
     h.mutable_header()->mutable_options()->mutable_smoothing()->set_lambda(2);
     cases.push_back({"bad option", {h}, "lambda"});
   }
+  // Compressed slabs damaged: each refusal says how.
+  const std::string raw = Slice(small, 0).slab().data();
+  auto compressed = [&](v1::Codec codec, const std::string& data) {
+    v1::MeshRequest h = header;
+    h.mutable_header()->set_codec(codec);
+    v1::MeshRequest m = Slice(small, 0);
+    m.mutable_slab()->set_data(data);
+    return std::vector<v1::MeshRequest>{h, m};
+  };
+  const std::string deflated = *CompressSlab(v1::CODEC_DEFLATE, raw);
+  const std::string zstd = *CompressSlab(v1::CODEC_ZSTD, raw);
+  cases.push_back({"deflate without its checksum tail",
+                   compressed(v1::CODEC_DEFLATE, deflated.substr(0, deflated.size() - 4)),
+                   "Adler-32 checksum tail"});
+  cases.push_back({"deflate cut in the middle",
+                   compressed(v1::CODEC_DEFLATE, deflated.substr(0, deflated.size() / 2)),
+                   "cut short"});
+  {
+    std::string bad = deflated;
+    bad.back() = static_cast<char>(bad.back() ^ 1);
+    cases.push_back({"deflate checksum changed", compressed(v1::CODEC_DEFLATE, bad),
+                     "does not match its Adler-32"});
+  }
+  cases.push_back({"deflate with bytes after it", compressed(v1::CODEC_DEFLATE, deflated + "xy"),
+                   "2 bytes after"});
+  cases.push_back(
+      {"zstd cut short", compressed(v1::CODEC_ZSTD, zstd.substr(0, zstd.size() - 3)), "cut short"});
+  {
+    std::string bad = zstd;
+    bad[bad.size() - 1] = static_cast<char>(bad[bad.size() - 1] ^ 1);  // its content checksum
+    cases.push_back({"zstd checksum changed", compressed(v1::CODEC_ZSTD, bad), "checksum"});
+  }
+  cases.push_back({"empty first request", {v1::MeshRequest()}, "first request is empty"});
+  cases.push_back({"empty request after the header",
+                   {header, v1::MeshRequest()},
+                   "is empty (neither a header nor a slab)"});
+  {
+    v1::MeshRequest h = header;
+    h.mutable_header()->mutable_options()->mutable_simplification()->add_fractions(0.5);
+    h.mutable_header()->mutable_options()->mutable_simplification()->set_min_angle_deg(70);
+    cases.push_back({"min_angle_deg 70", {h}, "min_angle_deg is 70: it must be below 60"});
+  }
+  for (const std::vector<double> d : {std::vector<double>{1, 0.5, 0, 0, 1, 0, 0, 0, 1},   // sheared
+                                      std::vector<double>{2, 0, 0, 0, 2, 0, 0, 0, 2}}) {  // scaled
+    v1::MeshRequest h = header;
+    h.mutable_header()->clear_direction();
+    for (double x : d) h.mutable_header()->add_direction(x);
+    cases.push_back({"direction not orthonormal", {h}, "not orthonormal"});
+  }
+  {
+    v1::MeshRequest h = header;
+    h.mutable_header()->set_dims(0, (int64_t{1} << 24) + 1);
+    cases.push_back({"dims beyond 2^24", {h}, "2^24"});
+  }
   for (const Case& c : cases) {
     const grpc::Status s = Exchange(channel, c.requests);
     EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << c.name << ": " << s.error_message();
@@ -346,7 +401,8 @@ TEST_F(Service, MalformedStreamsEndWithInvalidArgument) {
   EXPECT_TRUE(Remote(channel, small, job).ok());
 }
 
-// Opens a call that holds its worker: header and one slice, then nothing.
+// Opens a call that waits for its client: header and one slice, then nothing. Its job parks
+// (no worker held) until the call is cancelled or the upload idles out.
 struct HeldCall {
   grpc::ClientContext context;
   std::unique_ptr<v1::MeshService::Stub> stub;
@@ -364,6 +420,45 @@ struct HeldCall {
     });
     stream->Write(Header(v, job));
     stream->Write(Slice(v, 0));
+  }
+  grpc::Status Cancel() {
+    context.TryCancel();
+    reader.join();
+    return stream->Finish();
+  }
+};
+
+// A call whose job holds its worker: the whole volume uploaded, then smoothing for a very
+// long time (until cancelled). Returns once the smoothing has begun, past the upload, so the
+// job no longer waits for its client.
+struct BusyCall {
+  grpc::ClientContext context;
+  std::unique_ptr<v1::MeshService::Stub> stub;
+  std::unique_ptr<Stream> stream;
+  std::thread reader;
+
+  BusyCall(std::shared_ptr<grpc::Channel> channel, const LabelVolume& v) {
+    stub = v1::MeshService::NewStub(channel);
+    stream = stub->Mesh(&context);
+    MeshJobOptions job;
+    job.mesh.surface = true;
+    job.smoothing.iterations = 20000;  // minutes of work; cancelled long before
+    stream->Write(Header(v, job));
+    for (int64_t k = 0; k < v.geometry().dims[2]; ++k) stream->Write(Slice(v, k));
+    stream->WritesDone();
+    std::promise<void> smoothing;
+    reader = std::thread([this, &smoothing] {
+      v1::MeshResponse r;
+      bool told = false;
+      while (stream->Read(&r)) {
+        if (!told && r.has_progress() && r.progress().phase() == "smooth") {
+          told = true;
+          smoothing.set_value();
+        }
+      }
+      if (!told) smoothing.set_value();
+    });
+    smoothing.get_future().wait();
   }
   grpc::Status Cancel() {
     context.TryCancel();
@@ -434,8 +529,7 @@ TEST_F(Service, AFullServerRefusesAtOnceWithARetryHint) {
   auto server = StartServer(1, 0);
   auto channel = server->InProcessChannel();
   const MeshJobOptions job = Job(false, 0);
-  HeldCall held(channel, *mouse_, job);
-  WaitForRunning(server.get(), 1);
+  BusyCall held(channel, *mouse_);
   grpc::ClientContext context;
   const auto start = std::chrono::steady_clock::now();
   const grpc::Status s = Exchange(channel, {Header(*mouse_, job)}, &context);
@@ -446,6 +540,74 @@ TEST_F(Service, AFullServerRefusesAtOnceWithARetryHint) {
   const auto& trailers = context.GetServerTrailingMetadata();
   EXPECT_NE(trailers.find(kRetryAfterMetadata), trailers.end());
   held.Cancel();
+}
+
+// Idle and trickling uploaders, 4 x workers of them, hold no worker: a normal request alongside
+// them is served within its deadline (before the change it queued behind them until its
+// deadline). The idle ones end by --upload-idle-timeout, with a status naming it; the
+// tricklers, which keep sending, go on until cancelled.
+TEST_F(Service, IdleAndTricklingUploadersHoldNoWorker) {
+  ServerOptions o;
+  o.listen = "";
+  o.workers = 2;
+  o.max_queue = 16;
+  o.job_threads = 1;
+  o.upload_idle_timeout = absl::Seconds(3);
+  o.log = std::make_shared<spdlog::logger>("test", std::make_shared<spdlog::sinks::null_sink_mt>());
+  std::unique_ptr<MeshServer> server = MeshServer::Start(o).value();
+  auto channel = server->InProcessChannel();
+  const MeshJobOptions job = Job(true, 0);
+  const int kUploaders = 4 * o.workers;
+  std::vector<std::unique_ptr<HeldCall>> idle;
+  for (int i = 0; i < kUploaders / 2; ++i)
+    idle.push_back(std::make_unique<HeldCall>(channel, *mouse_, job));
+  // Tricklers: one slice every 150 ms (a twentieth of the idle timeout), each a little work.
+  std::atomic<bool> stop{false};
+  std::vector<std::thread> tricklers;
+  std::vector<grpc::Status> trickled(kUploaders / 2);
+  for (int i = 0; i < kUploaders / 2; ++i) {
+    tricklers.emplace_back([&, i] {
+      grpc::ClientContext context;
+      auto stub = v1::MeshService::NewStub(channel);
+      std::unique_ptr<Stream> stream = stub->Mesh(&context);
+      std::thread reader([&] {
+        v1::MeshResponse r;
+        while (stream->Read(&r)) {
+        }
+      });
+      stream->Write(Header(*mouse_, job));
+      for (int64_t k = 0; !stop.load() && k < mouse_->geometry().dims[2]; ++k) {
+        if (!stream->Write(Slice(*mouse_, k))) break;
+        for (int t = 0; t < 15 && !stop.load(); ++t)
+          std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      }
+      context.TryCancel();
+      reader.join();
+      trickled[i] = stream->Finish();
+    });
+  }
+  WaitForRunning(server.get(), kUploaders);
+  // A normal small request, with a deadline: served, while all of the above go on.
+  const LabelVolume small = SpheresPhantom(24, 3).value();
+  RemoteOptions ro;
+  ro.server = "in-process";
+  ro.retries = 0;
+  ro.deadline_s = 60;
+  absl::StatusOr<RemoteMeshes> normal = MeshRemotely(small, job, ro, nullptr, nullptr, channel);
+  EXPECT_TRUE(normal.ok()) << normal.status();
+  // The idle uploads end by the idle timeout, naming the flag.
+  for (auto& call : idle) {
+    call->reader.join();
+    const grpc::Status s = call->stream->Finish();
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << s.error_message();
+    EXPECT_NE(s.error_message().find("--upload-idle-timeout 3"), std::string::npos)
+        << s.error_message();
+  }
+  stop = true;
+  for (std::thread& t : tricklers) t.join();
+  for (const grpc::Status& s : trickled)
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::CANCELLED) << s.error_message();
+  EXPECT_TRUE(WaitForIdle(server.get()));
 }
 
 TEST_F(Service, LimitsNameTheFlag) {

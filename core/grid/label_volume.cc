@@ -39,11 +39,12 @@ std::string_view LabelTypeName(LabelType type) {
 }
 
 absl::StatusOr<LabelType> ParseLabelType(std::string_view name) {
-  for (LabelType t : {LabelType::kUint8, LabelType::kUint16, LabelType::kInt16, LabelType::kInt32}) {
+  for (LabelType t :
+       {LabelType::kUint8, LabelType::kUint16, LabelType::kInt16, LabelType::kInt32}) {
     if (name == LabelTypeName(t)) return t;
   }
-  return absl::InvalidArgumentError(
-      absl::StrCat("unknown label type '", std::string(name), "' (expected uint8, uint16, int16 or int32)"));
+  return absl::InvalidArgumentError(absl::StrCat("unknown label type '", std::string(name),
+                                                 "' (expected uint8, uint16, int16 or int32)"));
 }
 
 int64_t LabelTypeMin(LabelType type) {
@@ -104,12 +105,13 @@ absl::Status ValidateGeometry(const VolumeGeometry& g) {
     }
     if (g.dims[a] > kMaxDim) {
       return absl::InvalidArgumentError(absl::StrFormat(
-          "volume has %d voxels along %c, more than the supported %d", g.dims[a], kAxis[a], kMaxDim));
+          "volume has %d voxels along %c, more than mmt's fixed limit of %d (2^24) per axis",
+          g.dims[a], kAxis[a], kMaxDim));
     }
     if (!std::isfinite(g.spacing[a]) || !(g.spacing[a] > 0.0)) {
-      return absl::InvalidArgumentError(absl::StrFormat(
-          "voxel spacing along %c is %g: it must be a finite positive number of mm", kAxis[a],
-          g.spacing[a]));
+      return absl::InvalidArgumentError(
+          absl::StrFormat("voxel spacing along %c is %g: it must be a finite positive number of mm",
+                          kAxis[a], g.spacing[a]));
     }
     if (!std::isfinite(g.origin[a])) {
       return absl::InvalidArgumentError(
@@ -117,11 +119,11 @@ absl::Status ValidateGeometry(const VolumeGeometry& g) {
     }
   }
   // dims <= 2^24 each: the product of two fits in int64; bound the third against it.
-  constexpr int64_t kMaxVoxels = int64_t{1} << 48;
-  if (g.dims[0] * g.dims[1] > kMaxVoxels / g.dims[2]) {
+  if (g.dims[0] * g.dims[1] > kMaxTotalVoxels / g.dims[2]) {
     return absl::InvalidArgumentError(absl::StrFormat(
-        "volume of %dx%dx%d voxels is too large: at most 2^48 voxels", g.dims[0], g.dims[1],
-        g.dims[2]));
+        "volume of %dx%dx%d voxels is too large: mmt's fixed limit is 2^48 voxels in all (a "
+        "server's --max-voxels is lower)",
+        g.dims[0], g.dims[1], g.dims[2]));
   }
   for (double d : g.direction) {
     if (!std::isfinite(d)) {
@@ -130,6 +132,25 @@ absl::Status ValidateGeometry(const VolumeGeometry& g) {
   }
   if (std::abs(g.DirectionDeterminant()) < 1e-6) {
     return absl::InvalidArgumentError("direction matrix is singular");
+  }
+  // Orthonormal columns: D^T D = I within kDirectionTolerance in every entry. A sheared or
+  // scaled matrix would place the mesh at positions no voxel grid has (scale goes in spacing).
+  for (int a = 0; a < 3; ++a) {
+    for (int b = a; b < 3; ++b) {
+      double dot = 0;
+      for (int r = 0; r < 3; ++r) dot += g.direction[r * 3 + a] * g.direction[r * 3 + b];
+      const double want = a == b ? 1.0 : 0.0;
+      if (std::abs(dot - want) > kDirectionTolerance) {
+        return absl::InvalidArgumentError(
+            a == b ? absl::StrFormat("direction matrix is not orthonormal: its %c column has "
+                                     "length %g, not 1 (tolerance %g on D^T D = I; scale belongs "
+                                     "in the spacing)",
+                                     kAxis[a], std::sqrt(dot), kDirectionTolerance)
+                   : absl::StrFormat("direction matrix is not orthonormal: its %c and %c columns "
+                                     "have dot product %g, not 0 (tolerance %g on D^T D = I)",
+                                     kAxis[a], kAxis[b], dot, kDirectionTolerance));
+      }
+    }
   }
   return absl::OkStatus();
 }

@@ -31,6 +31,10 @@ inline constexpr int32_t kOutsideLabel = -1;
 
 // Largest number of voxels along one axis (keeps 12x index coordinates in int32).
 inline constexpr int64_t kMaxDim = int64_t{1} << 24;
+// Largest number of voxels in all (keeps voxel and node counts in int64 with room to spare).
+inline constexpr int64_t kMaxTotalVoxels = int64_t{1} << 48;
+// How far the direction matrix may be from orthonormal: |(D^T D - I)_ab| <= this, every a, b.
+inline constexpr double kDirectionTolerance = 1e-4;
 
 // Placement of a voxel grid in physical space (millimetres), ITK conventions:
 //   physical(i, j, k) = origin + direction * diag(spacing) * (i, j, k)
@@ -53,8 +57,9 @@ struct VolumeGeometry {
   friend bool operator==(const VolumeGeometry&, const VolumeGeometry&) = default;
 };
 
-// OK when the geometry can be meshed: every dim in [2, kMaxDim], at most 2^48 voxels,
-// finite positive spacing, finite origin, a non-singular finite direction matrix.
+// OK when the geometry can be meshed: every dim in [2, kMaxDim], at most kMaxTotalVoxels,
+// finite positive spacing, finite origin, a finite direction matrix with orthonormal columns
+// (within kDirectionTolerance). Otherwise InvalidArgument naming the limit.
 absl::Status ValidateGeometry(const VolumeGeometry& geometry);
 
 // A label volume held in memory: geometry plus labels in their storage type, x fastest.
