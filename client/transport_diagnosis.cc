@@ -15,19 +15,25 @@
 namespace mmt {
 namespace {
 
-// A minimal TLS 1.2 ClientHello (no extensions, one cipher suite): enough for any TLS server
-// to answer with a ServerHello or an alert, both TLS records (first byte 0x16 or 0x15, then
-// version 3.x). A plaintext HTTP/2 server answers with its SETTINGS frame (0x00 ...) or closes.
+// A TLS 1.2 ClientHello that any TLS server of today can answer with a ServerHello (ECDHE
+// suites with the groups, point formats and signature algorithms they need); a server that
+// will not still answers with an alert. Both are TLS records: first byte 0x16 or 0x15, then
+// version 3.x. A plaintext HTTP/2 server answers with its SETTINGS frame (0x00 ...) or closes.
 constexpr unsigned char kClientHello[] = {
-    0x16, 0x03, 0x01, 0x00, 0x2d,  // record: handshake, TLS 1.0 framing, 45 bytes
-    0x01, 0x00, 0x00, 0x29,        // ClientHello, 41 bytes
+    0x16, 0x03, 0x01, 0x00, 0x55,  // record: handshake, 85 bytes
+    0x01, 0x00, 0x00, 0x51,        // ClientHello, 81 bytes
     0x03, 0x03,                    // TLS 1.2
     0x6d, 0x6d, 0x74, 0x20, 0x74, 0x6c, 0x73, 0x20, 0x70, 0x72, 0x6f, 0x62, 0x65, 0x20, 0x30, 0x31,
     0x6d, 0x6d, 0x74, 0x20, 0x74, 0x6c, 0x73, 0x20, 0x70, 0x72, 0x6f, 0x62, 0x65, 0x20, 0x30, 0x32,
-    0x00,                    // no session id
-    0x00, 0x02, 0xc0, 0x2f,  // ECDHE-RSA-AES128-GCM-SHA256
-    0x01, 0x00,              // no compression
+    0x00,                                                  // no session id
+    0x00, 0x08, 0xc0, 0x2f, 0xc0, 0x30, 0xc0, 0x2b, 0xc0, 0x2c,  // ECDHE-{RSA,ECDSA}-AES-GCM
+    0x01, 0x00,                                            // no compression
+    0x00, 0x20,                                            // extensions, 32 bytes
+    0x00, 0x0a, 0x00, 0x06, 0x00, 0x04, 0x00, 0x1d, 0x00, 0x17,  // groups: x25519, P-256
+    0x00, 0x0b, 0x00, 0x02, 0x01, 0x00,                          // point formats: uncompressed
+    0x00, 0x0d, 0x00, 0x0c, 0x00, 0x0a, 0x08, 0x04, 0x04, 0x01, 0x04, 0x03, 0x08, 0x05, 0x05, 0x01,
 };
+static_assert(sizeof(kClientHello) == 5 + 0x55);
 
 bool SplitHostPort(const std::string& server, std::string* host, std::string* port) {
   const size_t colon = server.rfind(':');
@@ -88,7 +94,7 @@ std::optional<absl::Status> DiagnoseTransportFailure(const std::string& server, 
           "TLS: the server's certificate could not be verified (certificate verify failed): "
           "pass the CA that signed it with --tls-ca, or check that the certificate names "
           "%s and has not expired",
-          server));
+          server.substr(0, server.rfind(':'))));
     }
     if (absl::StrContains(m, "wrong_version_number") ||
         absl::StrContains(m, "wrong version number") || absl::StrContains(m, "http_request") ||

@@ -94,15 +94,27 @@ LabelVolume* Security::volume_ = nullptr;
 TEST_F(Security, TlsServesTlsClientsOnly) {
   auto server = Start(true, false, false);
   EXPECT_TRUE(Mesh(Client(*server, true)).ok());
-  EXPECT_EQ(Mesh(Client(*server, false)).code(), absl::StatusCode::kUnavailable);
+  // Permanent failures, not retried (retries 4 would take seconds), each saying what to do.
+  RemoteOptions plain = Client(*server, false);
+  plain.retries = 4;
+  const absl::Status p = Mesh(plain);
+  EXPECT_EQ(p.code(), absl::StatusCode::kFailedPrecondition) << p;
+  EXPECT_NE(p.message().find("the server speaks TLS: use --tls"), std::string::npos) << p;
   RemoteOptions wrong_ca = Client(*server, true);
   wrong_ca.tls_ca = Read("client.pem");  // not a CA
-  EXPECT_EQ(Mesh(wrong_ca).code(), absl::StatusCode::kUnavailable);
+  wrong_ca.retries = 4;
+  const absl::Status w = Mesh(wrong_ca);
+  EXPECT_EQ(w.code(), absl::StatusCode::kFailedPrecondition) << w;
+  EXPECT_NE(w.message().find("certificate"), std::string::npos) << w;
+  EXPECT_NE(w.message().find("--tls-ca"), std::string::npos) << w;
 }
 
 TEST_F(Security, ClientCertificatesWhenAskedFor) {
   auto server = Start(true, true, false);
-  EXPECT_EQ(Mesh(Client(*server, true)).code(), absl::StatusCode::kUnavailable);
+  const absl::Status no_cert = Mesh(Client(*server, true));
+  EXPECT_TRUE(no_cert.code() == absl::StatusCode::kUnavailable ||
+              no_cert.code() == absl::StatusCode::kFailedPrecondition)
+      << no_cert;
   RemoteOptions with_cert = Client(*server, true);
   with_cert.tls_cert = Read("client.pem");
   with_cert.tls_key = Read("client.key");
