@@ -47,6 +47,6 @@ ctest --test-dir build-tsan --output-on-failure --parallel "$jobs" --timeout 120
 echo "== libFuzzer targets, ${MMT_FUZZ_SECONDS:-30} s each"
 CC=clang CXX=clang++ sanitized build-fuzz address,undefined,fuzzer-no-link \
   -DMMT_BUILD_TESTS=OFF -DMMT_BUILD_FUZZERS=ON
-cmake --build build-fuzz --parallel "$jobs" --target request_stream_fuzzer mesh_fuzzer
+cmake --build build-fuzz --parallel "$jobs" --target request_stream_fuzzer mesh_fuzzer image_check_fuzzer
 tests/fuzz/run_fuzzers.sh build-fuzz "${MMT_FUZZ_SECONDS:-30}"
 echo "== all passed"

@@ -11,7 +11,7 @@ build=$1
 seconds=${2:-60}
 here=$(cd "$(dirname "$0")" && pwd)
 mkdir -p "$build/fuzz-crashes"
-for target in request_stream mesh; do
+for target in request_stream mesh image_check; do
   mkdir -p "$build/fuzz-corpus/$target"
   echo "fuzzing ${target} for ${seconds} s"
   log="$build/fuzz-${target}.log"
