@@ -424,7 +424,9 @@ void MeshCall::Job() {
   if (job_ == nullptr && env_->metrics != nullptr) env_->metrics->JobStarted();
   const absl::StatusOr<bool> done = RunJob();
   if (done.ok() && !*done) return;  // parked: `this` is another part's now
-  const absl::Status status = done.status();
+  absl::Status status = done.status();
+  // A stop seen by the meshing code ("cancelled") says why the call stopped.
+  if (cancelled_.load() && absl::IsCancelled(status)) status = StopStatus();
   const double seconds = Seconds(absl::Now() - start_);
   if (env_->metrics != nullptr) env_->metrics->JobEnded(seconds);
   if (status.ok()) {

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstring>
 #include <future>
+#include <sstream>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
@@ -28,6 +29,7 @@
 #include "proto/status_conversion.h"
 #include "server/mesh_server.h"
 #include "spdlog/sinks/null_sink.h"
+#include "spdlog/sinks/ostream_sink.h"
 #include "spdlog/spdlog.h"
 #include "tests/call_support.h"
 #include "tests/test_support.h"
@@ -491,7 +493,15 @@ bool WaitForIdle(MeshServer* server) {
 }
 
 TEST_F(Service, CancellationAndDeadlineFreeTheWorker) {
-  auto server = StartServer(1, 0);
+  // The server's log, to check what it says of cancelled calls.
+  std::ostringstream log;
+  ServerOptions so;
+  so.listen = "";
+  so.workers = 1;
+  so.max_queue = 0;
+  so.job_threads = 2;
+  so.log = std::make_shared<spdlog::logger>("test", std::make_shared<spdlog::sinks::ostream_sink_mt>(log));
+  std::unique_ptr<MeshServer> server = MeshServer::Start(so).value();
   auto channel = server->InProcessChannel();
   const MeshJobOptions job = Job(true, 0);
   {
@@ -523,6 +533,12 @@ TEST_F(Service, CancellationAndDeadlineFreeTheWorker) {
   ASSERT_TRUE(WaitForCalls(server.get(), 0));
   next = Remote(channel, *mouse_, job);
   EXPECT_TRUE(next.ok()) << next.status();
+  server.reset();
+  // Logged as what they were: not as uploads that ended early.
+  const std::string text = log.str();
+  EXPECT_NE(text.find("CANCELLED"), std::string::npos) << text;
+  EXPECT_NE(text.find("DEADLINE_EXCEEDED"), std::string::npos) << text;
+  EXPECT_EQ(text.find("upload ended after"), std::string::npos) << text;
 }
 
 TEST_F(Service, AFullServerRefusesAtOnceWithARetryHint) {
