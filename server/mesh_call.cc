@@ -101,7 +101,6 @@ MeshCall::~MeshCall() = default;
 
 MeshCall::MeshCall(grpc::CallbackServerContext* context, const CallEnvironment* env)
     : context_(context), env_(env), id_((*env->next_request_id)++), start_(absl::Now()) {
-  last_receive_ = start_;
   ++*env_->active_calls;
   if (env_->tokens != nullptr) {
     const auto& metadata = context_->client_metadata();
@@ -182,7 +181,6 @@ void MeshCall::OnReadDone(bool ok) {
   {
     std::lock_guard<std::mutex> lock(mu_);
     first = !have_header_;
-    last_receive_ = absl::Now();
   }
   if (first) {
     absl::Status refused = Admit();
@@ -327,7 +325,7 @@ void MeshCall::OnCancel() {
 void MeshCall::ExpireIfIdle(absl::Time now, absl::Duration timeout) {
   {
     std::lock_guard<std::mutex> lock(mu_);
-    if (!parked_ || upload_ended_ || now - last_receive_ < timeout) return;
+    if (!parked_ || upload_ended_ || now - parked_at_ < timeout) return;
     parked_ = false;
     idle_expired_ = true;
   }
@@ -416,7 +414,10 @@ absl::StatusOr<MeshCall::Next> MeshCall::TakeSlab(v1::Slab* slab) {
     if (context_->IsCancelled()) return StopStatus();
     return Next::kEnd;
   }
+  // Waiting for the client starts now: while the job queued or meshed, reading paused with
+  // a full inbox, and that time was the server's, not the client's.
   parked_ = true;
+  parked_at_ = absl::Now();
   return Next::kPark;
 }
 

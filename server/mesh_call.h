@@ -119,7 +119,7 @@ class MeshCall final : public grpc::ServerBidiReactor<v1::MeshRequest, v1::MeshR
   bool read_paused_ = false;   // the inbox is full: the next read waits for the job
   bool parked_ = false;        // the job waits for input without a worker; unparking resumes it
   bool idle_expired_ = false;  // the watchdog ended the upload
-  absl::Time last_receive_;    // when the last message came
+  absl::Time parked_at_;       // when the job last parked: the client's idle time runs from it
   absl::Status upload_error_;  // a malformed message after the header
   std::deque<v1::Slab> inbox_;
   std::deque<v1::MeshResponse> outbox_;
