@@ -9,6 +9,7 @@ add_library(mmt_client_commands
   remote_mesh.cc
   render_command.cc
   scale_out.cc
+  transport_diagnosis.cc
 )
 target_link_libraries(mmt_client_commands PUBLIC mmt_core mmt_io mmt_render mmt_wire spdlog::spdlog)
 

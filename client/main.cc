@@ -1,4 +1,7 @@
 // mmt: multiregional marching tetrahedra meshing of segmented label volumes.
+#include <grpc/support/log.h>
+
+#include <cstdlib>
 #include <string>
 
 #include "CLI/CLI.hpp"
@@ -111,6 +114,9 @@ int main(int argc, char** argv) {
                        "With --server: how meshes come back, compact|plain (same files)")
       ->capture_default_str();
 
+  bool verbose = false;
+  mesh_cmd->add_flag("--verbose", verbose, "With --server: gRPC's own log lines on stderr too");
+
   mesh_cmd->add_option("--preview", mesh.preview,
                        "A PNG of the meshes made: 3-D view, slices with the mesh, legend");
   mesh_cmd->add_option("--preview-cut", mesh.preview_cut,
@@ -155,6 +161,7 @@ int main(int argc, char** argv) {
   health_cmd->add_option("--timeout", health.timeout_s, "Seconds")->capture_default_str();
   health_cmd->add_flag("--tls", health.tls, "TLS (the system's CAs, or --tls-ca)");
   health_cmd->add_option("--tls-ca", health.tls_ca, "With --tls: the CA that signed the server (PEM)");
+  health_cmd->add_flag("--verbose", verbose, "gRPC's own log lines on stderr too");
 
   try {
     app.parse(argc, argv);
@@ -166,6 +173,12 @@ int main(int argc, char** argv) {
     std::string what = e.what();
     spdlog::error("{} (see mmt --help)", what);
     return 2;
+  }
+  // gRPC logs its own view of a failure ("E1215 ... Handshake failed ...") on stderr; the
+  // user gets mmt's one line instead, which says the same and what to do. GRPC_VERBOSITY, when
+  // set, is the user's choice.
+  if (!verbose && std::getenv("GRPC_VERBOSITY") == nullptr) {
+    gpr_set_log_function([](gpr_log_func_args*) {});
   }
   if (mesh_cmd->parsed()) return mmt::RunMeshCommand(mesh);
   if (render_cmd->parsed()) return mmt::RunRenderCommand(render);
