@@ -510,10 +510,11 @@ bool ReceiveRegionTets(const std::string& bytes, RegionTets* m) {
   m->status = absl::Status(static_cast<absl::StatusCode>(code), std::string(p, sizes[0]));
   p += sizes[0];
   m->interior_points.resize(sizes[1]);
-  std::memcpy(m->interior_points.data(), p, sizes[1] * sizeof(Vec3));
+  // (memcpy with an empty vector's null data is undefined, even for no bytes)
+  if (sizes[1] > 0) std::memcpy(m->interior_points.data(), p, sizes[1] * sizeof(Vec3));
   p += sizes[1] * sizeof(Vec3);
   m->tets.resize(sizes[2]);
-  std::memcpy(m->tets.data(), p, sizes[2] * sizeof(Tetrahedron));
+  if (sizes[2] > 0) std::memcpy(m->tets.data(), p, sizes[2] * sizeof(Tetrahedron));
   return true;
 }
 
