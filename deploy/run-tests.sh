@@ -39,7 +39,7 @@ cmake --build build-asan --parallel "$jobs"
 # size that takes minutes under ASan; they run in the Release suite above. FeMesh.RandomMultiLabel
 # (TetGen in forked children, 11 s in Release) did not finish in 600 s under ASan: open.
 ctest --test-dir build-asan --output-on-failure --parallel "$jobs" -LE image --timeout 1200 \
-  -E '^LoadTest\.|SharedData\.RealVolumeIsMeshedSeamlessly/.*colin27|HausdorffDistanceAtMostOneVoxelOnTheMouse|^FeMesh\\.RandomMultiLabel$'
+  -E '^LoadTest\.|SharedData\.RealVolumeIsMeshedSeamlessly/.*colin27|HausdorffDistanceAtMostOneVoxelOnTheMouse|^FeMesh\.RandomMultiLabel$'
 
 echo "== ThreadSanitizer, service, security and scale-out tests"
 sanitized build-tsan thread
