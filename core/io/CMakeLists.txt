@@ -12,8 +12,14 @@ add_library(mmt_report
 )
 target_link_libraries(mmt_report PUBLIC mmt_core PRIVATE nlohmann_json::nlohmann_json)
 
+# mmt_data_check: whether an image file holds all the data its header promises (no ITK, so
+# the fuzz build, with clang, can link it).
+find_package(ZLIB REQUIRED)
+find_package(BZip2 REQUIRED)
+add_library(mmt_data_check data_completeness.cc)
+target_link_libraries(mmt_data_check PUBLIC mmt_core PRIVATE ZLIB::ZLIB BZip2::BZip2)
+
 add_library(mmt_io
-  data_completeness.cc
   gmsh_writer.cc
   image_io.cc
   spacing_guard.cc
@@ -22,8 +28,6 @@ add_library(mmt_io
   vtk_reader.cc
   vtk_writer.cc
 )
-find_package(ZLIB REQUIRED)
-find_package(BZip2 REQUIRED)
-target_link_libraries(mmt_io PUBLIC mmt_core mmt_report
+target_link_libraries(mmt_io PUBLIC mmt_core mmt_report mmt_data_check
                       PRIVATE ${ITK_LIBRARIES} nlohmann_json::nlohmann_json ZLIB::ZLIB BZip2::BZip2)
 target_include_directories(mmt_io SYSTEM PRIVATE ${ITK_INCLUDE_DIRS})

@@ -20,6 +20,6 @@ endfunction()
 
 mmt_fuzzer(request_stream_fuzzer mmt_wire)
 mmt_fuzzer(mesh_fuzzer ${MMT_FUZZ_SUPPORT})
-mmt_fuzzer(image_check_fuzzer mmt_io)
+mmt_fuzzer(image_check_fuzzer mmt_data_check)
 add_executable(fuzz_seeds fuzz_seeds.cc)
 target_link_libraries(fuzz_seeds PRIVATE mmt_wire)
