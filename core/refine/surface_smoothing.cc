@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "absl/container/flat_hash_map.h"
+#include "core/refine/fan_embedding.h"
 #include "core/refine/surface_topology.h"
 #include "core/refine/triangle_grid.h"
 #include "core/refine/triangle_intersection.h"
@@ -476,36 +477,13 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     const int k = e - s;
     if (k < 3 || k > kMax) return false;
     int32_t from[kMax], to[kMax];
-    const Vec3& p = next[v];
-    Vec3 n{0, 0, 0};
     for (int i = 0; i < k; ++i) {
       const Triangle& ids = surface->triangles[topology.triangles_around.triangles[s + i]];
       const int r = ids[0] == v ? 0 : ids[1] == v ? 1 : 2;
       from[i] = ids[(r + 1) % 3];
       to[i] = ids[(r + 2) % 3];
-      n = Add(n, Cross(Sub(next[from[i]], p), Sub(next[to[i]], p)));
     }
-    for (int i = 0; i < k; ++i) {
-      int ends = 0;
-      for (int j = 0; j < k; ++j) ends += to[j] == from[i];
-      if (ends != 1) return false;
-    }
-    const double len = Norm(n);
-    if (!(len > 0)) return false;
-    n = Scale(n, 1.0 / len);
-    Vec3 e1 = Cross(n, std::abs(n[0]) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0});
-    e1 = Scale(e1, 1.0 / Norm(e1));
-    const Vec3 e2 = Cross(n, e1);
-    constexpr double kMargin = 1e-6;  // sine of the smallest projected angle accepted
-    int crossings = 0;
-    for (int i = 0; i < k; ++i) {
-      const Vec3 da = Sub(next[from[i]], p), db = Sub(next[to[i]], p);
-      const double ax = Dot(da, e1), ay = Dot(da, e2), bx = Dot(db, e1), by = Dot(db, e2);
-      const double cross = ax * by - ay * bx;
-      if (!(cross > kMargin * std::hypot(ax, ay) * std::hypot(bx, by))) return false;
-      crossings += ay < 0 && by >= 0;
-    }
-    return crossings == 1;
+    return FanEmbedded(next[v], from, to, k, next);
   };
   auto find_intersections = [&](const std::vector<int32_t>* around) {
     if (nt == 0) return;
