@@ -54,85 +54,104 @@ double MinTet6(const int32_t* v, int n, Pos pos) {
   return m;
 }
 
-// Each region's enclosed volume (mm^3, about the first vertex), regions by label, in
-// increasing order, and the interfaces between two regions (not the box) by label pair.
-struct RegionVolumes {
-  std::vector<int32_t> labels;
-  std::vector<double> volume;
+// The mesh's regions and interfaces, once: regions by label in increasing order, interfaces by
+// (region of labels[0], region of labels[1] or -1 on the box) in increasing order, and each
+// triangle's interface. Triangles come in runs of one label pair, so a one-entry cache spares
+// nearly every search.
+struct Interfaces {
+  std::vector<int32_t> labels;                // region labels
+  std::vector<std::array<int32_t, 2>> pairs;  // region indices; [1] == -1: the box
+  std::vector<int32_t> of_triangle;           // per triangle: index into pairs
 };
-RegionVolumes MeasureRegionVolumes(const InterfaceMesh& mesh, const std::vector<Vec3>& pos) {
-  RegionVolumes r;
+Interfaces MakeInterfaces(const InterfaceMesh& mesh) {
+  Interfaces f;
+  std::vector<LabelPair> distinct;
+  LabelPair last{kOutsideLabel, kOutsideLabel};
   for (const LabelPair& l : mesh.labels) {
-    r.labels.push_back(l[0]);
-    if (l[1] != kOutsideLabel) r.labels.push_back(l[1]);
+    if (l == last) continue;
+    last = l;
+    distinct.push_back(l);
   }
-  std::sort(r.labels.begin(), r.labels.end());
-  r.labels.erase(std::unique(r.labels.begin(), r.labels.end()), r.labels.end());
-  r.volume.assign(r.labels.size(), 0.0);
-  if (mesh.num_vertices() == 0) return r;
-  const Vec3 o = pos[0];
-  auto index = [&](int32_t label) {
-    return std::lower_bound(r.labels.begin(), r.labels.end(), label) - r.labels.begin();
+  std::sort(distinct.begin(), distinct.end());
+  distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+  for (const LabelPair& l : distinct) {
+    f.labels.push_back(l[0]);
+    if (l[1] != kOutsideLabel) f.labels.push_back(l[1]);
+  }
+  std::sort(f.labels.begin(), f.labels.end());
+  f.labels.erase(std::unique(f.labels.begin(), f.labels.end()), f.labels.end());
+  auto region = [&](int32_t label) -> int32_t {
+    if (label == kOutsideLabel) return -1;
+    return static_cast<int32_t>(std::lower_bound(f.labels.begin(), f.labels.end(), label) -
+                                f.labels.begin());
   };
+  for (const LabelPair& l : distinct) f.pairs.push_back({region(l[0]), region(l[1])});
+  // distinct is sorted by label, and region() is increasing: pairs are sorted too.
+  f.of_triangle.resize(mesh.num_triangles());
+  int32_t cached = -1;
+  for (size_t t = 0; t < mesh.num_triangles(); ++t) {
+    const LabelPair& l = mesh.labels[t];
+    if (cached < 0 || distinct[cached] != l) {
+      cached = static_cast<int32_t>(std::lower_bound(distinct.begin(), distinct.end(), l) -
+                                    distinct.begin());
+    }
+    f.of_triangle[t] = cached;
+  }
+  return f;
+}
+
+// Each region's enclosed volume (mm^3, about the first vertex), by region index.
+std::vector<double> MeasureRegionVolumes(const InterfaceMesh& mesh, const Interfaces& f,
+                                         const std::vector<Vec3>& pos) {
+  std::vector<double> by_pair(f.pairs.size(), 0.0), volume(f.labels.size(), 0.0);
+  if (mesh.num_vertices() == 0) return volume;
+  const Vec3 o = pos[0];
   for (size_t t = 0; t < mesh.num_triangles(); ++t) {
     const Triangle& tri = mesh.triangles[t];
-    const double v6 = Dot(Sub(pos[tri[0]], o), Cross(Sub(pos[tri[1]], o), Sub(pos[tri[2]], o)));
-    // The normal points out of labels[0], into labels[1].
-    r.volume[index(mesh.labels[t][0])] += v6 / 6;
-    if (mesh.labels[t][1] != kOutsideLabel) r.volume[index(mesh.labels[t][1])] -= v6 / 6;
+    by_pair[f.of_triangle[t]] +=
+        Dot(Sub(pos[tri[0]], o), Cross(Sub(pos[tri[1]], o), Sub(pos[tri[2]], o)));
   }
-  return r;
+  // The normal points out of labels[0], into labels[1].
+  for (size_t i = 0; i < f.pairs.size(); ++i) {
+    volume[f.pairs[i][0]] += by_pair[i] / 6;
+    if (f.pairs[i][1] >= 0) volume[f.pairs[i][1]] -= by_pair[i] / 6;
+  }
+  return volume;
 }
 
 // Sets d to the moves that give every region of `mesh` (at `pos`) back its volume in `target`,
 // to first order (see the caller), zero for vertices that are not patch vertices.
-void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology,
-                    const RegionVolumes& target, const std::vector<Vec3>& pos,
+void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, const Interfaces& f,
+                    const std::vector<double>& target, const std::vector<Vec3>& pos,
                     const BoxPlanes& planes, std::vector<Vec3>* d) {
-  const RegionVolumes now = MeasureRegionVolumes(mesh, pos);
-  const size_t nr = target.labels.size();
+  const size_t nr = f.labels.size();
   std::fill(d->begin(), d->end(), Vec3{0, 0, 0});
-  if (now.labels != target.labels || nr < 2) return;
-  auto index = [&](int32_t label) {
-    return static_cast<int32_t>(
-        std::lower_bound(target.labels.begin(), target.labels.end(), label) -
-        target.labels.begin());
-  };
-  // Interfaces between two regions, by label pair, and their areas.
-  std::vector<std::pair<int32_t, int32_t>> pairs;
-  for (const LabelPair& l : mesh.labels) {
-    if (l[1] != kOutsideLabel) pairs.push_back({index(l[0]), index(l[1])});
-  }
-  std::sort(pairs.begin(), pairs.end());
-  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
-  auto pair_index = [&](const LabelPair& l) -> int32_t {
-    if (l[1] == kOutsideLabel) return -1;
-    const std::pair<int32_t, int32_t> p{index(l[0]), index(l[1])};
-    return static_cast<int32_t>(std::lower_bound(pairs.begin(), pairs.end(), p) - pairs.begin());
-  };
-  std::vector<double> area(pairs.size(), 0.0);
-  std::vector<int32_t> tri_pair(mesh.num_triangles());
+  if (nr < 2) return;
+  const std::vector<double> now = MeasureRegionVolumes(mesh, f, pos);
+  // The interfaces' areas (those between two regions; the box's stay).
+  std::vector<double> area(f.pairs.size(), 0.0);
   for (size_t t = 0; t < mesh.num_triangles(); ++t) {
-    tri_pair[t] = pair_index(mesh.labels[t]);
-    if (tri_pair[t] < 0) continue;
+    const int32_t i = f.of_triangle[t];
+    if (f.pairs[i][1] < 0) continue;
     const Triangle& tri = mesh.triangles[t];
-    area[tri_pair[t]] +=
-        0.5 * Norm(Cross(Sub(pos[tri[1]], pos[tri[0]]), Sub(pos[tri[2]], pos[tri[0]])));
+    area[i] += 0.5 * Norm(Cross(Sub(pos[tri[1]], pos[tri[0]]), Sub(pos[tri[2]], pos[tri[0]])));
   }
   // L lambda = lack, by conjugate gradients (L is positive semi-definite; the lacks sum to
   // about zero when the box stays, and the regularization keeps it definite).
   std::vector<double> lack(nr), x(nr, 0.0), r(nr), p(nr), q(nr), diag(nr, 0.0);
-  for (size_t i = 0; i < nr; ++i) lack[i] = target.volume[i] - now.volume[i];
-  for (size_t i = 0; i < pairs.size(); ++i) {
-    diag[pairs[i].first] += area[i];
-    diag[pairs[i].second] += area[i];
+  for (size_t i = 0; i < nr; ++i) lack[i] = target[i] - now[i];
+  for (size_t i = 0; i < f.pairs.size(); ++i) {
+    if (f.pairs[i][1] < 0) continue;
+    diag[f.pairs[i][0]] += area[i];
+    diag[f.pairs[i][1]] += area[i];
   }
   const double eps = 1e-9 * (*std::max_element(diag.begin(), diag.end()) + 1e-300);
   auto apply = [&](const std::vector<double>& v, std::vector<double>* out) {
     for (size_t i = 0; i < nr; ++i) (*out)[i] = (diag[i] + eps) * v[i];
-    for (size_t i = 0; i < pairs.size(); ++i) {
-      (*out)[pairs[i].first] -= area[i] * v[pairs[i].second];
-      (*out)[pairs[i].second] -= area[i] * v[pairs[i].first];
+    for (size_t i = 0; i < f.pairs.size(); ++i) {
+      if (f.pairs[i][1] < 0) continue;
+      (*out)[f.pairs[i][0]] -= area[i] * v[f.pairs[i][1]];
+      (*out)[f.pairs[i][1]] -= area[i] * v[f.pairs[i][0]];
     }
   };
   r = lack;
@@ -156,8 +175,10 @@ void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology,
     rr = rr_next;
     for (size_t i = 0; i < nr; ++i) p[i] = r[i] + beta * p[i];
   }
-  std::vector<double> offset(pairs.size());
-  for (size_t i = 0; i < pairs.size(); ++i) offset[i] = x[pairs[i].first] - x[pairs[i].second];
+  std::vector<double> offset(f.pairs.size(), 0.0);
+  for (size_t i = 0; i < f.pairs.size(); ++i) {
+    if (f.pairs[i][1] >= 0) offset[i] = x[f.pairs[i][0]] - x[f.pairs[i][1]];
+  }
   // Patch vertices along their unit normal (area-weighted over their triangles, all of one
   // interface and orientation), projected onto their box planes.
   const size_t ns = mesh.num_vertices();
@@ -166,8 +187,8 @@ void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology,
     const int32_t s = topology.triangles_around.start[u],
                   e = topology.triangles_around.start[u + 1];
     if (s == e) continue;
-    const int32_t pair = tri_pair[topology.triangles_around.triangles[s]];
-    if (pair < 0) continue;
+    const int32_t pair = f.of_triangle[topology.triangles_around.triangles[s]];
+    if (f.pairs[pair][1] < 0) continue;
     Vec3 n{0, 0, 0};
     for (int32_t k = s; k < e; ++k) {
       const Triangle& tri = mesh.triangles[topology.triangles_around.triangles[k]];
@@ -671,10 +692,10 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     return m;
   };
 
-  const RegionVolumes start_volumes =
-      options.method == SmoothingMethod::kSinc && options.preserve_volume
-          ? MeasureRegionVolumes(*surface, vx.position)
-          : RegionVolumes{};
+  const bool restoring = options.method == SmoothingMethod::kSinc && options.preserve_volume;
+  const Interfaces interfaces = restoring ? MakeInterfaces(*surface) : Interfaces{};
+  const std::vector<double> start_volumes =
+      restoring ? MeasureRegionVolumes(*surface, interfaces, vx.position) : std::vector<double>{};
   if (options.method == SmoothingMethod::kSinc) {
     MMT_ASSIGN_OR_RETURN(const std::vector<double> c,
                          WindowedSincCoefficients(options.iterations, options.pass_band));
@@ -739,7 +760,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     std::vector<Vec3> extra(options.preserve_volume ? nu : 0);
     auto restore = [&]() -> absl::Status {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
-      RestoreVolumes(*surface, topology, start_volumes, next, planes, &extra);
+      RestoreVolumes(*surface, topology, interfaces, start_volumes, next, planes, &extra);
       team.Run(vblocks, [&](int, int64_t b) {
         for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
           d[u] = Add(d[u], extra[u]);
