@@ -17,6 +17,7 @@ add_library(mmt_core
   refine/surface_topology.cc
   refine/windowed_sinc.cc
   refine/triangle_grid.cc
+  refine/box_pair_grid.cc
   refine/triangle_intersection.cc
   sweep/cube_decomposition.cc
   sweep/cube_table.cc

@@ -51,6 +51,7 @@ mmt_test(fe_mesh_test)
 find_package(CGAL REQUIRED)
 mmt_test(smoothing_simplification_test CGAL::CGAL)
 mmt_test(triangle_intersection_test CGAL::CGAL)
+mmt_test(box_pair_grid_test)
 # Raw calls for the service tests.
 add_library(mmt_call_support call_support.cc)
 target_link_libraries(mmt_call_support PUBLIC mmt_wire)

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "absl/container/flat_hash_map.h"
+#include "core/refine/box_pair_grid.h"
 #include "core/refine/fan_embedding.h"
 #include "core/refine/surface_topology.h"
 #include "core/refine/triangle_grid.h"
@@ -481,9 +482,9 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     }
     return Norm(Sub(b.hi, b.lo)) + 1.0;
   }();
-  std::vector<Box3> boxes;
-  std::vector<int32_t> ids;
-  TriangleGrid grid;
+  // Cell edge of the grid of triangle boxes, in mean box extents.
+  constexpr double kCellPerExtent = 1.5;
+  BoxPairGrid grid;
   // Whether the triangles around patch vertex v (at `next`) form a disc that projects one to
   // one onto a plane: each turns counter-clockwise about v by less than half a turn (with a
   // margin) and together they wind around v once. Then no two of them meet but in the edges
@@ -525,23 +526,16 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       return b;
     };
     if (around == nullptr) {
-      // All triangles, into a new grid.
-      boxes.resize(nt);
-      ids.resize(nt);
-      Box3 bounds{{1e300, 1e300, 1e300}, {-1e300, -1e300, -1e300}};
+      // All triangles, into a new grid (boxes: a scratch array, freed after).
+      std::vector<Box3> boxes(nt);
       double extent = 0;
       for (size_t t = 0; t < nt; ++t) {
         boxes[t] = box_of(t);
-        ids[t] = static_cast<int32_t>(t);
         extent += std::max({boxes[t].hi[0] - boxes[t].lo[0], boxes[t].hi[1] - boxes[t].lo[1],
                             boxes[t].hi[2] - boxes[t].lo[2]});
-        for (int k = 0; k < 3; ++k) {
-          bounds.lo[k] = std::min(bounds.lo[k], boxes[t].lo[k]);
-          bounds.hi[k] = std::max(bounds.hi[k], boxes[t].hi[k]);
-        }
       }
-      grid.Build(bounds, 1.5 * extent / static_cast<double>(nt), 2 * static_cast<int64_t>(nt) + 1,
-                 ids, boxes);
+      grid.Build(boxes, kCellPerExtent * extent / static_cast<double>(nt),
+                 2 * static_cast<int64_t>(nt) + 1);
     }
     std::vector<int32_t> candidates;
     if (around != nullptr) {
@@ -557,11 +551,8 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         }
       }
       std::sort(candidates.begin(), candidates.end());
-      // Moved triangles: found by their new boxes too (old entries stay; boxes[] is current).
-      for (int32_t t : candidates) {
-        boxes[t] = box_of(t);
-        grid.Add(t, boxes[t]);
-      }
+      // Moved triangles: found by their new boxes (see BoxPairGrid).
+      for (int32_t t : candidates) grid.Update(t, box_of(t));
     }
     const int64_t n_candidates =
         around != nullptr ? static_cast<int64_t>(candidates.size()) : static_cast<int64_t>(nt);
@@ -577,11 +568,8 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         const double a_margin = 8 * tolerance * Norm(na);
         bool have_pa = false;
         PlanarTriangle pa;
-        grid.ForEach(boxes[t], [&](const TriangleGrid::Entry& entry) {
-          const int32_t o = entry.id;
-          if (o == t || !boxes[o].Overlaps(boxes[t])) return;
-          // Each pair once: the smaller id tests, unless only t is a candidate.
-          if (around == nullptr && o < t) return;
+        // Each pair once: the smaller id tests, unless only t is a candidate.
+        grid.ForEachOverlap(t, around == nullptr, [&](int32_t o) {
           if (around != nullptr && o < t &&
               std::binary_search(candidates.begin(), candidates.end(), o))
             return;

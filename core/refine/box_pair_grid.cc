@@ -1,0 +1,98 @@
+#include "core/refine/box_pair_grid.h"
+
+#include <cmath>
+
+namespace mmt {
+
+BoxPairGrid::FloatBox BoxPairGrid::Round(const Box3& box) {
+  FloatBox f;
+  for (int k = 0; k < 3; ++k) {
+    // Outwards by far more than float rounding, so that the float box contains the double one.
+    const double pad = 1e-6 * (std::abs(box.lo[k]) + std::abs(box.hi[k])) + 1e-30;
+    f.lo[k] = static_cast<float>(box.lo[k] - pad);
+    f.hi[k] = static_cast<float>(box.hi[k] + pad);
+  }
+  return f;
+}
+
+void BoxPairGrid::Build(const std::vector<Box3>& boxes, double cell, int64_t max_cells) {
+  const size_t n = boxes.size();
+  boxes_.resize(n);
+  double lo[3] = {1e300, 1e300, 1e300}, hi[3] = {-1e300, -1e300, -1e300};
+  for (size_t i = 0; i < n; ++i) {
+    boxes_[i] = Round(boxes[i]);
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = std::min<double>(lo[k], boxes_[i].lo[k]);
+      hi[k] = std::max<double>(hi[k], boxes_[i].hi[k]);
+    }
+  }
+  if (n == 0) {
+    for (int k = 0; k < 3; ++k) lo[k] = hi[k] = 0;
+  }
+  cell = std::max(cell, 1e-12);
+  for (;;) {
+    int64_t total = 1;
+    for (int k = 0; k < 3; ++k) {
+      n_[k] = std::max<int64_t>(1, static_cast<int64_t>(std::ceil((hi[k] - lo[k]) / cell)));
+      total *= n_[k];
+    }
+    if (total <= std::max<int64_t>(max_cells, 1)) break;
+    cell *= 1.25;
+  }
+  for (int k = 0; k < 3; ++k) origin_[k] = lo[k];
+  inverse_cell_ = 1.0 / cell;
+  const int64_t cells = n_[0] * n_[1] * n_[2];
+  cell_lo_.resize(n);
+  listed_lo_.resize(n);
+  listed_hi_.resize(n);
+  start_.assign(cells + 1, 0);
+  head_.assign(cells, -1);
+  overflow_.clear();
+  auto for_cells = [&](size_t i, auto&& f) {
+    const std::array<int32_t, 3>&l = listed_lo_[i], &h = listed_hi_[i];
+    for (int32_t z = l[2]; z <= h[2]; ++z) {
+      for (int32_t y = l[1]; y <= h[1]; ++y) {
+        for (int32_t x = l[0]; x <= h[0]; ++x) f((static_cast<int64_t>(z) * n_[1] + y) * n_[0] + x);
+      }
+    }
+  };
+  // Counting sort of (cell, id), ids increasing within a cell.
+  for (size_t i = 0; i < n; ++i) {
+    cell_lo_[i] = listed_lo_[i] = CellsOf(boxes_[i].lo);
+    listed_hi_[i] = CellsOf(boxes_[i].hi);
+    for_cells(i, [&](int64_t c) { ++start_[c + 1]; });
+  }
+  for (int64_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
+  ids_.resize(start_[cells]);
+  std::vector<int64_t> fill(start_.begin(), start_.end() - 1);
+  for (size_t i = 0; i < n; ++i) {
+    for_cells(i, [&](int64_t c) { ids_[fill[c]++] = static_cast<int32_t>(i); });
+  }
+}
+
+void BoxPairGrid::Update(int32_t id, const Box3& box) {
+  boxes_[id] = Round(box);
+  const std::array<int32_t, 3> l = CellsOf(boxes_[id].lo), h = CellsOf(boxes_[id].hi);
+  cell_lo_[id] = l;
+  const std::array<int32_t, 3>&ll = listed_lo_[id], &lh = listed_hi_[id];
+  if (l[0] >= ll[0] && l[1] >= ll[1] && l[2] >= ll[2] && h[0] <= lh[0] && h[1] <= lh[1] &&
+      h[2] <= lh[2])
+    return;
+  // Listed in the cells of the new range that the listed range lacks; then the new range is
+  // the listed one (every cell of it lists id).
+  for (int32_t z = l[2]; z <= h[2]; ++z) {
+    for (int32_t y = l[1]; y <= h[1]; ++y) {
+      for (int32_t x = l[0]; x <= h[0]; ++x) {
+        if (x >= ll[0] && x <= lh[0] && y >= ll[1] && y <= lh[1] && z >= ll[2] && z <= lh[2])
+          continue;
+        const int64_t c = (static_cast<int64_t>(z) * n_[1] + y) * n_[0] + x;
+        overflow_.push_back({id, head_[c]});
+        head_[c] = static_cast<int32_t>(overflow_.size() - 1);
+      }
+    }
+  }
+  listed_lo_[id] = l;
+  listed_hi_[id] = h;
+}
+
+}  // namespace mmt

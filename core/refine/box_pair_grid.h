@@ -1,0 +1,97 @@
+// A uniform grid over the bounding boxes of many triangles that all move a little: finds the
+// pairs whose current boxes overlap, each pair once, with a few integer compares per candidate
+// (the smoothing's intersection check).
+#ifndef MMT_CORE_REFINE_BOX_PAIR_GRID_H_
+#define MMT_CORE_REFINE_BOX_PAIR_GRID_H_
+
+#include <algorithm>
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "core/refine/triangle_grid.h"
+
+namespace mmt {
+
+// Boxes are kept as float, rounded outwards (they contain the double boxes given).
+// Invariants: every id is listed in every cell its current box touches (in the cells built,
+// or, after an Update that left them, in the cells' overflow lists); cell_lo_[id] is the cell
+// of its current box's low corner. The pair (a, b) with overlapping current boxes is reported
+// from the one cell max(cell_lo_[a], cell_lo_[b]) (per axis), which lies in both boxes' ranges
+// since the boxes overlap and the cell of a coordinate is monotone in it: so exactly once by
+// a query over a's range (twice at most when b is also listed there from before an Update).
+class BoxPairGrid {
+ public:
+  struct FloatBox {
+    float lo[3], hi[3];
+    bool Overlaps(const FloatBox& o) const {
+      return !(lo[0] > o.hi[0] || o.lo[0] > hi[0] || lo[1] > o.hi[1] || o.lo[1] > hi[1] ||
+               lo[2] > o.hi[2] || o.lo[2] > hi[2]);
+    }
+  };
+  static FloatBox Round(const Box3& box);
+
+  // All boxes, ids 0..boxes.size()-1; `cell` the wanted cell edge (mm), enlarged when the grid
+  // would have more than `max_cells` cells.
+  void Build(const std::vector<Box3>& boxes, double cell, int64_t max_cells);
+  // Box `id` moved to `box`.
+  void Update(int32_t id, const Box3& box);
+  const FloatBox& box(int32_t id) const { return boxes_[id]; }
+
+  // Calls f(other) for each other id whose current box overlaps id's, from the cell rule above
+  // (other == id excluded; `only_greater`: only other > id, so that a loop over all ids sees
+  // each pair once).
+  template <typename F>
+  void ForEachOverlap(int32_t id, bool only_greater, F&& f) const {
+    const FloatBox& q = boxes_[id];
+    const std::array<int32_t, 3>& ql = cell_lo_[id];
+    const std::array<int32_t, 3> qh = CellsOf(q.hi);
+    for (int32_t z = ql[2]; z <= qh[2]; ++z) {
+      for (int32_t y = ql[1]; y <= qh[1]; ++y) {
+        const int64_t row = (static_cast<int64_t>(z) * n_[1] + y) * n_[0];
+        for (int32_t x = ql[0]; x <= qh[0]; ++x) {
+          const int64_t c = row + x;
+          auto visit = [&](int32_t o) {
+            if (o == id || (only_greater && o < id)) return;
+            if (!boxes_[o].Overlaps(q)) return;
+            const std::array<int32_t, 3>& ol = cell_lo_[o];
+            if (std::max(ol[0], ql[0]) != x || std::max(ol[1], ql[1]) != y ||
+                std::max(ol[2], ql[2]) != z)
+              return;
+            f(o);
+          };
+          for (int64_t e = start_[c]; e < start_[c + 1]; ++e) visit(ids_[e]);
+          for (int32_t n = head_[c]; n >= 0; n = overflow_[n].next) visit(overflow_[n].id);
+        }
+      }
+    }
+  }
+
+ private:
+  struct Overflow {
+    int32_t id, next;
+  };
+  int32_t CellOf(double coordinate, int axis) const {
+    // Clamped before the conversion, which then rounds down.
+    return static_cast<int32_t>(std::clamp((coordinate - origin_[axis]) * inverse_cell_, 0.0,
+                                           static_cast<double>(n_[axis] - 1)));
+  }
+  std::array<int32_t, 3> CellsOf(const float p[3]) const {
+    return {CellOf(p[0], 0), CellOf(p[1], 1), CellOf(p[2], 2)};
+  }
+
+  double origin_[3] = {0, 0, 0};
+  double inverse_cell_ = 1.0;
+  int64_t n_[3] = {1, 1, 1};
+  std::vector<FloatBox> boxes_;                                // per id, current
+  std::vector<std::array<int32_t, 3>> cell_lo_;                // per id, of the current box
+  std::vector<std::array<int32_t, 3>> listed_lo_, listed_hi_;  // per id: cells it is listed in
+  std::vector<int64_t> start_;                                 // per cell, CSR into ids_
+  std::vector<int32_t> ids_;
+  std::vector<int32_t> head_;  // per cell, its last overflow entry (-1: none)
+  std::vector<Overflow> overflow_;
+};
+
+}  // namespace mmt
+
+#endif  // MMT_CORE_REFINE_BOX_PAIR_GRID_H_

@@ -1,0 +1,70 @@
+// BoxPairGrid against brute force: every pair of overlapping boxes reported (from the lower
+// id in a full sweep, from a moved box in a partial one), and nothing that does not overlap.
+#include "core/refine/box_pair_grid.h"
+
+#include <random>
+#include <set>
+#include <utility>
+#include <vector>
+
+#include "gtest/gtest.h"
+
+namespace mmt {
+namespace {
+
+Box3 RandomBox(std::mt19937& rng, double extent) {
+  std::uniform_real_distribution<double> at(0, 5), size(0, extent);
+  Box3 b;
+  for (int k = 0; k < 3; ++k) {
+    b.lo[k] = at(rng);
+    b.hi[k] = b.lo[k] + size(rng);
+  }
+  return b;
+}
+
+std::set<std::pair<int32_t, int32_t>> Sweep(const BoxPairGrid& grid, int32_t n) {
+  std::set<std::pair<int32_t, int32_t>> found;
+  for (int32_t a = 0; a < n; ++a) {
+    grid.ForEachOverlap(a, true, [&](int32_t b) {
+      EXPECT_GT(b, a);
+      EXPECT_TRUE(grid.box(a).Overlaps(grid.box(b))) << a << " " << b;
+      found.insert({a, b});
+    });
+  }
+  return found;
+}
+
+TEST(BoxPairGrid, FindsEveryOverlappingPairAfterMoves) {
+  std::mt19937 rng(7);
+  const int32_t n = 800;
+  std::vector<Box3> boxes(n);
+  for (Box3& b : boxes) b = RandomBox(rng, 0.6);
+  BoxPairGrid grid;
+  grid.Build(boxes, 0.4, 2 * n + 1);
+  for (int round = 0; round < 4; ++round) {
+    std::set<std::pair<int32_t, int32_t>> expected;
+    for (int32_t a = 0; a < n; ++a) {
+      for (int32_t b = a + 1; b < n; ++b) {
+        if (grid.box(a).Overlaps(grid.box(b))) expected.insert({a, b});
+      }
+    }
+    ASSERT_GT(expected.size(), 100u);
+    EXPECT_EQ(Sweep(grid, n), expected) << "round " << round;
+    // Moved boxes, some far: each finds every box it overlaps, and the sweep stays whole.
+    std::uniform_int_distribution<int32_t> pick(0, n - 1);
+    for (int k = 0; k < 50; ++k) {
+      const int32_t id = pick(rng);
+      boxes[id] = RandomBox(rng, k % 5 == 0 ? 3.0 : 0.6);
+      grid.Update(id, boxes[id]);
+      std::set<int32_t> near, want;
+      grid.ForEachOverlap(id, false, [&](int32_t o) { near.insert(o); });
+      for (int32_t o = 0; o < n; ++o) {
+        if (o != id && grid.box(o).Overlaps(grid.box(id))) want.insert(o);
+      }
+      EXPECT_EQ(near, want) << "moved " << id;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace mmt
