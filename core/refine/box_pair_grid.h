@@ -60,7 +60,11 @@ class BoxPairGrid {
               return;
             f(o);
           };
-          for (int64_t e = start_[c]; e < start_[c + 1]; ++e) visit(ids_[e]);
+          // Built lists are in increasing id order: with only_greater, from the first > id.
+          const int32_t* first = ids_.data() + start_[c];
+          const int32_t* last = ids_.data() + start_[c + 1];
+          if (only_greater) first = std::upper_bound(first, last, id);
+          for (; first != last; ++first) visit(*first);
           for (int32_t n = head_[c]; n >= 0; n = overflow_[n].next) visit(overflow_[n].id);
         }
       }

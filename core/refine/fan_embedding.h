@@ -15,17 +15,24 @@ namespace mmt {
 // but in the edges they share: two points of different triangles with one projection would
 // need overlapping projected sectors. A sufficient test for "no two triangles of the fan
 // intersect"; false sends a caller to the pairwise one.
-template <typename Positions>
-bool FanEmbedded(const Vec3& p, const int32_t* from, const int32_t* to, int k,
-                 const Positions& positions) {
-  Vec3 n{0, 0, 0};
-  for (int i = 0; i < k; ++i) {
-    n = Add(n, Cross(Sub(positions[from[i]], p), Sub(positions[to[i]], p)));
-  }
+// The link of the fan is one cycle: each vertex once as a start and once as an end (topology
+// only: a caller that tests the same fan at many positions can test this once).
+inline bool FanLinkIsCycle(const int32_t* from, const int32_t* to, int k) {
   for (int i = 0; i < k; ++i) {
     int ends = 0;
     for (int j = 0; j < k; ++j) ends += to[j] == from[i];
     if (ends != 1) return false;
+  }
+  return true;
+}
+
+// The geometric half of FanEmbedded, for a fan whose link is one cycle.
+template <typename Positions>
+bool FanWindsOnce(const Vec3& p, const int32_t* from, const int32_t* to, int k,
+                  const Positions& positions) {
+  Vec3 n{0, 0, 0};
+  for (int i = 0; i < k; ++i) {
+    n = Add(n, Cross(Sub(positions[from[i]], p), Sub(positions[to[i]], p)));
   }
   const double len = Norm(n);
   if (!(len > 0)) return false;
@@ -39,10 +46,19 @@ bool FanEmbedded(const Vec3& p, const int32_t* from, const int32_t* to, int k,
     const Vec3 da = Sub(positions[from[i]], p), db = Sub(positions[to[i]], p);
     const double ax = Dot(da, e1), ay = Dot(da, e2), bx = Dot(db, e1), by = Dot(db, e2);
     const double cross = ax * by - ay * bx;
-    if (!(cross > kMargin * std::hypot(ax, ay) * std::hypot(bx, by))) return false;
+    // cross > kMargin |a| |b|, squared (no square roots).
+    if (!(cross > 0 &&
+          cross * cross > kMargin * kMargin * (ax * ax + ay * ay) * (bx * bx + by * by)))
+      return false;
     crossings += ay < 0 && by >= 0;
   }
   return crossings == 1;
+}
+
+template <typename Positions>
+bool FanEmbedded(const Vec3& p, const int32_t* from, const int32_t* to, int k,
+                 const Positions& positions) {
+  return FanLinkIsCycle(from, to, k) && FanWindsOnce(p, from, to, k, positions);
 }
 
 }  // namespace mmt

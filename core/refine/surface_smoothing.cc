@@ -490,27 +490,44 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   // margin) and together they wind around v once. Then no two of them meet but in the edges
   // they share (two points with one projection would need overlapping projected sectors): a
   // sufficient test that spares the pairwise one for triangles sharing v.
-  std::vector<uint8_t> fan_ok;
-  auto fan_embedded = [&](int32_t v) -> bool {
-    if (v >= static_cast<int32_t>(ns) || topology.role[v] != VertexRole::kPatch) return false;
-    constexpr int kMax = 64;
+  // fan_cycle: per surface vertex, 1 if it is a patch vertex whose fan's link is one cycle
+  // (topology: found at the first full check), the fans worth the geometric test.
+  std::vector<uint8_t> fan_ok, fan_cycle;
+  constexpr int kMaxFan = 64;
+  auto fan_of = [&](int32_t v, int32_t* from, int32_t* to) -> int {
     const int32_t s = topology.triangles_around.start[v],
                   e = topology.triangles_around.start[v + 1];
     const int k = e - s;
-    if (k < 3 || k > kMax) return false;
-    int32_t from[kMax], to[kMax];
+    if (k < 3 || k > kMaxFan) return 0;
     for (int i = 0; i < k; ++i) {
       const Triangle& ids = surface->triangles[topology.triangles_around.triangles[s + i]];
       const int r = ids[0] == v ? 0 : ids[1] == v ? 1 : 2;
       from[i] = ids[(r + 1) % 3];
       to[i] = ids[(r + 2) % 3];
     }
-    return FanEmbedded(next[v], from, to, k, next);
+    return k;
+  };
+  auto fan_embedded = [&](int32_t v) -> bool {
+    if (!fan_cycle[v]) return false;
+    int32_t from[kMaxFan], to[kMaxFan];
+    const int k = fan_of(v, from, to);
+    return FanWindsOnce(next[v], from, to, k, next);
   };
   auto find_intersections = [&](const std::vector<int32_t>* around) {
     if (nt == 0) return;
     // Fans: at the positions of a full check only (a partial one tests every pair).
     const bool use_fans = around == nullptr;
+    if (use_fans && fan_cycle.empty()) {
+      fan_cycle.assign(ns, 0);
+      team.Run(static_cast<int64_t>(ns + kBlock - 1) / kBlock, [&](int, int64_t b) {
+        int32_t from[kMaxFan], to[kMaxFan];
+        for (int64_t v = b * kBlock; v < std::min<int64_t>(ns, (b + 1) * kBlock); ++v) {
+          if (topology.role[v] != VertexRole::kPatch) continue;
+          const int k = fan_of(static_cast<int32_t>(v), from, to);
+          fan_cycle[v] = k > 0 && FanLinkIsCycle(from, to, k);
+        }
+      });
+    }
     if (use_fans) {
       fan_ok.assign(ns, 0);
       team.Run(static_cast<int64_t>(ns + kBlock - 1) / kBlock, [&](int, int64_t b) {
