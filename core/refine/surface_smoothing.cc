@@ -120,13 +120,12 @@ std::vector<double> MeasureRegionVolumes(const InterfaceMesh& mesh, const Interf
   return volume;
 }
 
-// Sets d to the moves that give every region of `mesh` (at `pos`) back its volume in `target`,
-// to first order (see the caller), zero for vertices that are not patch vertices.
+// Adds to d the moves that give every region of `mesh` (at `pos`) back its volume in
+// `target`, to first order (see the caller); nothing for vertices that are not patch vertices.
 void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, const Interfaces& f,
                     const std::vector<double>& target, const std::vector<Vec3>& pos,
                     const BoxPlanes& planes, std::vector<Vec3>* d) {
   const size_t nr = f.labels.size();
-  std::fill(d->begin(), d->end(), Vec3{0, 0, 0});
   if (nr < 2) return;
   const std::vector<double> now = MeasureRegionVolumes(mesh, f, pos);
   // The interfaces' areas (those between two regions; the box's stay).
@@ -200,7 +199,7 @@ void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, 
     // The normal points out of labels[0] (region a): a positive offset grows a.
     Vec3 m = Scale(n, offset[pair] / len);
     if (topology.box[u] != 0) m = planes.Project(m, topology.box[u]);
-    (*d)[u] = m;
+    (*d)[u] = Add((*d)[u], m);
   }
 }
 
@@ -263,30 +262,25 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   const size_t nt = surface->num_triangles();
   auto unified = [&](int32_t volume_vertex) { return vx.from_volume[volume_vertex]; };
 
-  // Elements around each vertex (CSR), to check again only those whose corners moved back:
-  // triangle t, or cell nt + c. Without a volume, the topology's triangles around each vertex.
-  std::vector<int32_t> own_start, own_elements;
+  // Cells around each vertex (CSR, cell c as element nt + c), to check again only those whose
+  // corners moved back; the triangles around surface vertices are the topology's.
+  std::vector<int32_t> cell_start, cells_around;
   if (volume != nullptr) {
-    own_start.assign(nu + 1, 0);
-    auto each_element = [&](auto&& f) {
-      for (size_t t = 0; t < nt; ++t) {
-        for (int32_t v : surface->triangles[t]) f(v, static_cast<int32_t>(t));
+    cell_start.assign(nu + 1, 0);
+    for (size_t c = 0; c < n_cells; ++c) {
+      const Cell cell = cell_at(c);
+      for (int k = 0; k < cell.n; ++k) ++cell_start[unified(cell.v[k]) + 1];
+    }
+    for (size_t v = 0; v < nu; ++v) cell_start[v + 1] += cell_start[v];
+    cells_around.resize(cell_start[nu]);
+    std::vector<int32_t> fill(cell_start.begin(), cell_start.end() - 1);
+    for (size_t c = 0; c < n_cells; ++c) {
+      const Cell cell = cell_at(c);
+      for (int k = 0; k < cell.n; ++k) {
+        cells_around[fill[unified(cell.v[k])]++] = static_cast<int32_t>(nt + c);
       }
-      for (size_t c = 0; c < n_cells; ++c) {
-        const Cell cell = cell_at(c);
-        for (int k = 0; k < cell.n; ++k) f(unified(cell.v[k]), static_cast<int32_t>(nt + c));
-      }
-    };
-    each_element([&](int32_t v, int32_t) { ++own_start[v + 1]; });
-    for (size_t v = 0; v < nu; ++v) own_start[v + 1] += own_start[v];
-    own_elements.resize(own_start[nu]);
-    std::vector<int32_t> fill(own_start.begin(), own_start.end() - 1);
-    each_element([&](int32_t v, int32_t e) { own_elements[fill[v]++] = e; });
+    }
   }
-  const std::vector<int32_t>& element_start =
-      volume != nullptr ? own_start : topology.triangles_around.start;
-  const std::vector<int32_t>& elements =
-      volume != nullptr ? own_elements : topology.triangles_around.triangles;
 
   // Neighbours. Surface vertices by role; volume-only vertices along the edges of their cells
   // (found through the elements around them: no per-vertex lists), sorted, each once.
@@ -300,9 +294,8 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     // Volume-only vertex u's neighbours into `out` (cleared first).
     auto volume_neighbours = [&](size_t u, std::vector<int32_t>* out) {
       out->clear();
-      for (int32_t k = own_start[u]; k < own_start[u + 1]; ++k) {
-        if (own_elements[k] < static_cast<int32_t>(nt)) continue;
-        const Cell c = cell_at(static_cast<size_t>(own_elements[k]) - nt);
+      for (int32_t k = cell_start[u]; k < cell_start[u + 1]; ++k) {
+        const Cell c = cell_at(static_cast<size_t>(cells_around[k]) - nt);
         const int(*edges)[2] = c.n == 4 ? kTetEdges : c.n == 5 ? kPyramidEdges : kPrismEdges;
         const int ne = c.n == 4 ? 6 : c.n == 5 ? 8 : 9;
         for (int e = 0; e < ne; ++e) {
@@ -410,19 +403,21 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   const int64_t eblocks = (ne + kBlock - 1) / kBlock;
   std::vector<std::vector<int32_t>> block_offenders(eblocks);
   std::vector<int32_t> offenders, to_check;
-  std::vector<uint32_t> checked(ne, 0);  // == round stamp: queued in this round
-  uint32_t round_stamp = 0;
   int64_t limited = 0;
   std::vector<int32_t> moved_back;  // vertices whose moves were scaled back
   const double max_move = MaxMoveMm(options, geometry);
   const bool bounded = std::isfinite(max_move);
-  // Where every vertex began, for max_move.
-  const std::vector<Vec3> start = bounded ? vx.position : std::vector<Vec3>{};
+  // Where every vertex began, for max_move: the meshes' positions, which stay as extracted
+  // until the end (no copy).
+  auto start_of = [&](int64_t u) -> const Vec3& {
+    return u < static_cast<int64_t>(ns) ? surface->positions[u]
+                                        : volume->positions[vx.volume_of[u]];
+  };
   // Shortens move d[u] of vertex u (now at vx.position[u]) so that it ends within max_move of
   // its start; sets next[u]. The ball is convex: any scaled-back move stays within it too.
   auto bound_move = [&](int64_t u) {
     if (bounded) {
-      const Vec3 from = Sub(vx.position[u], start[u]);
+      const Vec3 from = Sub(vx.position[u], start_of(u));
       const Vec3 to = Add(from, d[u]);
       const double len2 = Dot(to, to);
       if (len2 > max_move * max_move) {
@@ -452,16 +447,20 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         any = true;
       }
       if (!any) break;
-      ++round_stamp;
       to_check.clear();
       for (int32_t u : offenders) {
-        for (int32_t k = element_start[u]; k < element_start[u + 1]; ++k) {
-          const int32_t e = elements[k];
-          if (checked[e] == round_stamp) continue;
-          checked[e] = round_stamp;
-          to_check.push_back(e);
+        if (u < static_cast<int32_t>(ns)) {
+          const auto& around = topology.triangles_around;
+          to_check.insert(to_check.end(), around.triangles.begin() + around.start[u],
+                          around.triangles.begin() + around.start[u + 1]);
+        }
+        if (volume != nullptr) {
+          to_check.insert(to_check.end(), cells_around.begin() + cell_start[u],
+                          cells_around.begin() + cell_start[u + 1]);
         }
       }
+      std::sort(to_check.begin(), to_check.end());
+      to_check.erase(std::unique(to_check.begin(), to_check.end()), to_check.end());
       offenders.clear();
       for (int32_t e : to_check) {
         if (spoilt(e)) corners(e, [&](int32_t v) { offenders.push_back(v); });
@@ -556,18 +555,15 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     }
     std::vector<int32_t> candidates;
     if (around != nullptr) {
-      ++round_stamp;
       for (int32_t u : *around) {
         if (u >= static_cast<int32_t>(ns)) continue;
-        for (int32_t k = topology.triangles_around.start[u];
-             k < topology.triangles_around.start[u + 1]; ++k) {
-          const int32_t t = topology.triangles_around.triangles[k];
-          if (checked[t] == round_stamp) continue;
-          checked[t] = round_stamp;
-          candidates.push_back(t);
-        }
+        candidates.insert(
+            candidates.end(),
+            topology.triangles_around.triangles.begin() + topology.triangles_around.start[u],
+            topology.triangles_around.triangles.begin() + topology.triangles_around.start[u + 1]);
       }
       std::sort(candidates.begin(), candidates.end());
+      candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
       // Moved triangles: found by their new boxes (see BoxPairGrid).
       for (int32_t t : candidates) grid.Update(t, box_of(t));
     }
@@ -705,41 +701,77 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     MMT_ASSIGN_OR_RETURN(const std::vector<double> c,
                          WindowedSincCoefficients(options.iterations, options.pass_band));
     // The Chebyshev recursion P_i = 2 M P_{i-1} - P_{i-2} (P_1 = M P_0), M p = p + half_step,
-    // with P_{i-2} overwritten by P_i in place (only vertex u reads P_{i-2}[u]); the filtered
-    // move sum_{i>=1} c_i (P_i - P_0) accumulates in d (sum c_i = 1: see windowed_sinc.h).
+    // kept as D_i = P_i - P_0 in float (moves of a few voxels at most: about 1e-7 of a voxel
+    // lost), D_i = 2 (D_{i-1} + h(P_0 + D_{i-1})) - D_{i-2}, h the half step (linear:
+    // h(P_0) + h(D_{i-1})); D_{i-2} is overwritten by D_i in place (only vertex u reads
+    // D_{i-2}[u]). The filtered move sum_{i>=1} c_i D_i accumulates in d (sum c_i = 1: see
+    // windowed_sinc.h). Both arrays are freed before the checks.
     const std::vector<Vec3>& p0 = vx.position;
-    std::vector<Vec3> older(nu), cur(nu);
+    using Delta = std::array<float, 3>;
+    std::vector<Delta> older(nu, Delta{0, 0, 0}), cur(nu, Delta{0, 0, 0});
+    // h(P_0) before the box projection, once (float, as the D_i).
+    std::vector<Delta> h0(nu, Delta{0, 0, 0});
+    team.Run(vblocks, [&](int, int64_t b) {
+      for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
+        const int32_t s = vx.start[u], e = vx.start[u + 1];
+        if (s == e) continue;
+        const Vec3& o = p0[u];
+        double mx = 0, my = 0, mz = 0;
+        for (int32_t k = s; k < e; ++k) {
+          const Vec3& pw = p0[vx.neighbours[k]];
+          mx += pw[0] - o[0];
+          my += pw[1] - o[1];
+          mz += pw[2] - o[2];
+        }
+        const double half = 0.5 / (e - s);
+        h0[u] = {static_cast<float>(half * mx), static_cast<float>(half * my),
+                 static_cast<float>(half * mz)};
+      }
+    });
     for (int i = 1; i <= options.iterations; ++i) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       const double ci = c[i];
-      const std::vector<Vec3>& from = i == 1 ? p0 : cur;
       team.Run(vblocks, [&](int, int64_t b) {
         for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
-          const Vec3 m = half_step(from, u, 0.5);
-          const Vec3& q = from[u];
-          Vec3 pi;
+          const int32_t s = vx.start[u], e = vx.start[u + 1];
+          if (s == e) {
+            if (i == 1) d[u] = {0, 0, 0};
+            continue;  // fixed: D_i = 0
+          }
+          // Half the umbrella step at P_0 + D_{i-1}: h(P_0) + h(D_{i-1}).
+          const Delta& q = cur[u];
+          double mx = 0, my = 0, mz = 0;
+          for (int32_t k = s; k < e; ++k) {
+            const Delta& qw = cur[vx.neighbours[k]];
+            mx += qw[0];
+            my += qw[1];
+            mz += qw[2];
+          }
+          const double half = 0.5 / (e - s);
+          const double n = e - s;
+          Vec3 m = {h0[u][0] + half * (mx - n * q[0]), h0[u][1] + half * (my - n * q[1]),
+                    h0[u][2] + half * (mz - n * q[2])};
+          if (vx.box[u] != 0) m = planes.Project(m, vx.box[u]);
+          Vec3 di;
           if (i == 1) {
-            pi = {q[0] + m[0], q[1] + m[1], q[2] + m[2]};
+            di = m;
             d[u] = {0, 0, 0};
           } else {
-            const Vec3& r = older[u];
-            pi = {2 * (q[0] + m[0]) - r[0], 2 * (q[1] + m[1]) - r[1], 2 * (q[2] + m[2]) - r[2]};
+            const Delta& r = older[u];
+            di = {2 * (q[0] + m[0]) - r[0], 2 * (q[1] + m[1]) - r[1], 2 * (q[2] + m[2]) - r[2]};
           }
-          const Vec3& s0 = p0[u];
-          d[u] = {d[u][0] + ci * (pi[0] - s0[0]), d[u][1] + ci * (pi[1] - s0[1]),
-                  d[u][2] + ci * (pi[2] - s0[2])};
-          older[u] = pi;
+          d[u] = {d[u][0] + ci * di[0], d[u][1] + ci * di[1], d[u][2] + ci * di[2]};
+          older[u] = {static_cast<float>(di[0]), static_cast<float>(di[1]),
+                      static_cast<float>(di[2])};
         }
       });
-      // older holds P_i, cur P_{i-1}: swap so that cur is the newest.
-      if (i == 1) {
-        cur.swap(older);
-        older = p0;
-      } else {
-        cur.swap(older);
-      }
+      // older holds D_i, cur D_{i-1}: swap so that cur is the newest.
+      cur.swap(older);
       context.ReportProgress("smooth", static_cast<double>(i) / (options.iterations + 1));
     }
+    std::vector<Delta>().swap(older);
+    std::vector<Delta>().swap(h0);
+    std::vector<Delta>().swap(cur);
     // Box vertices: the recursion keeps them on their planes up to rounding; project the
     // filtered move once more so they stay there exactly.
     team.Run(vblocks, [&](int, int64_t b) {
@@ -762,13 +794,11 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     // twice from the filtered positions, then once more from where the checks left them.
     // Restores from the `next` positions into the moves d (and next): twice from the filtered
     // positions, then once more after the checks have scaled some moves back.
-    std::vector<Vec3> extra(options.preserve_volume ? nu : 0);
     auto restore = [&]() -> absl::Status {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
-      RestoreVolumes(*surface, topology, interfaces, start_volumes, next, planes, &extra);
+      RestoreVolumes(*surface, topology, interfaces, start_volumes, next, planes, &d);
       team.Run(vblocks, [&](int, int64_t b) {
         for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
-          d[u] = Add(d[u], extra[u]);
           bound_move(u);
         }
       });
