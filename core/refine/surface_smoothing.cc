@@ -55,6 +55,68 @@ double MinTet6(const int32_t* v, int n, Pos pos) {
   return m;
 }
 
+// Increasing lists of ids per vertex (the cells around each vertex), delta-coded as varints
+// (7 bits a byte, high bit: more follows): cells made in lattice order lie close in id, so
+// about 1.5 bytes an entry instead of 4. Built in two passes over the (vertex, id) pairs,
+// which must come in increasing id order.
+class CompactLists {
+ public:
+  // for_each_pair(f) calls f(vertex, id) for every pair, ids non-decreasing.
+  template <typename ForEachPair>
+  void Build(size_t vertices, ForEachPair&& for_each_pair) {
+    offset_.assign(vertices + 1, 0);
+    std::vector<int32_t> last(vertices, 0);
+    for_each_pair([&](int32_t v, int32_t id) {
+      offset_[v + 1] += Bytes(static_cast<uint32_t>(id - last[v]));
+      last[v] = id;
+    });
+    for (size_t v = 0; v < vertices; ++v) offset_[v + 1] += offset_[v];
+    bytes_.resize(offset_[vertices]);
+    std::fill(last.begin(), last.end(), 0);
+    std::vector<int64_t> at(offset_.begin(), offset_.end() - 1);
+    for_each_pair([&](int32_t v, int32_t id) {
+      uint32_t delta = static_cast<uint32_t>(id - last[v]);
+      last[v] = id;
+      int64_t& p = at[v];
+      while (delta >= 0x80) {
+        bytes_[p++] = static_cast<uint8_t>(delta | 0x80);
+        delta >>= 7;
+      }
+      bytes_[p++] = static_cast<uint8_t>(delta);
+    });
+  }
+  // Calls f(id) for vertex v's ids, in increasing order.
+  template <typename F>
+  void ForEach(size_t v, F&& f) const {
+    const uint8_t* p = bytes_.data() + offset_[v];
+    const uint8_t* end = bytes_.data() + offset_[v + 1];
+    int32_t id = 0;
+    while (p < end) {
+      uint32_t delta = 0;
+      int shift = 0;
+      for (;; shift += 7) {
+        const uint8_t b = *p++;
+        delta |= static_cast<uint32_t>(b & 0x7f) << shift;
+        if (b < 0x80) break;
+      }
+      id += static_cast<int32_t>(delta);
+      f(id);
+    }
+  }
+
+ private:
+  static int Bytes(uint32_t x) {
+    int n = 1;
+    while (x >= 0x80) {
+      x >>= 7;
+      ++n;
+    }
+    return n;
+  }
+  std::vector<int64_t> offset_;
+  std::vector<uint8_t> bytes_;
+};
+
 // The mesh's regions and interfaces, once: regions by label in increasing order, interfaces by
 // (region of labels[0], region of labels[1] or -1 on the box) in increasing order, and each
 // triangle's interface. Triangles come in runs of one label pair, so a one-entry cache spares
@@ -262,24 +324,16 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   const size_t nt = surface->num_triangles();
   auto unified = [&](int32_t volume_vertex) { return vx.from_volume[volume_vertex]; };
 
-  // Cells around each vertex (CSR, cell c as element nt + c), to check again only those whose
+  // Cells around each vertex (cell c, as element nt + c), to check again only those whose
   // corners moved back; the triangles around surface vertices are the topology's.
-  std::vector<int32_t> cell_start, cells_around;
+  CompactLists cells_around;
   if (volume != nullptr) {
-    cell_start.assign(nu + 1, 0);
-    for (size_t c = 0; c < n_cells; ++c) {
-      const Cell cell = cell_at(c);
-      for (int k = 0; k < cell.n; ++k) ++cell_start[unified(cell.v[k]) + 1];
-    }
-    for (size_t v = 0; v < nu; ++v) cell_start[v + 1] += cell_start[v];
-    cells_around.resize(cell_start[nu]);
-    std::vector<int32_t> fill(cell_start.begin(), cell_start.end() - 1);
-    for (size_t c = 0; c < n_cells; ++c) {
-      const Cell cell = cell_at(c);
-      for (int k = 0; k < cell.n; ++k) {
-        cells_around[fill[unified(cell.v[k])]++] = static_cast<int32_t>(nt + c);
+    cells_around.Build(nu, [&](auto&& f) {
+      for (size_t c = 0; c < n_cells; ++c) {
+        const Cell cell = cell_at(c);
+        for (int k = 0; k < cell.n; ++k) f(unified(cell.v[k]), static_cast<int32_t>(c));
       }
-    }
+    });
   }
 
   // Neighbours. Surface vertices by role; volume-only vertices along the edges of their cells
@@ -294,8 +348,8 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     // Volume-only vertex u's neighbours into `out` (cleared first).
     auto volume_neighbours = [&](size_t u, std::vector<int32_t>* out) {
       out->clear();
-      for (int32_t k = cell_start[u]; k < cell_start[u + 1]; ++k) {
-        const Cell c = cell_at(static_cast<size_t>(cells_around[k]) - nt);
+      cells_around.ForEach(u, [&](int32_t cell) {
+        const Cell c = cell_at(static_cast<size_t>(cell));
         const int(*edges)[2] = c.n == 4 ? kTetEdges : c.n == 5 ? kPyramidEdges : kPrismEdges;
         const int ne = c.n == 4 ? 6 : c.n == 5 ? 8 : 9;
         for (int e = 0; e < ne; ++e) {
@@ -303,7 +357,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
           if (a == static_cast<int32_t>(u)) out->push_back(b);
           if (b == static_cast<int32_t>(u)) out->push_back(a);
         }
-      }
+      });
       std::sort(out->begin(), out->end());
       out->erase(std::unique(out->begin(), out->end()), out->end());
     };
@@ -455,8 +509,8 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
                           around.triangles.begin() + around.start[u + 1]);
         }
         if (volume != nullptr) {
-          to_check.insert(to_check.end(), cells_around.begin() + cell_start[u],
-                          cells_around.begin() + cell_start[u + 1]);
+          cells_around.ForEach(
+              u, [&](int32_t c) { to_check.push_back(static_cast<int32_t>(nt) + c); });
         }
       }
       std::sort(to_check.begin(), to_check.end());
