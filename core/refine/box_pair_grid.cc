@@ -15,12 +15,10 @@ BoxPairGrid::FloatBox BoxPairGrid::Round(const Box3& box) {
   return f;
 }
 
-void BoxPairGrid::Build(const std::vector<Box3>& boxes, double cell, int64_t max_cells) {
-  const size_t n = boxes.size();
-  boxes_.resize(n);
+void BoxPairGrid::Index(double cell, int64_t max_cells) {
+  const size_t n = boxes_.size();
   double lo[3] = {1e300, 1e300, 1e300}, hi[3] = {-1e300, -1e300, -1e300};
   for (size_t i = 0; i < n; ++i) {
-    boxes_[i] = Round(boxes[i]);
     for (int k = 0; k < 3; ++k) {
       lo[k] = std::min<double>(lo[k], boxes_[i].lo[k]);
       hi[k] = std::max<double>(hi[k], boxes_[i].hi[k]);

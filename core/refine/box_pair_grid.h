@@ -33,7 +33,17 @@ class BoxPairGrid {
 
   // All boxes, ids 0..boxes.size()-1; `cell` the wanted cell edge (mm), enlarged when the grid
   // would have more than `max_cells` cells.
-  void Build(const std::vector<Box3>& boxes, double cell, int64_t max_cells);
+  void Build(const std::vector<Box3>& boxes, double cell, int64_t max_cells) {
+    Build(
+        boxes.size(), [&](size_t i) { return boxes[i]; }, cell, max_cells);
+  }
+  // The same with box(i) giving box i (no array of double boxes).
+  template <typename BoxOf>
+  void Build(size_t n, BoxOf&& box, double cell, int64_t max_cells) {
+    boxes_.resize(n);
+    for (size_t i = 0; i < n; ++i) boxes_[i] = Round(box(i));
+    Index(cell, max_cells);
+  }
   // Box `id` moved to `box`.
   void Update(int32_t id, const Box3& box);
   const FloatBox& box(int32_t id) const { return boxes_[id]; }
@@ -75,6 +85,7 @@ class BoxPairGrid {
   struct Overflow {
     int32_t id, next;
   };
+  void Index(double cell, int64_t max_cells);  // the grid over boxes_
   int32_t CellOf(double coordinate, int axis) const {
     // Clamped before the conversion, which then rounds down.
     return static_cast<int32_t>(std::clamp((coordinate - origin_[axis]) * inverse_cell_, 0.0,

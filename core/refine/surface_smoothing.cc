@@ -596,15 +596,13 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       return b;
     };
     if (around == nullptr) {
-      // All triangles, into a new grid (boxes: a scratch array, freed after).
-      std::vector<Box3> boxes(nt);
+      // All triangles, into a new grid; the cell edge from their mean extent.
       double extent = 0;
       for (size_t t = 0; t < nt; ++t) {
-        boxes[t] = box_of(t);
-        extent += std::max({boxes[t].hi[0] - boxes[t].lo[0], boxes[t].hi[1] - boxes[t].lo[1],
-                            boxes[t].hi[2] - boxes[t].lo[2]});
+        const Box3 b = box_of(t);
+        extent += std::max({b.hi[0] - b.lo[0], b.hi[1] - b.lo[1], b.hi[2] - b.lo[2]});
       }
-      grid.Build(boxes, kCellPerExtent * extent / static_cast<double>(nt),
+      grid.Build(nt, box_of, kCellPerExtent * extent / static_cast<double>(nt),
                  2 * static_cast<int64_t>(nt) + 1);
     }
     std::vector<int32_t> candidates;
