@@ -307,17 +307,26 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     surface_at.reserve(ns);
     for (size_t v = 0; v < ns; ++v) surface_at[key(surface->grid[v])] = static_cast<int32_t>(v);
     vx.from_volume.resize(volume->num_vertices());
+    size_t own = 0;  // volume-only vertices; counted first so that the arrays fit exactly
     for (size_t v = 0; v < volume->num_vertices(); ++v) {
       const auto it = surface_at.find(key(volume->grid[v]));
       if (it != surface_at.end()) {
         vx.from_volume[v] = it->second;
         vx.volume_of[it->second] = static_cast<int32_t>(v);
       } else {
-        vx.from_volume[v] = static_cast<int32_t>(vx.position.size());
-        vx.position.push_back(volume->positions[v]);
-        vx.box.push_back(BoxMask(volume->grid[v], geometry.dims));
-        vx.volume_of.push_back(static_cast<int32_t>(v));
+        vx.from_volume[v] = -1;
+        ++own;
       }
+    }
+    vx.position.reserve(ns + own);
+    vx.box.reserve(ns + own);
+    vx.volume_of.reserve(ns + own);
+    for (size_t v = 0; v < volume->num_vertices(); ++v) {
+      if (vx.from_volume[v] >= 0) continue;
+      vx.from_volume[v] = static_cast<int32_t>(vx.position.size());
+      vx.position.push_back(volume->positions[v]);
+      vx.box.push_back(BoxMask(volume->grid[v], geometry.dims));
+      vx.volume_of.push_back(static_cast<int32_t>(v));
     }
   }
   const size_t nu = vx.position.size();
