@@ -34,7 +34,9 @@ void BoxPairGrid::Index(double cell, int64_t max_cells) {
       n_[k] = std::max<int64_t>(1, static_cast<int64_t>(std::ceil((hi[k] - lo[k]) / cell)));
       total *= n_[k];
     }
-    if (total <= std::max<int64_t>(max_cells, 1)) break;
+    if (total <= std::max<int64_t>(max_cells, 1) &&
+        std::max({n_[0], n_[1], n_[2]}) <= kMaxCellsPerAxis)
+      break;
     cell *= 1.25;
   }
   for (int k = 0; k < 3; ++k) origin_[k] = lo[k];
@@ -47,7 +49,7 @@ void BoxPairGrid::Index(double cell, int64_t max_cells) {
   head_.assign(cells, -1);
   overflow_.clear();
   auto for_cells = [&](size_t i, auto&& f) {
-    const std::array<int32_t, 3>&l = listed_lo_[i], &h = listed_hi_[i];
+    const Cells &l = listed_lo_[i], &h = listed_hi_[i];
     for (int32_t z = l[2]; z <= h[2]; ++z) {
       for (int32_t y = l[1]; y <= h[1]; ++y) {
         for (int32_t x = l[0]; x <= h[0]; ++x) f((static_cast<int64_t>(z) * n_[1] + y) * n_[0] + x);
@@ -70,9 +72,9 @@ void BoxPairGrid::Index(double cell, int64_t max_cells) {
 
 void BoxPairGrid::Update(int32_t id, const Box3& box) {
   boxes_[id] = Round(box);
-  const std::array<int32_t, 3> l = CellsOf(boxes_[id].lo), h = CellsOf(boxes_[id].hi);
+  const Cells l = CellsOf(boxes_[id].lo), h = CellsOf(boxes_[id].hi);
   cell_lo_[id] = l;
-  const std::array<int32_t, 3>&ll = listed_lo_[id], &lh = listed_hi_[id];
+  const Cells &ll = listed_lo_[id], &lh = listed_hi_[id];
   if (l[0] >= ll[0] && l[1] >= ll[1] && l[2] >= ll[2] && h[0] <= lh[0] && h[1] <= lh[1] &&
       h[2] <= lh[2])
     return;

@@ -54,8 +54,8 @@ class BoxPairGrid {
   template <typename F>
   void ForEachOverlap(int32_t id, bool only_greater, F&& f) const {
     const FloatBox& q = boxes_[id];
-    const std::array<int32_t, 3>& ql = cell_lo_[id];
-    const std::array<int32_t, 3> qh = CellsOf(q.hi);
+    const Cells& ql = cell_lo_[id];
+    const Cells qh = CellsOf(q.hi);
     for (int32_t z = ql[2]; z <= qh[2]; ++z) {
       for (int32_t y = ql[1]; y <= qh[1]; ++y) {
         const int64_t row = (static_cast<int64_t>(z) * n_[1] + y) * n_[0];
@@ -64,7 +64,7 @@ class BoxPairGrid {
           auto visit = [&](int32_t o) {
             if (o == id || (only_greater && o < id)) return;
             if (!boxes_[o].Overlaps(q)) return;
-            const std::array<int32_t, 3>& ol = cell_lo_[o];
+            const Cells& ol = cell_lo_[o];
             if (std::max(ol[0], ql[0]) != x || std::max(ol[1], ql[1]) != y ||
                 std::max(ol[2], ql[2]) != z)
               return;
@@ -82,6 +82,9 @@ class BoxPairGrid {
   }
 
  private:
+  // Cell coordinates; Index keeps every axis under 65536 cells.
+  using Cells = std::array<uint16_t, 3>;
+  static constexpr int64_t kMaxCellsPerAxis = 65535;
   struct Overflow {
     int32_t id, next;
   };
@@ -91,17 +94,18 @@ class BoxPairGrid {
     return static_cast<int32_t>(std::clamp((coordinate - origin_[axis]) * inverse_cell_, 0.0,
                                            static_cast<double>(n_[axis] - 1)));
   }
-  std::array<int32_t, 3> CellsOf(const float p[3]) const {
-    return {CellOf(p[0], 0), CellOf(p[1], 1), CellOf(p[2], 2)};
+  Cells CellsOf(const float p[3]) const {
+    return {static_cast<uint16_t>(CellOf(p[0], 0)), static_cast<uint16_t>(CellOf(p[1], 1)),
+            static_cast<uint16_t>(CellOf(p[2], 2))};
   }
 
   double origin_[3] = {0, 0, 0};
   double inverse_cell_ = 1.0;
   int64_t n_[3] = {1, 1, 1};
-  std::vector<FloatBox> boxes_;                                // per id, current
-  std::vector<std::array<int32_t, 3>> cell_lo_;                // per id, of the current box
-  std::vector<std::array<int32_t, 3>> listed_lo_, listed_hi_;  // per id: cells it is listed in
-  std::vector<int64_t> start_;                                 // per cell, CSR into ids_
+  std::vector<FloatBox> boxes_;               // per id, current
+  std::vector<Cells> cell_lo_;                // per id, of the current box
+  std::vector<Cells> listed_lo_, listed_hi_;  // per id: cells it is listed in
+  std::vector<int64_t> start_;                // per cell, CSR into ids_
   std::vector<int32_t> ids_;
   std::vector<int32_t> head_;  // per cell, its last overflow entry (-1: none)
   std::vector<Overflow> overflow_;
