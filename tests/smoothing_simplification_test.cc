@@ -392,11 +392,25 @@ TEST(CoupledSmoothing, VolumeStaysPositiveConformingAndSeamless) {
     mo.pure_tets = pure;
     ExecutionContext context;
     MeshResult r = MeshVolume(MousePhantom(40).value(), mo, context).value();
+    MeshResult one = r;
     SmoothingOptions o;
     o.iterations = 10;
     o.threads = 2;
     SmoothingReport report;
     ASSERT_TRUE(SmoothMeshes(r.mesh_geometry, o, context, &r.surface, &r.volume, &report).ok());
+    // One thread: the same positions, both meshes.
+    o.threads = 1;
+    ASSERT_TRUE(
+        SmoothMeshes(one.mesh_geometry, o, context, &one.surface, &one.volume, nullptr).ok());
+    EXPECT_EQ(std::memcmp(r.surface.positions.data(), one.surface.positions.data(),
+                          r.surface.positions.size() * sizeof(Vec3)),
+              0)
+        << pure << ": threads";
+    EXPECT_EQ(std::memcmp(r.volume.positions.data(), one.volume.positions.data(),
+                          r.volume.positions.size() * sizeof(Vec3)),
+              0)
+        << pure << ": threads";
+    o.threads = 2;
     const LabelSet excluded({0});
     EXPECT_EQ(testing::CheckConformity(r.volume, r.mesh_geometry, excluded), "") << pure;
     // Every interface face is still the surface's, and the region volumes agree. With prisms
