@@ -7,20 +7,43 @@
 #include "OpenMesh/Core/Utils/vector_traits.hh"
 
 // After the two above, which it needs and does not include.
-#include "OpenMesh/Core/Geometry/QuadricT.hh"
+#include <cstdio>
 
+#include "OpenMesh/Core/Geometry/QuadricT.hh"
 #include "absl/strings/str_format.h"
-#include "core/refine/mesh_distance.h"
 #include "core/refine/fan_embedding.h"
+#include "core/refine/mesh_distance.h"
 #include "core/refine/surface_topology.h"
 #include "core/refine/triangle_grid.h"
 #include "core/refine/triangle_intersection.h"
 #include "core/status_macros.h"
 #include "core/thread_pool.h"
 #include "core/vec3.h"
-
+#ifdef MMT_SIMPLIFY_STATS
+#define STAT(x) x
+#else
+#define STAT(x)
+#endif
 namespace mmt {
 namespace {
+#ifdef MMT_SIMPLIFY_STATS
+struct Stats {
+  long passes = 0, cands = 0, considered = 0, claimfail = 0, valid_calls = 0, link_ok = 0,
+       shape_ok = 0, close_ok = 0, flat = 0, fan = 0, visited = 0, tested = 0, pairs = 0, ok = 0,
+       collapsed = 0, ov = 0, distinct = 0, alivebox = 0, nearany = 0, queries = 0, quick = 0,
+       batches = 0, batchsum = 0;
+  ~Stats() {
+    fprintf(stderr,
+            "passes %ld cands %ld considered %ld claimfail %ld valid %ld link_ok %ld shape_ok %ld "
+            "close_ok %ld flat %ld fan %ld visited %ld tested %ld pairs %ld ok %ld collapsed %ld "
+            "ov %ld distinct %ld alivebox %ld nearany %ld queries %ld quick %ld batches %ld "
+            "batchsum %ld\n",
+            passes, cands, considered, claimfail, valid_calls, link_ok, shape_ok, close_ok, flat,
+            fan, visited, tested, pairs, ok, collapsed, ov, distinct, alivebox, nearany, queries,
+            quick, batches, batchsum);
+  }
+} g_stats;
+#endif
 
 using Quadric = OpenMesh::Geometry::QuadricT<double>;
 
@@ -30,10 +53,7 @@ constexpr double kCurveWeight = 10.0;
 // Collapses checked at once, at most.
 constexpr size_t kBatch = 256;
 
-
-double Evaluate(const Quadric& q, const Vec3& p) {
-  return q(OpenMesh::Vec3d(p[0], p[1], p[2]));
-}
+double Evaluate(const Quadric& q, const Vec3& p) { return q(OpenMesh::Vec3d(p[0], p[1], p[2])); }
 // A p and b of the quadric p^T A p + 2 b.p + c.
 Vec3 Apply(const Quadric& q, const Vec3& p) {
   return {q.xx() * p[0] + q.xy() * p[1] + q.xz() * p[2],
@@ -86,14 +106,15 @@ int PlaneAxes(uint8_t box) {
 }
 
 struct Candidate {
-  double cost;       // squared RMS distance (mm^2)
-  int32_t from, to;  // `from` merges into `to`
-  Vec3 p;            // where the merged vertex goes
+  double cost;           // squared RMS distance (mm^2)
+  int32_t from, to;      // `from` merges into `to`
+  Vec3 p;                // where the merged vertex goes
   uint32_t scatter = 0;  // Scatter(), kept
   // Equal costs (flat parts) in an order scattered over the mesh, not vertex order, which
   // follows the sweep: neighbours in the order would touch each other and fill batches badly.
   uint32_t Scatter() const {
-    uint64_t h = (static_cast<uint64_t>(static_cast<uint32_t>(from)) << 32) | static_cast<uint32_t>(to);
+    uint64_t h =
+        (static_cast<uint64_t>(static_cast<uint32_t>(from)) << 32) | static_cast<uint32_t>(to);
     h *= 0x9E3779B97F4A7C15ull;
     return static_cast<uint32_t>(h >> 32);
   }
@@ -125,8 +146,6 @@ class Simplifier {
     std::vector<std::array<int32_t, 2>> sig[4];
     std::vector<StarTriangle> star;
     std::vector<AfterTriangle> after;
-    std::vector<uint32_t> mark;  // per triangle: == stamp when in the star, or seen
-    uint32_t stamp = 0;
   };
   // Coarse cells of space claimed by the collapses of one batch: collapses whose claims are
   // disjoint read and write disjoint parts of the mesh, so checking them all against the state
@@ -137,6 +156,10 @@ class Simplifier {
     int64_t n[3] = {1, 1, 1};
     std::vector<uint32_t> stamp;  // per cell: the batch that claimed it
     uint32_t batch = 0;
+  };
+  // Claim cells, inclusive, per axis.
+  struct ClaimRange {
+    int32_t lo[3], hi[3];
   };
   struct Slot {
     int32_t from, to;
@@ -168,6 +191,7 @@ class Simplifier {
         carried_next_(mesh.num_vertices(), -1),
         alive_triangles_(static_cast<int64_t>(mesh.num_triangles())),
         box_(mesh.num_triangles()),
+        version_(mesh.num_triangles(), 0),
         claimed_(mesh.num_vertices(), 0) {
     for (size_t t = 0; t < tris_.size(); ++t) {
       for (int32_t v : tris_[t]) tris_of_[v].push_back(static_cast<int32_t>(t));
@@ -246,30 +270,55 @@ class Simplifier {
     auto target_of = [&](size_t l) { return goals[l].triangles; };
     while (level < goals.size() && alive_triangles_ <= target_of(level)) snapshot(level++);
     std::vector<Candidate> candidates;
+    struct SortKey {
+      double cost;
+      uint32_t scatter;
+      int32_t index;  // into candidates
+    };
+    std::vector<SortKey> order;
+    // Per candidate (by place in `order`): its claim cells, and the batch they were found for.
+    std::vector<ClaimRange> range_of;
+    std::vector<uint64_t> range_batch;
+    uint64_t batches = 0;        // formed so far, over all passes
+    std::vector<size_t> window;  // candidates a batch may look at
     std::vector<uint32_t> locked_pass(pos_.size(), 0);
     WorkerTeam team(std::max(1, threads));
     scratch_.resize(team.size());
-    for (Scratch& s : scratch_) s.mark.assign(tris_.size(), 0);
     std::vector<Slot> batch;
     for (uint32_t pass = 1; level < goals.size(); ++pass) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       // Every edge's cheapest allowed collapse, from the current mesh.
       Candidates(threads, &candidates);
+      STAT(++g_stats.passes);
+      STAT(g_stats.cands += candidates.size());
       if (candidates.empty()) break;
       RebuildGrid();
       // Take the cheapest half of this pass's candidates (but no more than the next level needs),
       // in order, so that collapses stay cheapest-first across passes.
       const int64_t needed = alive_triangles_ - target_of(level);
-      const size_t limit = std::max<size_t>(1, std::min<size_t>(candidates.size() / 2 + 1,
-                                                                static_cast<size_t>(needed / 2 + 1)));
+      const size_t limit = std::max<size_t>(
+          1, std::min<size_t>(candidates.size() / 2 + 1, static_cast<size_t>(needed / 2 + 1)));
       // Sorted in two steps: the likely part first; the rest only if the pass gets that far
       // (candidates refused again and again must not block it).
       const size_t take = std::min(candidates.size(), limit);
-      std::nth_element(candidates.begin(), candidates.begin() + (take - 1), candidates.end());
-      std::sort(candidates.begin(), candidates.begin() + take);
-      if (candidates.front().cost > max_cost) break;
+      // Sorted as small keys (cost, scatter, index), in Candidate's order: ties of cost and
+      // scatter go by the candidates' ends.
+      order.resize(candidates.size());
+      for (size_t i = 0; i < candidates.size(); ++i) {
+        order[i] = {candidates[i].cost, candidates[i].scatter, static_cast<int32_t>(i)};
+      }
+      auto before = [&](const SortKey& x, const SortKey& y) {
+        if (x.cost != y.cost) return x.cost < y.cost;
+        if (x.scatter != y.scatter) return x.scatter < y.scatter;
+        return candidates[x.index] < candidates[y.index];
+      };
+      std::nth_element(order.begin(), order.begin() + (take - 1), order.end(), before);
+      std::sort(order.begin(), order.begin() + take, before);
+      if (order.front().cost > max_cost) break;
       size_t collapsed = 0;
       bool stop = false, exhausted = false;
+      range_of.resize(order.size());
+      range_batch.assign(order.size(), 0);
       std::vector<size_t> retry, deferred;  // candidates that overlapped a batch, in order
       for (size_t c = 0; !stop && (retry.size() > 0 || (!exhausted && c < candidates.size()));) {
         MMT_RETURN_IF_ERROR(context.CheckContinue());
@@ -277,19 +326,42 @@ class Simplifier {
         // for the next batch, ahead of new ones. Which candidate goes into which batch depends
         // on the mesh only, not on the number of threads.
         ++claims_.batch;
+        ++batches;
         batch.clear();
         deferred.clear();
+        // The claim cells of the candidates this batch may look at, by all workers: the mesh
+        // does not change while a batch forms.
+        window.clear();
+        for (size_t r = 0; r < retry.size() && r < 4 * kBatch; ++r) window.push_back(retry[r]);
+        const size_t window_end = std::min(c + 4 * kBatch, c < take ? take : order.size());
+        for (size_t w = c; w < window_end; ++w) window.push_back(w);
+        team.Run(static_cast<int64_t>(window.size()), [&](int, int64_t i) {
+          const size_t index = window[i];
+          const Candidate& k = candidates[order[index].index];
+          if (locked_pass[k.from] == pass || locked_pass[k.to] == pass || !vertex_alive_[k.from] ||
+              !vertex_alive_[k.to]) {
+            return;
+          }
+          range_of[index] = ClaimRangeOf(k.from, k.to, k.p);
+          range_batch[index] = batches;
+        });
         // 0: drop it, 1: in the batch, 2: wait.
         auto consider = [&](size_t index) {
-          const Candidate& k = candidates[index];
+          const Candidate& k = candidates[order[index].index];
           // A vertex takes part in one collapse per pass.
-          if (locked_pass[k.from] == pass || locked_pass[k.to] == pass ||
-              !vertex_alive_[k.from] || !vertex_alive_[k.to]) {
+          if (locked_pass[k.from] == pass || locked_pass[k.to] == pass || !vertex_alive_[k.from] ||
+              !vertex_alive_[k.to]) {
             return 0;
           }
           // Neither end has changed since the pass began (else it would be locked, or gone):
           // the placement found then holds.
-          if (!Claim(k.from, k.to, k.p)) return 2;
+          STAT(++g_stats.considered);
+          const ClaimRange range =
+              range_batch[index] == batches ? range_of[index] : ClaimRangeOf(k.from, k.to, k.p);
+          if (!Claim(k.from, k.to, range)) {
+            STAT(++g_stats.claimfail);
+            return 2;
+          }
           batch.emplace_back();
           Slot& slot = batch.back();
           slot.from = k.from;
@@ -303,17 +375,19 @@ class Simplifier {
           if (batch.size() == kBatch || r >= 4 * kBatch || consider(retry[r]) == 2)
             deferred.push_back(retry[r]);
         }
-        for (size_t scanned = 0; !exhausted && c < candidates.size() && batch.size() < kBatch &&
-                                 scanned < 4 * kBatch;
+        for (size_t scanned = 0;
+             !exhausted && c < candidates.size() && batch.size() < kBatch && scanned < 4 * kBatch;
              ++scanned, ++c) {
-          if (c == take) std::sort(candidates.begin() + take, candidates.end());
-          if (candidates[c].cost > max_cost) {
+          if (c == take) std::sort(order.begin() + take, order.end(), before);
+          if (order[c].cost > max_cost) {
             exhausted = true;
             break;
           }
           if (consider(c) == 2) deferred.push_back(c);
         }
         retry.swap(deferred);
+        STAT(++g_stats.batches);
+        STAT(g_stats.batchsum += batch.size());
         team.Run(static_cast<int64_t>(batch.size()), [&](int worker, int64_t i) {
           Slot& slot = batch[i];
           slot.valid = Valid(slot.from, slot.to, slot.p, scratch_[worker], &slot.pending);
@@ -321,6 +395,7 @@ class Simplifier {
         for (const Slot& slot : batch) {
           if (!slot.valid) continue;
           Collapse(slot.from, slot.to, slot.p, slot.pending);
+          STAT(++g_stats.collapsed);
           if (grid_.added() > grid_.built()) RebuildGrid();
           locked_pass[slot.to] = pass;
           max_error_ = std::max(max_error_, std::sqrt(std::max(0.0, slot.cost)));
@@ -331,9 +406,9 @@ class Simplifier {
           }
         }
       }
-      context.ReportProgress("simplify",
-                             static_cast<double>(initial - alive_triangles_) /
-                                 std::max<double>(1.0, static_cast<double>(initial - final_target)));
+      context.ReportProgress(
+          "simplify", static_cast<double>(initial - alive_triangles_) /
+                          std::max<double>(1.0, static_cast<double>(initial - final_target)));
       if (collapsed == 0) break;  // nothing left that may collapse
     }
     // Levels not reached (the error bound, or nothing left to collapse): the mesh as it is.
@@ -387,7 +462,8 @@ class Simplifier {
           double ca = 0, cb = 0;
           const int32_t a = static_cast<int32_t>(v);
           // With the same freedom at both ends the placement is symmetric: one evaluation.
-          const bool same = topology_.role[a] == topology_.role[w] && topology_.box[a] == topology_.box[w];
+          const bool same =
+              topology_.role[a] == topology_.role[w] && topology_.box[a] == topology_.box[w];
           const bool ab = Place(a, w, &pa, &ca);
           const bool ba = same ? ab : Place(w, a, &pb, &cb);
           if (same) cb = ca;
@@ -410,7 +486,8 @@ class Simplifier {
     q += quadric_[v];
     const double w = std::max(weight_[u] + weight_[v], 1e-300);
     const Vec3 &a = pos_[u], &b = pos_[v];
-    const bool same = topology_.role[u] == topology_.role[v] && topology_.box[u] == topology_.box[v];
+    const bool same =
+        topology_.role[u] == topology_.role[v] && topology_.box[u] == topology_.box[v];
     Vec3 candidates[4] = {b};
     int count = 1;
     if (same) {
@@ -445,7 +522,8 @@ class Simplifier {
         }
       } else if (axes == 0) {
         // Free: A p = -b.
-        const double m[3][3] = {{q.xx(), q.xy(), q.xz()}, {q.xy(), q.yy(), q.yz()}, {q.xz(), q.yz(), q.zz()}};
+        const double m[3][3] = {
+            {q.xx(), q.xy(), q.xz()}, {q.xy(), q.yy(), q.yz()}, {q.xz(), q.yz(), q.zz()}};
         const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
                            m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
                            m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
@@ -483,7 +561,8 @@ class Simplifier {
 
   // Label pairs of the triangles on edge a-b except those through `skip`, each oriented as
   // the triangle runs along a -> b, sorted: what kind of edge it is.
-  void Signature(int32_t a, int32_t b, int32_t skip, std::vector<std::array<int32_t, 2>>* out) const {
+  void Signature(int32_t a, int32_t b, int32_t skip,
+                 std::vector<std::array<int32_t, 2>>* out) const {
     out->clear();
     for (int32_t t : tris_of_[a]) {
       const Triangle& tri = tris_[t];
@@ -511,8 +590,12 @@ class Simplifier {
   // `pending`: what Collapse must do with the input vertices the changed triangles carry.
   bool Valid(int32_t u, int32_t v, const Vec3& p, Scratch& scratch, Pending* pending) const {
     // Link: the common neighbours of u and v are exactly the apexes of their shared triangles.
+    STAT(++g_stats.valid_calls);
+    // The cheap shape rule first: it refuses about one collapse in five tried.
+    if (!ShapeOk(u, v, p)) return false;
+    STAT(++g_stats.shape_ok);
     std::vector<int32_t>&nu = scratch.lists[0], &nv = scratch.lists[1], &common = scratch.lists[2],
-                        &apex = scratch.lists[3];
+    &apex = scratch.lists[3];
     auto& sig = scratch.sig;
     Neighbours(u, &nu);
     Neighbours(v, &nv);
@@ -543,7 +626,8 @@ class Simplifier {
       }
       for (int32_t s : tris_of_[v]) {
         const Triangle& o = tris_[s];
-        if ((o[0] == w || o[1] == w || o[2] == w) && (o[0] == x || o[1] == x || o[2] == x)) return false;
+        if ((o[0] == w || o[1] == w || o[2] == w) && (o[0] == x || o[1] == x || o[2] == x))
+          return false;
       }
     }
     // Edges keep their kind: for each apex w the edges u-w and v-w merge into one, which must
@@ -560,8 +644,12 @@ class Simplifier {
       std::sort(sig[2].begin(), sig[2].end());
       if (sig[2] != sig[fv ? 1 : 0]) return false;
     }
-    return ShapeOk(u, v, p) && StaysClose(u, v, p, scratch, pending) &&
-           IntersectionFree(u, v, p, scratch);
+    STAT(++g_stats.link_ok);
+    if (!StaysClose(u, v, p, scratch, pending)) return false;
+    STAT(++g_stats.close_ok);
+    bool r = IntersectionFree(u, v, p, scratch);
+    STAT(g_stats.ok += r);
+    return r;
   }
 
   // The surviving triangles around u and v after u merges into v at p: none flipped (or
@@ -632,7 +720,8 @@ class Simplifier {
     };
     for (int32_t side : {u, v}) {
       for (int32_t t : tris_of_[side]) {
-        if (side == v && (tris_[t][0] == u || tris_[t][1] == u || tris_[t][2] == u)) continue;  // seen
+        if (side == v && (tris_[t][0] == u || tris_[t][1] == u || tris_[t][2] == u))
+          continue;  // seen
         for (int32_t o = carried_head_[t]; o >= 0; o = carried_next_[o]) {
           const Vec3& q = in_.positions[o];
           // Its own triangle first, when it stays.
@@ -705,15 +794,12 @@ class Simplifier {
   // Whether the triangles around v after the collapse meet each other or any other triangle
   // only in shared vertices and edges.
   bool IntersectionFree(int32_t u, int32_t v, const Vec3& p, Scratch& scratch) const {
-    const uint32_t stamp = ++scratch.stamp;
-    std::vector<uint32_t>& mark = scratch.mark;
     std::vector<StarTriangle>& star = scratch.star;
     star.clear();
     const bool moves = p != pos_[v];
     for (int32_t from : {u, v}) {
       const int32_t other = from == u ? v : u;
       for (int32_t t : tris_of_[from]) {
-        mark[t] = stamp;  // also the triangles that go
         const Triangle& tri = tris_[t];
         if (tri[0] == other || tri[1] == other || tri[2] == other) continue;
         // v's own triangles keep their shape when v stays.
@@ -728,8 +814,13 @@ class Simplifier {
         star.push_back(s);
       }
     }
-    if (FlatInPlace(u, v, star)) return true;
-    if (!FanEmbedded(u, v, p, star)) {
+    if (FlatInPlace(u, v, star)) {
+      STAT(++g_stats.flat);
+      return true;
+    }
+    if (FanEmbedded(u, v, p, star))
+      STAT(++g_stats.fan);
+    else {
       for (size_t i = 0; i < star.size(); ++i) {
         for (size_t j = i + 1; j < star.size(); ++j) {
           if (!star[i].changed && !star[j].changed) continue;
@@ -767,29 +858,52 @@ class Simplifier {
                               1e-12 * (std::abs(slab_lo) + std::abs(slab_hi));
     slab_lo -= slab_slack;
     slab_hi += slab_slack;
+    std::vector<int32_t>& changed = scratch.lists[0];  // the changed triangles of the star
+    std::vector<int32_t>& reach = scratch.lists[1];    // those an other triangle's box meets
+    changed.clear();
+    for (size_t i = 0; i < star.size(); ++i) {
+      if (star[i].changed) changed.push_back(static_cast<int32_t>(i));
+    }
     bool hit = false;
-    grid_.ForEachInCells(near, [&](const TriangleGrid::Entry& entry) {
+    STAT(++g_stats.queries);
+    // Each entry once (by the grid's reporting rule), in float bounds so that the entries'
+    // float boxes compare alike.
+    near = TriangleGrid::FloatBounds(near);
+    grid_.ForEachUntil(near, [&](const TriangleGrid::Entry& entry) {
       const int32_t t = entry.id;
-      if (hit || mark[t] == stamp) return;
-      mark[t] = stamp;  // seen
-      if (!tri_alive_[t] || !box_[t].Overlaps(near)) return;
-      const Box3& box = box_[t];
-      bool near_any = false;
-      for (const StarTriangle& st : star) near_any |= st.changed && st.box.Overlaps(box);
-      if (!near_any) return;
+      STAT(++g_stats.visited);
+      // Only the triangle's current entry (a moved or removed triangle has a newer version):
+      // its float box holds the triangle's current box, so the pairs tested below include
+      // every pair whose current boxes overlap.
+      if (entry.version != version_[t]) return true;
+      STAT(++g_stats.ov);
       const Triangle& tri = tris_[t];
+      // The star itself, and the triangles that go.
+      for (int32_t w : tri) {
+        if (w == u || w == v) return true;
+      }
+      STAT(++g_stats.distinct);
+      reach.clear();
+      for (int32_t i : changed) {
+        if (entry.Overlaps(star[i].box)) reach.push_back(i);
+      }
+      if (reach.empty()) return true;
+      STAT(++g_stats.nearany);
       const double d0 = Dot(n, pos_[tri[0]]), d1 = Dot(n, pos_[tri[1]]), d2 = Dot(n, pos_[tri[2]]);
       if ((d0 < slab_lo && d1 < slab_lo && d2 < slab_lo) ||
           (d0 > slab_hi && d1 > slab_hi && d2 > slab_hi))
-        return;
+        return true;
+      STAT(++g_stats.tested);
       const PlanarTriangle other =
           MakePlanarTriangle({pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]}, tolerance_);
-      for (const StarTriangle& st : star) {
-        if (st.changed && st.box.Overlaps(box) && Intersect(st.ids, st.tri, tri, other)) {
+      STAT(g_stats.pairs += reach.size());
+      for (int32_t i : reach) {
+        if (Intersect(star[i].ids, star[i].tri, tri, other)) {
           hit = true;
-          return;
+          return false;
         }
       }
+      return true;
     });
     return !hit;
   }
@@ -845,29 +959,13 @@ class Simplifier {
   // Claims the cells around the collapse of u into v at p: everything it reads or writes lies
   // in the box of p and the vertices of the triangles around u and v. False when another
   // collapse of the batch claimed one of them.
-  bool Claim(int32_t u, int32_t v, const Vec3& p) {
+  bool Claim(int32_t u, int32_t v, const ClaimRange& range) {
     // A vertex of an earlier claim's neighbourhood lies in a cell it claimed: a quick refusal.
-    if (claimed_[u] == claims_.batch || claimed_[v] == claims_.batch) return false;
-    Box3 box{p, p};
-    for (int32_t side : {u, v}) {
-      for (int32_t t : tris_of_[side]) {
-        for (int32_t w : tris_[t]) {
-          for (int k = 0; k < 3; ++k) {
-            box.lo[k] = std::min(box.lo[k], pos_[w][k]);
-            box.hi[k] = std::max(box.hi[k], pos_[w][k]);
-          }
-        }
-      }
+    if (claimed_[u] == claims_.batch || claimed_[v] == claims_.batch) {
+      STAT(++g_stats.quick);
+      return false;
     }
-    box.Grow(4 * tolerance_);
-    int64_t lo[3], hi[3];
-    for (int k = 0; k < 3; ++k) {
-      const double top = static_cast<double>(claims_.n[k] - 1);
-      lo[k] = static_cast<int64_t>(
-          std::clamp((box.lo[k] - claims_.origin[k]) * claims_.inverse_cell, 0.0, top));
-      hi[k] = static_cast<int64_t>(
-          std::clamp((box.hi[k] - claims_.origin[k]) * claims_.inverse_cell, 0.0, top));
-    }
+    const int32_t *lo = range.lo, *hi = range.hi;
     auto cell = [&](int64_t x, int64_t y, int64_t z) {
       return (z * claims_.n[1] + y) * claims_.n[0] + x;
     };
@@ -890,11 +988,37 @@ class Simplifier {
     }
     return true;
   }
+  // The claim cells of that box. Reads the mesh only (workers compute these at once).
+  ClaimRange ClaimRangeOf(int32_t u, int32_t v, const Vec3& p) const {
+    // The box of those vertices, from the triangles' boxes (one read each).
+    Box3 box{p, p};
+    for (int32_t side : {u, v}) {
+      for (int32_t t : tris_of_[side]) {
+        const Box3& b = box_[t];
+        for (int k = 0; k < 3; ++k) {
+          box.lo[k] = std::min(box.lo[k], b.lo[k]);
+          box.hi[k] = std::max(box.hi[k], b.hi[k]);
+        }
+      }
+    }
+    box.Grow(4 * tolerance_);
+    ClaimRange range;
+    for (int k = 0; k < 3; ++k) {
+      // Cell counts fit int32: a claim grid has at most one cell per triangle.
+      const double top = static_cast<double>(claims_.n[k] - 1);
+      range.lo[k] = static_cast<int32_t>(
+          std::clamp((box.lo[k] - claims_.origin[k]) * claims_.inverse_cell, 0.0, top));
+      range.hi[k] = static_cast<int32_t>(
+          std::clamp((box.hi[k] - claims_.origin[k]) * claims_.inverse_cell, 0.0, top));
+    }
+    return range;
+  }
 
   // The grid for this pass: cells about as large as the triangles are now.
   void RebuildGrid() {
     std::vector<int32_t> ids;
     std::vector<Box3> boxes;
+    std::vector<uint32_t> versions;
     double extent = 0.0;
     Box3 bounds{pos_[0], pos_[0]};
     for (size_t t = 0; t < tris_.size(); ++t) {
@@ -907,9 +1031,11 @@ class Simplifier {
       }
       ids.push_back(static_cast<int32_t>(t));
       boxes.push_back(b);
+      versions.push_back(version_[t]);
     }
-    const double cell = ids.empty() || extent <= 0 ? 1.0 : 1.5 * extent / static_cast<double>(ids.size());
-    grid_.Build(bounds, cell, 2 * static_cast<int64_t>(ids.size()) + 1, ids, boxes);
+    const double cell =
+        ids.empty() || extent <= 0 ? 1.0 : 1.5 * extent / static_cast<double>(ids.size());
+    grid_.Build(bounds, cell, 2 * static_cast<int64_t>(ids.size()) + 1, ids, boxes, versions);
     // Claim cells twice as large, at most one per triangle; the stamps start afresh.
     double claim = 2 * cell;
     for (;;) {
@@ -930,9 +1056,8 @@ class Simplifier {
   }
   void GridInsert(int32_t t) {
     box_[t] = Box3::Of({pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]});
-    grid_.Add(t, box_[t]);
+    grid_.Add(t, box_[t], ++version_[t]);
   }
-
 
   // After Valid(u, v, p).
   void Collapse(int32_t u, int32_t v, const Vec3& p, const Pending& pending) {
@@ -941,6 +1066,7 @@ class Simplifier {
       Triangle& tri = tris_[t];
       if (tri[0] == v || tri[1] == v || tri[2] == v) {
         tri_alive_[t] = 0;
+        ++version_[t];  // its grid entries are stale
         --alive_triangles_;
         for (int32_t w : tri) {
           if (w == u) continue;
@@ -965,8 +1091,10 @@ class Simplifier {
     if (topology_.role[u] == VertexRole::kCurve) {
       const int32_t x = curve_[u][0] == v ? curve_[u][1] : curve_[u][0];
       if (x != v) {
-        if (topology_.role[v] == VertexRole::kCurve) (curve_[v][0] == u ? curve_[v][0] : curve_[v][1]) = x;
-        if (topology_.role[x] == VertexRole::kCurve) (curve_[x][0] == u ? curve_[x][0] : curve_[x][1]) = v;
+        if (topology_.role[v] == VertexRole::kCurve)
+          (curve_[v][0] == u ? curve_[v][0] : curve_[v][1]) = x;
+        if (topology_.role[x] == VertexRole::kCurve)
+          (curve_[x][0] == u ? curve_[x][0] : curve_[x][1]) = v;
       }
     }
   }
@@ -1003,7 +1131,7 @@ class Simplifier {
   std::vector<std::vector<int32_t>> tris_of_;
   std::vector<std::array<int32_t, 2>> curve_;  // curve vertices: their neighbours along the curve
   double max_cos_;
-  double tolerance_;  // of the intersection predicates, mm
+  double tolerance_;      // of the intersection predicates, mm
   double max_distance2_;  // squared, mm^2
   // Input vertices carried by each triangle (intrusive lists: head per triangle, next per
   // input vertex), and what a pending collapse would change.
@@ -1011,9 +1139,12 @@ class Simplifier {
   int64_t alive_triangles_;
   double max_error_ = 0.0;
   std::vector<Scratch> scratch_;  // per worker
-  TriangleGrid grid_;  // of the alive triangles, for the intersection tests
+  TriangleGrid grid_;             // of the alive triangles, for the intersection tests
   Claims claims_;
   std::vector<Box3> box_;  // per triangle: its current bounding box
+  // Per triangle: how often it has moved or been removed; its current grid entry has this
+  // version, older entries less.
+  std::vector<uint32_t> version_;
   std::vector<uint32_t> claimed_;  // per vertex: the last batch whose claims hold it
 };
 

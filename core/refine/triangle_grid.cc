@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace mmt {
 
@@ -16,9 +17,10 @@ Box3 Box3::Of(const std::array<Vec3, 3>& t) {
   return b;
 }
 
-TriangleGrid::Entry TriangleGrid::Entry::Of(int32_t id, const Box3& box) {
+TriangleGrid::Entry TriangleGrid::Entry::Of(int32_t id, const Box3& box, uint32_t version) {
   Entry e;
   e.id = id;
+  e.version = version;
   for (int k = 0; k < 3; ++k) {
     // Outwards by far more than float rounding, so that the float box contains the double one.
     const double pad = 1e-6 * (std::abs(box.lo[k]) + std::abs(box.hi[k])) + 1e-30;
@@ -26,6 +28,19 @@ TriangleGrid::Entry TriangleGrid::Entry::Of(int32_t id, const Box3& box) {
     e.hi[k] = static_cast<float>(box.hi[k] + pad);
   }
   return e;
+}
+
+std::array<float, 6> TriangleGrid::FloatBox(const Box3& box) {
+  std::array<float, 6> f;
+  for (int k = 0; k < 3; ++k) {
+    f[k] = static_cast<float>(box.lo[k]);
+    if (f[k] > box.lo[k]) f[k] = std::nextafter(f[k], -std::numeric_limits<float>::infinity());
+    f[k + 3] = static_cast<float>(box.hi[k]);
+    if (f[k + 3] < box.hi[k]) {
+      f[k + 3] = std::nextafter(f[k + 3], std::numeric_limits<float>::infinity());
+    }
+  }
+  return f;
 }
 
 int64_t TriangleGrid::CellOf(double coordinate, int axis) const {
@@ -42,7 +57,9 @@ void TriangleGrid::Range(const Box3& box, int64_t lo[3], int64_t hi[3]) const {
 }
 
 void TriangleGrid::Build(const Box3& bounds, double cell, int64_t max_cells,
-                         std::span<const int32_t> ids, std::span<const Box3> boxes) {
+                         std::span<const int32_t> ids, std::span<const Box3> boxes,
+                         std::span<const uint32_t> versions) {
+  auto version = [&](size_t i) { return versions.empty() ? 0u : versions[i]; };
   origin_ = bounds.lo;
   double extent[3];
   for (int k = 0; k < 3; ++k) extent[k] = std::max(bounds.hi[k] - bounds.lo[k], 0.0);
@@ -58,8 +75,7 @@ void TriangleGrid::Build(const Box3& bounds, double cell, int64_t max_cells,
   }
   inverse_cell_ = 1.0 / cell;
   const int64_t cells = n_[0] * n_[1] * n_[2];
-  start_.assign(cells + 1, 0);
-  head_.assign(cells, -1);
+  cells_.assign(cells + 1, Cell{0, -1});
   added_.clear();
   // Counting sort of (cell, entry).
   int64_t lo[3], hi[3];
@@ -73,27 +89,28 @@ void TriangleGrid::Build(const Box3& bounds, double cell, int64_t max_cells,
   };
   // Cells by the entries' own (float) boxes, which ForEach's reporting rule relies on.
   for (size_t i = 0; i < ids.size(); ++i) {
-    for_cells(Entry::Of(ids[i], boxes[i]).box(), [&](int64_t c) { ++start_[c + 1]; });
+    for_cells(Entry::Of(ids[i], boxes[i]).box(), [&](int64_t c) { ++cells_[c + 1].start; });
   }
-  for (int64_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
-  entries_.resize(start_[cells]);
-  std::vector<int64_t> fill(start_.begin(), start_.end() - 1);
+  for (int64_t c = 0; c < cells; ++c) cells_[c + 1].start += cells_[c].start;
+  entries_.resize(cells_[cells].start);
+  std::vector<int64_t> fill(cells);
+  for (int64_t c = 0; c < cells; ++c) fill[c] = cells_[c].start;
   for (size_t i = 0; i < ids.size(); ++i) {
-    const Entry e = Entry::Of(ids[i], boxes[i]);
+    const Entry e = Entry::Of(ids[i], boxes[i], version(i));
     for_cells(e.box(), [&](int64_t c) { entries_[fill[c]++] = e; });
   }
 }
 
-void TriangleGrid::Add(int32_t id, const Box3& box) {
-  const Entry e = Entry::Of(id, box);
+void TriangleGrid::Add(int32_t id, const Box3& box, uint32_t version) {
+  const Entry e = Entry::Of(id, box, version);
   int64_t lo[3], hi[3];
   Range(e.box(), lo, hi);
   for (int64_t z = lo[2]; z <= hi[2]; ++z) {
     for (int64_t y = lo[1]; y <= hi[1]; ++y) {
       for (int64_t x = lo[0]; x <= hi[0]; ++x) {
         const int64_t c = (z * n_[1] + y) * n_[0] + x;
-        added_.push_back({e, head_[c]});
-        head_[c] = static_cast<int32_t>(added_.size() - 1);
+        added_.push_back({e, cells_[c].head});
+        cells_[c].head = static_cast<int32_t>(added_.size() - 1);
       }
     }
   }

@@ -36,11 +36,13 @@ struct Box3 {
 // when their old box overlaps: the caller tests current geometry anyway).
 class TriangleGrid {
  public:
-  // A triangle and its box when added, rounded outwards to float.
+  // A triangle and its box when added, rounded outwards to float, and the caller's version of
+  // the triangle then (a caller that counts its triangles' moves can tell stale entries).
   struct Entry {
     float lo[3], hi[3];
     int32_t id;
-    static Entry Of(int32_t id, const Box3& box);
+    uint32_t version;
+    static Entry Of(int32_t id, const Box3& box, uint32_t version = 0);
     Box3 box() const { return {{lo[0], lo[1], lo[2]}, {hi[0], hi[1], hi[2]}}; }
     bool Overlaps(const Box3& q) const {
       for (int k = 0; k < 3; ++k) {
@@ -48,14 +50,27 @@ class TriangleGrid {
       }
       return true;
     }
+    // Against a query box in float, rounded outwards (FloatBox): no entry that overlaps the
+    // double box is missed.
+    bool Overlaps(const std::array<float, 6>& q) const {
+      return !(lo[0] > q[3] || q[0] > hi[0] || lo[1] > q[4] || q[1] > hi[1] || lo[2] > q[5] ||
+               q[2] > hi[2]);
+    }
   };
-
+  // `box` in float, lo then hi, each rounded outwards.
+  static std::array<float, 6> FloatBox(const Box3& box);
+  // The same as a Box3 (its bounds floats).
+  static Box3 FloatBounds(const Box3& box) {
+    const std::array<float, 6> f = FloatBox(box);
+    return {{f[0], f[1], f[2]}, {f[3], f[4], f[5]}};
+  }
 
   // `bounds`: where the triangles are (points outside fall into the border cells); `cell`: the
   // wanted cell edge (mm), enlarged when the grid would have more than `max_cells` cells.
+  // `versions`: per entry, or empty for 0.
   void Build(const Box3& bounds, double cell, int64_t max_cells, std::span<const int32_t> ids,
-             std::span<const Box3> boxes);
-  void Add(int32_t id, const Box3& box);
+             std::span<const Box3> boxes, std::span<const uint32_t> versions = {});
+  void Add(int32_t id, const Box3& box, uint32_t version = 0);
   // Entries added since Build, and built: a caller rebuilds when the first grows large, since
   // added entries are slower to visit.
   size_t added() const { return added_.size(); }
@@ -73,10 +88,10 @@ class TriangleGrid {
         for (int64_t x = lo[0]; x <= hi[0]; ++x) {
           const int64_t c = row + x;
           const int64_t cell[3] = {x, y, z};
-          for (int64_t e = start_[c]; e < start_[c + 1]; ++e) {
+          for (int64_t e = cells_[c].start; e < cells_[c + 1].start; ++e) {
             if (Reports(entries_[e], query, cell)) f(entries_[e]);
           }
-          for (int32_t n = head_[c]; n >= 0; n = added_[n].next) {
+          for (int32_t n = cells_[c].head; n >= 0; n = added_[n].next) {
             if (Reports(added_[n].entry, query, cell)) f(added_[n].entry);
           }
         }
@@ -84,22 +99,59 @@ class TriangleGrid {
     }
   }
 
+  // ForEach until f(entry) returns false; returns whether it never did. Comparisons are made
+  // in double: give a query whose bounds are floats (FloatBox) for the float tests to agree.
+  template <typename F>
+  bool ForEachUntil(const Box3& query, F&& f) const {
+    int64_t lo[3], hi[3];
+    Range(query, lo, hi);
+    for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+      for (int64_t y = lo[1]; y <= hi[1]; ++y) {
+        const int64_t row = (z * n_[1] + y) * n_[0];
+        for (int64_t x = lo[0]; x <= hi[0]; ++x) {
+          const int64_t c = row + x;
+          const int64_t cell[3] = {x, y, z};
+          for (int64_t e = cells_[c].start; e < cells_[c + 1].start; ++e) {
+            if (Reports(entries_[e], query, cell) && !f(entries_[e])) return false;
+          }
+          for (int32_t n = cells_[c].head; n >= 0; n = added_[n].next) {
+            if (Reports(added_[n].entry, query, cell) && !f(added_[n].entry)) return false;
+          }
+        }
+      }
+    }
+    return true;
+  }
+
   // Calls f(entry) for every entry in the cells `query` touches, whatever its box, an entry
   // perhaps more than once: for callers that look at current geometry anyway and skip what
   // they have seen.
   template <typename F>
   void ForEachInCells(const Box3& query, F&& f) const {
+    ForEachInCellsUntil(query, [&](const Entry& e) {
+      f(e);
+      return true;
+    });
+  }
+  // The same until f(entry) returns false; returns whether it never did.
+  template <typename F>
+  bool ForEachInCellsUntil(const Box3& query, F&& f) const {
     int64_t lo[3], hi[3];
     Range(query, lo, hi);
     for (int64_t z = lo[2]; z <= hi[2]; ++z) {
       for (int64_t y = lo[1]; y <= hi[1]; ++y) {
         const int64_t row = (z * n_[1] + y) * n_[0];
         for (int64_t c = row + lo[0]; c <= row + hi[0]; ++c) {
-          for (int64_t e = start_[c]; e < start_[c + 1]; ++e) f(entries_[e]);
-          for (int32_t n = head_[c]; n >= 0; n = added_[n].next) f(added_[n].entry);
+          for (int64_t e = cells_[c].start; e < cells_[c + 1].start; ++e) {
+            if (!f(entries_[e])) return false;
+          }
+          for (int32_t n = cells_[c].head; n >= 0; n = added_[n].next) {
+            if (!f(added_[n].entry)) return false;
+          }
         }
       }
     }
+    return true;
   }
 
  private:
@@ -120,9 +172,15 @@ class TriangleGrid {
   Vec3 origin_{};
   double inverse_cell_ = 1.0;
   int64_t n_[3] = {1, 1, 1};
-  std::vector<int64_t> start_;  // per cell, CSR into entries_
+  // Per cell, together (a query reads both, row by row): where its built entries begin in
+  // entries_ (CSR; one more cell at the end holds the total), and the last entry added since
+  // Build (-1: none).
+  struct Cell {
+    int64_t start;
+    int32_t head;
+  };
+  std::vector<Cell> cells_;
   std::vector<Entry> entries_;
-  std::vector<int32_t> head_;   // per cell, the last entry added since Build (-1: none)
   std::vector<Added> added_;
 };
 
