@@ -2,6 +2,8 @@
 // no degenerate, flipped or self-intersecting triangles, the region volumes, the junction
 // curves and the box; a coupled volume mesh stays positive and seamless.
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/box_intersection_d.h>
+#include <CGAL/intersections.h>
 #include <CGAL/Polygon_mesh_processing/self_intersections.h>
 #include <CGAL/Surface_mesh.h>
 
@@ -48,6 +50,39 @@ std::string CheckNoSelfIntersection(const InterfaceMesh& mesh) {
     }
   }
   return "";
+}
+
+// "" when no two triangles of the whole interface mesh without a common vertex meet (CGAL's
+// exact predicates), whichever regions they bound: the per-region check above misses two
+// interfaces of four different regions crossing.
+std::string CheckNoCrossings(const InterfaceMesh& mesh) {
+  using Box = CGAL::Box_intersection_d::Box_with_handle_d<double, 3, size_t,
+                                                          CGAL::Box_intersection_d::ID_EXPLICIT>;
+  std::vector<Kernel::Triangle_3> tris;
+  std::vector<Box> boxes;
+  for (size_t t = 0; t < mesh.num_triangles(); ++t) {
+    const Triangle& tri = mesh.triangles[t];
+    auto point = [&](int k) {
+      const Vec3& p = mesh.positions[tri[k]];
+      return Kernel::Point_3(p[0], p[1], p[2]);
+    };
+    tris.emplace_back(point(0), point(1), point(2));
+  }
+  for (size_t t = 0; t < tris.size(); ++t) boxes.emplace_back(tris[t].bbox(), t);
+  std::string found;
+  CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), [&](const Box& a, const Box& b) {
+    const Triangle &ta = mesh.triangles[a.handle()], &tb = mesh.triangles[b.handle()];
+    for (int32_t x : ta) {
+      for (int32_t y : tb) {
+        if (x == y) return;
+      }
+    }
+    if (found.empty() && CGAL::do_intersect(tris[a.handle()], tris[b.handle()])) {
+      found = "triangles " + std::to_string(a.handle()) + " and " + std::to_string(b.handle()) +
+              " cross";
+    }
+  });
+  return found;
 }
 
 struct Case {
@@ -271,6 +306,31 @@ TEST(Simplification, TenPercentKeepsEverything) {
     // The min-angle rule: no triangle below 5 degrees unless one of the input's was.
     const double before = ComputeTriangleShape(r.surface).min_angle_deg;
     EXPECT_GE(ComputeTriangleShape(s).min_angle_deg, std::min(5.0, before) - 1e-9) << c.name;
+  }
+}
+
+// Issue 14's report: FE meshing of i.i.d. random 16^3 labels simplified to 10 % and 2 % found
+// two regions' surfaces crossing. Every level, several volumes: closed, no region's surface
+// meets itself, no two triangles of the whole mesh cross.
+TEST(Simplification, RandomLabelsStayIntersectionFreeAtTenAndTwoPercent) {
+  for (int labels : {4, 8}) {
+    for (uint64_t seed : {1, 2}) {
+      // `mmt phantom random --size 16` (seed 1, 4 labels) is the reported volume.
+      const MeshResult r = Mesh(RandomPhantom(16, labels, seed).value());
+      SimplifyOptions o;
+      o.fractions = {0.1, 0.02};
+      ExecutionContext context;
+      const auto levels = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 2).value();
+      ASSERT_EQ(levels.size(), 2u);
+      fprintf(stderr, "TMP %d %d %zu %zu\n", labels, (int)seed, r.surface.num_triangles(), levels[0].mesh.num_triangles());
+      const std::string where = absl::StrFormat("%d labels, seed %d", labels, seed);
+      EXPECT_EQ(CheckNoCrossings(r.surface), "") << where << " extracted";
+      for (const SimplifyLevel& l : levels) {
+        EXPECT_EQ(testing::CheckRegionsClosed(l.mesh), "") << where << " " << l.fraction;
+        EXPECT_EQ(CheckNoSelfIntersection(l.mesh), "") << where << " " << l.fraction;
+        EXPECT_EQ(CheckNoCrossings(l.mesh), "") << where << " " << l.fraction;
+      }
+    }
   }
 }
 

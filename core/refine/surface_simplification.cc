@@ -105,25 +105,87 @@ int PlaneAxes(uint8_t box) {
   return n;
 }
 
+// Equal costs (flat parts) in an order scattered over the mesh, not vertex order, which
+// follows the sweep: neighbours in the order would touch each other and fill batches badly.
+uint32_t Scatter(int32_t from, int32_t to) {
+  uint64_t h = (static_cast<uint64_t>(static_cast<uint32_t>(from)) << 32) | static_cast<uint32_t>(to);
+  h *= 0x9E3779B97F4A7C15ull;
+  return static_cast<uint32_t>(h >> 32);
+}
+
+std::vector<int32_t> Inverse(const std::vector<int32_t>& p) {
+  std::vector<int32_t> q(p.size());
+  for (size_t i = 0; i < p.size(); ++i) q[p[i]] = static_cast<int32_t>(i);
+  return q;
+}
+
+// A renumbering that brings neighbours together in memory: vertices in Morton order of their
+// grid points, triangles by their first vertex in that order. Renumbered index -> input's.
+struct SpatialOrder {
+  std::vector<int32_t> vertex_original, triangle_original;
+};
+// The low 21 bits of x spread to every third place.
+uint64_t Spread3(uint32_t x) {
+  uint64_t v = x & 0x1fffff;
+  v = (v | v << 32) & 0x1f00000000ffffull;
+  v = (v | v << 16) & 0x1f0000ff0000ffull;
+  v = (v | v << 8) & 0x100f00f00f00f00full;
+  v = (v | v << 4) & 0x10c30c30c30c30c3ull;
+  v = (v | v << 2) & 0x1249249249249249ull;
+  return v;
+}
+SpatialOrder MakeSpatialOrder(const InterfaceMesh& mesh) {
+  const size_t nv = mesh.num_vertices(), nt = mesh.num_triangles();
+  std::vector<std::pair<uint64_t, int32_t>> keys(nv);
+  for (size_t v = 0; v < nv; ++v) {
+    const GridPoint& g = mesh.grid[v];
+    keys[v] = {Spread3(static_cast<uint32_t>(g.x)) | Spread3(static_cast<uint32_t>(g.y)) << 1 |
+                   Spread3(static_cast<uint32_t>(g.z)) << 2,
+               static_cast<int32_t>(v)};
+  }
+  std::sort(keys.begin(), keys.end());
+  SpatialOrder order;
+  order.vertex_original.resize(nv);
+  std::vector<int32_t> rank(nv);
+  for (size_t i = 0; i < nv; ++i) {
+    order.vertex_original[i] = keys[i].second;
+    rank[keys[i].second] = static_cast<int32_t>(i);
+  }
+  std::vector<std::pair<int32_t, int32_t>> tkeys(nt);
+  for (size_t t = 0; t < nt; ++t) {
+    const Triangle& tri = mesh.triangles[t];
+    tkeys[t] = {std::min({rank[tri[0]], rank[tri[1]], rank[tri[2]]}), static_cast<int32_t>(t)};
+  }
+  std::sort(tkeys.begin(), tkeys.end());
+  order.triangle_original.resize(nt);
+  for (size_t i = 0; i < nt; ++i) order.triangle_original[i] = tkeys[i].second;
+  return order;
+}
+InterfaceMesh Renumbered(const InterfaceMesh& mesh, const SpatialOrder& order) {
+  InterfaceMesh out;
+  const size_t nv = mesh.num_vertices(), nt = mesh.num_triangles();
+  const std::vector<int32_t> rank = Inverse(order.vertex_original);
+  out.grid.resize(nv);
+  out.positions.resize(nv);
+  for (size_t i = 0; i < nv; ++i) {
+    out.grid[i] = mesh.grid[order.vertex_original[i]];
+    out.positions[i] = mesh.positions[order.vertex_original[i]];
+  }
+  out.triangles.resize(nt);
+  out.labels.resize(nt);
+  for (size_t i = 0; i < nt; ++i) {
+    const Triangle& tri = mesh.triangles[order.triangle_original[i]];
+    out.triangles[i] = {rank[tri[0]], rank[tri[1]], rank[tri[2]]};
+    out.labels[i] = mesh.labels[order.triangle_original[i]];
+  }
+  return out;
+}
+
 struct Candidate {
   double cost;           // squared RMS distance (mm^2)
   int32_t from, to;      // `from` merges into `to`
   Vec3 p;                // where the merged vertex goes
-  uint32_t scatter = 0;  // Scatter(), kept
-  // Equal costs (flat parts) in an order scattered over the mesh, not vertex order, which
-  // follows the sweep: neighbours in the order would touch each other and fill batches badly.
-  uint32_t Scatter() const {
-    uint64_t h =
-        (static_cast<uint64_t>(static_cast<uint32_t>(from)) << 32) | static_cast<uint32_t>(to);
-    h *= 0x9E3779B97F4A7C15ull;
-    return static_cast<uint32_t>(h >> 32);
-  }
-  bool operator<(const Candidate& o) const {
-    if (cost != o.cost) return cost < o.cost;
-    if (scatter != o.scatter) return scatter < o.scatter;
-    if (from != o.from) return from < o.from;
-    return to < o.to;
-  }
+  uint32_t scatter = 0;  // Scatter() of the ends' input indices
 };
 
 class Simplifier {
@@ -170,9 +232,18 @@ class Simplifier {
   };
 
  public:
-  Simplifier(const InterfaceMesh& mesh, const VolumeGeometry& geometry,
+  // `mesh`: the input renumbered (SpatialOrder); `order`: where its vertices and triangles
+  // were in the input. Everything that depends on numbering (the order of sums, ties between
+  // candidates, the order of each vertex's triangles, the output) follows the input's, so
+  // the result is the input's, renumbered: the renumbering only brings neighbours together
+  // in memory.
+  Simplifier(const InterfaceMesh& mesh, const SpatialOrder& order, const VolumeGeometry& geometry,
              const SimplifyOptions& options, int threads)
       : in_(mesh),
+        vertex_original_(order.vertex_original),
+        triangle_original_(order.triangle_original),
+        vertex_new_(Inverse(order.vertex_original)),
+        triangle_new_(Inverse(order.triangle_original)),
         options_(options),
         topology_(AnalyseTopology(mesh, geometry.dims, threads)),
         planes_(MakeBoxPlanes(geometry)),
@@ -193,19 +264,20 @@ class Simplifier {
         box_(mesh.num_triangles()),
         version_(mesh.num_triangles(), 0),
         claimed_(mesh.num_vertices(), 0) {
-    for (size_t t = 0; t < tris_.size(); ++t) {
-      for (int32_t v : tris_[t]) tris_of_[v].push_back(static_cast<int32_t>(t));
+    for (const int32_t t : triangle_new_) {
+      for (int32_t v : tris_[t]) tris_of_[v].push_back(t);
       box_[t] = Box3::Of({pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]});
     }
     // Each input vertex carried by one of its triangles.
-    for (size_t v = tris_of_.size(); v-- > 0;) {
+    for (size_t i = vertex_new_.size(); i-- > 0;) {
+      const int32_t v = vertex_new_[i];
       if (tris_of_[v].empty()) continue;
       const int32_t t = tris_of_[v][0];
       carried_next_[v] = carried_head_[t];
-      carried_head_[t] = static_cast<int32_t>(v);
+      carried_head_[t] = v;
     }
     // Face planes, area-weighted.
-    for (size_t t = 0; t < tris_.size(); ++t) {
+    for (const int32_t t : triangle_new_) {
       const Triangle& tri = tris_[t];
       const Vec3 n = Cross(Sub(pos_[tri[1]], pos_[tri[0]]), Sub(pos_[tri[2]], pos_[tri[0]]));
       const double twice_area = Norm(n);
@@ -217,10 +289,13 @@ class Simplifier {
       }
     }
     // Junction curves: planes through each curve edge, perpendicular to its triangles.
-    for (size_t v = 0; v < mesh.num_vertices(); ++v) {
+    for (const int32_t v : vertex_new_) {
       if (topology_.role[v] != VertexRole::kCurve) continue;
-      for (int32_t w : topology_.curve_neighbours[v]) {
-        if (w < static_cast<int32_t>(v)) continue;
+      // The two in the input's order (the topology sorts them by renumbered index).
+      std::array<int32_t, 2> ends = topology_.curve_neighbours[v];
+      if (vertex_original_[ends[1]] < vertex_original_[ends[0]]) std::swap(ends[0], ends[1]);
+      for (int32_t w : ends) {
+        if (vertex_original_[w] < vertex_original_[v]) continue;
         const Vec3 e = Sub(pos_[w], pos_[v]);
         for (int32_t t : tris_of_[v]) {
           const Triangle& tri = tris_[t];
@@ -310,7 +385,10 @@ class Simplifier {
       auto before = [&](const SortKey& x, const SortKey& y) {
         if (x.cost != y.cost) return x.cost < y.cost;
         if (x.scatter != y.scatter) return x.scatter < y.scatter;
-        return candidates[x.index] < candidates[y.index];
+        const Candidate &a = candidates[x.index], &b = candidates[y.index];
+        const int32_t af = vertex_original_[a.from], bf = vertex_original_[b.from];
+        if (af != bf) return af < bf;
+        return vertex_original_[a.to] < vertex_original_[b.to];
       };
       std::nth_element(order.begin(), order.begin() + (take - 1), order.end(), before);
       std::sort(order.begin(), order.begin() + take, before);
@@ -329,22 +407,32 @@ class Simplifier {
         ++batches;
         batch.clear();
         deferred.clear();
-        // The claim cells of the candidates this batch may look at, by all workers: the mesh
-        // does not change while a batch forms.
+        // The claim cells of the candidates this batch may look at, found by all workers a
+        // chunk at a time, in the order they are looked at: the mesh does not change while a
+        // batch forms.
         window.clear();
         for (size_t r = 0; r < retry.size() && r < 4 * kBatch; ++r) window.push_back(retry[r]);
         const size_t window_end = std::min(c + 4 * kBatch, c < take ? take : order.size());
         for (size_t w = c; w < window_end; ++w) window.push_back(w);
-        team.Run(static_cast<int64_t>(window.size()), [&](int, int64_t i) {
-          const size_t index = window[i];
-          const Candidate& k = candidates[order[index].index];
-          if (locked_pass[k.from] == pass || locked_pass[k.to] == pass || !vertex_alive_[k.from] ||
-              !vertex_alive_[k.to]) {
-            return;
-          }
-          range_of[index] = ClaimRangeOf(k.from, k.to, k.p);
-          range_batch[index] = batches;
-        });
+        size_t window_next = 0;  // window[window_next..] not yet looked at
+        auto range_for = [&](size_t index, const Candidate& k) {
+          if (range_batch[index] == batches) return range_of[index];
+          while (window_next < window.size() && window[window_next] != index) ++window_next;
+          if (window_next == window.size() || team.size() == 1) return ClaimRangeOf(k.from, k.to, k.p);
+          const size_t end = std::min(window.size(), window_next + 64 * team.size());
+          team.Run(static_cast<int64_t>(end - window_next), [&](int, int64_t i) {
+            const size_t at = window[window_next + i];
+            const Candidate& a = candidates[order[at].index];
+            if (locked_pass[a.from] == pass || locked_pass[a.to] == pass ||
+                !vertex_alive_[a.from] || !vertex_alive_[a.to]) {
+              return;
+            }
+            range_of[at] = ClaimRangeOf(a.from, a.to, a.p);
+            range_batch[at] = batches;
+          });
+          window_next = end;
+          return range_of[index];
+        };
         // 0: drop it, 1: in the batch, 2: wait.
         auto consider = [&](size_t index) {
           const Candidate& k = candidates[order[index].index];
@@ -356,8 +444,7 @@ class Simplifier {
           // Neither end has changed since the pass began (else it would be locked, or gone):
           // the placement found then holds.
           STAT(++g_stats.considered);
-          const ClaimRange range =
-              range_batch[index] == batches ? range_of[index] : ClaimRangeOf(k.from, k.to, k.p);
+          const ClaimRange range = range_for(index, k);
           if (!Claim(k.from, k.to, range)) {
             STAT(++g_stats.claimfail);
             return 2;
@@ -457,7 +544,7 @@ class Simplifier {
         if (!vertex_alive_[v]) continue;
         Neighbours(static_cast<int32_t>(v), &nbrs);
         for (int32_t w : nbrs) {
-          if (w < v) continue;
+          if (vertex_original_[w] < vertex_original_[v]) continue;
           Vec3 pa, pb;
           double ca = 0, cb = 0;
           const int32_t a = static_cast<int32_t>(v);
@@ -470,7 +557,8 @@ class Simplifier {
           if (!ab && !ba) continue;
           const bool use_ab = ab && (!ba || ca <= cb);
           parts[b].push_back(use_ab ? Candidate{ca, a, w, pa} : Candidate{cb, w, a, pb});
-          parts[b].back().scatter = parts[b].back().Scatter();
+          parts[b].back().scatter =
+              Scatter(vertex_original_[parts[b].back().from], vertex_original_[parts[b].back().to]);
         }
       }
       return absl::OkStatus();
@@ -1020,8 +1108,8 @@ class Simplifier {
     std::vector<Box3> boxes;
     std::vector<uint32_t> versions;
     double extent = 0.0;
-    Box3 bounds{pos_[0], pos_[0]};
-    for (size_t t = 0; t < tris_.size(); ++t) {
+    Box3 bounds{pos_[vertex_new_[0]], pos_[vertex_new_[0]]};
+    for (const int32_t t : triangle_new_) {  // summed in the input's order
       if (!tri_alive_[t]) continue;
       const Box3& b = box_[t];
       extent += std::max({b.hi[0] - b.lo[0], b.hi[1] - b.lo[1], b.hi[2] - b.lo[2]});
@@ -1029,7 +1117,7 @@ class Simplifier {
         bounds.lo[k] = std::min(bounds.lo[k], b.lo[k]);
         bounds.hi[k] = std::max(bounds.hi[k], b.hi[k]);
       }
-      ids.push_back(static_cast<int32_t>(t));
+      ids.push_back(t);
       boxes.push_back(b);
       versions.push_back(version_[t]);
     }
@@ -1104,13 +1192,14 @@ class Simplifier {
     level.max_error_mm = max_error_;
     std::vector<int32_t> index(pos_.size(), -1);
     InterfaceMesh& m = level.mesh;
-    for (size_t v = 0; v < pos_.size(); ++v) {
+    // In the input's order.
+    for (const int32_t v : vertex_new_) {
       if (!vertex_alive_[v]) continue;
       index[v] = static_cast<int32_t>(m.positions.size());
       m.positions.push_back(pos_[v]);
       m.grid.push_back(in_.grid[v]);
     }
-    for (size_t t = 0; t < tris_.size(); ++t) {
+    for (const int32_t t : triangle_new_) {
       if (!tri_alive_[t]) continue;
       const Triangle& tri = tris_[t];
       m.triangles.push_back({index[tri[0]], index[tri[1]], index[tri[2]]});
@@ -1119,7 +1208,10 @@ class Simplifier {
     return level;
   }
 
-  const InterfaceMesh& in_;
+  const InterfaceMesh& in_;  // renumbered
+  // Renumbered index -> the input's, and back.
+  const std::vector<int32_t>&vertex_original_, &triangle_original_;
+  std::vector<int32_t> vertex_new_, triangle_new_;
   SimplifyOptions options_;
   SurfaceTopology topology_;
   BoxPlanes planes_;
@@ -1170,7 +1262,9 @@ absl::StatusOr<std::vector<SimplifyLevel>> SimplifyInterfaceMesh(const Interface
   if (!(options.max_error_mm > 0.0)) {
     return absl::InvalidArgumentError("the simplification error bound must be positive");
   }
-  Simplifier s(mesh, geometry, options, threads);
+  const SpatialOrder order = MakeSpatialOrder(mesh);
+  const InterfaceMesh renumbered = Renumbered(mesh, order);
+  Simplifier s(renumbered, order, geometry, options, threads);
   return s.Run(context, threads);
 }
 
