@@ -2,10 +2,10 @@
 // no degenerate, flipped or self-intersecting triangles, the region volumes, the junction
 // curves and the box; a coupled volume mesh stays positive and seamless.
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/box_intersection_d.h>
-#include <CGAL/intersections.h>
 #include <CGAL/Polygon_mesh_processing/self_intersections.h>
 #include <CGAL/Surface_mesh.h>
+#include <CGAL/box_intersection_d.h>
+#include <CGAL/intersections.h>
 
 #include <cmath>
 #include <cstring>
@@ -83,6 +83,40 @@ std::string CheckNoCrossings(const InterfaceMesh& mesh) {
     }
   });
   return found;
+}
+
+// Per region: how many edge-connected components its closed surface has, and how many of
+// them enclose a negative signed volume (cavities; a component turned inside out too).
+std::map<int32_t, std::pair<int, int>> ComponentSigns(const InterfaceMesh& mesh) {
+  std::map<int32_t, std::pair<int, int>> out;
+  for (const RegionSurface& r : ExtractRegionSurfaces(mesh)) {
+    std::vector<int> parent(r.triangles.size());
+    for (size_t i = 0; i < parent.size(); ++i) parent[i] = static_cast<int>(i);
+    auto find = [&](int x) {
+      while (parent[x] != x) x = parent[x] = parent[parent[x]];
+      return x;
+    };
+    std::map<std::pair<int32_t, int32_t>, int> first;
+    for (size_t t = 0; t < r.triangles.size(); ++t) {
+      for (int e = 0; e < 3; ++e) {
+        const int32_t a = r.triangles[t][e], b = r.triangles[t][(e + 1) % 3];
+        auto [it, fresh] = first.insert({{std::min(a, b), std::max(a, b)}, static_cast<int>(t)});
+        if (!fresh) parent[find(static_cast<int>(t))] = find(it->second);
+      }
+    }
+    std::map<int, double> volume;
+    for (size_t t = 0; t < r.triangles.size(); ++t) {
+      const Vec3 &a = r.positions[r.triangles[t][0]], &b = r.positions[r.triangles[t][1]],
+                 &c = r.positions[r.triangles[t][2]];
+      volume[find(static_cast<int>(t))] += Dot(a, Cross(b, c)) / 6.0;
+    }
+    auto& [count, negative] = out[r.label];
+    for (const auto& [root, v] : volume) {
+      ++count;
+      negative += v < 0;
+    }
+  }
+  return out;
 }
 
 struct Case {
@@ -309,9 +343,10 @@ TEST(Simplification, TenPercentKeepsEverything) {
   }
 }
 
-// Issue 14's report: FE meshing of i.i.d. random 16^3 labels simplified to 10 % and 2 % found
-// two regions' surfaces crossing. Every level, several volumes: closed, no region's surface
-// meets itself, no two triangles of the whole mesh cross.
+// Issue 14's report: FE meshing of i.i.d. random 16^3 labels simplified to 10 % and 2 % failed.
+// No surfaces crossed (CGAL); a small component of region 1 had turned inside out. Every level,
+// several volumes: the components and their volumes' signs as extracted, closed, no region's
+// surface meets itself, no two triangles of the whole mesh cross.
 TEST(Simplification, RandomLabelsStayIntersectionFreeAtTenAndTwoPercent) {
   for (int labels : {4, 8}) {
     for (uint64_t seed : {1, 2}) {
@@ -322,10 +357,13 @@ TEST(Simplification, RandomLabelsStayIntersectionFreeAtTenAndTwoPercent) {
       ExecutionContext context;
       const auto levels = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 2).value();
       ASSERT_EQ(levels.size(), 2u);
-      fprintf(stderr, "TMP %d %d %zu %zu\n", labels, (int)seed, r.surface.num_triangles(), levels[0].mesh.num_triangles());
       const std::string where = absl::StrFormat("%d labels, seed %d", labels, seed);
       EXPECT_EQ(CheckNoCrossings(r.surface), "") << where << " extracted";
+      const auto signs = ComponentSigns(r.surface);
       for (const SimplifyLevel& l : levels) {
+        // No component turned inside out (seed 1, 4 labels: region 1 had one, a tetrahedron
+        // that TetGen could not fill).
+        EXPECT_EQ(ComponentSigns(l.mesh), signs) << where << " " << l.fraction;
         EXPECT_EQ(testing::CheckRegionsClosed(l.mesh), "") << where << " " << l.fraction;
         EXPECT_EQ(CheckNoSelfIntersection(l.mesh), "") << where << " " << l.fraction;
         EXPECT_EQ(CheckNoCrossings(l.mesh), "") << where << " " << l.fraction;

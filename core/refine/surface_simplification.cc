@@ -108,7 +108,8 @@ int PlaneAxes(uint8_t box) {
 // Equal costs (flat parts) in an order scattered over the mesh, not vertex order, which
 // follows the sweep: neighbours in the order would touch each other and fill batches badly.
 uint32_t Scatter(int32_t from, int32_t to) {
-  uint64_t h = (static_cast<uint64_t>(static_cast<uint32_t>(from)) << 32) | static_cast<uint32_t>(to);
+  uint64_t h =
+      (static_cast<uint64_t>(static_cast<uint32_t>(from)) << 32) | static_cast<uint32_t>(to);
   h *= 0x9E3779B97F4A7C15ull;
   return static_cast<uint32_t>(h >> 32);
 }
@@ -223,12 +224,15 @@ class Simplifier {
   struct ClaimRange {
     int32_t lo[3], hi[3];
   };
+  // Changes of the signed volumes of region components a collapse makes: (component, mm^3).
+  using VolumeChanges = std::vector<std::pair<int32_t, double>>;
   struct Slot {
     int32_t from, to;
     Vec3 p;
     double cost;
     bool valid;
     Pending pending;
+    VolumeChanges volumes;
   };
 
  public:
@@ -276,6 +280,7 @@ class Simplifier {
       carried_next_[v] = carried_head_[t];
       carried_head_[t] = v;
     }
+    FindComponents();
     // Face planes, area-weighted.
     for (const int32_t t : triangle_new_) {
       const Triangle& tri = tris_[t];
@@ -418,7 +423,8 @@ class Simplifier {
         auto range_for = [&](size_t index, const Candidate& k) {
           if (range_batch[index] == batches) return range_of[index];
           while (window_next < window.size() && window[window_next] != index) ++window_next;
-          if (window_next == window.size() || team.size() == 1) return ClaimRangeOf(k.from, k.to, k.p);
+          if (window_next == window.size() || team.size() == 1)
+            return ClaimRangeOf(k.from, k.to, k.p);
           const size_t end = std::min(window.size(), window_next + 64 * team.size());
           team.Run(static_cast<int64_t>(end - window_next), [&](int, int64_t i) {
             const size_t at = window[window_next + i];
@@ -477,11 +483,13 @@ class Simplifier {
         STAT(g_stats.batchsum += batch.size());
         team.Run(static_cast<int64_t>(batch.size()), [&](int worker, int64_t i) {
           Slot& slot = batch[i];
-          slot.valid = Valid(slot.from, slot.to, slot.p, scratch_[worker], &slot.pending);
+          slot.valid =
+              Valid(slot.from, slot.to, slot.p, scratch_[worker], &slot.pending, &slot.volumes);
         });
         for (const Slot& slot : batch) {
           if (!slot.valid) continue;
           Collapse(slot.from, slot.to, slot.p, slot.pending);
+          for (const auto& [c, d] : slot.volumes) volume_[c] += d;
           STAT(++g_stats.collapsed);
           if (grid_.added() > grid_.built()) RebuildGrid();
           locked_pass[slot.to] = pass;
@@ -676,11 +684,12 @@ class Simplifier {
   // Link condition and geometry of u (and v) moving to p.
   // Reads the mesh only: several workers check collapses at once, each with its own scratch.
   // `pending`: what Collapse must do with the input vertices the changed triangles carry.
-  bool Valid(int32_t u, int32_t v, const Vec3& p, Scratch& scratch, Pending* pending) const {
+  bool Valid(int32_t u, int32_t v, const Vec3& p, Scratch& scratch, Pending* pending,
+             VolumeChanges* volumes) const {
     // Link: the common neighbours of u and v are exactly the apexes of their shared triangles.
     STAT(++g_stats.valid_calls);
     // The cheap shape rule first: it refuses about one collapse in five tried.
-    if (!ShapeOk(u, v, p)) return false;
+    if (!ShapeOk(u, v, p) || !KeepsVolumes(u, v, p, volumes)) return false;
     STAT(++g_stats.shape_ok);
     std::vector<int32_t>&nu = scratch.lists[0], &nv = scratch.lists[1], &common = scratch.lists[2],
     &apex = scratch.lists[3];
@@ -779,6 +788,53 @@ class Simplifier {
       if (max_cos_ >= 0 ? (d > 0 && d * d > c2 * s) : (d > 0 || d * d < c2 * s)) return true;
     }
     return false;
+  }
+
+  // Whether every region component around u and v keeps the sign of its volume (and a
+  // thousandth of it) after u merges into v at p: a small closed component (a voxel's blob,
+  // down to a tetrahedron) must not turn inside out, which no other rule sees (it need not
+  // intersect itself, nor turn a triangle by much). The changes go to `volumes`.
+  bool KeepsVolumes(int32_t u, int32_t v, const Vec3& p, VolumeChanges* volumes) const {
+    volumes->clear();
+    // Signed volumes relative to o: the triangles before and after have the same boundary,
+    // so the difference does not depend on o, and o near them keeps it accurate.
+    const Vec3& o = pos_[v];
+    auto add = [&](int32_t t, const std::array<Vec3, 3>& c, double sign) {
+      const double det = sign * Dot(Sub(c[0], o), Cross(Sub(c[1], o), Sub(c[2], o))) / 6.0;
+      for (int side = 0; side < 2; ++side) {
+        const int32_t comp = component_[t][side];
+        if (comp < 0) continue;
+        const double d = side == 0 ? det : -det;  // outward for labels[0]
+        auto it = std::find_if(volumes->begin(), volumes->end(),
+                               [&](const auto& e) { return e.first == comp; });
+        if (it == volumes->end()) {
+          volumes->push_back({comp, d});
+        } else {
+          it->second += d;
+        }
+      }
+    };
+    for (int32_t side : {u, v}) {
+      const int32_t other = side == u ? v : u;
+      for (int32_t t : tris_of_[side]) {
+        const Triangle& tri = tris_[t];
+        const bool goes = tri[0] == other || tri[1] == other || tri[2] == other;
+        if (side == v && goes) continue;  // seen from u
+        std::array<Vec3, 3> c;
+        for (int k = 0; k < 3; ++k) c[k] = pos_[tri[k]];
+        add(t, c, -1.0);
+        if (goes) continue;
+        for (int k = 0; k < 3; ++k) {
+          if (tri[k] == u || tri[k] == v) c[k] = p;
+        }
+        add(t, c, 1.0);
+      }
+    }
+    for (const auto& [comp, d] : *volumes) {
+      const double before = volume_[comp], after = before + d;
+      if (before > 0 ? !(after > 1e-3 * before) : !(after < 1e-3 * before)) return false;
+    }
+    return true;
   }
 
   // Whether every input vertex that the triangles around u and v carry is within
@@ -1102,6 +1158,57 @@ class Simplifier {
     return range;
   }
 
+  // component_ and volume_ of the input.
+  void FindComponents() {
+    const size_t nt = tris_.size();
+    // Union-find over (triangle, side) = 2 t + side.
+    std::vector<int32_t> parent(2 * nt);
+    for (size_t i = 0; i < parent.size(); ++i) parent[i] = static_cast<int32_t>(i);
+    auto find = [&](int32_t x) {
+      while (parent[x] != x) x = parent[x] = parent[parent[x]];
+      return x;
+    };
+    std::vector<int32_t> around;
+    for (size_t a = 0; a < tris_of_.size(); ++a) {
+      for (int32_t t : tris_of_[a]) {
+        for (int32_t b : tris_[t]) {
+          if (b <= static_cast<int32_t>(a)) continue;
+          // The triangles on edge a-b: sides with one label are one surface there.
+          around.clear();
+          for (int32_t s : tris_of_[a]) {
+            const Triangle& o = tris_[s];
+            if (o[0] == b || o[1] == b || o[2] == b) around.push_back(s);
+          }
+          for (int32_t s : around) {
+            for (int ss = 0; ss < 2; ++ss) {
+              for (int ts = 0; ts < 2; ++ts) {
+                if (in_.labels[s][ss] != in_.labels[t][ts]) continue;
+                const int32_t x = find(2 * s + ss), y = find(2 * t + ts);
+                if (x != y) parent[std::max(x, y)] = std::min(x, y);
+              }
+            }
+          }
+        }
+      }
+    }
+    component_.assign(nt, {-1, -1});
+    std::vector<int32_t> id(2 * nt, -1);
+    for (const int32_t t : triangle_new_) {  // numbered in the input's order
+      const Triangle& tri = tris_[t];
+      const double det = Dot(pos_[tri[0]], Cross(pos_[tri[1]], pos_[tri[2]])) / 6.0;
+      for (int side = 0; side < 2; ++side) {
+        if (in_.labels[t][side] < 0) continue;
+        const int32_t r = find(2 * t + side);
+        if (id[r] < 0) {
+          id[r] = static_cast<int32_t>(volume_.size());
+          volume_.push_back(0.0);
+        }
+        component_[t][side] = id[r];
+        volume_[id[r]] += side == 0 ? det : -det;
+      }
+    }
+  }
+
   // The grid for this pass: cells about as large as the triangles are now.
   void RebuildGrid() {
     std::vector<int32_t> ids;
@@ -1237,6 +1344,11 @@ class Simplifier {
   // Per triangle: how often it has moved or been removed; its current grid entry has this
   // version, older entries less.
   std::vector<uint32_t> version_;
+  // Per triangle and side (labels[0], labels[1]): its component of that region's surface
+  // (edge-connected), or -1 for the outside of the box; per component its signed volume (mm^3,
+  // positive when it bounds the region from outside, negative around a cavity).
+  std::vector<std::array<int32_t, 2>> component_;
+  std::vector<double> volume_;
   std::vector<uint32_t> claimed_;  // per vertex: the last batch whose claims hold it
 };
 
