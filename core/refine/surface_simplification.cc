@@ -7,9 +7,8 @@
 #include "OpenMesh/Core/Utils/vector_traits.hh"
 
 // After the two above, which it needs and does not include.
-#include <cstdio>
-
 #include "OpenMesh/Core/Geometry/QuadricT.hh"
+
 #include "absl/strings/str_format.h"
 #include "core/refine/fan_embedding.h"
 #include "core/refine/mesh_distance.h"
@@ -19,31 +18,9 @@
 #include "core/status_macros.h"
 #include "core/thread_pool.h"
 #include "core/vec3.h"
-#ifdef MMT_SIMPLIFY_STATS
-#define STAT(x) x
-#else
-#define STAT(x)
-#endif
+
 namespace mmt {
 namespace {
-#ifdef MMT_SIMPLIFY_STATS
-struct Stats {
-  long passes = 0, cands = 0, considered = 0, claimfail = 0, valid_calls = 0, link_ok = 0,
-       shape_ok = 0, close_ok = 0, flat = 0, fan = 0, visited = 0, tested = 0, pairs = 0, ok = 0,
-       collapsed = 0, ov = 0, distinct = 0, alivebox = 0, nearany = 0, queries = 0, quick = 0,
-       batches = 0, batchsum = 0;
-  ~Stats() {
-    fprintf(stderr,
-            "passes %ld cands %ld considered %ld claimfail %ld valid %ld link_ok %ld shape_ok %ld "
-            "close_ok %ld flat %ld fan %ld visited %ld tested %ld pairs %ld ok %ld collapsed %ld "
-            "ov %ld distinct %ld alivebox %ld nearany %ld queries %ld quick %ld batches %ld "
-            "batchsum %ld\n",
-            passes, cands, considered, claimfail, valid_calls, link_ok, shape_ok, close_ok, flat,
-            fan, visited, tested, pairs, ok, collapsed, ov, distinct, alivebox, nearany, queries,
-            quick, batches, batchsum);
-  }
-} g_stats;
-#endif
 
 using Quadric = OpenMesh::Geometry::QuadricT<double>;
 
@@ -105,88 +82,25 @@ int PlaneAxes(uint8_t box) {
   return n;
 }
 
-// Equal costs (flat parts) in an order scattered over the mesh, not vertex order, which
-// follows the sweep: neighbours in the order would touch each other and fill batches badly.
-uint32_t Scatter(int32_t from, int32_t to) {
-  uint64_t h =
-      (static_cast<uint64_t>(static_cast<uint32_t>(from)) << 32) | static_cast<uint32_t>(to);
-  h *= 0x9E3779B97F4A7C15ull;
-  return static_cast<uint32_t>(h >> 32);
-}
-
-std::vector<int32_t> Inverse(const std::vector<int32_t>& p) {
-  std::vector<int32_t> q(p.size());
-  for (size_t i = 0; i < p.size(); ++i) q[p[i]] = static_cast<int32_t>(i);
-  return q;
-}
-
-// A renumbering that brings neighbours together in memory: vertices in Morton order of their
-// grid points, triangles by their first vertex in that order. Renumbered index -> input's.
-struct SpatialOrder {
-  std::vector<int32_t> vertex_original, triangle_original;
-};
-// The low 21 bits of x spread to every third place.
-uint64_t Spread3(uint32_t x) {
-  uint64_t v = x & 0x1fffff;
-  v = (v | v << 32) & 0x1f00000000ffffull;
-  v = (v | v << 16) & 0x1f0000ff0000ffull;
-  v = (v | v << 8) & 0x100f00f00f00f00full;
-  v = (v | v << 4) & 0x10c30c30c30c30c3ull;
-  v = (v | v << 2) & 0x1249249249249249ull;
-  return v;
-}
-SpatialOrder MakeSpatialOrder(const InterfaceMesh& mesh) {
-  const size_t nv = mesh.num_vertices(), nt = mesh.num_triangles();
-  std::vector<std::pair<uint64_t, int32_t>> keys(nv);
-  for (size_t v = 0; v < nv; ++v) {
-    const GridPoint& g = mesh.grid[v];
-    keys[v] = {Spread3(static_cast<uint32_t>(g.x)) | Spread3(static_cast<uint32_t>(g.y)) << 1 |
-                   Spread3(static_cast<uint32_t>(g.z)) << 2,
-               static_cast<int32_t>(v)};
-  }
-  std::sort(keys.begin(), keys.end());
-  SpatialOrder order;
-  order.vertex_original.resize(nv);
-  std::vector<int32_t> rank(nv);
-  for (size_t i = 0; i < nv; ++i) {
-    order.vertex_original[i] = keys[i].second;
-    rank[keys[i].second] = static_cast<int32_t>(i);
-  }
-  std::vector<std::pair<int32_t, int32_t>> tkeys(nt);
-  for (size_t t = 0; t < nt; ++t) {
-    const Triangle& tri = mesh.triangles[t];
-    tkeys[t] = {std::min({rank[tri[0]], rank[tri[1]], rank[tri[2]]}), static_cast<int32_t>(t)};
-  }
-  std::sort(tkeys.begin(), tkeys.end());
-  order.triangle_original.resize(nt);
-  for (size_t i = 0; i < nt; ++i) order.triangle_original[i] = tkeys[i].second;
-  return order;
-}
-InterfaceMesh Renumbered(const InterfaceMesh& mesh, const SpatialOrder& order) {
-  InterfaceMesh out;
-  const size_t nv = mesh.num_vertices(), nt = mesh.num_triangles();
-  const std::vector<int32_t> rank = Inverse(order.vertex_original);
-  out.grid.resize(nv);
-  out.positions.resize(nv);
-  for (size_t i = 0; i < nv; ++i) {
-    out.grid[i] = mesh.grid[order.vertex_original[i]];
-    out.positions[i] = mesh.positions[order.vertex_original[i]];
-  }
-  out.triangles.resize(nt);
-  out.labels.resize(nt);
-  for (size_t i = 0; i < nt; ++i) {
-    const Triangle& tri = mesh.triangles[order.triangle_original[i]];
-    out.triangles[i] = {rank[tri[0]], rank[tri[1]], rank[tri[2]]};
-    out.labels[i] = mesh.labels[order.triangle_original[i]];
-  }
-  return out;
-}
-
 struct Candidate {
   double cost;           // squared RMS distance (mm^2)
   int32_t from, to;      // `from` merges into `to`
   Vec3 p;                // where the merged vertex goes
-  uint32_t scatter = 0;  // Scatter() of the ends' input indices
+  uint32_t scatter = 0;  // Scatter(), kept
+  // Equal costs (flat parts) in an order scattered over the mesh, not vertex order, which
+  // follows the sweep: neighbours in the order would touch each other and fill batches badly.
+  uint32_t Scatter() const {
+    uint64_t h =
+        (static_cast<uint64_t>(static_cast<uint32_t>(from)) << 32) | static_cast<uint32_t>(to);
+    h *= 0x9E3779B97F4A7C15ull;
+    return static_cast<uint32_t>(h >> 32);
+  }
+  bool operator<(const Candidate& o) const {
+    if (cost != o.cost) return cost < o.cost;
+    if (scatter != o.scatter) return scatter < o.scatter;
+    if (from != o.from) return from < o.from;
+    return to < o.to;
+  }
 };
 
 class Simplifier {
@@ -236,18 +150,9 @@ class Simplifier {
   };
 
  public:
-  // `mesh`: the input renumbered (SpatialOrder); `order`: where its vertices and triangles
-  // were in the input. Everything that depends on numbering (the order of sums, ties between
-  // candidates, the order of each vertex's triangles, the output) follows the input's, so
-  // the result is the input's, renumbered: the renumbering only brings neighbours together
-  // in memory.
-  Simplifier(const InterfaceMesh& mesh, const SpatialOrder& order, const VolumeGeometry& geometry,
+  Simplifier(const InterfaceMesh& mesh, const VolumeGeometry& geometry,
              const SimplifyOptions& options, int threads)
       : in_(mesh),
-        vertex_original_(order.vertex_original),
-        triangle_original_(order.triangle_original),
-        vertex_new_(Inverse(order.vertex_original)),
-        triangle_new_(Inverse(order.triangle_original)),
         options_(options),
         topology_(AnalyseTopology(mesh, geometry.dims, threads)),
         planes_(MakeBoxPlanes(geometry)),
@@ -268,21 +173,20 @@ class Simplifier {
         box_(mesh.num_triangles()),
         version_(mesh.num_triangles(), 0),
         claimed_(mesh.num_vertices(), 0) {
-    for (const int32_t t : triangle_new_) {
-      for (int32_t v : tris_[t]) tris_of_[v].push_back(t);
+    for (size_t t = 0; t < tris_.size(); ++t) {
+      for (int32_t v : tris_[t]) tris_of_[v].push_back(static_cast<int32_t>(t));
       box_[t] = Box3::Of({pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]});
     }
     // Each input vertex carried by one of its triangles.
-    for (size_t i = vertex_new_.size(); i-- > 0;) {
-      const int32_t v = vertex_new_[i];
+    for (size_t v = tris_of_.size(); v-- > 0;) {
       if (tris_of_[v].empty()) continue;
       const int32_t t = tris_of_[v][0];
       carried_next_[v] = carried_head_[t];
-      carried_head_[t] = v;
+      carried_head_[t] = static_cast<int32_t>(v);
     }
     FindComponents();
     // Face planes, area-weighted.
-    for (const int32_t t : triangle_new_) {
+    for (size_t t = 0; t < tris_.size(); ++t) {
       const Triangle& tri = tris_[t];
       const Vec3 n = Cross(Sub(pos_[tri[1]], pos_[tri[0]]), Sub(pos_[tri[2]], pos_[tri[0]]));
       const double twice_area = Norm(n);
@@ -294,13 +198,10 @@ class Simplifier {
       }
     }
     // Junction curves: planes through each curve edge, perpendicular to its triangles.
-    for (const int32_t v : vertex_new_) {
+    for (size_t v = 0; v < mesh.num_vertices(); ++v) {
       if (topology_.role[v] != VertexRole::kCurve) continue;
-      // The two in the input's order (the topology sorts them by renumbered index).
-      std::array<int32_t, 2> ends = topology_.curve_neighbours[v];
-      if (vertex_original_[ends[1]] < vertex_original_[ends[0]]) std::swap(ends[0], ends[1]);
-      for (int32_t w : ends) {
-        if (vertex_original_[w] < vertex_original_[v]) continue;
+      for (int32_t w : topology_.curve_neighbours[v]) {
+        if (w < static_cast<int32_t>(v)) continue;
         const Vec3 e = Sub(pos_[w], pos_[v]);
         for (int32_t t : tris_of_[v]) {
           const Triangle& tri = tris_[t];
@@ -369,8 +270,6 @@ class Simplifier {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       // Every edge's cheapest allowed collapse, from the current mesh.
       Candidates(threads, &candidates);
-      STAT(++g_stats.passes);
-      STAT(g_stats.cands += candidates.size());
       if (candidates.empty()) break;
       RebuildGrid();
       // Take the cheapest half of this pass's candidates (but no more than the next level needs),
@@ -390,10 +289,7 @@ class Simplifier {
       auto before = [&](const SortKey& x, const SortKey& y) {
         if (x.cost != y.cost) return x.cost < y.cost;
         if (x.scatter != y.scatter) return x.scatter < y.scatter;
-        const Candidate &a = candidates[x.index], &b = candidates[y.index];
-        const int32_t af = vertex_original_[a.from], bf = vertex_original_[b.from];
-        if (af != bf) return af < bf;
-        return vertex_original_[a.to] < vertex_original_[b.to];
+        return candidates[x.index] < candidates[y.index];
       };
       std::nth_element(order.begin(), order.begin() + (take - 1), order.end(), before);
       std::sort(order.begin(), order.begin() + take, before);
@@ -449,12 +345,8 @@ class Simplifier {
           }
           // Neither end has changed since the pass began (else it would be locked, or gone):
           // the placement found then holds.
-          STAT(++g_stats.considered);
           const ClaimRange range = range_for(index, k);
-          if (!Claim(k.from, k.to, range)) {
-            STAT(++g_stats.claimfail);
-            return 2;
-          }
+          if (!Claim(k.from, k.to, range)) return 2;
           batch.emplace_back();
           Slot& slot = batch.back();
           slot.from = k.from;
@@ -479,8 +371,6 @@ class Simplifier {
           if (consider(c) == 2) deferred.push_back(c);
         }
         retry.swap(deferred);
-        STAT(++g_stats.batches);
-        STAT(g_stats.batchsum += batch.size());
         team.Run(static_cast<int64_t>(batch.size()), [&](int worker, int64_t i) {
           Slot& slot = batch[i];
           slot.valid =
@@ -490,7 +380,6 @@ class Simplifier {
           if (!slot.valid) continue;
           Collapse(slot.from, slot.to, slot.p, slot.pending);
           for (const auto& [c, d] : slot.volumes) volume_[c] += d;
-          STAT(++g_stats.collapsed);
           if (grid_.added() > grid_.built()) RebuildGrid();
           locked_pass[slot.to] = pass;
           max_error_ = std::max(max_error_, std::sqrt(std::max(0.0, slot.cost)));
@@ -552,7 +441,7 @@ class Simplifier {
         if (!vertex_alive_[v]) continue;
         Neighbours(static_cast<int32_t>(v), &nbrs);
         for (int32_t w : nbrs) {
-          if (vertex_original_[w] < vertex_original_[v]) continue;
+          if (w < v) continue;
           Vec3 pa, pb;
           double ca = 0, cb = 0;
           const int32_t a = static_cast<int32_t>(v);
@@ -565,8 +454,7 @@ class Simplifier {
           if (!ab && !ba) continue;
           const bool use_ab = ab && (!ba || ca <= cb);
           parts[b].push_back(use_ab ? Candidate{ca, a, w, pa} : Candidate{cb, w, a, pb});
-          parts[b].back().scatter =
-              Scatter(vertex_original_[parts[b].back().from], vertex_original_[parts[b].back().to]);
+          parts[b].back().scatter = parts[b].back().Scatter();
         }
       }
       return absl::OkStatus();
@@ -686,11 +574,9 @@ class Simplifier {
   // `pending`: what Collapse must do with the input vertices the changed triangles carry.
   bool Valid(int32_t u, int32_t v, const Vec3& p, Scratch& scratch, Pending* pending,
              VolumeChanges* volumes) const {
-    // Link: the common neighbours of u and v are exactly the apexes of their shared triangles.
-    STAT(++g_stats.valid_calls);
-    // The cheap shape rule first: it refuses about one collapse in five tried.
+    // The cheap rules first: the shape rule refuses about one collapse in five tried.
     if (!ShapeOk(u, v, p) || !KeepsVolumes(u, v, p, volumes)) return false;
-    STAT(++g_stats.shape_ok);
+    // Link: the common neighbours of u and v are exactly the apexes of their shared triangles.
     std::vector<int32_t>&nu = scratch.lists[0], &nv = scratch.lists[1], &common = scratch.lists[2],
     &apex = scratch.lists[3];
     auto& sig = scratch.sig;
@@ -741,12 +627,8 @@ class Simplifier {
       std::sort(sig[2].begin(), sig[2].end());
       if (sig[2] != sig[fv ? 1 : 0]) return false;
     }
-    STAT(++g_stats.link_ok);
     if (!StaysClose(u, v, p, scratch, pending)) return false;
-    STAT(++g_stats.close_ok);
-    bool r = IntersectionFree(u, v, p, scratch);
-    STAT(g_stats.ok += r);
-    return r;
+    return IntersectionFree(u, v, p, scratch);
   }
 
   // The surviving triangles around u and v after u merges into v at p: none flipped (or
@@ -958,13 +840,8 @@ class Simplifier {
         star.push_back(s);
       }
     }
-    if (FlatInPlace(u, v, star)) {
-      STAT(++g_stats.flat);
-      return true;
-    }
-    if (FanEmbedded(u, v, p, star))
-      STAT(++g_stats.fan);
-    else {
+    if (FlatInPlace(u, v, star)) return true;
+    if (!FanEmbedded(u, v, p, star)) {
       for (size_t i = 0; i < star.size(); ++i) {
         for (size_t j = i + 1; j < star.size(); ++j) {
           if (!star[i].changed && !star[j].changed) continue;
@@ -1009,38 +886,31 @@ class Simplifier {
       if (star[i].changed) changed.push_back(static_cast<int32_t>(i));
     }
     bool hit = false;
-    STAT(++g_stats.queries);
     // Each entry once (by the grid's reporting rule), in float bounds so that the entries'
     // float boxes compare alike.
     near = TriangleGrid::FloatBounds(near);
     grid_.ForEachUntil(near, [&](const TriangleGrid::Entry& entry) {
       const int32_t t = entry.id;
-      STAT(++g_stats.visited);
       // Only the triangle's current entry (a moved or removed triangle has a newer version):
       // its float box holds the triangle's current box, so the pairs tested below include
       // every pair whose current boxes overlap.
       if (entry.version != version_[t]) return true;
-      STAT(++g_stats.ov);
       const Triangle& tri = tris_[t];
       // The star itself, and the triangles that go.
       for (int32_t w : tri) {
         if (w == u || w == v) return true;
       }
-      STAT(++g_stats.distinct);
       reach.clear();
       for (int32_t i : changed) {
         if (entry.Overlaps(star[i].box)) reach.push_back(i);
       }
       if (reach.empty()) return true;
-      STAT(++g_stats.nearany);
       const double d0 = Dot(n, pos_[tri[0]]), d1 = Dot(n, pos_[tri[1]]), d2 = Dot(n, pos_[tri[2]]);
       if ((d0 < slab_lo && d1 < slab_lo && d2 < slab_lo) ||
           (d0 > slab_hi && d1 > slab_hi && d2 > slab_hi))
         return true;
-      STAT(++g_stats.tested);
       const PlanarTriangle other =
           MakePlanarTriangle({pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]}, tolerance_);
-      STAT(g_stats.pairs += reach.size());
       for (int32_t i : reach) {
         if (Intersect(star[i].ids, star[i].tri, tri, other)) {
           hit = true;
@@ -1105,10 +975,7 @@ class Simplifier {
   // collapse of the batch claimed one of them.
   bool Claim(int32_t u, int32_t v, const ClaimRange& range) {
     // A vertex of an earlier claim's neighbourhood lies in a cell it claimed: a quick refusal.
-    if (claimed_[u] == claims_.batch || claimed_[v] == claims_.batch) {
-      STAT(++g_stats.quick);
-      return false;
-    }
+    if (claimed_[u] == claims_.batch || claimed_[v] == claims_.batch) return false;
     const int32_t *lo = range.lo, *hi = range.hi;
     auto cell = [&](int64_t x, int64_t y, int64_t z) {
       return (z * claims_.n[1] + y) * claims_.n[0] + x;
@@ -1193,7 +1060,7 @@ class Simplifier {
     }
     component_.assign(nt, {-1, -1});
     std::vector<int32_t> id(2 * nt, -1);
-    for (const int32_t t : triangle_new_) {  // numbered in the input's order
+    for (size_t t = 0; t < nt; ++t) {
       const Triangle& tri = tris_[t];
       const double det = Dot(pos_[tri[0]], Cross(pos_[tri[1]], pos_[tri[2]])) / 6.0;
       for (int side = 0; side < 2; ++side) {
@@ -1215,8 +1082,8 @@ class Simplifier {
     std::vector<Box3> boxes;
     std::vector<uint32_t> versions;
     double extent = 0.0;
-    Box3 bounds{pos_[vertex_new_[0]], pos_[vertex_new_[0]]};
-    for (const int32_t t : triangle_new_) {  // summed in the input's order
+    Box3 bounds{pos_[0], pos_[0]};
+    for (size_t t = 0; t < tris_.size(); ++t) {
       if (!tri_alive_[t]) continue;
       const Box3& b = box_[t];
       extent += std::max({b.hi[0] - b.lo[0], b.hi[1] - b.lo[1], b.hi[2] - b.lo[2]});
@@ -1224,7 +1091,7 @@ class Simplifier {
         bounds.lo[k] = std::min(bounds.lo[k], b.lo[k]);
         bounds.hi[k] = std::max(bounds.hi[k], b.hi[k]);
       }
-      ids.push_back(t);
+      ids.push_back(static_cast<int32_t>(t));
       boxes.push_back(b);
       versions.push_back(version_[t]);
     }
@@ -1299,14 +1166,13 @@ class Simplifier {
     level.max_error_mm = max_error_;
     std::vector<int32_t> index(pos_.size(), -1);
     InterfaceMesh& m = level.mesh;
-    // In the input's order.
-    for (const int32_t v : vertex_new_) {
+    for (size_t v = 0; v < pos_.size(); ++v) {
       if (!vertex_alive_[v]) continue;
       index[v] = static_cast<int32_t>(m.positions.size());
       m.positions.push_back(pos_[v]);
       m.grid.push_back(in_.grid[v]);
     }
-    for (const int32_t t : triangle_new_) {
+    for (size_t t = 0; t < tris_.size(); ++t) {
       if (!tri_alive_[t]) continue;
       const Triangle& tri = tris_[t];
       m.triangles.push_back({index[tri[0]], index[tri[1]], index[tri[2]]});
@@ -1315,10 +1181,7 @@ class Simplifier {
     return level;
   }
 
-  const InterfaceMesh& in_;  // renumbered
-  // Renumbered index -> the input's, and back.
-  const std::vector<int32_t>&vertex_original_, &triangle_original_;
-  std::vector<int32_t> vertex_new_, triangle_new_;
+  const InterfaceMesh& in_;
   SimplifyOptions options_;
   SurfaceTopology topology_;
   BoxPlanes planes_;
@@ -1374,9 +1237,7 @@ absl::StatusOr<std::vector<SimplifyLevel>> SimplifyInterfaceMesh(const Interface
   if (!(options.max_error_mm > 0.0)) {
     return absl::InvalidArgumentError("the simplification error bound must be positive");
   }
-  const SpatialOrder order = MakeSpatialOrder(mesh);
-  const InterfaceMesh renumbered = Renumbered(mesh, order);
-  Simplifier s(renumbered, order, geometry, options, threads);
+  Simplifier s(mesh, geometry, options, threads);
   return s.Run(context, threads);
 }
 
