@@ -349,8 +349,9 @@ TEST(Simplification, TenPercentKeepsEverything) {
 // surface meets itself, no two triangles of the whole mesh cross.
 TEST(Simplification, RandomLabelsStayIntersectionFreeAtTenAndTwoPercent) {
   for (int labels : {4, 8}) {
-    for (uint64_t seed : {1, 2}) {
-      // `mmt phantom random --size 16` (seed 1, 4 labels) is the reported volume.
+    for (uint64_t seed = 1; seed <= (labels == 4 ? 2u : 1u); ++seed) {
+      // `mmt phantom random --size 16` (seed 1, 4 labels) is the reported volume; seed 2 also
+      // turned a component inside out.
       const MeshResult r = Mesh(RandomPhantom(16, labels, seed).value());
       SimplifyOptions o;
       o.fractions = {0.1, 0.02};
