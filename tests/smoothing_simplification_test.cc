@@ -4,6 +4,8 @@
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Polygon_mesh_processing/self_intersections.h>
 #include <CGAL/Surface_mesh.h>
+#include <CGAL/box_intersection_d.h>
+#include <CGAL/intersections.h>
 
 #include <cmath>
 #include <cstring>
@@ -48,6 +50,73 @@ std::string CheckNoSelfIntersection(const InterfaceMesh& mesh) {
     }
   }
   return "";
+}
+
+// "" when no two triangles of the whole interface mesh without a common vertex meet (CGAL's
+// exact predicates), whichever regions they bound: the per-region check above misses two
+// interfaces of four different regions crossing.
+std::string CheckNoCrossings(const InterfaceMesh& mesh) {
+  using Box = CGAL::Box_intersection_d::Box_with_handle_d<double, 3, size_t,
+                                                          CGAL::Box_intersection_d::ID_EXPLICIT>;
+  std::vector<Kernel::Triangle_3> tris;
+  std::vector<Box> boxes;
+  for (size_t t = 0; t < mesh.num_triangles(); ++t) {
+    const Triangle& tri = mesh.triangles[t];
+    auto point = [&](int k) {
+      const Vec3& p = mesh.positions[tri[k]];
+      return Kernel::Point_3(p[0], p[1], p[2]);
+    };
+    tris.emplace_back(point(0), point(1), point(2));
+  }
+  for (size_t t = 0; t < tris.size(); ++t) boxes.emplace_back(tris[t].bbox(), t);
+  std::string found;
+  CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), [&](const Box& a, const Box& b) {
+    const Triangle &ta = mesh.triangles[a.handle()], &tb = mesh.triangles[b.handle()];
+    for (int32_t x : ta) {
+      for (int32_t y : tb) {
+        if (x == y) return;
+      }
+    }
+    if (found.empty() && CGAL::do_intersect(tris[a.handle()], tris[b.handle()])) {
+      found = "triangles " + std::to_string(a.handle()) + " and " + std::to_string(b.handle()) +
+              " cross";
+    }
+  });
+  return found;
+}
+
+// Per region: how many edge-connected components its closed surface has, and how many of
+// them enclose a negative signed volume (cavities; a component turned inside out too).
+std::map<int32_t, std::pair<int, int>> ComponentSigns(const InterfaceMesh& mesh) {
+  std::map<int32_t, std::pair<int, int>> out;
+  for (const RegionSurface& r : ExtractRegionSurfaces(mesh)) {
+    std::vector<int> parent(r.triangles.size());
+    for (size_t i = 0; i < parent.size(); ++i) parent[i] = static_cast<int>(i);
+    auto find = [&](int x) {
+      while (parent[x] != x) x = parent[x] = parent[parent[x]];
+      return x;
+    };
+    std::map<std::pair<int32_t, int32_t>, int> first;
+    for (size_t t = 0; t < r.triangles.size(); ++t) {
+      for (int e = 0; e < 3; ++e) {
+        const int32_t a = r.triangles[t][e], b = r.triangles[t][(e + 1) % 3];
+        auto [it, fresh] = first.insert({{std::min(a, b), std::max(a, b)}, static_cast<int>(t)});
+        if (!fresh) parent[find(static_cast<int>(t))] = find(it->second);
+      }
+    }
+    std::map<int, double> volume;
+    for (size_t t = 0; t < r.triangles.size(); ++t) {
+      const Vec3 &a = r.positions[r.triangles[t][0]], &b = r.positions[r.triangles[t][1]],
+                 &c = r.positions[r.triangles[t][2]];
+      volume[find(static_cast<int>(t))] += Dot(a, Cross(b, c)) / 6.0;
+    }
+    auto& [count, negative] = out[r.label];
+    for (const auto& [root, v] : volume) {
+      ++count;
+      negative += v < 0;
+    }
+  }
+  return out;
 }
 
 struct Case {
@@ -271,6 +340,36 @@ TEST(Simplification, TenPercentKeepsEverything) {
     // The min-angle rule: no triangle below 5 degrees unless one of the input's was.
     const double before = ComputeTriangleShape(r.surface).min_angle_deg;
     EXPECT_GE(ComputeTriangleShape(s).min_angle_deg, std::min(5.0, before) - 1e-9) << c.name;
+  }
+}
+
+// Issue 14's report: FE meshing of i.i.d. random 16^3 labels simplified to 10 % and 2 % failed.
+// No surfaces crossed (CGAL); a small component of region 1 had turned inside out. Every level,
+// several volumes: the components and their volumes' signs as extracted, closed, no region's
+// surface meets itself, no two triangles of the whole mesh cross.
+TEST(Simplification, RandomLabelsStayIntersectionFreeAtTenAndTwoPercent) {
+  for (int labels : {4, 8}) {
+    for (uint64_t seed = 1; seed <= (labels == 4 ? 2u : 1u); ++seed) {
+      // `mmt phantom random --size 16` (seed 1, 4 labels) is the reported volume; seed 2 also
+      // turned a component inside out.
+      const MeshResult r = Mesh(RandomPhantom(16, labels, seed).value());
+      SimplifyOptions o;
+      o.fractions = {0.1, 0.02};
+      ExecutionContext context;
+      const auto levels = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 2).value();
+      ASSERT_EQ(levels.size(), 2u);
+      const std::string where = absl::StrFormat("%d labels, seed %d", labels, seed);
+      EXPECT_EQ(CheckNoCrossings(r.surface), "") << where << " extracted";
+      const auto signs = ComponentSigns(r.surface);
+      for (const SimplifyLevel& l : levels) {
+        // No component turned inside out (seed 1, 4 labels: region 1 had one, a tetrahedron
+        // that TetGen could not fill).
+        EXPECT_EQ(ComponentSigns(l.mesh), signs) << where << " " << l.fraction;
+        EXPECT_EQ(testing::CheckRegionsClosed(l.mesh), "") << where << " " << l.fraction;
+        EXPECT_EQ(CheckNoSelfIntersection(l.mesh), "") << where << " " << l.fraction;
+        EXPECT_EQ(CheckNoCrossings(l.mesh), "") << where << " " << l.fraction;
+      }
+    }
   }
 }
 

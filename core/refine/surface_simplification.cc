@@ -10,8 +10,8 @@
 #include "OpenMesh/Core/Geometry/QuadricT.hh"
 
 #include "absl/strings/str_format.h"
-#include "core/refine/mesh_distance.h"
 #include "core/refine/fan_embedding.h"
+#include "core/refine/mesh_distance.h"
 #include "core/refine/surface_topology.h"
 #include "core/refine/triangle_grid.h"
 #include "core/refine/triangle_intersection.h"
@@ -30,10 +30,7 @@ constexpr double kCurveWeight = 10.0;
 // Collapses checked at once, at most.
 constexpr size_t kBatch = 256;
 
-
-double Evaluate(const Quadric& q, const Vec3& p) {
-  return q(OpenMesh::Vec3d(p[0], p[1], p[2]));
-}
+double Evaluate(const Quadric& q, const Vec3& p) { return q(OpenMesh::Vec3d(p[0], p[1], p[2])); }
 // A p and b of the quadric p^T A p + 2 b.p + c.
 Vec3 Apply(const Quadric& q, const Vec3& p) {
   return {q.xx() * p[0] + q.xy() * p[1] + q.xz() * p[2],
@@ -86,14 +83,15 @@ int PlaneAxes(uint8_t box) {
 }
 
 struct Candidate {
-  double cost;       // squared RMS distance (mm^2)
-  int32_t from, to;  // `from` merges into `to`
-  Vec3 p;            // where the merged vertex goes
+  double cost;           // squared RMS distance (mm^2)
+  int32_t from, to;      // `from` merges into `to`
+  Vec3 p;                // where the merged vertex goes
   uint32_t scatter = 0;  // Scatter(), kept
   // Equal costs (flat parts) in an order scattered over the mesh, not vertex order, which
   // follows the sweep: neighbours in the order would touch each other and fill batches badly.
   uint32_t Scatter() const {
-    uint64_t h = (static_cast<uint64_t>(static_cast<uint32_t>(from)) << 32) | static_cast<uint32_t>(to);
+    uint64_t h =
+        (static_cast<uint64_t>(static_cast<uint32_t>(from)) << 32) | static_cast<uint32_t>(to);
     h *= 0x9E3779B97F4A7C15ull;
     return static_cast<uint32_t>(h >> 32);
   }
@@ -125,8 +123,6 @@ class Simplifier {
     std::vector<std::array<int32_t, 2>> sig[4];
     std::vector<StarTriangle> star;
     std::vector<AfterTriangle> after;
-    std::vector<uint32_t> mark;  // per triangle: == stamp when in the star, or seen
-    uint32_t stamp = 0;
   };
   // Coarse cells of space claimed by the collapses of one batch: collapses whose claims are
   // disjoint read and write disjoint parts of the mesh, so checking them all against the state
@@ -138,12 +134,19 @@ class Simplifier {
     std::vector<uint32_t> stamp;  // per cell: the batch that claimed it
     uint32_t batch = 0;
   };
+  // Claim cells, inclusive, per axis.
+  struct ClaimRange {
+    int32_t lo[3], hi[3];
+  };
+  // Changes of the signed volumes of region components a collapse makes: (component, mm^3).
+  using VolumeChanges = std::vector<std::pair<int32_t, double>>;
   struct Slot {
     int32_t from, to;
     Vec3 p;
     double cost;
     bool valid;
     Pending pending;
+    VolumeChanges volumes;
   };
 
  public:
@@ -168,6 +171,7 @@ class Simplifier {
         carried_next_(mesh.num_vertices(), -1),
         alive_triangles_(static_cast<int64_t>(mesh.num_triangles())),
         box_(mesh.num_triangles()),
+        version_(mesh.num_triangles(), 0),
         claimed_(mesh.num_vertices(), 0) {
     for (size_t t = 0; t < tris_.size(); ++t) {
       for (int32_t v : tris_[t]) tris_of_[v].push_back(static_cast<int32_t>(t));
@@ -180,6 +184,7 @@ class Simplifier {
       carried_next_[v] = carried_head_[t];
       carried_head_[t] = static_cast<int32_t>(v);
     }
+    FindComponents();
     // Face planes, area-weighted.
     for (size_t t = 0; t < tris_.size(); ++t) {
       const Triangle& tri = tris_[t];
@@ -246,10 +251,20 @@ class Simplifier {
     auto target_of = [&](size_t l) { return goals[l].triangles; };
     while (level < goals.size() && alive_triangles_ <= target_of(level)) snapshot(level++);
     std::vector<Candidate> candidates;
+    struct SortKey {
+      double cost;
+      uint32_t scatter;
+      int32_t index;  // into candidates
+    };
+    std::vector<SortKey> order;
+    // Per candidate (by place in `order`): its claim cells, and the batch they were found for.
+    std::vector<ClaimRange> range_of;
+    std::vector<uint64_t> range_batch;
+    uint64_t batches = 0;        // formed so far, over all passes
+    std::vector<size_t> window;  // candidates a batch may look at
     std::vector<uint32_t> locked_pass(pos_.size(), 0);
     WorkerTeam team(std::max(1, threads));
     scratch_.resize(team.size());
-    for (Scratch& s : scratch_) s.mark.assign(tris_.size(), 0);
     std::vector<Slot> batch;
     for (uint32_t pass = 1; level < goals.size(); ++pass) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
@@ -260,16 +275,29 @@ class Simplifier {
       // Take the cheapest half of this pass's candidates (but no more than the next level needs),
       // in order, so that collapses stay cheapest-first across passes.
       const int64_t needed = alive_triangles_ - target_of(level);
-      const size_t limit = std::max<size_t>(1, std::min<size_t>(candidates.size() / 2 + 1,
-                                                                static_cast<size_t>(needed / 2 + 1)));
+      const size_t limit = std::max<size_t>(
+          1, std::min<size_t>(candidates.size() / 2 + 1, static_cast<size_t>(needed / 2 + 1)));
       // Sorted in two steps: the likely part first; the rest only if the pass gets that far
       // (candidates refused again and again must not block it).
       const size_t take = std::min(candidates.size(), limit);
-      std::nth_element(candidates.begin(), candidates.begin() + (take - 1), candidates.end());
-      std::sort(candidates.begin(), candidates.begin() + take);
-      if (candidates.front().cost > max_cost) break;
+      // Sorted as small keys (cost, scatter, index), in Candidate's order: ties of cost and
+      // scatter go by the candidates' ends.
+      order.resize(candidates.size());
+      for (size_t i = 0; i < candidates.size(); ++i) {
+        order[i] = {candidates[i].cost, candidates[i].scatter, static_cast<int32_t>(i)};
+      }
+      auto before = [&](const SortKey& x, const SortKey& y) {
+        if (x.cost != y.cost) return x.cost < y.cost;
+        if (x.scatter != y.scatter) return x.scatter < y.scatter;
+        return candidates[x.index] < candidates[y.index];
+      };
+      std::nth_element(order.begin(), order.begin() + (take - 1), order.end(), before);
+      std::sort(order.begin(), order.begin() + take, before);
+      if (order.front().cost > max_cost) break;
       size_t collapsed = 0;
       bool stop = false, exhausted = false;
+      range_of.resize(order.size());
+      range_batch.assign(order.size(), 0);
       std::vector<size_t> retry, deferred;  // candidates that overlapped a batch, in order
       for (size_t c = 0; !stop && (retry.size() > 0 || (!exhausted && c < candidates.size()));) {
         MMT_RETURN_IF_ERROR(context.CheckContinue());
@@ -277,19 +305,48 @@ class Simplifier {
         // for the next batch, ahead of new ones. Which candidate goes into which batch depends
         // on the mesh only, not on the number of threads.
         ++claims_.batch;
+        ++batches;
         batch.clear();
         deferred.clear();
+        // The claim cells of the candidates this batch may look at, found by all workers a
+        // chunk at a time, in the order they are looked at: the mesh does not change while a
+        // batch forms.
+        window.clear();
+        for (size_t r = 0; r < retry.size() && r < 4 * kBatch; ++r) window.push_back(retry[r]);
+        const size_t window_end = std::min(c + 4 * kBatch, c < take ? take : order.size());
+        for (size_t w = c; w < window_end; ++w) window.push_back(w);
+        size_t window_next = 0;  // window[window_next..] not yet looked at
+        auto range_for = [&](size_t index, const Candidate& k) {
+          if (range_batch[index] == batches) return range_of[index];
+          while (window_next < window.size() && window[window_next] != index) ++window_next;
+          if (window_next == window.size() || team.size() == 1)
+            return ClaimRangeOf(k.from, k.to, k.p);
+          const size_t end = std::min(window.size(), window_next + 64 * team.size());
+          team.Run(static_cast<int64_t>(end - window_next), [&](int, int64_t i) {
+            const size_t at = window[window_next + i];
+            const Candidate& a = candidates[order[at].index];
+            if (locked_pass[a.from] == pass || locked_pass[a.to] == pass ||
+                !vertex_alive_[a.from] || !vertex_alive_[a.to]) {
+              return;
+            }
+            range_of[at] = ClaimRangeOf(a.from, a.to, a.p);
+            range_batch[at] = batches;
+          });
+          window_next = end;
+          return range_of[index];
+        };
         // 0: drop it, 1: in the batch, 2: wait.
         auto consider = [&](size_t index) {
-          const Candidate& k = candidates[index];
+          const Candidate& k = candidates[order[index].index];
           // A vertex takes part in one collapse per pass.
-          if (locked_pass[k.from] == pass || locked_pass[k.to] == pass ||
-              !vertex_alive_[k.from] || !vertex_alive_[k.to]) {
+          if (locked_pass[k.from] == pass || locked_pass[k.to] == pass || !vertex_alive_[k.from] ||
+              !vertex_alive_[k.to]) {
             return 0;
           }
           // Neither end has changed since the pass began (else it would be locked, or gone):
           // the placement found then holds.
-          if (!Claim(k.from, k.to, k.p)) return 2;
+          const ClaimRange range = range_for(index, k);
+          if (!Claim(k.from, k.to, range)) return 2;
           batch.emplace_back();
           Slot& slot = batch.back();
           slot.from = k.from;
@@ -303,11 +360,11 @@ class Simplifier {
           if (batch.size() == kBatch || r >= 4 * kBatch || consider(retry[r]) == 2)
             deferred.push_back(retry[r]);
         }
-        for (size_t scanned = 0; !exhausted && c < candidates.size() && batch.size() < kBatch &&
-                                 scanned < 4 * kBatch;
+        for (size_t scanned = 0;
+             !exhausted && c < candidates.size() && batch.size() < kBatch && scanned < 4 * kBatch;
              ++scanned, ++c) {
-          if (c == take) std::sort(candidates.begin() + take, candidates.end());
-          if (candidates[c].cost > max_cost) {
+          if (c == take) std::sort(order.begin() + take, order.end(), before);
+          if (order[c].cost > max_cost) {
             exhausted = true;
             break;
           }
@@ -316,11 +373,13 @@ class Simplifier {
         retry.swap(deferred);
         team.Run(static_cast<int64_t>(batch.size()), [&](int worker, int64_t i) {
           Slot& slot = batch[i];
-          slot.valid = Valid(slot.from, slot.to, slot.p, scratch_[worker], &slot.pending);
+          slot.valid =
+              Valid(slot.from, slot.to, slot.p, scratch_[worker], &slot.pending, &slot.volumes);
         });
         for (const Slot& slot : batch) {
           if (!slot.valid) continue;
           Collapse(slot.from, slot.to, slot.p, slot.pending);
+          for (const auto& [c, d] : slot.volumes) volume_[c] += d;
           if (grid_.added() > grid_.built()) RebuildGrid();
           locked_pass[slot.to] = pass;
           max_error_ = std::max(max_error_, std::sqrt(std::max(0.0, slot.cost)));
@@ -331,9 +390,9 @@ class Simplifier {
           }
         }
       }
-      context.ReportProgress("simplify",
-                             static_cast<double>(initial - alive_triangles_) /
-                                 std::max<double>(1.0, static_cast<double>(initial - final_target)));
+      context.ReportProgress(
+          "simplify", static_cast<double>(initial - alive_triangles_) /
+                          std::max<double>(1.0, static_cast<double>(initial - final_target)));
       if (collapsed == 0) break;  // nothing left that may collapse
     }
     // Levels not reached (the error bound, or nothing left to collapse): the mesh as it is.
@@ -387,7 +446,8 @@ class Simplifier {
           double ca = 0, cb = 0;
           const int32_t a = static_cast<int32_t>(v);
           // With the same freedom at both ends the placement is symmetric: one evaluation.
-          const bool same = topology_.role[a] == topology_.role[w] && topology_.box[a] == topology_.box[w];
+          const bool same =
+              topology_.role[a] == topology_.role[w] && topology_.box[a] == topology_.box[w];
           const bool ab = Place(a, w, &pa, &ca);
           const bool ba = same ? ab : Place(w, a, &pb, &cb);
           if (same) cb = ca;
@@ -410,7 +470,8 @@ class Simplifier {
     q += quadric_[v];
     const double w = std::max(weight_[u] + weight_[v], 1e-300);
     const Vec3 &a = pos_[u], &b = pos_[v];
-    const bool same = topology_.role[u] == topology_.role[v] && topology_.box[u] == topology_.box[v];
+    const bool same =
+        topology_.role[u] == topology_.role[v] && topology_.box[u] == topology_.box[v];
     Vec3 candidates[4] = {b};
     int count = 1;
     if (same) {
@@ -445,7 +506,8 @@ class Simplifier {
         }
       } else if (axes == 0) {
         // Free: A p = -b.
-        const double m[3][3] = {{q.xx(), q.xy(), q.xz()}, {q.xy(), q.yy(), q.yz()}, {q.xz(), q.yz(), q.zz()}};
+        const double m[3][3] = {
+            {q.xx(), q.xy(), q.xz()}, {q.xy(), q.yy(), q.yz()}, {q.xz(), q.yz(), q.zz()}};
         const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
                            m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
                            m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
@@ -483,7 +545,8 @@ class Simplifier {
 
   // Label pairs of the triangles on edge a-b except those through `skip`, each oriented as
   // the triangle runs along a -> b, sorted: what kind of edge it is.
-  void Signature(int32_t a, int32_t b, int32_t skip, std::vector<std::array<int32_t, 2>>* out) const {
+  void Signature(int32_t a, int32_t b, int32_t skip,
+                 std::vector<std::array<int32_t, 2>>* out) const {
     out->clear();
     for (int32_t t : tris_of_[a]) {
       const Triangle& tri = tris_[t];
@@ -509,10 +572,13 @@ class Simplifier {
   // Link condition and geometry of u (and v) moving to p.
   // Reads the mesh only: several workers check collapses at once, each with its own scratch.
   // `pending`: what Collapse must do with the input vertices the changed triangles carry.
-  bool Valid(int32_t u, int32_t v, const Vec3& p, Scratch& scratch, Pending* pending) const {
+  bool Valid(int32_t u, int32_t v, const Vec3& p, Scratch& scratch, Pending* pending,
+             VolumeChanges* volumes) const {
+    // The cheap rules first: the shape rule refuses about one collapse in five tried.
+    if (!ShapeOk(u, v, p) || !KeepsVolumes(u, v, p, volumes)) return false;
     // Link: the common neighbours of u and v are exactly the apexes of their shared triangles.
     std::vector<int32_t>&nu = scratch.lists[0], &nv = scratch.lists[1], &common = scratch.lists[2],
-                        &apex = scratch.lists[3];
+    &apex = scratch.lists[3];
     auto& sig = scratch.sig;
     Neighbours(u, &nu);
     Neighbours(v, &nv);
@@ -543,7 +609,8 @@ class Simplifier {
       }
       for (int32_t s : tris_of_[v]) {
         const Triangle& o = tris_[s];
-        if ((o[0] == w || o[1] == w || o[2] == w) && (o[0] == x || o[1] == x || o[2] == x)) return false;
+        if ((o[0] == w || o[1] == w || o[2] == w) && (o[0] == x || o[1] == x || o[2] == x))
+          return false;
       }
     }
     // Edges keep their kind: for each apex w the edges u-w and v-w merge into one, which must
@@ -560,8 +627,8 @@ class Simplifier {
       std::sort(sig[2].begin(), sig[2].end());
       if (sig[2] != sig[fv ? 1 : 0]) return false;
     }
-    return ShapeOk(u, v, p) && StaysClose(u, v, p, scratch, pending) &&
-           IntersectionFree(u, v, p, scratch);
+    if (!StaysClose(u, v, p, scratch, pending)) return false;
+    return IntersectionFree(u, v, p, scratch);
   }
 
   // The surviving triangles around u and v after u merges into v at p: none flipped (or
@@ -605,6 +672,53 @@ class Simplifier {
     return false;
   }
 
+  // Whether every region component around u and v keeps the sign of its volume (and a
+  // thousandth of it) after u merges into v at p: a small closed component (a voxel's blob,
+  // down to a tetrahedron) must not turn inside out, which no other rule sees (it need not
+  // intersect itself, nor turn a triangle by much). The changes go to `volumes`.
+  bool KeepsVolumes(int32_t u, int32_t v, const Vec3& p, VolumeChanges* volumes) const {
+    volumes->clear();
+    // Signed volumes relative to o: the triangles before and after have the same boundary,
+    // so the difference does not depend on o, and o near them keeps it accurate.
+    const Vec3& o = pos_[v];
+    auto add = [&](int32_t t, const std::array<Vec3, 3>& c, double sign) {
+      const double det = sign * Dot(Sub(c[0], o), Cross(Sub(c[1], o), Sub(c[2], o))) / 6.0;
+      for (int side = 0; side < 2; ++side) {
+        const int32_t comp = component_[t][side];
+        if (comp < 0) continue;
+        const double d = side == 0 ? det : -det;  // outward for labels[0]
+        auto it = std::find_if(volumes->begin(), volumes->end(),
+                               [&](const auto& e) { return e.first == comp; });
+        if (it == volumes->end()) {
+          volumes->push_back({comp, d});
+        } else {
+          it->second += d;
+        }
+      }
+    };
+    for (int32_t side : {u, v}) {
+      const int32_t other = side == u ? v : u;
+      for (int32_t t : tris_of_[side]) {
+        const Triangle& tri = tris_[t];
+        const bool goes = tri[0] == other || tri[1] == other || tri[2] == other;
+        if (side == v && goes) continue;  // seen from u
+        std::array<Vec3, 3> c;
+        for (int k = 0; k < 3; ++k) c[k] = pos_[tri[k]];
+        add(t, c, -1.0);
+        if (goes) continue;
+        for (int k = 0; k < 3; ++k) {
+          if (tri[k] == u || tri[k] == v) c[k] = p;
+        }
+        add(t, c, 1.0);
+      }
+    }
+    for (const auto& [comp, d] : *volumes) {
+      const double before = volume_[comp], after = before + d;
+      if (before > 0 ? !(after > 1e-3 * before) : !(after < 1e-3 * before)) return false;
+    }
+    return true;
+  }
+
   // Whether every input vertex that the triangles around u and v carry is within
   // max_distance_ of one of the triangles around v after the collapse, and v within
   // max_distance_ of the input surface; the carriers it finds
@@ -632,7 +746,8 @@ class Simplifier {
     };
     for (int32_t side : {u, v}) {
       for (int32_t t : tris_of_[side]) {
-        if (side == v && (tris_[t][0] == u || tris_[t][1] == u || tris_[t][2] == u)) continue;  // seen
+        if (side == v && (tris_[t][0] == u || tris_[t][1] == u || tris_[t][2] == u))
+          continue;  // seen
         for (int32_t o = carried_head_[t]; o >= 0; o = carried_next_[o]) {
           const Vec3& q = in_.positions[o];
           // Its own triangle first, when it stays.
@@ -705,15 +820,12 @@ class Simplifier {
   // Whether the triangles around v after the collapse meet each other or any other triangle
   // only in shared vertices and edges.
   bool IntersectionFree(int32_t u, int32_t v, const Vec3& p, Scratch& scratch) const {
-    const uint32_t stamp = ++scratch.stamp;
-    std::vector<uint32_t>& mark = scratch.mark;
     std::vector<StarTriangle>& star = scratch.star;
     star.clear();
     const bool moves = p != pos_[v];
     for (int32_t from : {u, v}) {
       const int32_t other = from == u ? v : u;
       for (int32_t t : tris_of_[from]) {
-        mark[t] = stamp;  // also the triangles that go
         const Triangle& tri = tris_[t];
         if (tri[0] == other || tri[1] == other || tri[2] == other) continue;
         // v's own triangles keep their shape when v stays.
@@ -767,29 +879,45 @@ class Simplifier {
                               1e-12 * (std::abs(slab_lo) + std::abs(slab_hi));
     slab_lo -= slab_slack;
     slab_hi += slab_slack;
+    std::vector<int32_t>& changed = scratch.lists[0];  // the changed triangles of the star
+    std::vector<int32_t>& reach = scratch.lists[1];    // those an other triangle's box meets
+    changed.clear();
+    for (size_t i = 0; i < star.size(); ++i) {
+      if (star[i].changed) changed.push_back(static_cast<int32_t>(i));
+    }
     bool hit = false;
-    grid_.ForEachInCells(near, [&](const TriangleGrid::Entry& entry) {
+    // Each entry once (by the grid's reporting rule), in float bounds so that the entries'
+    // float boxes compare alike.
+    near = TriangleGrid::FloatBounds(near);
+    grid_.ForEachUntil(near, [&](const TriangleGrid::Entry& entry) {
       const int32_t t = entry.id;
-      if (hit || mark[t] == stamp) return;
-      mark[t] = stamp;  // seen
-      if (!tri_alive_[t] || !box_[t].Overlaps(near)) return;
-      const Box3& box = box_[t];
-      bool near_any = false;
-      for (const StarTriangle& st : star) near_any |= st.changed && st.box.Overlaps(box);
-      if (!near_any) return;
+      // Only the triangle's current entry (a moved or removed triangle has a newer version):
+      // its float box holds the triangle's current box, so the pairs tested below include
+      // every pair whose current boxes overlap.
+      if (entry.version != version_[t]) return true;
       const Triangle& tri = tris_[t];
+      // The star itself, and the triangles that go.
+      for (int32_t w : tri) {
+        if (w == u || w == v) return true;
+      }
+      reach.clear();
+      for (int32_t i : changed) {
+        if (entry.Overlaps(star[i].box)) reach.push_back(i);
+      }
+      if (reach.empty()) return true;
       const double d0 = Dot(n, pos_[tri[0]]), d1 = Dot(n, pos_[tri[1]]), d2 = Dot(n, pos_[tri[2]]);
       if ((d0 < slab_lo && d1 < slab_lo && d2 < slab_lo) ||
           (d0 > slab_hi && d1 > slab_hi && d2 > slab_hi))
-        return;
+        return true;
       const PlanarTriangle other =
           MakePlanarTriangle({pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]}, tolerance_);
-      for (const StarTriangle& st : star) {
-        if (st.changed && st.box.Overlaps(box) && Intersect(st.ids, st.tri, tri, other)) {
+      for (int32_t i : reach) {
+        if (Intersect(star[i].ids, star[i].tri, tri, other)) {
           hit = true;
-          return;
+          return false;
         }
       }
+      return true;
     });
     return !hit;
   }
@@ -845,29 +973,10 @@ class Simplifier {
   // Claims the cells around the collapse of u into v at p: everything it reads or writes lies
   // in the box of p and the vertices of the triangles around u and v. False when another
   // collapse of the batch claimed one of them.
-  bool Claim(int32_t u, int32_t v, const Vec3& p) {
+  bool Claim(int32_t u, int32_t v, const ClaimRange& range) {
     // A vertex of an earlier claim's neighbourhood lies in a cell it claimed: a quick refusal.
     if (claimed_[u] == claims_.batch || claimed_[v] == claims_.batch) return false;
-    Box3 box{p, p};
-    for (int32_t side : {u, v}) {
-      for (int32_t t : tris_of_[side]) {
-        for (int32_t w : tris_[t]) {
-          for (int k = 0; k < 3; ++k) {
-            box.lo[k] = std::min(box.lo[k], pos_[w][k]);
-            box.hi[k] = std::max(box.hi[k], pos_[w][k]);
-          }
-        }
-      }
-    }
-    box.Grow(4 * tolerance_);
-    int64_t lo[3], hi[3];
-    for (int k = 0; k < 3; ++k) {
-      const double top = static_cast<double>(claims_.n[k] - 1);
-      lo[k] = static_cast<int64_t>(
-          std::clamp((box.lo[k] - claims_.origin[k]) * claims_.inverse_cell, 0.0, top));
-      hi[k] = static_cast<int64_t>(
-          std::clamp((box.hi[k] - claims_.origin[k]) * claims_.inverse_cell, 0.0, top));
-    }
+    const int32_t *lo = range.lo, *hi = range.hi;
     auto cell = [&](int64_t x, int64_t y, int64_t z) {
       return (z * claims_.n[1] + y) * claims_.n[0] + x;
     };
@@ -890,11 +999,88 @@ class Simplifier {
     }
     return true;
   }
+  // The claim cells of that box. Reads the mesh only (workers compute these at once).
+  ClaimRange ClaimRangeOf(int32_t u, int32_t v, const Vec3& p) const {
+    // The box of those vertices, from the triangles' boxes (one read each).
+    Box3 box{p, p};
+    for (int32_t side : {u, v}) {
+      for (int32_t t : tris_of_[side]) {
+        const Box3& b = box_[t];
+        for (int k = 0; k < 3; ++k) {
+          box.lo[k] = std::min(box.lo[k], b.lo[k]);
+          box.hi[k] = std::max(box.hi[k], b.hi[k]);
+        }
+      }
+    }
+    box.Grow(4 * tolerance_);
+    ClaimRange range;
+    for (int k = 0; k < 3; ++k) {
+      // Cell counts fit int32: a claim grid has at most one cell per triangle.
+      const double top = static_cast<double>(claims_.n[k] - 1);
+      range.lo[k] = static_cast<int32_t>(
+          std::clamp((box.lo[k] - claims_.origin[k]) * claims_.inverse_cell, 0.0, top));
+      range.hi[k] = static_cast<int32_t>(
+          std::clamp((box.hi[k] - claims_.origin[k]) * claims_.inverse_cell, 0.0, top));
+    }
+    return range;
+  }
+
+  // component_ and volume_ of the input.
+  void FindComponents() {
+    const size_t nt = tris_.size();
+    // Union-find over (triangle, side) = 2 t + side.
+    std::vector<int32_t> parent(2 * nt);
+    for (size_t i = 0; i < parent.size(); ++i) parent[i] = static_cast<int32_t>(i);
+    auto find = [&](int32_t x) {
+      while (parent[x] != x) x = parent[x] = parent[parent[x]];
+      return x;
+    };
+    std::vector<int32_t> around;
+    for (size_t a = 0; a < tris_of_.size(); ++a) {
+      for (int32_t t : tris_of_[a]) {
+        for (int32_t b : tris_[t]) {
+          if (b <= static_cast<int32_t>(a)) continue;
+          // The triangles on edge a-b: sides with one label are one surface there.
+          around.clear();
+          for (int32_t s : tris_of_[a]) {
+            const Triangle& o = tris_[s];
+            if (o[0] == b || o[1] == b || o[2] == b) around.push_back(s);
+          }
+          for (int32_t s : around) {
+            for (int ss = 0; ss < 2; ++ss) {
+              for (int ts = 0; ts < 2; ++ts) {
+                if (in_.labels[s][ss] != in_.labels[t][ts]) continue;
+                const int32_t x = find(2 * s + ss), y = find(2 * t + ts);
+                if (x != y) parent[std::max(x, y)] = std::min(x, y);
+              }
+            }
+          }
+        }
+      }
+    }
+    component_.assign(nt, {-1, -1});
+    std::vector<int32_t> id(2 * nt, -1);
+    for (size_t t = 0; t < nt; ++t) {
+      const Triangle& tri = tris_[t];
+      const double det = Dot(pos_[tri[0]], Cross(pos_[tri[1]], pos_[tri[2]])) / 6.0;
+      for (int side = 0; side < 2; ++side) {
+        if (in_.labels[t][side] < 0) continue;
+        const int32_t r = find(2 * t + side);
+        if (id[r] < 0) {
+          id[r] = static_cast<int32_t>(volume_.size());
+          volume_.push_back(0.0);
+        }
+        component_[t][side] = id[r];
+        volume_[id[r]] += side == 0 ? det : -det;
+      }
+    }
+  }
 
   // The grid for this pass: cells about as large as the triangles are now.
   void RebuildGrid() {
     std::vector<int32_t> ids;
     std::vector<Box3> boxes;
+    std::vector<uint32_t> versions;
     double extent = 0.0;
     Box3 bounds{pos_[0], pos_[0]};
     for (size_t t = 0; t < tris_.size(); ++t) {
@@ -907,9 +1093,11 @@ class Simplifier {
       }
       ids.push_back(static_cast<int32_t>(t));
       boxes.push_back(b);
+      versions.push_back(version_[t]);
     }
-    const double cell = ids.empty() || extent <= 0 ? 1.0 : 1.5 * extent / static_cast<double>(ids.size());
-    grid_.Build(bounds, cell, 2 * static_cast<int64_t>(ids.size()) + 1, ids, boxes);
+    const double cell =
+        ids.empty() || extent <= 0 ? 1.0 : 1.5 * extent / static_cast<double>(ids.size());
+    grid_.Build(bounds, cell, 2 * static_cast<int64_t>(ids.size()) + 1, ids, boxes, versions);
     // Claim cells twice as large, at most one per triangle; the stamps start afresh.
     double claim = 2 * cell;
     for (;;) {
@@ -930,9 +1118,8 @@ class Simplifier {
   }
   void GridInsert(int32_t t) {
     box_[t] = Box3::Of({pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]});
-    grid_.Add(t, box_[t]);
+    grid_.Add(t, box_[t], ++version_[t]);
   }
-
 
   // After Valid(u, v, p).
   void Collapse(int32_t u, int32_t v, const Vec3& p, const Pending& pending) {
@@ -941,6 +1128,7 @@ class Simplifier {
       Triangle& tri = tris_[t];
       if (tri[0] == v || tri[1] == v || tri[2] == v) {
         tri_alive_[t] = 0;
+        ++version_[t];  // its grid entries are stale
         --alive_triangles_;
         for (int32_t w : tri) {
           if (w == u) continue;
@@ -965,8 +1153,10 @@ class Simplifier {
     if (topology_.role[u] == VertexRole::kCurve) {
       const int32_t x = curve_[u][0] == v ? curve_[u][1] : curve_[u][0];
       if (x != v) {
-        if (topology_.role[v] == VertexRole::kCurve) (curve_[v][0] == u ? curve_[v][0] : curve_[v][1]) = x;
-        if (topology_.role[x] == VertexRole::kCurve) (curve_[x][0] == u ? curve_[x][0] : curve_[x][1]) = v;
+        if (topology_.role[v] == VertexRole::kCurve)
+          (curve_[v][0] == u ? curve_[v][0] : curve_[v][1]) = x;
+        if (topology_.role[x] == VertexRole::kCurve)
+          (curve_[x][0] == u ? curve_[x][0] : curve_[x][1]) = v;
       }
     }
   }
@@ -1003,7 +1193,7 @@ class Simplifier {
   std::vector<std::vector<int32_t>> tris_of_;
   std::vector<std::array<int32_t, 2>> curve_;  // curve vertices: their neighbours along the curve
   double max_cos_;
-  double tolerance_;  // of the intersection predicates, mm
+  double tolerance_;      // of the intersection predicates, mm
   double max_distance2_;  // squared, mm^2
   // Input vertices carried by each triangle (intrusive lists: head per triangle, next per
   // input vertex), and what a pending collapse would change.
@@ -1011,9 +1201,17 @@ class Simplifier {
   int64_t alive_triangles_;
   double max_error_ = 0.0;
   std::vector<Scratch> scratch_;  // per worker
-  TriangleGrid grid_;  // of the alive triangles, for the intersection tests
+  TriangleGrid grid_;             // of the alive triangles, for the intersection tests
   Claims claims_;
   std::vector<Box3> box_;  // per triangle: its current bounding box
+  // Per triangle: how often it has moved or been removed; its current grid entry has this
+  // version, older entries less.
+  std::vector<uint32_t> version_;
+  // Per triangle and side (labels[0], labels[1]): its component of that region's surface
+  // (edge-connected), or -1 for the outside of the box; per component its signed volume (mm^3,
+  // positive when it bounds the region from outside, negative around a cavity).
+  std::vector<std::array<int32_t, 2>> component_;
+  std::vector<double> volume_;
   std::vector<uint32_t> claimed_;  // per vertex: the last batch whose claims hold it
 };
 
