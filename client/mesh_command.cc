@@ -17,6 +17,7 @@
 #include "client/render_command.h"
 #include "client/scale_out.h"
 #include "core/execution_context.h"
+#include "core/fe/fe_stage.h"
 #include "core/fe/tetrahedral_mesher.h"
 #include "core/io/atomic_file.h"
 #include "core/io/flag_file.h"
@@ -432,6 +433,14 @@ absl::StatusOr<MeshJobOptions> JobOptionsFromFlags(const MeshCommandOptions& o,
     job.simplify = simplify;
   }
   job.smooth_after = o.smooth_after;
+  if (!o.fe_volume.empty()) {
+    FeMeshOptions fe;
+    fe.exclude = m.exclude;
+    fe.max_edge_mm = o.fe_max_edge;
+    fe.radius_edge_ratio = o.fe_quality;
+    fe.threads = ResolveThreadCount(o.threads);
+    job.fe = fe;
+  }
   if (!o.preview.empty()) {
     PreviewOptions preview;
     std::tie(preview.width, preview.height) = *ParsePictureSize(o.preview_size, "--preview-size");
@@ -471,6 +480,7 @@ absl::Status Run(const MeshCommandOptions& o) {
   std::optional<SurfaceStatistics> remote_surface;  // the extracted surface, when not sent
   std::string remote_preview;  // the server's picture (empty: draw it here)
   Clock::time_point extract_done;
+  std::optional<std::vector<FeLevelMesh>> remote_fe;  // the server's FE meshes
   if (o.server.empty()) {
     ExecutionContext context;
     context.set_progress_callback(
@@ -512,6 +522,7 @@ absl::Status Run(const MeshCommandOptions& o) {
               : MeshRemotely(*volume, *job, remote, show, note);
     if (!meshes.ok()) return meshes.status();
     remote_preview = std::move(meshes->preview_png);
+    if (job->fe.has_value() && !meshes->fe.empty()) remote_fe = std::move(meshes->fe);
     extract_done = Clock::now();
     if (job->simplify.has_value() && summary.has_surface && !split) {
       absl::StatusOr<SurfaceStatistics> s = SurfaceStatisticsFromJson(meshes->server_report);
@@ -551,50 +562,33 @@ absl::Status Run(const MeshCommandOptions& o) {
                          : WithLevel(o.surface, level.fraction, level.target_triangles);
     summary.simplified.push_back(s);
   }
-  // The FE meshes: one per level (the surface itself without levels), named like the levels.
+  // The FE meshes: one per level (the surface itself without levels), named like the levels;
+  // the server's when it made them, else made here (the same meshes either way).
   struct FeMesh {
     std::string path;
     VolumeMesh mesh;
   };
   std::vector<FeMesh> fe_meshes;
   const Clock::time_point fe_start = Clock::now();
-  if (!o.fe_volume.empty()) {
-    FeMeshOptions fe;
-    fe.exclude = job->mesh.exclude;
-    fe.max_edge_mm = o.fe_max_edge;
-    fe.radius_edge_ratio = o.fe_quality;
-    fe.threads = summary.threads;
-    auto make = [&](const InterfaceMesh& surface, double fraction, int64_t target,
-                    const std::string& path) -> absl::Status {
-      progress.Update("tetrahedralizing", -1);
-      const Clock::time_point t0 = Clock::now();
-      absl::StatusOr<VolumeMesh> mesh = TetrahedralizeInterfaceMesh(surface, fe);
-      if (!mesh.ok()) return mesh.status();
-      FeSummary f;
-      f.seconds = Seconds(t0, Clock::now());
-      f.fraction = fraction;
-      f.target_triangles = target;
-      f.path = path;
-      f.volume = ComputeVolumeStatistics(*mesh, summary.threads);
-      const double q[2] = {0.01, 0.05};
-      const std::vector<double> quantiles = TetMinDihedralQuantiles(*mesh, q);
-      f.min_dihedral_p1_deg = quantiles[0];
-      f.min_dihedral_p5_deg = quantiles[1];
-      summary.fe.push_back(f);
-      fe_meshes.push_back({path, *std::move(mesh)});
-      return absl::OkStatus();
-    };
-    if (levels.empty()) {
-      if (absl::Status s = make(result->surface, 1.0, 0, o.fe_volume); !s.ok()) return s;
+  if (job->fe.has_value()) {
+    std::vector<FeLevelMesh> made;
+    if (remote_fe.has_value()) {
+      made = *std::move(remote_fe);
     } else {
-      for (const SimplifyLevel& level : levels) {
-        const std::string path = levels.size() == 1
-                                     ? o.fe_volume
-                                     : WithLevel(o.fe_volume, level.fraction, level.target_triangles);
-        if (absl::Status s = make(level.mesh, level.fraction, level.target_triangles, path); !s.ok()) {
-          return s;
-        }
-      }
+      progress.Update("tetrahedralizing", -1);
+      ExecutionContext context;
+      absl::StatusOr<std::vector<FeLevelMesh>> m =
+          TetrahedralizeLevels(result->surface, levels, *job->fe, context);
+      if (!m.ok()) return m.status();
+      made = *std::move(m);
+    }
+    for (FeLevelMesh& f : made) {
+      const std::string path =
+          levels.size() <= 1 ? o.fe_volume : WithLevel(o.fe_volume, f.fraction, f.target_triangles);
+      FeSummary s = SummarizeFeMesh(f, summary.threads);
+      s.path = path;
+      summary.fe.push_back(std::move(s));
+      fe_meshes.push_back({path, std::move(f.mesh)});
     }
   }
   const double fe_s = Seconds(fe_start, Clock::now());

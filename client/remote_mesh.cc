@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <map>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
@@ -170,6 +171,39 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
     m.result.surface = std::move(surfaces[0]);
   }
   m.result.volume = std::move(assembler.volume());
+  if (request.job.fe.has_value()) {
+    const size_t asked = std::max<size_t>(1, m.refined.levels.size());
+    std::map<int32_t, VolumeMesh>& volumes = assembler.volumes();
+    for (const v1::FeMeshSummary& f : summary.fe()) {
+      FeLevelMesh fe;
+      fe.level = f.level() - 1;
+      if (fe.level < 0 || static_cast<size_t>(fe.level) > m.refined.levels.size() ||
+          (fe.level == 0) != m.refined.levels.empty()) {
+        a.status = absl::DataLossError(
+            absl::StrFormat("the server sent an FE mesh of level %d", f.level()));
+        return a;
+      }
+      if (fe.level > 0) {
+        fe.fraction = m.refined.levels[fe.level - 1].fraction;
+        fe.target_triangles = m.refined.levels[fe.level - 1].target_triangles;
+      }
+      fe.seconds = f.seconds();
+      fe.mesh = std::move(volumes[f.level()]);
+      if (static_cast<int64_t>(fe.mesh.tets.size()) != f.tetrahedra()) {
+        a.status = absl::DataLossError(absl::StrFormat(
+            "the server's FE mesh of level %d has %d tetrahedra, its summary says %d", f.level(),
+            fe.mesh.tets.size(), f.tetrahedra()));
+        return a;
+      }
+      m.fe.push_back(std::move(fe));
+    }
+    // A server that does not know MeshOptions.fe sends none: they are made here then.
+    if (summary.fe_size() > 0 && m.fe.size() != asked) {
+      a.status = absl::DataLossError(
+          absl::StrFormat("the server sent %d FE meshes, %d were asked for", m.fe.size(), asked));
+      return a;
+    }
+  }
   m.refined.smoothing_limited_moves = summary.smoothing_limited_moves();
   for (const v1::Timing& t : summary.timings()) {
     m.server_timings.push_back({t.name(), t.seconds()});

@@ -3,6 +3,8 @@
 #ifndef MMT_CLIENT_REMOTE_MESH_H_
 #define MMT_CLIENT_REMOTE_MESH_H_
 
+#include <grpcpp/channel.h>
+
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -12,9 +14,8 @@
 #include <utility>
 #include <vector>
 
-#include <grpcpp/channel.h>
-
 #include "absl/status/statusor.h"
+#include "core/fe/fe_stage.h"
 #include "core/grid/label_volume.h"
 #include "core/mesh_job.h"
 #include "core/mesh_pipeline.h"
@@ -66,6 +67,9 @@ struct RemoteOptions {
 struct RemoteMeshes {
   MeshResult result;        // the extracted (and smoothed) surface, the volume
   RefinedMeshes refined;    // simplified levels, moves limited, the server's timings
+  // With job.fe (one call, not a scale-out run): the server's FE meshes, one per level, with
+  // its tetrahedralization times.
+  std::vector<FeLevelMesh> fe;
   std::vector<std::pair<std::string, double>> server_timings;
   std::string server_report;  // the server's JSON report
   int attempts = 1;

@@ -1,5 +1,6 @@
 # mmt_core: the meshing algorithms. No gRPC, no image library, no logging.
 add_library(mmt_core
+  fe/fe_stage.cc
   fe/tetrahedral_mesher.cc
   grid/label_volume.cc
   grid/mode_downsample.cc

@@ -10,6 +10,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/execution_context.h"
+#include "core/fe/tetrahedral_mesher.h"
 #include "core/mesh_pipeline.h"
 #include "core/refine/surface_simplification.h"
 #include "core/refine/surface_smoothing.h"
@@ -23,6 +24,8 @@ struct MeshJobOptions {
   std::optional<SimplifyOptions> simplify;  // absent: no simplification
   int smooth_after = 0;           // iterations on each simplified level
   std::optional<PreviewOptions> preview;  // a picture of the meshes (core/render/preview.h)
+  // Finite-element meshes of the surface levels (core/fe/fe_stage.h); needs mesh.surface.
+  std::optional<FeMeshOptions> fe;
 };
 
 // OK, or InvalidArgument naming the first option out of range.
@@ -30,7 +33,8 @@ absl::Status ValidateMeshJobOptions(const MeshJobOptions& options);
 
 // Whether the whole mesh must be in memory before any of it can go out.
 inline bool NeedsWholeMesh(const MeshJobOptions& o) {
-  return o.smoothing.iterations > 0 || o.simplify.has_value() || o.preview.has_value();
+  return o.smoothing.iterations > 0 || o.simplify.has_value() || o.preview.has_value() ||
+         o.fe.has_value();
 }
 
 struct RefinedMeshes {

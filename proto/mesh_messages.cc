@@ -96,6 +96,7 @@ absl::Status MeshEncoder::Vertices(bool surface, int32_t level, int64_t first, c
                           r->mutable_surface_vertices()->set_level(level);
                           fill(r->mutable_surface_vertices());
                         } else {
+                          r->mutable_volume_vertices()->set_level(volume_level_);
                           fill(r->mutable_volume_vertices());
                         }
                       });
@@ -112,6 +113,7 @@ absl::Status MeshEncoder::Vertices(bool surface, int32_t level, int64_t first, c
       if (grid_points_) v->set_grid(Bytes(g + i, m));
     } else {
       v1::VolumeVertices* v = r.mutable_volume_vertices();
+      v->set_level(volume_level_);
       v->set_first_vertex(first + static_cast<int64_t>(i));
       v->set_positions(Bytes(p + i, m));
       if (grid_points_) v->set_grid(Bytes(g + i, m));
@@ -154,6 +156,7 @@ absl::Status MeshEncoder::Cells(v1::CellType type, int64_t first, const std::arr
     return SendPacked(n, sizeof(std::array<int32_t, N>) + sizeof(int32_t),
                       [&](size_t i, size_t m, v1::MeshResponse* r) {
                         v1::VolumeCells* b = r->mutable_volume_cells();
+                        b->set_level(volume_level_);
                         b->set_type(type);
                         b->set_first_cell(first + static_cast<int64_t>(i));
                         b->set_count(static_cast<int64_t>(m));
@@ -166,6 +169,7 @@ absl::Status MeshEncoder::Cells(v1::CellType type, int64_t first, const std::arr
     const size_t m = std::min(per, n - i);
     v1::MeshResponse r;
     v1::VolumeCells* b = r.mutable_volume_cells();
+    b->set_level(volume_level_);
     b->set_type(type);
     b->set_first_cell(first + static_cast<int64_t>(i));
     b->set_vertices(Bytes(v + i, m));
@@ -182,6 +186,7 @@ absl::Status MeshEncoder::Faces(int64_t first, const std::array<int32_t, N>* v, 
     return SendPacked(n, sizeof(std::array<int32_t, N>) + sizeof(LabelPair),
                       [&](size_t i, size_t m, v1::MeshResponse* r) {
                         v1::VolumeFaces* b = r->mutable_volume_faces();
+                        b->set_level(volume_level_);
                         b->set_quads(N == 4);
                         b->set_first_face(first + static_cast<int64_t>(i));
                         b->set_count(static_cast<int64_t>(m));
@@ -194,6 +199,7 @@ absl::Status MeshEncoder::Faces(int64_t first, const std::array<int32_t, N>* v, 
     const size_t m = std::min(per, n - i);
     v1::MeshResponse r;
     v1::VolumeFaces* b = r.mutable_volume_faces();
+    b->set_level(volume_level_);
     b->set_quads(N == 4);
     b->set_first_face(first + static_cast<int64_t>(i));
     b->set_vertices(Bytes(v + i, m));
@@ -215,8 +221,13 @@ absl::Status MeshEncoder::Surface(int32_t level, const InterfaceMesh& m) {
   return Triangles(level, 0, m.triangles.data(), m.labels.data(), m.num_triangles());
 }
 
-absl::Status MeshEncoder::Volume(const VolumeMesh& m) {
-  if (grid_points_ && m.grid.size() != m.num_vertices()) {
+absl::Status MeshEncoder::Volume(const VolumeMesh& m, int32_t level) {
+  volume_level_ = level;
+  struct Reset {
+    int32_t* level;
+    ~Reset() { *level = 0; }
+  } reset{&volume_level_};
+  if (grid_points_ && level == 0 && m.grid.size() != m.num_vertices()) {
     return absl::InternalError("a volume mesh without grid points, which the call asks for");
   }
   const bool from_grid = compact_ && FromGrid(m.positions, m.grid);
@@ -523,18 +534,24 @@ absl::Status MeshAssembler::AddCompact(v1::MeshResponse r) {
     }
     case v1::MeshResponse::kVolumeVertices: {
       const auto& b = r.volume_vertices();
-      MMT_RETURN_IF_ERROR(CheckVertexArrays(b, "volume vertices", transform_.has_value(), &volume_counts_.grid));
-      MMT_RETURN_IF_ERROR(Claim(b.first_vertex(), b.count(), "volume vertices", &volume_counts_.vertices, &p.at));
+      Counts& c = volume_counts_[b.level()];
+      volumes_[b.level()];
+      MMT_RETURN_IF_ERROR(CheckVertexArrays(b, "volume vertices", transform_.has_value(), &c.grid));
+      MMT_RETURN_IF_ERROR(
+          Claim(b.first_vertex(), b.count(), "volume vertices", &c.vertices, &p.at));
       break;
     }
     case v1::MeshResponse::kVolumeCells: {
       const auto& b = r.volume_cells();
-      p.vertices = volume_counts_.vertices;
+      Counts& volume_counts = volume_counts_[b.level()];
+      volumes_[b.level()];
+      p.vertices = volume_counts.vertices;
       switch (b.type()) {
         case v1::CELL_TYPE_TETRAHEDRON:
         case v1::CELL_TYPE_PYRAMID:
         case v1::CELL_TYPE_PRISM:
-          MMT_RETURN_IF_ERROR(Claim(b.first_cell(), b.count(), "cells", &volume_counts_.elements[b.type() - 1], &p.at));
+          MMT_RETURN_IF_ERROR(Claim(b.first_cell(), b.count(), "cells",
+                                    &volume_counts.elements[b.type() - 1], &p.at));
           MMT_RETURN_IF_ERROR(CheckElementArrays(b.count(), b.packed_vertices(), b.packed_regions(),
                                                  b.type() == v1::CELL_TYPE_TETRAHEDRON ? 4
                                                  : b.type() == v1::CELL_TYPE_PYRAMID   ? 5
@@ -548,9 +565,12 @@ absl::Status MeshAssembler::AddCompact(v1::MeshResponse r) {
     }
     case v1::MeshResponse::kVolumeFaces: {
       const auto& b = r.volume_faces();
-      p.vertices = volume_counts_.vertices;
-      MMT_RETURN_IF_ERROR(Claim(b.first_face(), b.count(), b.quads() ? "face quads" : "face triangles",
-                                &volume_counts_.elements[b.quads() ? 4 : 3], &p.at));
+      Counts& volume_counts = volume_counts_[b.level()];
+      volumes_[b.level()];
+      p.vertices = volume_counts.vertices;
+      MMT_RETURN_IF_ERROR(Claim(b.first_face(), b.count(),
+                                b.quads() ? "face quads" : "face triangles",
+                                &volume_counts.elements[b.quads() ? 4 : 3], &p.at));
       MMT_RETURN_IF_ERROR(CheckElementArrays(b.count(), b.packed_vertices(), b.packed_labels(), b.quads() ? 4 : 3, 2,
                                              "faces"));
       break;
@@ -576,12 +596,14 @@ absl::Status MeshAssembler::Decode(const Pending& p) {
       return DecodeElements(b.count(), b.packed_vertices(), b.packed_labels(), p.at, p.vertices, "triangles",
                             &m.triangles, &m.labels);
     }
-    case v1::MeshResponse::kVolumeVertices:
-      return DecodeVertices(r.volume_vertices(), "volume vertices", transform_, p.at, &volume_.positions,
-                            &volume_.grid);
+    case v1::MeshResponse::kVolumeVertices: {
+      VolumeMesh& v = volumes_.at(r.volume_vertices().level());
+      return DecodeVertices(r.volume_vertices(), "volume vertices", transform_, p.at, &v.positions,
+                            &v.grid);
+    }
     case v1::MeshResponse::kVolumeCells: {
       const auto& b = r.volume_cells();
-      VolumeMesh& v = volume_;
+      VolumeMesh& v = volumes_.at(b.level());
       switch (b.type()) {
         case v1::CELL_TYPE_TETRAHEDRON:
           return DecodeElements(b.count(), b.packed_vertices(), b.packed_regions(), p.at, p.vertices, "tetrahedra",
@@ -596,7 +618,7 @@ absl::Status MeshAssembler::Decode(const Pending& p) {
     }
     case v1::MeshResponse::kVolumeFaces: {
       const auto& b = r.volume_faces();
-      VolumeMesh& v = volume_;
+      VolumeMesh& v = volumes_.at(b.level());
       if (b.quads()) {
         return DecodeElements(b.count(), b.packed_vertices(), b.packed_labels(), p.at, p.vertices, "face quads",
                               &v.face_quads, &v.face_quad_labels);
@@ -619,20 +641,21 @@ absl::Status MeshAssembler::Finish(int threads) {
     m.triangles.resize(c.elements[0]);
     m.labels.resize(c.elements[0]);
   }
-  const Counts& c = volume_counts_;
-  VolumeMesh& v = volume_;
-  v.positions.resize(c.vertices);
-  if (c.grid == 1) v.grid.resize(c.vertices);
-  v.tets.resize(c.elements[0]);
-  v.tet_regions.resize(c.elements[0]);
-  v.pyramids.resize(c.elements[1]);
-  v.pyramid_regions.resize(c.elements[1]);
-  v.prisms.resize(c.elements[2]);
-  v.prism_regions.resize(c.elements[2]);
-  v.face_triangles.resize(c.elements[3]);
-  v.face_triangle_labels.resize(c.elements[3]);
-  v.face_quads.resize(c.elements[4]);
-  v.face_quad_labels.resize(c.elements[4]);
+  for (auto& [level, c] : volume_counts_) {
+    VolumeMesh& v = volumes_[level];
+    v.positions.resize(c.vertices);
+    if (c.grid == 1) v.grid.resize(c.vertices);
+    v.tets.resize(c.elements[0]);
+    v.tet_regions.resize(c.elements[0]);
+    v.pyramids.resize(c.elements[1]);
+    v.pyramid_regions.resize(c.elements[1]);
+    v.prisms.resize(c.elements[2]);
+    v.prism_regions.resize(c.elements[2]);
+    v.face_triangles.resize(c.elements[3]);
+    v.face_triangle_labels.resize(c.elements[3]);
+    v.face_quads.resize(c.elements[4]);
+    v.face_quad_labels.resize(c.elements[4]);
+  }
   // Blocks write disjoint ranges; each thread takes the next block, and frees it once decoded.
   std::atomic<size_t> next{0};
   std::mutex mu;
@@ -673,12 +696,14 @@ absl::Status MeshAssembler::AddPlain(const v1::MeshResponse& r) {
     }
     case v1::MeshResponse::kVolumeVertices: {
       const auto& b = r.volume_vertices();
-      if (absl::Status s = InOrder(b.first_vertex(), volume_.num_vertices(), "volume vertices"); !s.ok()) return s;
-      return AppendVertices(b, "volume vertices", &volume_.positions, &volume_.grid);
+      VolumeMesh& v = volumes_[b.level()];
+      if (absl::Status s = InOrder(b.first_vertex(), v.num_vertices(), "volume vertices"); !s.ok())
+        return s;
+      return AppendVertices(b, "volume vertices", &v.positions, &v.grid);
     }
     case v1::MeshResponse::kVolumeCells: {
       const auto& b = r.volume_cells();
-      VolumeMesh& v = volume_;
+      VolumeMesh& v = volumes_[b.level()];
       switch (b.type()) {
         case v1::CELL_TYPE_TETRAHEDRON:
           if (absl::Status s = InOrder(b.first_cell(), v.tets.size(), "tetrahedra"); !s.ok()) return s;
@@ -696,7 +721,7 @@ absl::Status MeshAssembler::AddPlain(const v1::MeshResponse& r) {
     }
     case v1::MeshResponse::kVolumeFaces: {
       const auto& b = r.volume_faces();
-      VolumeMesh& v = volume_;
+      VolumeMesh& v = volumes_[b.level()];
       if (b.quads()) {
         if (absl::Status s = InOrder(b.first_face(), v.face_quads.size(), "face quads"); !s.ok()) return s;
         return AppendElements(b.vertices(), b.labels(), v.num_vertices(), "face quads", &v.face_quads,

@@ -40,7 +40,9 @@ class MeshEncoder {
   // The map of the meshes' grid points (needed by Surface and Volume when compact).
   void set_transform(const GridTransform& transform) { transform_.emplace(transform); }
   absl::Status Surface(int32_t level, const InterfaceMesh& mesh);
-  absl::Status Volume(const VolumeMesh& mesh);
+  // `level`: the blocks' level (0: the lattice volume mesh; k >= 1: the FE mesh of surface
+  // level k - 1, which has no grid points).
+  absl::Status Volume(const VolumeMesh& mesh, int32_t level = 0);
   // A slab's pieces; positions through `transform`, exactly as MeshBuilder makes them.
   absl::Status SurfaceChunk(const mmt::SurfaceChunk& chunk, const GridTransform& transform);
   absl::Status VolumeChunk(const mmt::VolumeChunk& chunk, const GridTransform& transform);
@@ -71,6 +73,7 @@ class MeshEncoder {
   bool grid_points_;
   bool compact_;
   std::optional<GridTransform> transform_;
+  int32_t volume_level_ = 0;  // of the volume blocks being sent
   // Scratch for chunks, kept from slab to slab (no allocation, no zero fill per slab).
   template <size_t N>
   Buffer<std::array<int32_t, N>>& Scratch() {
@@ -103,7 +106,8 @@ class MeshAssembler {
   // After the last block, before the meshes are read; `threads` >= 1 decode.
   absl::Status Finish(int threads = 1);
   std::map<int32_t, InterfaceMesh>& surfaces() { return surfaces_; }  // by level
-  VolumeMesh& volume() { return volume_; }
+  VolumeMesh& volume() { return volumes_[0]; }  // the lattice volume mesh (level 0)
+  std::map<int32_t, VolumeMesh>& volumes() { return volumes_; }  // by level (see the .proto)
 
  private:
   enum class Mode { kUnknown, kPlain, kCompact };
@@ -126,10 +130,10 @@ class MeshAssembler {
   std::optional<GridTransform> transform_;
   Mode mode_ = Mode::kUnknown;
   std::map<int32_t, Counts> surface_counts_;
-  Counts volume_counts_;
+  std::map<int32_t, Counts> volume_counts_;  // by level
   std::vector<Pending> pending_;
   std::map<int32_t, InterfaceMesh> surfaces_;
-  VolumeMesh volume_;
+  std::map<int32_t, VolumeMesh> volumes_;
 };
 
 }  // namespace mmt

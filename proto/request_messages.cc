@@ -159,6 +159,28 @@ absl::StatusOr<VolumeRequest> ParseVolumeHeader(const v1::VolumeHeader& h) {
       job.simplify = simplify;
     }
   }
+  if (o.has_fe() && o.fe().volume()) {
+    const v1::FeOptions& fo = o.fe();
+    FeMeshOptions fe;
+    fe.exclude = job.mesh.exclude;
+    if (!(fo.max_edge_mm() >= 0) || std::isinf(fo.max_edge_mm())) {  // NaN too
+      return absl::InvalidArgumentError(
+          absl::StrFormat("options: fe.max_edge_mm is %g: it must be a length in mm (0: no bound)",
+                          fo.max_edge_mm()));
+    }
+    fe.max_edge_mm = fo.max_edge_mm();
+    if (fo.quality() != 0) {
+      if (!(fo.quality() >= 1.0) || std::isinf(fo.quality())) {
+        return absl::InvalidArgumentError(absl::StrFormat(
+            "options: fe.quality is %g: it must be a radius-edge ratio of 1 or more (0: the "
+            "default, 1.5)",
+            fo.quality()));
+      }
+      fe.radius_edge_ratio = fo.quality();
+    }
+    job.fe = fe;
+    job.mesh.surface = true;  // the FE meshes are made from (and sent with) the surface levels
+  }
   // Smoothing a volume moves its interface vertices with the surface: make both.
   if (job.smoothing.iterations > 0 && job.mesh.volume) job.mesh.surface = true;
   if (absl::Status s = ValidateMeshJobOptions(job); !s.ok()) {
@@ -172,7 +194,7 @@ absl::StatusOr<VolumeRequest> ParseVolumeHeader(const v1::VolumeHeader& h) {
     if (job.mesh.crop.has_value() || job.mesh.downsample != 1 || NeedsWholeMesh(job)) {
       return absl::InvalidArgumentError(
           "header: a piece is meshed as it comes: crop and downsample before splitting the "
-          "volume, smooth and simplify after joining the pieces");
+          "volume, smooth, simplify and tetrahedralize (fe) after joining the pieces");
     }
     job.mesh.piece = piece;
   }
@@ -237,6 +259,12 @@ v1::VolumeHeader MakeVolumeHeader(const VolumeRequest& r) {
     pv->set_cut(job.preview->cut_axis.has_value()
                     ? static_cast<v1::PreviewOptions::Cut>(*job.preview->cut_axis + 1)
                     : v1::PreviewOptions::CUT_NONE);
+  }
+  if (job.fe.has_value()) {
+    v1::FeOptions* fe = o->mutable_fe();
+    fe->set_volume(true);
+    fe->set_max_edge_mm(job.fe->max_edge_mm);
+    fe->set_quality(job.fe->radius_edge_ratio);
   }
   o->set_max_chunk_bytes(r.max_chunk_bytes);
   if (job.mesh.piece.has_value()) {

@@ -4,6 +4,7 @@
 #include <utility>
 
 #include "absl/strings/str_format.h"
+#include "core/fe/fe_stage.h"
 #include "core/grid/grid_transform.h"
 #include "core/io/report_json.h"
 #include "core/measure/mesh_statistics.h"
@@ -598,6 +599,31 @@ absl::StatusOr<bool> MeshCall::RunJob() {
       l->set_max_angle_deg(s.shape.max_angle_deg);
     }
     summary.timings.push_back({"statistics_s", Seconds(absl::Now() - measuring)});
+    // The FE meshes, one per level (the same as `mmt mesh --fe-volume` makes locally).
+    std::vector<FeLevelMesh> fe_meshes;
+    if (r.job.fe.has_value()) {
+      const absl::Time meshing = absl::Now();
+      FeMeshOptions fe = *r.job.fe;
+      fe.threads = summary.threads;
+      absl::StatusOr<std::vector<FeLevelMesh>> made =
+          TetrahedralizeLevels(result.surface, refined->levels, fe, context);
+      if (!made.ok()) return made.status();
+      fe_meshes = *std::move(made);
+      for (const FeLevelMesh& f : fe_meshes) {
+        summary.fe.push_back(SummarizeFeMesh(f, summary.threads));
+        const FeSummary& s = summary.fe.back();
+        v1::FeMeshSummary* o = out->add_fe();
+        o->set_level(f.level + 1);
+        o->set_vertices(s.volume.vertices);
+        o->set_tetrahedra(s.volume.tets);
+        o->set_seconds(s.seconds);
+        o->set_min_dihedral_deg(s.volume.min_dihedral_deg);
+        o->set_min_dihedral_p1_deg(s.min_dihedral_p1_deg);
+        o->set_min_dihedral_p5_deg(s.min_dihedral_p5_deg);
+        o->set_max_dihedral_deg(s.volume.max_dihedral_deg);
+      }
+      summary.timings.push_back({"fe_s", Seconds(absl::Now() - meshing)});
+    }
     if (std::optional<LabelVolume>& input = j.input; input.has_value()) {
       // As `mmt mesh --preview` draws it: the same meshes give the same bytes.
       // The surface: the extracted one, or the last simplified level.
@@ -625,6 +651,10 @@ absl::StatusOr<bool> MeshCall::RunJob() {
     result.surface = InterfaceMesh();
     if (r.job.mesh.volume) MMT_RETURN_IF_ERROR(encoder.Volume(result.volume));
     result.volume = VolumeMesh();
+    for (FeLevelMesh& f : fe_meshes) {
+      MMT_RETURN_IF_ERROR(encoder.Volume(f.mesh, f.level + 1));
+      f.mesh = VolumeMesh();
+    }
     summary.timings.push_back({"send_s", Seconds(absl::Now() - sending)});
   } else {
     summary.measured = false;

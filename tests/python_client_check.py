@@ -101,6 +101,26 @@ def main():
             assert np.array_equal(ra.ravel(), rb.ravel()), f"{encoding}: cell regions differ"
             print(f"python client ({encoding}): {a.GetNumberOfCells()} triangles and {va.GetNumberOfCells()} "
                   "tetrahedra, as the command line makes them")
+        # The FE mesh of a simplified level, made by the server: the command line's --fe-volume.
+        subprocess.run([mmt, "mesh", volume, "--smooth", "3", "--simplify", "0.3", "--fe-volume",
+                        local + "_fe.vtu", "-q"], check=True)
+        for encoding in encodings:
+            out = os.path.join(work, "py_fe_" + encoding)
+            r = subprocess.run([sys.executable, client, f"127.0.0.1:{port}", volume, out, "--smooth", "3",
+                                "--simplify", "0.3", "--fe", "--mesh-encoding", encoding],
+                               capture_output=True, text=True)
+            if r.returncode != 0:
+                sys.exit(f"client failed: {r.stderr}")
+            assert "fe level 2:" in r.stdout, r.stdout
+            fa, fb = read_grid(out + "_fe.vtk"), read_grid(local + "_fe.vtu")
+            assert fa.GetNumberOfCells() == fb.GetNumberOfCells() > 0, (fa.GetNumberOfCells(), fb.GetNumberOfCells())
+            for what, x, y in [("positions", fa.GetPoints().GetData(), fb.GetPoints().GetData()),
+                               ("tetrahedra", fa.GetCells().GetConnectivityArray(), fb.GetCells().GetConnectivityArray()),
+                               ("regions", fa.GetCellData().GetArray("region"), fb.GetCellData().GetArray("region"))]:
+                assert np.array_equal(numpy_support.vtk_to_numpy(x).ravel(), numpy_support.vtk_to_numpy(y).ravel()), \
+                    f"{encoding}: FE {what} differ from the command line's"
+            print(f"python client ({encoding}): FE mesh of {fa.GetNumberOfCells()} tetrahedra, as the command "
+                  "line makes it")
         # A level asked for by triangle count: the command line's --simplify Nt surface.
         r = subprocess.run([sys.executable, client, f"127.0.0.1:{port}", volume, os.path.join(work, "py_t"),
                             "--target-triangles", "5000"], capture_output=True, text=True)

@@ -13,11 +13,13 @@
 #include <cmath>
 #include <cstring>
 #include <future>
+#include <set>
 #include <sstream>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "client/remote_mesh.h"
+#include "core/fe/fe_stage.h"
 #include "core/grid/phantom.h"
 #include "core/mesh_job.h"
 #include "core/mesh_pipeline.h"
@@ -754,6 +756,128 @@ TEST_F(Service, CommandLineRemoteRunWritesTheSameFiles) {
   const std::string message = testing::ReadFileBytes(err);
   EXPECT_EQ(std::count(message.begin(), message.end(), '\n'), 1) << message;
   EXPECT_NE(message.find("UNAVAILABLE"), std::string::npos) << message;
+}
+
+// MeshOptions.fe: the server tetrahedralizes each level and streams the FE meshes as volume
+// blocks of level (surface level + 1), plain or compact; they equal the local FE stage's, byte
+// for byte, next to the lattice volume mesh (level 0) when that is asked for too.
+TEST_F(Service, FeMeshesFromTheServerEqualLocalOnes) {
+  auto server = StartServer(1, 4);
+  const LabelVolume mouse = MousePhantom(32).value();
+  MeshJobOptions levels = Job(false, 3, {0.5, 0.2});
+  levels.fe = FeMeshOptions();
+  levels.fe->exclude = levels.mesh.exclude;
+  MeshJobOptions whole = Job(true, 2);  // no levels: the smoothed surface's FE mesh, level 1
+  whole.mesh.pure_tets = true;
+  whole.fe = FeMeshOptions();
+  whole.fe->exclude = whole.mesh.exclude;
+  whole.fe->max_edge_mm = 3.0;
+  whole.fe->radius_edge_ratio = 1.8;
+  for (const MeshJobOptions* job : {&levels, &whole}) {
+    ExecutionContext context;
+    MeshResult local = MeshVolume(mouse, job->mesh, context).value();
+    RefinedMeshes refined = RefineMeshes(*job, context, &local).value();
+    const std::vector<FeLevelMesh> fe =
+        TetrahedralizeLevels(local.surface, refined.levels, *job->fe, context).value();
+    ASSERT_EQ(fe.size(), std::max<size_t>(1, refined.levels.size()));
+    for (v1::MeshEncoding encoding : {v1::MESH_ENCODING_PLAIN, v1::MESH_ENCODING_COMPACT}) {
+      const std::string name =
+          absl::StrCat(job == &levels ? "levels" : "whole",
+                       encoding == v1::MESH_ENCODING_COMPACT ? " compact" : " plain");
+      absl::StatusOr<RemoteMeshes> remote =
+          Remote(server->InProcessChannel(), mouse, *job, 64 << 10, encoding);
+      ASSERT_TRUE(remote.ok()) << name << ": " << remote.status();
+      ASSERT_EQ(remote->fe.size(), fe.size()) << name;
+      for (size_t l = 0; l < fe.size(); ++l) {
+        EXPECT_EQ(remote->fe[l].level, fe[l].level) << name;
+        EXPECT_EQ(remote->fe[l].fraction, fe[l].fraction) << name;
+        EXPECT_GT(remote->fe[l].mesh.tets.size(), 0u) << name;
+        EXPECT_GT(remote->fe[l].seconds, 0.0) << name;
+        EXPECT_TRUE(SameVolume(remote->fe[l].mesh, fe[l].mesh)) << name << " level " << l;
+      }
+      EXPECT_TRUE(SameVolume(remote->result.volume, local.volume)) << name;
+      if (job->mesh.volume) EXPECT_GT(remote->result.volume.num_cells(), 0u) << name;
+      EXPECT_NE(remote->server_report.find("fe_volumes"), std::string::npos) << name;
+    }
+  }
+  // The blocks' levels as the .proto says: 0 for the lattice mesh, k + 1 for level k's FE mesh.
+  std::set<int32_t> vertex_levels, cell_levels, face_levels;
+  v1::Summary summary;
+  {
+    auto stub = v1::MeshService::NewStub(server->InProcessChannel());
+    grpc::ClientContext context;
+    std::unique_ptr<Stream> stream = stub->Mesh(&context);
+    ASSERT_TRUE(stream->Write(Header(mouse, whole)));
+    for (int64_t k = 0; k < mouse.geometry().dims[2]; ++k)
+      ASSERT_TRUE(stream->Write(Slice(mouse, k)));
+    stream->WritesDone();
+    for (v1::MeshResponse r; stream->Read(&r);) {
+      if (r.has_volume_vertices()) vertex_levels.insert(r.volume_vertices().level());
+      if (r.has_volume_cells()) cell_levels.insert(r.volume_cells().level());
+      if (r.has_volume_faces()) face_levels.insert(r.volume_faces().level());
+      if (r.has_summary()) summary = r.summary();
+    }
+    const grpc::Status s = stream->Finish();
+    ASSERT_TRUE(s.ok()) << s.error_message();
+  }
+  EXPECT_EQ(vertex_levels, (std::set<int32_t>{0, 1}));
+  EXPECT_EQ(cell_levels, (std::set<int32_t>{0, 1}));
+  EXPECT_EQ(face_levels, (std::set<int32_t>{0, 1}));
+  ASSERT_EQ(summary.fe_size(), 1);
+  EXPECT_EQ(summary.fe(0).level(), 1);
+  EXPECT_GT(summary.fe(0).tetrahedra(), 0);
+  EXPECT_GT(summary.fe(0).min_dihedral_deg(), 0.0);
+  EXPECT_LE(summary.fe(0).min_dihedral_deg(), summary.fe(0).min_dihedral_p1_deg());
+  // Bad FE options and FE on a piece are refused with INVALID_ARGUMENT.
+  for (int bad = 0; bad < 3; ++bad) {
+    v1::MeshRequest header = Header(mouse, whole);
+    v1::FeOptions* fe = header.mutable_header()->mutable_options()->mutable_fe();
+    if (bad == 0) fe->set_quality(0.5);
+    if (bad == 1) fe->set_max_edge_mm(-1);
+    if (bad == 2) {
+      MeshJobOptions piece = Job(true, 0);
+      piece.mesh.pure_tets = true;
+      header = Header(mouse, piece);
+      header.mutable_header()->mutable_options()->mutable_fe()->set_volume(true);
+      header.mutable_header()->mutable_piece()->set_first_slice(0);
+      header.mutable_header()->mutable_piece()->set_end_slice(10);
+    }
+    const grpc::Status refused = Exchange(server->InProcessChannel(), {header});
+    EXPECT_EQ(refused.error_code(), grpc::StatusCode::INVALID_ARGUMENT)
+        << bad << refused.error_message();
+  }
+}
+
+// `mmt mesh --fe-volume --server`: the server's FE meshes, written as a local run writes them.
+TEST_F(Service, CommandLineRemoteFeRunWritesTheSameFiles) {
+  auto server = StartServer(1, 4, /*port=*/true);
+  const std::string dir = testing::MakeTempDir("service_fe_cli");
+  const std::string input = dir + "/m.nii.gz";
+  auto run = [](const std::string& args) {
+    return std::system((std::string(MMT_BINARY) + " " + args + " -q 2>" + "/dev/null").c_str());
+  };
+  ASSERT_EQ(run("phantom mouse " + input + " --size 32"), 0);
+  const std::string remote = " --server 127.0.0.1:" + std::to_string(server->port());
+  for (const auto& [where, flags] : std::vector<std::pair<std::string, std::string>>{
+           {"local", ""}, {"remote", remote}, {"plain", remote + " --mesh-encoding plain"}}) {
+    ASSERT_EQ(run("mesh " + input + " --smooth 3 --simplify 0.5,0.2 --fe-volume " + dir + "/" +
+                  where + ".msh --report " + dir + "/" + where + ".json" + flags),
+              0)
+        << where;
+  }
+  for (const char* where : {"remote", "plain"}) {
+    for (const char* level : {"_0.5.msh", "_0.2.msh"}) {
+      const std::string local = testing::ReadFileBytes(dir + "/local" + level);
+      EXPECT_FALSE(local.empty());
+      EXPECT_TRUE(local == testing::ReadFileBytes(dir + "/" + where + level)) << where << level;
+    }
+    // The server made them: its timings list the FE stage.
+    const std::string report = testing::ReadFileBytes(dir + "/" + where + ".json");
+    EXPECT_NE(report.find("fe_volumes"), std::string::npos);
+    EXPECT_NE(report.find("\"server_timings\""), std::string::npos);
+    EXPECT_NE(report.substr(report.find("\"server_timings\"")).find("\"fe_s\""), std::string::npos)
+        << report;
+  }
 }
 
 // --preview: the server draws the picture (Summary.preview_png), the same bytes as a local run.

@@ -3,12 +3,13 @@
 
 Usage: mesh_client.py HOST:PORT INPUT.nii[.gz] OUT_PREFIX [--volume] [--smooth N
                       [--smooth-method sinc|taubin|laplacian] [--pass-band K] [--max-move D]]
-                      [--simplify F | --target-triangles N] [--mesh-encoding compact|plain]
-                      [--proto-dir DIR]
+                      [--simplify F | --target-triangles N] [--fe [--fe-max-edge MM]
+                      [--fe-quality Q]] [--mesh-encoding compact|plain] [--proto-dir DIR]
 
 Writes OUT_PREFIX_surface.vtk (the interface mesh: one triangle per interface piece, cell
 data "labels" with the two regions it separates) and, with --volume, OUT_PREFIX_volume.vtk
-(tetrahedra, cell data "region"). Prints the server's summary.
+(tetrahedra, cell data "region"), with --fe, OUT_PREFIX_fe.vtk (the server's finite-element mesh
+of the surface written: tetrahedra, cell data "region"). Prints the server's summary.
 
 Needs Debian's python3-grpcio, python3-grpc-tools (stubs are compiled from the .proto at
 start-up), python3-nibabel (to read NIfTI) and, for the compact mesh encoding (the default
@@ -184,6 +185,12 @@ def main():
                         help="how meshes come back (compact needs python3-zstandard)")
     parser.add_argument("--target-triangles", type=int, default=0,
                         help="number of triangles to keep (instead of --simplify)")
+    parser.add_argument("--fe", action="store_true",
+                        help="the finite-element mesh of the surface (TetGen on the server)")
+    parser.add_argument("--fe-max-edge", type=float, default=0.0,
+                        help="largest interior edge of the FE mesh, mm; 0: no bound")
+    parser.add_argument("--fe-quality", type=float, default=0.0,
+                        help="largest radius-edge ratio of the FE mesh; 0: the server's, 1.5")
     parser.add_argument("--preview", action="store_true",
                         help="the server's picture of the meshes -> OUT_PREFIX_preview.png")
     parser.add_argument("--proto-dir", default=os.path.join(HERE, "..", "..", "proto"))
@@ -202,6 +209,10 @@ def main():
                                  pass_band=args.pass_band, max_move_mm=args.max_move))
     if args.preview:
         options.preview.width, options.preview.height = 1200, 800
+    if args.fe:
+        options.fe.volume = True
+        options.fe.max_edge_mm = args.fe_max_edge
+        options.fe.quality = args.fe_quality
     if args.simplify and args.target_triangles:
         parser.error("--simplify and --target-triangles: one level, one of them")
     if args.simplify:
@@ -211,7 +222,9 @@ def main():
 
     # Blocks arrive in id order; level 1 is the simplified surface when one was asked for.
     surface = {"positions": [], "triangles": [], "labels": []}
+    # Volume blocks: level 0 is the lattice volume mesh, level + 1 the FE mesh of surface level.
     volume = {"positions": [], "cells": [], "regions": []}
+    fe = {"positions": [], "cells": [], "regions": []}
     level = 1 if args.simplify or args.target_triangles else 0
     encoding = pb.MESH_ENCODING_COMPACT if args.mesh_encoding == "compact" else pb.MESH_ENCODING_PLAIN
     to_positions = grid_map(dims, spacing, origin, direction)
@@ -230,13 +243,16 @@ def main():
                 ids, labels = element_block(b.vertices, b.labels, b.count, b.packed_vertices, b.packed_labels, 3, 2)
                 surface["triangles"].append(ids)
                 surface["labels"].append(labels)
-            elif kind == "volume_vertices":
-                volume["positions"].append(vertex_block(r.volume_vertices, to_positions))
-            elif kind == "volume_cells" and r.volume_cells.type == pb.CELL_TYPE_TETRAHEDRON:
+            elif kind == "volume_vertices" and r.volume_vertices.level in (0, level + 1):
+                to = volume if r.volume_vertices.level == 0 else fe
+                to["positions"].append(vertex_block(r.volume_vertices, to_positions))
+            elif (kind == "volume_cells" and r.volume_cells.type == pb.CELL_TYPE_TETRAHEDRON
+                  and r.volume_cells.level in (0, level + 1)):
                 b = r.volume_cells
+                to = volume if b.level == 0 else fe
                 ids, regions = element_block(b.vertices, b.regions, b.count, b.packed_vertices, b.packed_regions, 4, 1)
-                volume["cells"].append(ids)
-                volume["regions"].append(regions)
+                to["cells"].append(ids)
+                to["regions"].append(regions)
             elif kind == "summary":
                 summary = r.summary
     except grpc.RpcError as e:
@@ -257,6 +273,16 @@ def main():
         regions = stacked(volume["regions"], 1, np.int32)
         write_vtk(f"{args.out_prefix}_volume.vtk", "mmt volume mesh", vpoints, tets, 10, "region", regions)
         print(f"volume: {len(vpoints)} vertices, {len(tets)} tetrahedra -> {args.out_prefix}_volume.vtk")
+    if args.fe:
+        fpoints = stacked(fe["positions"], 3, np.float64)
+        ftets = stacked(fe["cells"], 4, np.int32)
+        fregions = stacked(fe["regions"], 1, np.int32)
+        write_vtk(f"{args.out_prefix}_fe.vtk", "mmt finite-element mesh", fpoints, ftets, 10, "region", fregions)
+        print(f"fe: {len(fpoints)} vertices, {len(ftets)} tetrahedra -> {args.out_prefix}_fe.vtk")
+        for f in summary.fe:
+            print(f"fe level {f.level}: {f.tetrahedra} tetrahedra in {f.seconds:.2f} s, smallest dihedral "
+                  f"{f.min_dihedral_deg:.2f} deg (1st percentile {f.min_dihedral_p1_deg:.1f}, "
+                  f"5th {f.min_dihedral_p5_deg:.1f})")
     if args.preview:
         with open(f"{args.out_prefix}_preview.png", "wb") as f:
             f.write(summary.preview_png)

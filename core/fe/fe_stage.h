@@ -1,0 +1,42 @@
+// The finite-element stage of a meshing run, the same for the command line and the service
+// (so that their FE meshes agree byte for byte): one TetGen mesh per surface level.
+#ifndef MMT_CORE_FE_FE_STAGE_H_
+#define MMT_CORE_FE_FE_STAGE_H_
+
+#include <cstdint>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/execution_context.h"
+#include "core/fe/tetrahedral_mesher.h"
+#include "core/interface_mesh.h"
+#include "core/measure/mesh_summary.h"
+#include "core/refine/surface_simplification.h"
+#include "core/volume_mesh.h"
+
+namespace mmt {
+
+// One FE mesh and what it was made from.
+struct FeLevelMesh {
+  // The surface level it tetrahedralizes, numbered as the service's surface levels: 0 the
+  // extracted (and smoothed) surface, i + 1 the i-th simplified level.
+  int32_t level = 0;
+  double fraction = 1.0;         // of that level (1: the unsimplified surface)
+  int64_t target_triangles = 0;  // of that level; 0: by fraction
+  VolumeMesh mesh;
+  double seconds = 0;  // the tetrahedralization's wall time
+};
+
+// Tetrahedralizes each of `levels` (without levels, `surface`), in order; the first failure
+// (InvalidArgument naming the region and the level) stops it. Cancellable between levels;
+// reports progress as "tetrahedralize".
+absl::StatusOr<std::vector<FeLevelMesh>> TetrahedralizeLevels(
+    const InterfaceMesh& surface, const std::vector<SimplifyLevel>& levels,
+    const FeMeshOptions& options, const ExecutionContext& context);
+
+// The report's figures of an FE mesh (everything but `path`); `seconds` as given.
+FeSummary SummarizeFeMesh(const FeLevelMesh& fe, int threads);
+
+}  // namespace mmt
+
+#endif  // MMT_CORE_FE_FE_STAGE_H_
