@@ -36,12 +36,10 @@ echo "== AddressSanitizer + UndefinedBehaviorSanitizer, whole suite but its slow
 sanitized build-asan address,undefined
 cmake --build build-asan --parallel "$jobs"
 # The load test and the large real volumes run the same code paths as the smaller tests, at a
-# size that takes minutes under ASan; they run in the Release suite above. The FE meshes of
-# FeMesh.RandomMultiLabel and Cli.FeMeshPerLevel (TetGen in forked children, seconds in
-# Release) did not finish in 600 s under ASan, a hang not understood yet (open); FeMesh.
-# MousePhantom, on the same path, is left out with them.
+# size that takes minutes under ASan; they run in the Release suite above. (The FE tests run:
+# TetGen's children are forked from one thread, see core/fe/tetrahedral_mesher.cc.)
 ctest --test-dir build-asan --output-on-failure --parallel "$jobs" -LE image --timeout 1200 \
-  -E '^LoadTest\.|SharedData\.RealVolumeIsMeshedSeamlessly/.*colin27|HausdorffDistanceAtMostOneVoxelOnTheMouse|^FeMesh\.(RandomMultiLabel|MousePhantom)$|^Cli\.FeMeshPerLevel$'
+  -E '^LoadTest\.|SharedData\.RealVolumeIsMeshedSeamlessly/.*colin27|HausdorffDistanceAtMostOneVoxelOnTheMouse'
 
 echo "== ThreadSanitizer, service, security and scale-out tests"
 sanitized build-tsan thread

@@ -3,6 +3,7 @@
 // The library is built with TETLIBRARY: errors throw an int instead of exiting.
 #define TETLIBRARY
 #include <fcntl.h>
+#include <poll.h>
 #include <sys/wait.h>
 #include <tetgen.h>
 #include <unistd.h>
@@ -12,6 +13,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <deque>
 #include <ctime>
 #include <mutex>
 #include <numeric>
@@ -521,20 +523,25 @@ bool ReceiveRegionTets(const std::string& bytes, RegionTets* m) {
 // One try in a child process of its own: TetGen 1.5 aborts on its internal assertions (seen on
 // lattice-aligned input in its refinement), which must not take the program down. The child
 // shares the parent's memory copy-on-write, runs only TetGen and this file's code, and _exits.
-RegionTets TetrahedralizeRegionIsolated(const RegionSurface& r, const FeMeshOptions& options,
-                                        const Attempt& attempt) {
-  RegionTets out;
+struct Child {
+  pid_t pid = -1;
+  int fd = -1;  // the read end of its pipe
+  size_t region = 0, attempt = 0;
+  std::string bytes;  // what it has sent so far
+};
+
+// Forks the child for `attempt` on `r`; an error status when it cannot start.
+absl::Status StartTry(const RegionSurface& r, const FeMeshOptions& options, const Attempt& attempt,
+                      Child* child) {
   int fds[2];
   if (pipe2(fds, O_CLOEXEC) != 0) {
-    out.status = absl::InternalError("cannot make a pipe for TetGen's process");
-    return out;
+    return absl::InternalError("cannot make a pipe for TetGen's process");
   }
   const pid_t pid = fork();
   if (pid < 0) {
     close(fds[0]);
     close(fds[1]);
-    out.status = absl::ResourceExhaustedError("cannot start TetGen's process");
-    return out;
+    return absl::ResourceExhaustedError("cannot start TetGen's process");
   }
   if (pid == 0) {
     close(fds[0]);
@@ -549,17 +556,18 @@ RegionTets TetrahedralizeRegionIsolated(const RegionSurface& r, const FeMeshOpti
     _exit(0);
   }
   close(fds[1]);
-  std::string bytes;
-  char buffer[1 << 16];
-  for (;;) {
-    const ssize_t n = read(fds[0], buffer, sizeof buffer);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) break;
-    bytes.append(buffer, static_cast<size_t>(n));
-  }
-  close(fds[0]);
+  child->pid = pid;
+  child->fd = fds[0];
+  return absl::OkStatus();
+}
+
+// After the child's end of the pipe closed: reaps it and reads its result.
+RegionTets FinishTry(Child& c, const RegionSurface& r) {
+  close(c.fd);
+  c.fd = -1;
+  RegionTets out;
   int wstatus = 0;
-  while (waitpid(pid, &wstatus, 0) < 0 && errno == EINTR) {
+  while (waitpid(c.pid, &wstatus, 0) < 0 && errno == EINTR) {
   }
   if (WIFSIGNALED(wstatus)) {
     out.status = absl::InvalidArgumentError(absl::StrFormat(
@@ -568,7 +576,7 @@ RegionTets TetrahedralizeRegionIsolated(const RegionSurface& r, const FeMeshOpti
         r.label, WTERMSIG(wstatus)));
     return out;
   }
-  if (!WIFEXITED(wstatus) || WEXITSTATUS(wstatus) != 0 || !ReceiveRegionTets(bytes, &out)) {
+  if (!WIFEXITED(wstatus) || WEXITSTATUS(wstatus) != 0 || !ReceiveRegionTets(c.bytes, &out)) {
     out = RegionTets();
     out.status = absl::InternalError(
         absl::StrFormat("region %d: TetGen's process ended without its result", r.label));
@@ -576,20 +584,78 @@ RegionTets TetrahedralizeRegionIsolated(const RegionSurface& r, const FeMeshOpti
   return out;
 }
 
-// The quality asked for, then looser bounds, then none, until TetGen gets through.
-RegionTets MeshRegion(const RegionSurface& r, const FeMeshOptions& options) {
+// Every region meshed, `processes` children at a time, in `order`: for each, the quality asked
+// for, then looser bounds, then none, until TetGen gets through (the first try's error when
+// none does). The children are all forked from this one thread, which does nothing else
+// meanwhile but read their pipes: a fork copies a process whose other threads may hold locks
+// (an allocator's: AddressSanitizer's, unlike glibc's malloc, is not made safe across fork), and
+// a child that needs such a lock waits forever; forking from worker threads, as this file once
+// did, hung the FE tests under ASan whenever one worker forked while another allocated. The
+// result does not depend on `processes`.
+std::vector<RegionTets> MeshRegions(const std::vector<RegionSurface>& regions,
+                                    const std::vector<int64_t>& order,
+                                    const FeMeshOptions& options, int processes) {
   const Attempt attempts[] = {
       {true, options.radius_edge_ratio, options.min_dihedral_deg},
       {true, options.radius_edge_ratio * 1.1, options.min_dihedral_deg * 0.5},
       {false, 0, 0},
   };
-  RegionTets first;
-  for (size_t a = 0; a < std::size(attempts); ++a) {
-    RegionTets m = TetrahedralizeRegionIsolated(r, options, attempts[a]);
-    if (m.status.ok() || m.status.code() != absl::StatusCode::kInvalidArgument) return m;
-    if (a == 0) first = std::move(m);
+  std::vector<RegionTets> meshed(regions.size()), first(regions.size());
+  std::deque<std::pair<size_t, size_t>> todo;  // (region, attempt); retries go first
+  for (int64_t i : order) todo.emplace_back(static_cast<size_t>(i), 0);
+  std::vector<Child> running;
+  std::vector<pollfd> polls;
+  char buffer[1 << 16];
+  // A try's result: final, or the next try queued.
+  auto settle = [&](size_t region, size_t attempt, RegionTets m) {
+    if (m.status.ok() || m.status.code() != absl::StatusCode::kInvalidArgument) {
+      meshed[region] = std::move(m);
+      return;
+    }
+    if (attempt == 0) first[region] = std::move(m);
+    if (attempt + 1 < std::size(attempts)) {
+      todo.emplace_front(region, attempt + 1);
+    } else {
+      meshed[region] = std::move(first[region]);
+    }
+  };
+  while (!todo.empty() || !running.empty()) {
+    while (running.size() < static_cast<size_t>(processes) && !todo.empty()) {
+      const auto [region, attempt] = todo.front();
+      todo.pop_front();
+      Child c;
+      c.region = region;
+      c.attempt = attempt;
+      if (absl::Status s = StartTry(regions[region], options, attempts[attempt], &c); !s.ok()) {
+        meshed[region].status = s;
+        continue;
+      }
+      running.push_back(std::move(c));
+    }
+    if (running.empty()) continue;
+    polls.resize(running.size());
+    for (size_t k = 0; k < running.size(); ++k) polls[k] = {running[k].fd, POLLIN, 0};
+    if (poll(polls.data(), polls.size(), -1) < 0) {
+      if (errno == EINTR) continue;
+      // Cannot happen with valid descriptors; read them in turn (blocking) instead.
+      for (pollfd& p : polls) p.revents = POLLIN;
+    }
+    for (size_t k = running.size(); k-- > 0;) {
+      if (polls[k].revents == 0) continue;
+      Child& c = running[k];
+      const ssize_t n = read(c.fd, buffer, sizeof buffer);
+      if (n < 0 && errno == EINTR) continue;
+      if (n > 0) {
+        c.bytes.append(buffer, static_cast<size_t>(n));
+        continue;
+      }
+      RegionTets m = FinishTry(c, regions[c.region]);
+      const size_t region = c.region, attempt = c.attempt;
+      running.erase(running.begin() + static_cast<std::ptrdiff_t>(k));
+      settle(region, attempt, std::move(m));
+    }
   }
-  return first;
+  return meshed;
 }
 
 // Each region's mesh fills its own surface exactly (checked per region); the regions must also
@@ -667,20 +733,15 @@ absl::StatusOr<VolumeMesh> TetrahedralizeInterfaceMesh(const InterfaceMesh& surf
   for (RegionSurface& r : all) {
     if (!excluded.contains(r.label) && !r.triangles.empty()) regions.push_back(std::move(r));
   }
-  // Largest regions first, so that the threads finish together; results kept by region.
+  // Largest regions first, so that the processes finish together; results kept by region.
   std::vector<int64_t> order(regions.size());
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](int64_t a, int64_t b) {
     return regions[a].triangles.size() > regions[b].triangles.size();
   });
-  std::vector<RegionTets> meshed(regions.size());
-  {
-    const int threads =
-        std::max(1, std::min<int>(ResolveThreadCount(options.threads), regions.size()));
-    WorkerTeam team(threads);
-    team.Run(static_cast<int64_t>(order.size()),
-             [&](int, int64_t i) { meshed[order[i]] = MeshRegion(regions[order[i]], options); });
-  }
+  const int processes =
+      std::max(1, std::min<int>(ResolveThreadCount(options.threads), regions.size()));
+  const std::vector<RegionTets> meshed = MeshRegions(regions, order, options, processes);
   for (const RegionTets& m : meshed) {
     if (!m.status.ok()) return m.status;
   }
