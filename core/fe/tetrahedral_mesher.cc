@@ -13,8 +13,8 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
-#include <deque>
 #include <ctime>
+#include <deque>
 #include <mutex>
 #include <numeric>
 #include <string>
@@ -593,8 +593,8 @@ RegionTets FinishTry(Child& c, const RegionSurface& r) {
 // did, hung the FE tests under ASan whenever one worker forked while another allocated. The
 // result does not depend on `processes`.
 std::vector<RegionTets> MeshRegions(const std::vector<RegionSurface>& regions,
-                                    const std::vector<int64_t>& order,
-                                    const FeMeshOptions& options, int processes) {
+                                    const std::vector<int64_t>& order, const FeMeshOptions& options,
+                                    int processes) {
   const Attempt attempts[] = {
       {true, options.radius_edge_ratio, options.min_dihedral_deg},
       {true, options.radius_edge_ratio * 1.1, options.min_dihedral_deg * 0.5},
