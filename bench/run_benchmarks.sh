@@ -1,7 +1,7 @@
 #!/bin/sh
 # Benchmarks against the anchors of DESIGN.md section 5, measured in the same run:
 #   surfaces against VTK's vtkDiscreteFlyingEdges3D, volume meshes against CGAL Mesh_3,
-#   smoothing and simplification against VTK's windowed sinc and quadric decimation,
+#   FE meshes (--fe-volume) against CGAL Mesh_3's rate, smoothing and simplification against VTK's windowed sinc and quadric decimation,
 #   pictures against making the mesh drawn, the service on loopback against in-process runs.
 #   bench/run_benchmarks.sh [BUILD_DIR]    (default: build)
 set -eu
@@ -18,6 +18,9 @@ echo "== surfaces"
 echo
 echo "== volume meshes"
 /usr/bin/python3 "$here/volume_vs_cgal.py" "$build" $volumes --cgal "$build/bench-data/mouse128.nii.gz"
+echo
+echo "== FE meshes"
+/usr/bin/python3 "$here/fe_vs_cgal.py" "$build" "$build/bench-data/mouse128.nii.gz"
 echo
 echo "== smoothing and simplification"
 /usr/bin/python3 "$here/smooth_simplify_vs_vtk.py" "$build" "$build/bench-data/mouse128.nii.gz"

@@ -1,6 +1,7 @@
 # mmt_core: the meshing algorithms. No gRPC, no image library, no logging.
 add_library(mmt_core
   fe/fe_stage.cc
+  fe/sliver_flips.cc
   fe/tetrahedral_mesher.cc
   grid/label_volume.cc
   grid/mode_downsample.cc

@@ -24,6 +24,7 @@
 #include "absl/container/flat_hash_set.h"
 #include "absl/status/status.h"
 #include "absl/strings/str_format.h"
+#include "core/fe/sliver_flips.h"
 #include "core/thread_pool.h"
 
 namespace mmt {
@@ -232,6 +233,13 @@ std::vector<Vec3> HolePoints(const RegionSurface& r) {
   return holes;
 }
 
+// The flip pass after TetGen: tetrahedra whose smallest dihedral angle is below this (degrees)
+// are flipped while that raises it, over at most this many sweeps.
+constexpr double kFlipTargetDeg = 20.0;
+constexpr int kFlipPasses = 4;
+// Below this (degrees), a point may be inserted inside the region instead (more tetrahedra).
+constexpr double kInsertBelowDeg = 12.0;
+
 // TetGen's quality switches for one try.
 struct Attempt {
   bool quality = true;
@@ -410,6 +418,31 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
     out.tets[t] = swap ? Tetrahedron{v[0], v[1], v[3], v[2]} : Tetrahedron{v[0], v[1], v[2], v[3]};
   }
   DropOutsideTets(r, n_points, &out);
+  {
+    // Slivers TetGen leaves (against the surface, where -Y adds no point): flipped away where
+    // that raises the smallest angle (core/fe/sliver_flips.h); the surface stays as it is.
+    std::vector<Vec3> points = r.positions;
+    points.insert(points.end(), out.interior_points.begin(), out.interior_points.end());
+    ImproveByFlips(&points, &out.tets, kFlipTargetDeg, kFlipPasses, kInsertBelowDeg);
+    // A point inside a later cavity is left on no tetrahedron: dropped, the rest in order.
+    std::vector<int32_t> index(points.size() - n_points, -1);
+    for (const Tetrahedron& t : out.tets) {
+      for (int32_t v : t) {
+        if (v >= n_points) index[v - n_points] = 0;
+      }
+    }
+    out.interior_points.clear();
+    for (size_t i = 0; i < index.size(); ++i) {
+      if (index[i] < 0) continue;
+      index[i] = n_points + static_cast<int32_t>(out.interior_points.size());
+      out.interior_points.push_back(points[n_points + i]);
+    }
+    for (Tetrahedron& t : out.tets) {
+      for (int32_t& v : t) {
+        if (v >= n_points) v = index[v - n_points];
+      }
+    }
+  }
   // The faces on no other tetrahedron must be exactly the surface's triangles, each once, each
   // with the tetrahedron on its inner side: else TetGen meshed a cavity or missed a part.
   absl::flat_hash_map<FaceKey, int32_t> face_count;

@@ -1,0 +1,365 @@
+#include "core/fe/sliver_flips.h"
+
+// The library is built with TETLIBRARY (see tetrahedral_mesher.cc); only its exact predicates
+// are used here.
+#define TETLIBRARY
+#include <tetgen.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numbers>
+
+#include "absl/container/flat_hash_map.h"
+
+namespace mmt {
+namespace {
+
+using FaceKey = std::array<int32_t, 3>;  // vertex ids, sorted
+
+FaceKey Key(int32_t a, int32_t b, int32_t c) {
+  FaceKey k = {a, b, c};
+  std::sort(k.begin(), k.end());
+  return k;
+}
+
+Vec3 Sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+double Dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+
+// The angle at edge p0p1 between the planes through p2 and p3, degrees.
+double DihedralDeg(const Vec3& p0, const Vec3& p1, const Vec3& p2, const Vec3& p3) {
+  const Vec3 e = Sub(p1, p0);
+  const double ee = Dot(e, e);
+  if (ee <= 0) return 0;
+  Vec3 u = Sub(p2, p0), w = Sub(p3, p0);
+  const double su = Dot(u, e) / ee, sw = Dot(w, e) / ee;
+  for (int k = 0; k < 3; ++k) {
+    u[k] -= su * e[k];
+    w[k] -= sw * e[k];
+  }
+  const double nu = std::sqrt(Dot(u, u)), nw = std::sqrt(Dot(w, w));
+  if (nu <= 0 || nw <= 0) return 0;
+  const double c = std::clamp(Dot(u, w) / (nu * nw), -1.0, 1.0);
+  return std::acos(c) * 180.0 / std::numbers::pi;
+}
+
+// +1 when abcd is positive in this library's convention, -1 negative, 0 flat (exact).
+int Orientation(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+  // Shewchuk's orient3d is det(a - d, b - d, c - d): the opposite sign of det(b-a, c-a, d-a).
+  const double o = orient3d(const_cast<double*>(a.data()), const_cast<double*>(b.data()),
+                            const_cast<double*>(c.data()), const_cast<double*>(d.data()));
+  return o < 0 ? 1 : o > 0 ? -1 : 0;
+}
+
+class Flipper {
+ public:
+  Flipper(std::vector<Vec3>* points, std::vector<Tetrahedron>* tets, double insert_below_deg)
+      : p_(*points), t_(*tets), insert_below_(insert_below_deg) {
+    alive_.assign(t_.size(), 1);
+    q_.resize(t_.size());
+    faces_.reserve(t_.size() * 2 + 16);
+    for (size_t i = 0; i < t_.size(); ++i) {
+      q_[i] = Quality(t_[i]);
+      Link(static_cast<int32_t>(i));
+    }
+  }
+
+  // One sweep over the tetrahedra below `target`; whether anything was flipped.
+  bool Sweep(double target, FlipCounts* counts) {
+    bool changed = false;
+    for (size_t i = 0; i < t_.size(); ++i) {
+      if (!alive_[i] || q_[i] >= target) continue;
+      if (TryBest(static_cast<int32_t>(i), counts)) changed = true;
+    }
+    return changed;
+  }
+
+  std::vector<Tetrahedron> Survivors() const {
+    std::vector<Tetrahedron> out;
+    out.reserve(t_.size());
+    for (size_t i = 0; i < t_.size(); ++i) {
+      if (alive_[i]) out.push_back(t_[i]);
+    }
+    return out;
+  }
+
+ private:
+  double Quality(const Tetrahedron& t) const {
+    return MinDihedralDeg(p_[t[0]], p_[t[1]], p_[t[2]], p_[t[3]]);
+  }
+  std::array<FaceKey, 4> Faces(const Tetrahedron& t) const {
+    return {Key(t[1], t[2], t[3]), Key(t[0], t[2], t[3]), Key(t[0], t[1], t[3]),
+            Key(t[0], t[1], t[2])};
+  }
+  void Link(int32_t i) {
+    for (const FaceKey& k : Faces(t_[i])) {
+      auto [it, inserted] = faces_.try_emplace(k, std::array<int32_t, 2>{-1, -1});
+      it->second[it->second[0] < 0 ? 0 : 1] = i;
+    }
+  }
+  void Unlink(int32_t i) {
+    for (const FaceKey& k : Faces(t_[i])) {
+      auto it = faces_.find(k);
+      if (it == faces_.end()) continue;
+      std::array<int32_t, 2>& s = it->second;
+      if (s[0] == i) s[0] = s[1];
+      s[1] = -1;
+      if (s[0] < 0) faces_.erase(it);
+    }
+    alive_[i] = 0;
+  }
+  int32_t Across(const FaceKey& k, int32_t i) const {
+    auto it = faces_.find(k);
+    if (it == faces_.end()) return -1;
+    return it->second[0] == i ? it->second[1] : it->second[0];
+  }
+  // The vertex of t not in face k.
+  static int32_t Apex(const Tetrahedron& t, const FaceKey& k) {
+    for (int32_t v : t) {
+      if (v != k[0] && v != k[1] && v != k[2]) return v;
+    }
+    return -1;
+  }
+  // Orients candidate tetrahedra positively; false when one is flat or they disagree.
+  bool Orient(std::vector<Tetrahedron>* c) const {
+    int sign = 0;
+    for (Tetrahedron& t : *c) {
+      const int s = Orientation(p_[t[0]], p_[t[1]], p_[t[2]], p_[t[3]]);
+      if (s == 0 || (sign != 0 && s != sign)) return false;
+      sign = s;
+    }
+    if (sign < 0) {
+      for (Tetrahedron& t : *c) std::swap(t[2], t[3]);
+    }
+    return true;
+  }
+  double MinQuality(const std::vector<Tetrahedron>& c) const {
+    double m = 180;
+    for (const Tetrahedron& t : c) m = std::min(m, Quality(t));
+    return m;
+  }
+
+  // The best flip that removes tetrahedron i, taken when it raises the smallest angle.
+  bool TryBest(int32_t i, FlipCounts* counts) {
+    const Tetrahedron t = t_[i];
+    double best = -1;
+    std::vector<int32_t> best_old;
+    std::vector<Tetrahedron> best_new, candidate;
+    bool best_is_23 = false;
+    // 2-3 across each interior face.
+    for (const FaceKey& k : Faces(t)) {
+      const int32_t j = Across(k, i);
+      if (j < 0) continue;  // a boundary face: kept
+      const int32_t a = k[0], b = k[1], c = k[2], p = Apex(t, k), q = Apex(t_[j], k);
+      candidate = {{a, b, p, q}, {b, c, p, q}, {c, a, p, q}};
+      if (!Orient(&candidate)) continue;
+      const double now = std::min(q_[i], q_[j]), after = MinQuality(candidate);
+      if (after > now + 1e-9 && after > best) {
+        best = after;
+        best_old = {i, j};
+        best_new = candidate;
+        best_is_23 = true;
+      }
+    }
+    // 3-2 around each edge whose ring is three interior tetrahedra.
+    static constexpr int kEdges[6][4] = {{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2},
+                                         {1, 2, 0, 3}, {1, 3, 0, 2}, {2, 3, 0, 1}};
+    for (const auto& e : kEdges) {
+      const int32_t u = t[e[0]], v = t[e[1]], w1 = t[e[2]], w2 = t[e[3]];
+      // Walk from i across face (u, v, w2): the ring's tetrahedra and its other vertices.
+      int32_t ring[3] = {i, -1, -1}, others[3] = {w1, w2, -1};
+      int32_t cur = i, w = w2;
+      bool closed = false;
+      for (int step = 1; step <= 3; ++step) {
+        const int32_t n = Across(Key(u, v, w), cur);
+        if (n < 0) break;
+        if (n == i) {
+          closed = step == 3;
+          break;
+        }
+        if (step == 3) break;  // more than three
+        const int32_t x = Apex(t_[n], Key(u, v, w));
+        ring[step] = n;
+        if (step == 1) others[2] = x;
+        cur = n;
+        w = x;
+      }
+      if (!closed) continue;
+      // The third tetrahedron's far vertex must be w1, closing the ring.
+      if (Apex(t_[ring[2]], Key(u, v, others[2])) != w1) continue;
+      candidate = {{others[0], others[1], others[2], u}, {others[0], others[1], others[2], v}};
+      // u and v on opposite sides of the plane of the three others.
+      const int su = Orientation(p_[others[0]], p_[others[1]], p_[others[2]], p_[u]);
+      const int sv = Orientation(p_[others[0]], p_[others[1]], p_[others[2]], p_[v]);
+      if (su == 0 || sv == 0 || su == sv) continue;
+      if (su < 0) std::swap(candidate[0][2], candidate[0][3]);
+      if (sv < 0) std::swap(candidate[1][2], candidate[1][3]);
+      const double now = std::min({q_[ring[0]], q_[ring[1]], q_[ring[2]]});
+      const double after = MinQuality(candidate);
+      if (after > now + 1e-9 && after > best) {
+        best = after;
+        best_old = {ring[0], ring[1], ring[2]};
+        best_new = candidate;
+        best_is_23 = false;
+      }
+    }
+    // A point inside a cavity around i (i and its neighbours across interior faces; or the
+    // ring of tetrahedra around one of i's interior edges), joined to the cavity's boundary
+    // faces (which stay), when that beats every flip.
+    Vec3 best_point{};
+    bool best_is_insert = false;
+    auto centroid = [&](const std::vector<int32_t>& ids) {
+      Vec3 m{0, 0, 0};
+      for (int32_t id : ids) {
+        for (int k = 0; k < 3; ++k) m[k] += p_[id][k];
+      }
+      for (int k = 0; k < 3; ++k) m[k] /= static_cast<double>(ids.size());
+      return m;
+    };
+    // Tries the candidate points in `cavity` (which holds i).
+    auto try_cavity = [&](const std::vector<int32_t>& cavity, std::vector<Vec3> points) {
+      auto in_cavity = [&](int32_t x) {
+        return std::find(cavity.begin(), cavity.end(), x) != cavity.end();
+      };
+      std::vector<std::array<int32_t, 3>> boundary;  // outward, as seen from the cavity
+      std::vector<int32_t> vertices;
+      for (int32_t c : cavity) {
+        const Tetrahedron& v = t_[c];
+        const std::array<std::array<int32_t, 3>, 4> outward = {
+            {{v[1], v[2], v[3]}, {v[0], v[3], v[2]}, {v[0], v[1], v[3]}, {v[0], v[2], v[1]}}};
+        for (const auto& f : outward) {
+          if (in_cavity(Across(Key(f[0], f[1], f[2]), c))) continue;
+          boundary.push_back(f);
+          vertices.insert(vertices.end(), f.begin(), f.end());
+        }
+      }
+      std::sort(vertices.begin(), vertices.end());
+      vertices.erase(std::unique(vertices.begin(), vertices.end()), vertices.end());
+      // Every vertex of the cavity on its boundary (else removing it would orphan it).
+      for (int32_t c : cavity) {
+        for (int32_t v : t_[c]) {
+          if (!std::binary_search(vertices.begin(), vertices.end(), v)) return;
+        }
+      }
+      points.push_back(centroid(vertices));
+      double now = 180;
+      for (int32_t c : cavity) now = std::min(now, q_[c]);
+      for (const Vec3& x : points) {
+        double after = 180;
+        bool valid = true;
+        for (const auto& f : boundary) {
+          if (Orientation(x, p_[f[0]], p_[f[1]], p_[f[2]]) != 1) {
+            valid = false;
+            break;
+          }
+          after = std::min(after, MinDihedralDeg(x, p_[f[0]], p_[f[1]], p_[f[2]]));
+          if (!(after > best)) break;
+        }
+        if (!valid || !(after > now + 1e-9) || !(after > best)) continue;
+        best = after;
+        best_old = cavity;
+        best_point = x;
+        best_new.clear();
+        const int32_t id = static_cast<int32_t>(p_.size());
+        for (const auto& f : boundary) best_new.push_back({id, f[0], f[1], f[2]});
+        best_is_insert = true;
+      }
+    };
+    if (q_[i] < insert_below_) {
+      std::vector<int32_t> cavity = {i};
+      for (const FaceKey& k : Faces(t)) {
+        const int32_t j = Across(k, i);
+        if (j >= 0) cavity.push_back(j);
+      }
+      std::vector<Vec3> points = {centroid({t[0], t[1], t[2], t[3]})};
+      // Above each of i's boundary faces, the apex of a regular tetrahedron on it (and half).
+      const std::array<std::array<int32_t, 3>, 4> outward = {
+          {{t[1], t[2], t[3]}, {t[0], t[3], t[2]}, {t[0], t[1], t[3]}, {t[0], t[2], t[1]}}};
+      for (const auto& f : outward) {
+        if (Across(Key(f[0], f[1], f[2]), i) >= 0) continue;
+        const Vec3 a = p_[f[0]], b = p_[f[1]], c = p_[f[2]];
+        const Vec3 e1 = Sub(b, a), e2 = Sub(c, a);
+        const Vec3 n = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
+                        e1[0] * e2[1] - e1[1] * e2[0]};
+        const double nn = std::sqrt(Dot(n, n));
+        if (nn <= 0) continue;
+        const double edge = (std::sqrt(Dot(e1, e1)) + std::sqrt(Dot(e2, e2)) +
+                             std::sqrt(Dot(Sub(c, b), Sub(c, b)))) /
+                            3.0;
+        const double h = edge * std::sqrt(2.0 / 3.0);
+        for (double scale : {1.0, 0.5}) {
+          Vec3 x;  // inward: against the outward normal
+          for (int m = 0; m < 3; ++m) x[m] = (a[m] + b[m] + c[m]) / 3.0 - scale * h * n[m] / nn;
+          points.push_back(x);
+        }
+      }
+      try_cavity(cavity, points);
+      // The ring around each interior edge of i (at most 12 tetrahedra).
+      for (const auto& e : kEdges) {
+        const int32_t u = t[e[0]], v = t[e[1]], w1 = t[e[2]], w2 = t[e[3]];
+        std::vector<int32_t> ring = {i}, link = {w1, w2};
+        int32_t cur = i, w = w2;
+        bool closed = false;
+        for (int step = 0; step < 12; ++step) {
+          const int32_t n = Across(Key(u, v, w), cur);
+          if (n < 0) break;
+          if (n == i) {
+            closed = true;
+            break;
+          }
+          const int32_t x = Apex(t_[n], Key(u, v, w));
+          ring.push_back(n);
+          if (x != w1) link.push_back(x);
+          cur = n;
+          w = x;
+        }
+        if (!closed || ring.size() < 3) continue;
+        const Vec3 mid = {(p_[u][0] + p_[v][0]) / 2, (p_[u][1] + p_[v][1]) / 2,
+                          (p_[u][2] + p_[v][2]) / 2};
+        const Vec3 l = centroid(link);
+        try_cavity(ring, {l, {(l[0] + mid[0]) / 2, (l[1] + mid[1]) / 2, (l[2] + mid[2]) / 2}, mid});
+      }
+    }
+    if (best < 0) return false;
+    if (best_is_insert) {
+      p_.push_back(best_point);
+      ++counts->inserted;
+    }
+    for (int32_t o : best_old) Unlink(o);
+    for (const Tetrahedron& n : best_new) {
+      t_.push_back(n);
+      alive_.push_back(1);
+      q_.push_back(Quality(n));
+      Link(static_cast<int32_t>(t_.size() - 1));
+    }
+    if (!best_is_insert) ++(best_is_23 ? counts->two_three : counts->three_two);
+    return true;
+  }
+
+  std::vector<Vec3>& p_;
+  std::vector<Tetrahedron>& t_;
+  const double insert_below_;  // degrees: insertion for tetrahedra below this only
+  std::vector<uint8_t> alive_;
+  std::vector<double> q_;
+  absl::flat_hash_map<FaceKey, std::array<int32_t, 2>> faces_;
+};
+
+}  // namespace
+
+double MinDihedralDeg(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+  return std::min({DihedralDeg(a, b, c, d), DihedralDeg(a, c, b, d), DihedralDeg(a, d, b, c),
+                   DihedralDeg(b, c, a, d), DihedralDeg(b, d, a, c), DihedralDeg(c, d, a, b)});
+}
+
+FlipCounts ImproveByFlips(std::vector<Vec3>* points, std::vector<Tetrahedron>* tets,
+                          double target_deg, int passes, double insert_below_deg) {
+  FlipCounts counts;
+  Flipper f(points, tets, insert_below_deg);
+  for (int pass = 0; pass < passes; ++pass) {
+    if (!f.Sweep(target_deg, &counts)) break;
+  }
+  *tets = f.Survivors();
+  return counts;
+}
+
+}  // namespace mmt

@@ -1,0 +1,37 @@
+// Sliver removal inside one region's tetrahedralization: 2-3 flips across interior faces, 3-2
+// flips around interior edges and interior point insertion, each taken only when it raises the
+// smallest dihedral angle of the tetrahedra it replaces. No surface point is added or moved,
+// and the region's boundary faces are never touched: the mesh fills the same surface exactly.
+#ifndef MMT_CORE_FE_SLIVER_FLIPS_H_
+#define MMT_CORE_FE_SLIVER_FLIPS_H_
+
+#include <cstdint>
+#include <vector>
+
+#include "core/volume_mesh.h"
+
+namespace mmt {
+
+struct FlipCounts {
+  int64_t two_three = 0, three_two = 0, inserted = 0;
+};
+
+// `tets`: positively oriented tetrahedra over `points` (det(v1-v0, v2-v0, v3-v0) > 0) filling
+// one region, every face on one tetrahedron a boundary face. Visits, in index order, the
+// tetrahedra whose smallest dihedral angle is below `target_deg` and flips their faces and edges
+// while that helps, over at most `passes` sweeps; deterministic. Orientation by exact
+// predicates (TetGen's, initialized by the caller). New tetrahedra are appended; the result
+// keeps the survivors in their order.
+// Below `insert_below_deg`, a point may also be added strictly inside the region: in a cavity
+// around the bad tetrahedron (it and its neighbours across interior faces, or the ring around
+// one of its interior edges), joined to the cavity's boundary faces (appended to `points`;
+// every new tetrahedron positive, so the point lies inside the cavity).
+FlipCounts ImproveByFlips(std::vector<Vec3>* points, std::vector<Tetrahedron>* tets,
+                          double target_deg, int passes, double insert_below_deg);
+
+// The smallest dihedral angle of tetrahedron abcd, degrees (0 for a flat one).
+double MinDihedralDeg(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d);
+
+}  // namespace mmt
+
+#endif  // MMT_CORE_FE_SLIVER_FLIPS_H_
