@@ -287,7 +287,7 @@ class Flipper {
                              std::sqrt(Dot(Sub(c, b), Sub(c, b)))) /
                             3.0;
         const double h = edge * std::sqrt(2.0 / 3.0);
-        for (double scale : {1.0, 0.5}) {
+        for (double scale : {1.0, 0.5, 0.25}) {
           Vec3 x;  // inward: against the outward normal
           for (int m = 0; m < 3; ++m) x[m] = (a[m] + b[m] + c[m]) / 3.0 - scale * h * n[m] / nn;
           points.push_back(x);
@@ -317,7 +317,17 @@ class Flipper {
         const Vec3 mid = {(p_[u][0] + p_[v][0]) / 2, (p_[u][1] + p_[v][1]) / 2,
                           (p_[u][2] + p_[v][2]) / 2};
         const Vec3 l = centroid(link);
-        try_cavity(ring, {l, {(l[0] + mid[0]) / 2, (l[1] + mid[1]) / 2, (l[2] + mid[2]) / 2}, mid});
+        const std::vector<Vec3> ring_points = {
+            l, {(l[0] + mid[0]) / 2, (l[1] + mid[1]) / 2, (l[2] + mid[2]) / 2}, mid};
+        try_cavity(ring, ring_points);
+        // The ring and the face neighbours together, with every candidate.
+        std::vector<int32_t> both = cavity;
+        for (int32_t r : ring) {
+          if (std::find(both.begin(), both.end(), r) == both.end()) both.push_back(r);
+        }
+        std::vector<Vec3> all = points;
+        all.insert(all.end(), ring_points.begin(), ring_points.end());
+        try_cavity(both, all);
       }
     }
     if (best < 0) return false;
