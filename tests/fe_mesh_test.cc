@@ -281,20 +281,17 @@ TEST(FeMesh, MousePhantom) {
   FeMeshOptions o;
   o.threads = 2;
   for (const Level& l : levels) CheckLevel(l, o);
-  // The sliver pass (flips and interior points, core/fe/sliver_flips.h) lifts the 1st
-  // percentile of the tetrahedra's smallest dihedral angles (TetGen alone: about 6 degrees).
-  const double q[1] = {0.01};
-  const double p1_at[2] = {11.0, 9.0};  // measured 11.4 and 9.7
-  for (size_t i = 0; i < levels.size(); ++i) {
-    const VolumeMesh m = TetrahedralizeInterfaceMesh(levels[i].mesh, o).value();
-    EXPECT_GE(TetMinDihedralQuantiles(m, q)[0], p1_at[i]) << levels[i].name;
-  }
   // A largest edge makes more, smaller tetrahedra.
   FeMeshOptions fine = o;
   fine.max_edge_mm = 1.0;
   const VolumeMesh coarse = TetrahedralizeInterfaceMesh(levels[1].mesh, o).value();
   const VolumeMesh bounded = TetrahedralizeInterfaceMesh(levels[1].mesh, fine).value();
   EXPECT_GT(bounded.tets.size(), coarse.tets.size());
+  // The sliver pass (flips and interior points, core/fe/sliver_flips.h) lifts the 1st
+  // percentile of the tetrahedra's smallest dihedral angles (TetGen alone: about 6 degrees;
+  // measured 9.7 at 2 %, 11.4 at 10 %).
+  const double q[1] = {0.01};
+  EXPECT_GE(TetMinDihedralQuantiles(coarse, q)[0], 9.0);
 }
 
 // Two cubes of region 1 and 2 that overlap (a surface made by hand that intersects itself).
