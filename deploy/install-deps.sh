@@ -12,7 +12,7 @@ packages="build-essential cmake pkg-config git ca-certificates
 if [ "${1:-}" = "--test" ]; then
   packages="$packages libcgal-dev python3 python3-numpy python3-meshio python3-vtk9
     python3-grpcio python3-grpc-tools python3-nibabel python3-zstandard openssl clang libclang-rt-14-dev
-    python3-cairosvg poppler-utils"
+    python3-cairosvg poppler-utils python3-pygalmesh"
 fi
 sudo=""
 if [ "$(id -u)" != 0 ]; then
