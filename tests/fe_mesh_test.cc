@@ -287,6 +287,11 @@ TEST(FeMesh, MousePhantom) {
   const VolumeMesh coarse = TetrahedralizeInterfaceMesh(levels[1].mesh, o).value();
   const VolumeMesh bounded = TetrahedralizeInterfaceMesh(levels[1].mesh, fine).value();
   EXPECT_GT(bounded.tets.size(), coarse.tets.size());
+  // The sliver pass (flips and interior points, core/fe/sliver_flips.h) lifts the 1st
+  // percentile of the tetrahedra's smallest dihedral angles (TetGen alone: about 6 degrees;
+  // measured 9.7 at 2 %, 11.4 at 10 %).
+  const double q[1] = {0.01};
+  EXPECT_GE(TetMinDihedralQuantiles(coarse, q)[0], 9.0);
 }
 
 // Two cubes of region 1 and 2 that overlap (a surface made by hand that intersects itself).
