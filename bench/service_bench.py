@@ -27,6 +27,7 @@ Usage: service_bench.py BUILD_DIR [--repeat N] [--only SECTION,...]
 """
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -60,6 +61,12 @@ class Server:
                     return int(line.split()[1]) * 1024
         return 0
 
+    def cpu_s(self):
+        """The server's CPU time so far (user + system), seconds."""
+        with open(f"/proc/{self.process.pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
     def stop(self):
         self.process.terminate()
         self.process.wait(timeout=60)
@@ -73,6 +80,14 @@ def mmt(build, *args):
     t0 = time.perf_counter()
     subprocess.run([f"{build}/client/mmt", *args], check=True, stdout=subprocess.DEVNULL)
     return time.perf_counter() - t0
+
+
+def mmt_cpu(build, *args):
+    """Wall time and the command's CPU time (user + system), seconds."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = mmt(build, *args)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return t, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def report(path):
@@ -161,19 +176,26 @@ def main():
             break
         print(f"== latency: mouse 256x192x256, {title}")
         server = Server(build, "--workers", "1", "--job-threads", "2")
-        local, remote = [], []
+        local, remote, local_cpu, remote_cpu = [], [], [], []
         for _ in range(repeat):
-            t = mmt(build, "mesh", mouse256, "--surface", out, *flags, "--report", rep, "--threads", "2", "-q")
+            t, cpu = mmt_cpu(build, "mesh", mouse256, "--surface", out, *flags, "--report", rep, "--threads", "2",
+                             "-q")
             local.append((t, report(rep)["timings"]["extract_s"]))
-            t = mmt(build, "mesh", mouse256, "--surface", out, *flags, "--report", rep, "--server",
-                    server.address(), "-q")
+            local_cpu.append(cpu)
+            server_before = server.cpu_s()
+            t, cpu = mmt_cpu(build, "mesh", mouse256, "--surface", out, *flags, "--report", rep, "--server",
+                             server.address(), "-q")
             remote.append((t, report(rep)["timings"]["remote_s"]))
+            remote_cpu.append((cpu + server.cpu_s() - server_before, cpu))
         server.stop()
         (lt, le), (rt, re) = min(local), min(remote)
         print(f"  whole command: in-process {lt:.3f} s, remote {rt:.3f} s: ratio {rt / lt:.2f}")
         print(f"  meshing alone: in-process {min(x[1] for x in local):.3f} s (extract_s), "
               f"remote {min(x[1] for x in remote):.3f} s (remote_s): ratio "
               f"{min(x[1] for x in remote) / min(x[1] for x in local):.2f}")
+        lc, (rc, rcc) = min(local_cpu), min(remote_cpu)
+        print(f"  CPU time (user + system), whole command: in-process {lc:.2f} s, remote {rc:.2f} s "
+              f"(client {rcc:.2f} s + server {rc - rcc:.2f} s): ratio {rc / lc:.2f}")
 
     if run("memory"):
         print("== memory per voxel: mouse 256x192x256 (12.6 M voxels), server peak RSS (VmHWM), a fresh "

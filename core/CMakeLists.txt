@@ -11,6 +11,7 @@ add_library(mmt_core
   measure/volume_statistics.cc
   mesh_job.cc
   mesh_pipeline.cc
+  prefault.cc
   refine/mesh_distance.cc
   refine/surface_simplification.cc
   refine/surface_smoothing.cc

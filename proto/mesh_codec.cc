@@ -63,12 +63,12 @@ std::string PackPlanes(const std::vector<T>& values) {
   return ZSTD_isError(size) ? std::string() : std::string(s.packed.get(), size);
 }
 
-// The inverse: exactly n values from `data`.
-template <typename T>
-absl::Status UnpackPlanes(std::string_view data, size_t n, const char* what,
-                          std::vector<T>* values) {
+// The inverse's first half: exactly n values' planes from `data`, into the thread's scratch
+// (the caller reads them with Plane32 / Plane64, fused with its own decoding: no array of
+// residuals is written and read back).
+absl::Status UnpackPlanes(std::string_view data, size_t bytes, const char* what,
+                          const uint8_t** planes) {
   Scratch& s = ThreadScratch();
-  const size_t bytes = n * sizeof(T);
   const unsigned long long content = ZSTD_getFrameContentSize(data.data(), data.size());
   if (content == ZSTD_CONTENTSIZE_ERROR ||
       (content != ZSTD_CONTENTSIZE_UNKNOWN && content != bytes)) {
@@ -82,14 +82,19 @@ absl::Status UnpackPlanes(std::string_view data, size_t n, const char* what,
     return absl::DataLossError(
         absl::StrFormat("server sent %s whose packed data is corrupt", what));
   }
-  values->assign(n, 0);
-  const uint8_t* planes = s.planes.data();
-  T* out = values->data();
-  for (size_t b = 0; b < sizeof(T); ++b) {
-    const uint8_t* plane = planes + b * n;
-    for (size_t i = 0; i < n; ++i) out[i] |= static_cast<T>(plane[i]) << (8 * b);
-  }
+  *planes = s.planes.data();
   return absl::OkStatus();
+}
+
+// Value i of n from 4 (8) byte planes.
+inline uint32_t Plane32(const uint8_t* p, size_t n, size_t i) {
+  return static_cast<uint32_t>(p[i]) | static_cast<uint32_t>(p[n + i]) << 8 |
+         static_cast<uint32_t>(p[2 * n + i]) << 16 | static_cast<uint32_t>(p[3 * n + i]) << 24;
+}
+inline uint64_t Plane64(const uint8_t* p, size_t n, size_t i) {
+  uint64_t v = 0;
+  for (size_t b = 0; b < 8; ++b) v |= static_cast<uint64_t>(p[b * n + i]) << (8 * b);
+  return v;
 }
 
 thread_local std::vector<uint32_t> residuals32;
@@ -122,13 +127,14 @@ std::string PackGridPoints(const GridPoint* p, size_t n) {
 }
 
 absl::Status UnpackGridPoints(std::string_view data, size_t n, const char* what, GridPoint* out) {
-  std::vector<uint32_t>& r = residuals32;
-  if (absl::Status s = UnpackPlanes(data, 3 * n, what, &r); !s.ok()) return s;
+  const uint8_t* r;
+  if (absl::Status s = UnpackPlanes(data, 3 * n * sizeof(uint32_t), what, &r); !s.ok()) return s;
+  const size_t m = 3 * n;
   uint32_t x = 0, y = 0, z = 0;
   for (size_t i = 0; i < n; ++i) {
-    x += Unzigzag(r[3 * i]);
-    y += Unzigzag(r[3 * i + 1]);
-    z += Unzigzag(r[3 * i + 2]);
+    x += Unzigzag(Plane32(r, m, 3 * i));
+    y += Unzigzag(Plane32(r, m, 3 * i + 1));
+    z += Unzigzag(Plane32(r, m, 3 * i + 2));
     out[i] = {static_cast<int32_t>(x), static_cast<int32_t>(y), static_cast<int32_t>(z)};
   }
   return absl::OkStatus();
@@ -149,12 +155,13 @@ std::string PackPositions(const Vec3* p, size_t n) {
 }
 
 absl::Status UnpackPositions(std::string_view data, size_t n, const char* what, Vec3* out) {
-  std::vector<uint64_t>& r = residuals64;
-  if (absl::Status s = UnpackPlanes(data, 3 * n, what, &r); !s.ok()) return s;
+  const uint8_t* r;
+  if (absl::Status s = UnpackPlanes(data, 3 * n * sizeof(uint64_t), what, &r); !s.ok()) return s;
+  const size_t m = 3 * n;
   uint64_t prev[3] = {0, 0, 0};
   for (size_t i = 0; i < n; ++i) {
-    for (int c = 0; c < 3; ++c) {
-      prev[c] ^= r[3 * i + c];
+    for (size_t c = 0; c < 3; ++c) {
+      prev[c] ^= Plane64(r, m, 3 * i + c);
       out[i][c] = std::bit_cast<double>(prev[c]);
     }
   }
@@ -178,14 +185,17 @@ std::string PackElementIds(const int32_t* ids, size_t n, size_t width) {
 
 absl::Status UnpackElementIds(std::string_view data, size_t n, size_t width, const char* what,
                               int32_t* out) {
-  std::vector<uint32_t>& r = residuals32;
-  if (absl::Status s = UnpackPlanes(data, width * n, what, &r); !s.ok()) return s;
+  const uint8_t* r;
+  if (absl::Status s = UnpackPlanes(data, width * n * sizeof(uint32_t), what, &r); !s.ok()) {
+    return s;
+  }
+  const size_t m = width * n;
   uint32_t first = 0;
   for (size_t i = 0; i < n; ++i) {
-    first += Unzigzag(r[i * width]);
+    first += Unzigzag(Plane32(r, m, i * width));
     out[i * width] = static_cast<int32_t>(first);
     for (size_t j = 1; j < width; ++j) {
-      out[i * width + j] = static_cast<int32_t>(first + Unzigzag(r[i * width + j]));
+      out[i * width + j] = static_cast<int32_t>(first + Unzigzag(Plane32(r, m, i * width + j)));
     }
   }
   return absl::OkStatus();
@@ -203,11 +213,14 @@ std::string PackLabels(const int32_t* values, size_t n, size_t width) {
 
 absl::Status UnpackLabels(std::string_view data, size_t n, size_t width, const char* what,
                           int32_t* out) {
-  std::vector<uint32_t>& r = residuals32;
-  if (absl::Status s = UnpackPlanes(data, width * n, what, &r); !s.ok()) return s;
-  for (size_t k = 0; k < width * n; ++k) {
+  const uint8_t* r;
+  if (absl::Status s = UnpackPlanes(data, width * n * sizeof(uint32_t), what, &r); !s.ok()) {
+    return s;
+  }
+  const size_t m = width * n;
+  for (size_t k = 0; k < m; ++k) {
     const uint32_t prev = k >= width ? static_cast<uint32_t>(out[k - width]) : 0;
-    out[k] = static_cast<int32_t>(prev + Unzigzag(r[k]));
+    out[k] = static_cast<int32_t>(prev + Unzigzag(Plane32(r, m, k)));
   }
   return absl::OkStatus();
 }

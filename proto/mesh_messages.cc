@@ -9,6 +9,7 @@
 #include <string>
 
 #include "absl/strings/str_format.h"
+#include "core/prefault.h"
 #include "core/status_macros.h"
 #include "proto/mesh_codec.h"
 
@@ -611,13 +612,17 @@ absl::Status MeshAssembler::Decode(const Pending& p) {
 
 absl::Status MeshAssembler::Finish(int threads) {
   if (pending_.empty()) return absl::OkStatus();
-  // Every array at its final size once: no growth, no copy.
+  // Every array at its final size once: no growth, no copy; its pages touched in bulk before
+  // the blocks are decoded into them (first-touch faults cost more than the decoding).
+  std::vector<std::pair<void*, size_t>> fresh;
   for (auto& [level, c] : surface_counts_) {
     InterfaceMesh& m = surfaces_[level];
     m.positions.resize(c.vertices);
     if (c.grid == 1) m.grid.resize(c.vertices);
     m.triangles.resize(c.elements[0]);
     m.labels.resize(c.elements[0]);
+    fresh.insert(fresh.end(),
+                 {Region(m.positions), Region(m.grid), Region(m.triangles), Region(m.labels)});
   }
   const Counts& c = volume_counts_;
   VolumeMesh& v = volume_;
@@ -633,6 +638,12 @@ absl::Status MeshAssembler::Finish(int threads) {
   v.face_triangle_labels.resize(c.elements[3]);
   v.face_quads.resize(c.elements[4]);
   v.face_quad_labels.resize(c.elements[4]);
+  fresh.insert(fresh.end(), {Region(v.positions), Region(v.grid), Region(v.tets),
+                             Region(v.tet_regions), Region(v.pyramids), Region(v.pyramid_regions),
+                             Region(v.prisms), Region(v.prism_regions), Region(v.face_triangles),
+                             Region(v.face_triangle_labels), Region(v.face_quads),
+                             Region(v.face_quad_labels)});
+  PrefaultInParallel(std::max(1, threads), fresh);
   // Blocks write disjoint ranges; each thread takes the next block, and frees it once decoded.
   std::atomic<size_t> next{0};
   std::mutex mu;

@@ -1,8 +1,5 @@
 #include "core/sweep/mesh_extraction.h"
 
-#include <sys/mman.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <atomic>
 #include <limits>
@@ -11,6 +8,7 @@
 
 #include "absl/strings/str_format.h"
 #include "core/grid/grid_transform.h"
+#include "core/prefault.h"
 #include "core/status_macros.h"
 #include "core/sweep/plane_ranks.h"
 #include "core/thread_pool.h"
@@ -29,33 +27,6 @@ bool HoldsOutsideLabel(const uint8_t* slice, LabelType type, int64_t n) {
     return std::find(p, p + n, kOutsideLabel) != p + n;
   }
   return false;
-}
-
-// Touches fresh output memory in bulk and in parallel (MADV_POPULATE_WRITE is ~1.5x cheaper
-// than first-touch faults and runs on every thread); a no-op where the kernel lacks it.
-void PrefaultInParallel(int threads, const std::vector<std::pair<void*, size_t>>& regions) {
-#ifdef MADV_POPULATE_WRITE
-  constexpr size_t kBlock = size_t{8} << 20;
-  std::vector<std::pair<char*, size_t>> blocks;
-  const uintptr_t page = static_cast<uintptr_t>(sysconf(_SC_PAGESIZE));
-  for (const auto& [data, bytes] : regions) {
-    // Only whole pages inside the region (the allocator maps large arrays page-aligned).
-    const uintptr_t begin = (reinterpret_cast<uintptr_t>(data) + page - 1) & ~(page - 1);
-    const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(page - 1);
-    for (uintptr_t b = begin; b < end; b += kBlock) {
-      blocks.push_back({reinterpret_cast<char*>(b), std::min<uintptr_t>(kBlock, end - b)});
-    }
-  }
-  ParallelFor(threads, static_cast<int64_t>(blocks.size()), [&](int, int64_t i) {
-    madvise(blocks[i].first, blocks[i].second, MADV_POPULATE_WRITE);  // advisory
-    return absl::OkStatus();
-  }).IgnoreError();
-#endif
-}
-
-template <typename T>
-std::pair<void*, size_t> Region(Buffer<T>& b) {
-  return {b.data(), b.size() * sizeof(T)};
 }
 
 // One output's per-slab places: prefix sums of the counts.
