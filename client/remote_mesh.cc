@@ -51,7 +51,8 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
   std::unique_ptr<grpc::ClientReaderWriter<v1::MeshRequest, v1::MeshResponse>> stream =
       stub->Mesh(&context);
 
-  MeshAssembler assembler{GridTransform(meshed)};
+  // Grid points are the join's (pieces); a whole volume's meshes need positions alone.
+  MeshAssembler assembler{GridTransform(meshed), /*keep_grid=*/request.job.mesh.piece.has_value()};
   v1::Summary summary;
   bool have_summary = false;
   absl::Status read_error;

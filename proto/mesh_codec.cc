@@ -2,6 +2,7 @@
 
 #include <zstd.h>
 
+#include <algorithm>
 #include <bit>
 #include <cstring>
 #include <memory>
@@ -39,25 +40,34 @@ Scratch& ThreadScratch() {
   return scratch;
 }
 
-// Compresses `values` (T: uint32_t or uint64_t) as sizeof(T) byte planes.
-template <typename T>
-std::string PackPlanes(const std::vector<T>& values) {
+// The thread's planes scratch, `bytes` long (not zero-filled: every byte is written).
+uint8_t* PlanesFor(size_t bytes) {
   Scratch& s = ThreadScratch();
-  const size_t n = values.size();
-  s.planes.resize(n * sizeof(T));
-  uint8_t* planes = s.planes.data();
-  // A plane at a time: sequential reads and writes, which the compiler vectorises.
-  for (size_t b = 0; b < sizeof(T); ++b) {
-    uint8_t* plane = planes + b * n;
-    for (size_t i = 0; i < n; ++i) plane[i] = static_cast<uint8_t>(values[i] >> (8 * b));
-  }
+  s.planes.resize(bytes);
+  return s.planes.data();
+}
+
+// Residual k of m into 4 (8) byte planes: byte b of every residual in plane b.
+inline void Put32(uint8_t* p, size_t m, size_t k, uint32_t v) {
+  p[k] = static_cast<uint8_t>(v);
+  p[m + k] = static_cast<uint8_t>(v >> 8);
+  p[2 * m + k] = static_cast<uint8_t>(v >> 16);
+  p[3 * m + k] = static_cast<uint8_t>(v >> 24);
+}
+inline void Put64(uint8_t* p, size_t m, size_t k, uint64_t v) {
+  for (size_t b = 0; b < 8; ++b) p[b * m + k] = static_cast<uint8_t>(v >> (8 * b));
+}
+
+// Compresses the thread's planes (as PlanesFor left them).
+std::string CompressPlanes() {
+  Scratch& s = ThreadScratch();
   // Into a scratch buffer of zstd's bound (not zero-filled), then only the packed bytes copied.
   const size_t bound = ZSTD_compressBound(s.planes.size());
   if (s.packed_size < bound) {
     s.packed.reset(new char[bound]);
     s.packed_size = bound;
   }
-  const size_t size = ZSTD_compressCCtx(s.cctx.get(), s.packed.get(), bound, planes,
+  const size_t size = ZSTD_compressCCtx(s.cctx.get(), s.packed.get(), bound, s.planes.data(),
                                         s.planes.size(), kMeshZstdLevel);
   // Compression into a buffer of zstd's own bound cannot fail but for memory.
   return ZSTD_isError(size) ? std::string() : std::string(s.packed.get(), size);
@@ -97,9 +107,6 @@ inline uint64_t Plane64(const uint8_t* p, size_t n, size_t i) {
   return v;
 }
 
-thread_local std::vector<uint32_t> residuals32;
-thread_local std::vector<uint64_t> residuals64;
-
 }  // namespace
 
 size_t PackedBound(size_t raw_bytes) { return ZSTD_compressBound(raw_bytes); }
@@ -114,16 +121,16 @@ absl::Status CheckPacked(std::string_view data, size_t n, size_t item_bytes, con
 }
 
 std::string PackGridPoints(const GridPoint* p, size_t n) {
-  std::vector<uint32_t>& r = residuals32;
-  r.resize(3 * n);
+  const size_t m = 3 * n;
+  uint8_t* r = PlanesFor(m * sizeof(uint32_t));
   GridPoint prev{0, 0, 0};
   for (size_t i = 0; i < n; ++i) {
-    r[3 * i] = Zigzag(static_cast<uint32_t>(p[i].x) - static_cast<uint32_t>(prev.x));
-    r[3 * i + 1] = Zigzag(static_cast<uint32_t>(p[i].y) - static_cast<uint32_t>(prev.y));
-    r[3 * i + 2] = Zigzag(static_cast<uint32_t>(p[i].z) - static_cast<uint32_t>(prev.z));
+    Put32(r, m, 3 * i, Zigzag(static_cast<uint32_t>(p[i].x) - static_cast<uint32_t>(prev.x)));
+    Put32(r, m, 3 * i + 1, Zigzag(static_cast<uint32_t>(p[i].y) - static_cast<uint32_t>(prev.y)));
+    Put32(r, m, 3 * i + 2, Zigzag(static_cast<uint32_t>(p[i].z) - static_cast<uint32_t>(prev.z)));
     prev = p[i];
   }
-  return PackPlanes(r);
+  return CompressPlanes();
 }
 
 absl::Status UnpackGridPoints(std::string_view data, size_t n, const char* what, GridPoint* out) {
@@ -141,17 +148,17 @@ absl::Status UnpackGridPoints(std::string_view data, size_t n, const char* what,
 }
 
 std::string PackPositions(const Vec3* p, size_t n) {
-  std::vector<uint64_t>& r = residuals64;
-  r.resize(3 * n);
+  const size_t m = 3 * n;
+  uint8_t* r = PlanesFor(m * sizeof(uint64_t));
   uint64_t prev[3] = {0, 0, 0};
   for (size_t i = 0; i < n; ++i) {
-    for (int c = 0; c < 3; ++c) {
+    for (size_t c = 0; c < 3; ++c) {
       const uint64_t bits = std::bit_cast<uint64_t>(p[i][c]);
-      r[3 * i + c] = bits ^ prev[c];
+      Put64(r, m, 3 * i + c, bits ^ prev[c]);
       prev[c] = bits;
     }
   }
-  return PackPlanes(r);
+  return CompressPlanes();
 }
 
 absl::Status UnpackPositions(std::string_view data, size_t n, const char* what, Vec3* out) {
@@ -169,46 +176,51 @@ absl::Status UnpackPositions(std::string_view data, size_t n, const char* what, 
 }
 
 std::string PackElementIds(const int32_t* ids, size_t n, size_t width) {
-  std::vector<uint32_t>& r = residuals32;
-  r.resize(width * n);
+  const size_t m = width * n;
+  uint8_t* r = PlanesFor(m * sizeof(uint32_t));
   uint32_t prev_first = 0;
   for (size_t i = 0; i < n; ++i) {
     const int32_t* e = ids + i * width;
     const uint32_t first = static_cast<uint32_t>(e[0]);
-    r[i * width] = Zigzag(first - prev_first);
-    for (size_t j = 1; j < width; ++j)
-      r[i * width + j] = Zigzag(static_cast<uint32_t>(e[j]) - first);
+    Put32(r, m, i * width, Zigzag(first - prev_first));
+    for (size_t j = 1; j < width; ++j) {
+      Put32(r, m, i * width + j, Zigzag(static_cast<uint32_t>(e[j]) - first));
+    }
     prev_first = first;
   }
-  return PackPlanes(r);
+  return CompressPlanes();
 }
 
 absl::Status UnpackElementIds(std::string_view data, size_t n, size_t width, const char* what,
-                              int32_t* out) {
+                              int32_t* out, uint32_t* max_id) {
   const uint8_t* r;
   if (absl::Status s = UnpackPlanes(data, width * n * sizeof(uint32_t), what, &r); !s.ok()) {
     return s;
   }
   const size_t m = width * n;
-  uint32_t first = 0;
+  uint32_t first = 0, most = 0;
   for (size_t i = 0; i < n; ++i) {
     first += Unzigzag(Plane32(r, m, i * width));
     out[i * width] = static_cast<int32_t>(first);
+    most = std::max(most, first);
     for (size_t j = 1; j < width; ++j) {
-      out[i * width + j] = static_cast<int32_t>(first + Unzigzag(Plane32(r, m, i * width + j)));
+      const uint32_t id = first + Unzigzag(Plane32(r, m, i * width + j));
+      out[i * width + j] = static_cast<int32_t>(id);
+      most = std::max(most, id);
     }
   }
+  if (max_id != nullptr) *max_id = most;
   return absl::OkStatus();
 }
 
 std::string PackLabels(const int32_t* values, size_t n, size_t width) {
-  std::vector<uint32_t>& r = residuals32;
-  r.resize(width * n);
-  for (size_t k = 0; k < width * n; ++k) {
+  const size_t m = width * n;
+  uint8_t* r = PlanesFor(m * sizeof(uint32_t));
+  for (size_t k = 0; k < m; ++k) {
     const uint32_t prev = k >= width ? static_cast<uint32_t>(values[k - width]) : 0;
-    r[k] = Zigzag(static_cast<uint32_t>(values[k]) - prev);
+    Put32(r, m, k, Zigzag(static_cast<uint32_t>(values[k]) - prev));
   }
-  return PackPlanes(r);
+  return CompressPlanes();
 }
 
 absl::Status UnpackLabels(std::string_view data, size_t n, size_t width, const char* what,

@@ -39,8 +39,10 @@ std::string PackLabels(const int32_t* values, size_t n, size_t width);
 // is not a zstd frame of exactly the size n items need.
 absl::Status UnpackGridPoints(std::string_view data, size_t n, const char* what, GridPoint* out);
 absl::Status UnpackPositions(std::string_view data, size_t n, const char* what, Vec3* out);
+// UnpackElementIds also gives, through `max_id` when not null, the largest id as unsigned (a
+// negative id counts as larger than any vertex count).
 absl::Status UnpackElementIds(std::string_view data, size_t n, size_t width, const char* what,
-                              int32_t* out);
+                              int32_t* out, uint32_t* max_id = nullptr);
 absl::Status UnpackLabels(std::string_view data, size_t n, size_t width, const char* what,
                           int32_t* out);
 

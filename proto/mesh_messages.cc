@@ -391,19 +391,26 @@ absl::Status AppendElements(const std::string& ids, const std::string& data, siz
 }
 
 // A compact block's vertices into [first, first + n) of `positions` (and `grid`, when it has
-// grid points); positions through `transform` when it has grid points alone.
+// grid points and `keep_grid`); positions through `transform` when it has grid points alone.
 template <typename Block>
 absl::Status DecodeVertices(const Block& b, const char* what, const std::optional<GridTransform>& transform,
-                            size_t first, Buffer<Vec3>* positions, Buffer<GridPoint>* grid) {
+                            size_t first, bool keep_grid, Buffer<Vec3>* positions, Buffer<GridPoint>* grid) {
   const size_t n = static_cast<size_t>(b.count());
-  if (!b.packed_grid().empty()) {
-    if (absl::Status s = UnpackGridPoints(b.packed_grid(), n, what, grid->data() + first); !s.ok()) return s;
+  const bool has_positions = !b.packed_positions().empty();
+  const GridPoint* g = nullptr;
+  if (!b.packed_grid().empty() && (keep_grid || !has_positions)) {
+    // Grid points not kept go through the thread's scratch (touched once per thread).
+    thread_local Buffer<GridPoint> scratch;
+    GridPoint* to = grid->data() + first;
+    if (!keep_grid) {
+      scratch.resize(n);
+      to = scratch.data();
+    }
+    if (absl::Status s = UnpackGridPoints(b.packed_grid(), n, what, to); !s.ok()) return s;
+    g = to;
   }
-  if (!b.packed_positions().empty()) {
-    return UnpackPositions(b.packed_positions(), n, what, positions->data() + first);
-  }
+  if (has_positions) return UnpackPositions(b.packed_positions(), n, what, positions->data() + first);
   Vec3* p = positions->data() + first;
-  const GridPoint* g = grid->data() + first;
   for (size_t i = 0; i < n; ++i) p[i] = (*transform)(g[i]);
   return absl::OkStatus();
 }
@@ -416,11 +423,16 @@ absl::Status DecodeElements(int64_t count, const std::string& packed_ids, const 
                             Buffer<std::array<int32_t, N>>* to, Buffer<Data>* to_data) {
   constexpr size_t kWidth = sizeof(Data) / sizeof(int32_t);
   const size_t n = static_cast<size_t>(count);
-  if (absl::Status s = UnpackElementIds(packed_ids, n, N, what, (*to)[first].data()); !s.ok()) return s;
+  uint32_t max_id = 0;
+  if (absl::Status s = UnpackElementIds(packed_ids, n, N, what, (*to)[first].data(), &max_id); !s.ok()) {
+    return s;
+  }
   if (absl::Status s = UnpackLabels(packed_data, n, kWidth, what, reinterpret_cast<int32_t*>(to_data->data() + first));
       !s.ok()) {
     return s;
   }
+  // Ids checked in the decoding pass; the slow scan only to name the offending one.
+  if (n == 0 || max_id < vertices) return absl::OkStatus();
   return Known(*to, first, n, vertices, what);
 }
 
@@ -569,7 +581,8 @@ absl::Status MeshAssembler::Decode(const Pending& p) {
   switch (r.kind_case()) {
     case v1::MeshResponse::kSurfaceVertices: {
       InterfaceMesh& m = surfaces_.at(r.surface_vertices().level());
-      return DecodeVertices(r.surface_vertices(), "surface vertices", transform_, p.at, &m.positions, &m.grid);
+      return DecodeVertices(r.surface_vertices(), "surface vertices", transform_, p.at, keep_grid_, &m.positions,
+                            &m.grid);
     }
     case v1::MeshResponse::kSurfaceTriangles: {
       const auto& b = r.surface_triangles();
@@ -578,8 +591,8 @@ absl::Status MeshAssembler::Decode(const Pending& p) {
                             &m.triangles, &m.labels);
     }
     case v1::MeshResponse::kVolumeVertices:
-      return DecodeVertices(r.volume_vertices(), "volume vertices", transform_, p.at, &volume_.positions,
-                            &volume_.grid);
+      return DecodeVertices(r.volume_vertices(), "volume vertices", transform_, p.at, keep_grid_,
+                            &volume_.positions, &volume_.grid);
     case v1::MeshResponse::kVolumeCells: {
       const auto& b = r.volume_cells();
       VolumeMesh& v = volume_;
@@ -618,7 +631,7 @@ absl::Status MeshAssembler::Finish(int threads) {
   for (auto& [level, c] : surface_counts_) {
     InterfaceMesh& m = surfaces_[level];
     m.positions.resize(c.vertices);
-    if (c.grid == 1) m.grid.resize(c.vertices);
+    if (c.grid == 1 && keep_grid_) m.grid.resize(c.vertices);
     m.triangles.resize(c.elements[0]);
     m.labels.resize(c.elements[0]);
     fresh.insert(fresh.end(),
@@ -627,7 +640,7 @@ absl::Status MeshAssembler::Finish(int threads) {
   const Counts& c = volume_counts_;
   VolumeMesh& v = volume_;
   v.positions.resize(c.vertices);
-  if (c.grid == 1) v.grid.resize(c.vertices);
+  if (c.grid == 1 && keep_grid_) v.grid.resize(c.vertices);
   v.tets.resize(c.elements[0]);
   v.tet_regions.resize(c.elements[0]);
   v.pyramids.resize(c.elements[1]);

@@ -93,11 +93,14 @@ class MeshEncoder {
 // and kept (packed, a fraction of the mesh's size) until Finish, which sizes every array once
 // and decodes the blocks in parallel into their places. Compact vertex blocks that carry grid
 // points alone get their positions through `transform` (the meshed geometry's), exactly as the
-// server computes them; without it, such blocks are an error.
+// server computes them; without it, such blocks are an error. Without `keep_grid`, compact
+// blocks' grid points serve only to compute positions and the meshes' `grid` stays empty (a
+// whole-volume call: nothing on the client needs them; pieces keep them for the join).
 class MeshAssembler {
  public:
   MeshAssembler() = default;
-  explicit MeshAssembler(const GridTransform& transform) : transform_(transform) {}
+  explicit MeshAssembler(const GridTransform& transform, bool keep_grid = true)
+      : transform_(transform), keep_grid_(keep_grid) {}
 
   absl::Status Add(v1::MeshResponse response);
   // After the last block, before the meshes are read; `threads` >= 1 decode.
@@ -124,6 +127,7 @@ class MeshAssembler {
   absl::Status Decode(const Pending& pending);
 
   std::optional<GridTransform> transform_;
+  bool keep_grid_ = true;
   Mode mode_ = Mode::kUnknown;
   std::map<int32_t, Counts> surface_counts_;
   Counts volume_counts_;

@@ -169,12 +169,23 @@ TEST(MeshCodec, AssemblerRefusesBadCompactBlocks) {
     EXPECT_TRUE(m.grid[3] == grid[3]);
     EXPECT_EQ(m.triangles[1], (Triangle{1, 3, 2}));
   }
+  {  // grid points not kept (a whole volume's call): the same positions, no grid array
+    MeshAssembler a(transform, /*keep_grid=*/false);
+    ASSERT_TRUE(a.Add(vertices(0, 4)).ok());
+    ASSERT_TRUE(a.Add(triangles({0, 1, 2, 1, 3, 2}, 2)).ok());
+    ASSERT_TRUE(a.Finish(2).ok());
+    const InterfaceMesh& m = a.surfaces()[0];
+    ASSERT_EQ(m.num_vertices(), 4u);
+    for (size_t i = 0; i < grid.size(); ++i) EXPECT_EQ(m.positions[i], transform(grid[i]));
+    EXPECT_TRUE(m.grid.empty());
+  }
   EXPECT_EQ(finish({vertices(0, 5)}).code(), absl::StatusCode::kDataLoss);   // count too big
   EXPECT_EQ(finish({vertices(0, 3)}).code(), absl::StatusCode::kDataLoss);   // too small
   EXPECT_EQ(finish({vertices(1, 4)}).code(), absl::StatusCode::kDataLoss);   // out of order
   EXPECT_EQ(finish({vertices(0, -4)}).code(), absl::StatusCode::kDataLoss);  // negative
   EXPECT_EQ(finish({vertices(0, 4), triangles({0, 1, 4}, 1)}).code(), absl::StatusCode::kDataLoss);
   EXPECT_EQ(finish({vertices(0, 4), triangles({0, -1, 2}, 1)}).code(), absl::StatusCode::kDataLoss);
+  EXPECT_EQ(finish({vertices(0, 4), triangles({0, 1, 2, 3, 2, 4}, 2)}).code(), absl::StatusCode::kDataLoss);
   EXPECT_EQ(finish({triangles({0, 1, 2}, 1), vertices(0, 4)}).code(), absl::StatusCode::kDataLoss);
   EXPECT_EQ(finish({vertices(0, 4), triangles({0, 1, 2}, 2)}).code(), absl::StatusCode::kDataLoss);
   v1::MeshResponse plain;
