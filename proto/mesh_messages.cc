@@ -1,6 +1,10 @@
 #include "proto/mesh_messages.h"
 
+#include <unistd.h>
+
+#include <algorithm>
 #include <atomic>
+#include <new>
 #include <bit>
 #include <mutex>
 #include <thread>
@@ -390,50 +394,75 @@ absl::Status AppendElements(const std::string& ids, const std::string& data, siz
   return Known(*to, before, n, vertices, what);
 }
 
-// A compact block's vertices into [first, first + n) of `positions` (and `grid`, when it has
-// grid points and `keep_grid`); positions through `transform` when it has grid points alone.
+// A compact block's n vertices into `positions` (and `grid`, when not null and it has grid
+// points); positions through `transform` when it has grid points alone.
 template <typename Block>
 absl::Status DecodeVertices(const Block& b, const char* what, const std::optional<GridTransform>& transform,
-                            size_t first, bool keep_grid, Buffer<Vec3>* positions, Buffer<GridPoint>* grid) {
+                            Vec3* positions, GridPoint* grid) {
   const size_t n = static_cast<size_t>(b.count());
   const bool has_positions = !b.packed_positions().empty();
   const GridPoint* g = nullptr;
-  if (!b.packed_grid().empty() && (keep_grid || !has_positions)) {
+  if (!b.packed_grid().empty() && (grid != nullptr || !has_positions)) {
     // Grid points not kept go through the thread's scratch (touched once per thread).
     thread_local Buffer<GridPoint> scratch;
-    GridPoint* to = grid->data() + first;
-    if (!keep_grid) {
+    GridPoint* to = grid;
+    if (to == nullptr) {
       scratch.resize(n);
       to = scratch.data();
     }
     if (absl::Status s = UnpackGridPoints(b.packed_grid(), n, what, to); !s.ok()) return s;
     g = to;
   }
-  if (has_positions) return UnpackPositions(b.packed_positions(), n, what, positions->data() + first);
-  Vec3* p = positions->data() + first;
-  for (size_t i = 0; i < n; ++i) p[i] = (*transform)(g[i]);
+  if (has_positions) return UnpackPositions(b.packed_positions(), n, what, positions);
+  for (size_t i = 0; i < n; ++i) positions[i] = (*transform)(g[i]);
   return absl::OkStatus();
 }
 
-// A compact block's elements into [first, first + count) of `to` and `to_data`, each using
-// vertices below `vertices` (those sent before it).
+// A compact block's elements into `to` and `to_data`, each using vertices below `vertices`
+// (those sent before it).
 template <size_t N, typename Data>
 absl::Status DecodeElements(int64_t count, const std::string& packed_ids, const std::string& packed_data,
-                            size_t first, size_t vertices, const char* what,
-                            Buffer<std::array<int32_t, N>>* to, Buffer<Data>* to_data) {
+                            size_t vertices, const char* what, std::array<int32_t, N>* to, Data* to_data) {
   constexpr size_t kWidth = sizeof(Data) / sizeof(int32_t);
   const size_t n = static_cast<size_t>(count);
   uint32_t max_id = 0;
-  if (absl::Status s = UnpackElementIds(packed_ids, n, N, what, (*to)[first].data(), &max_id); !s.ok()) {
+  if (absl::Status s = UnpackElementIds(packed_ids, n, N, what, to->data(), &max_id); !s.ok()) return s;
+  if (absl::Status s = UnpackLabels(packed_data, n, kWidth, what, reinterpret_cast<int32_t*>(to_data)); !s.ok()) {
     return s;
   }
-  if (absl::Status s = UnpackLabels(packed_data, n, kWidth, what, reinterpret_cast<int32_t*>(to_data->data() + first));
-      !s.ok()) {
-    return s;
-  }
-  // Ids checked in the decoding pass; the slow scan only to name the offending one.
+  // Ids checked in the decoding pass; a scan only to name the offending one.
   if (n == 0 || max_id < vertices) return absl::OkStatus();
-  return Known(*to, first, n, vertices, what);
+  for (size_t i = 0; i < n; ++i) {
+    for (int32_t id : to[i]) {
+      if (id < 0 || static_cast<size_t>(id) >= vertices) {
+        return absl::DataLossError(absl::StrFormat("server sent %s using vertex %d before sending it", what, id));
+      }
+    }
+  }
+  return absl::OkStatus();
+}
+
+// Items in a compact block (its count, checked by Claim).
+size_t BlockCount(const v1::MeshResponse& r) {
+  switch (r.kind_case()) {
+    case v1::MeshResponse::kSurfaceVertices:
+      return static_cast<size_t>(r.surface_vertices().count());
+    case v1::MeshResponse::kVolumeVertices:
+      return static_cast<size_t>(r.volume_vertices().count());
+    case v1::MeshResponse::kSurfaceTriangles:
+      return static_cast<size_t>(r.surface_triangles().count());
+    case v1::MeshResponse::kVolumeCells:
+      return static_cast<size_t>(r.volume_cells().count());
+    case v1::MeshResponse::kVolumeFaces:
+      return static_cast<size_t>(r.volume_faces().count());
+    default:
+      return 0;
+  }
+}
+
+// Touches the whole pages inside [data, data + bytes) (see PrefaultInParallel).
+void PrefaultRange(void* data, size_t bytes) {
+  if (bytes >= (size_t{64} << 10)) PrefaultInParallel(1, {{data, bytes}});
 }
 
 // Whether a mesh block is compact (packed arrays, a count).
@@ -572,59 +601,198 @@ absl::Status MeshAssembler::AddCompact(v1::MeshResponse r) {
       return absl::OkStatus();
   }
   p.block = std::move(r);
+  if (decoder_.joinable()) {
+    // Within the reservation: sized now (no reallocation, no touch) and decoded as it comes.
+    const size_t end = p.at + BlockCount(p.block);
+    bool fits = true;
+    Arrays(p.block, [&](auto& a, auto* b) {
+      fits = a.capacity() >= end && (b == nullptr || b->capacity() >= end);
+    });
+    if (fits) {
+      Arrays(p.block, [&](auto& a, auto* b) {
+        if (a.size() < end) a.resize(end);
+        if (b != nullptr && b->size() < end) b->resize(end);
+      });
+      Bind(&p);
+      {
+        std::lock_guard<std::mutex> lock(queue_mu_);
+        queue_.push_back(std::move(p));
+      }
+      queue_cv_.notify_one();
+      return absl::OkStatus();
+    }
+  }
   pending_.push_back(std::move(p));
   return absl::OkStatus();
+}
+
+template <typename F>
+void MeshAssembler::Arrays(const v1::MeshResponse& r, F&& f) {
+  auto vertices = [&](Buffer<Vec3>& positions, Buffer<GridPoint>& grid, const Counts& c) {
+    f(positions, c.grid == 1 && keep_grid_ ? &grid : static_cast<Buffer<GridPoint>*>(nullptr));
+  };
+  switch (r.kind_case()) {
+    case v1::MeshResponse::kSurfaceVertices: {
+      InterfaceMesh& m = surfaces_[r.surface_vertices().level()];
+      vertices(m.positions, m.grid, surface_counts_[r.surface_vertices().level()]);
+      break;
+    }
+    case v1::MeshResponse::kSurfaceTriangles: {
+      InterfaceMesh& m = surfaces_[r.surface_triangles().level()];
+      f(m.triangles, &m.labels);
+      break;
+    }
+    case v1::MeshResponse::kVolumeVertices:
+      vertices(volume_.positions, volume_.grid, volume_counts_);
+      break;
+    case v1::MeshResponse::kVolumeCells:
+      switch (r.volume_cells().type()) {
+        case v1::CELL_TYPE_TETRAHEDRON:
+          f(volume_.tets, &volume_.tet_regions);
+          break;
+        case v1::CELL_TYPE_PYRAMID:
+          f(volume_.pyramids, &volume_.pyramid_regions);
+          break;
+        default:
+          f(volume_.prisms, &volume_.prism_regions);
+          break;
+      }
+      break;
+    case v1::MeshResponse::kVolumeFaces:
+      if (r.volume_faces().quads()) {
+        f(volume_.face_quads, &volume_.face_quad_labels);
+      } else {
+        f(volume_.face_triangles, &volume_.face_triangle_labels);
+      }
+      break;
+    default:
+      break;
+  }
+}
+
+void MeshAssembler::Bind(Pending* p) {
+  Arrays(p->block, [&](auto& a, auto* b) {
+    p->to[0] = a.data() + p->at;
+    p->to[1] = b == nullptr ? nullptr : static_cast<void*>(b->data() + p->at);
+    p->bytes[0] = BlockCount(p->block) * sizeof(a[0]);
+    p->bytes[1] = b == nullptr ? 0 : BlockCount(p->block) * sizeof((*b)[0]);
+  });
 }
 
 absl::Status MeshAssembler::Decode(const Pending& p) {
   const v1::MeshResponse& r = p.block;
   switch (r.kind_case()) {
-    case v1::MeshResponse::kSurfaceVertices: {
-      InterfaceMesh& m = surfaces_.at(r.surface_vertices().level());
-      return DecodeVertices(r.surface_vertices(), "surface vertices", transform_, p.at, keep_grid_, &m.positions,
-                            &m.grid);
-    }
+    case v1::MeshResponse::kSurfaceVertices:
+      return DecodeVertices(r.surface_vertices(), "surface vertices", transform_, static_cast<Vec3*>(p.to[0]),
+                            static_cast<GridPoint*>(p.to[1]));
     case v1::MeshResponse::kSurfaceTriangles: {
       const auto& b = r.surface_triangles();
-      InterfaceMesh& m = surfaces_.at(b.level());
-      return DecodeElements(b.count(), b.packed_vertices(), b.packed_labels(), p.at, p.vertices, "triangles",
-                            &m.triangles, &m.labels);
+      return DecodeElements(b.count(), b.packed_vertices(), b.packed_labels(), p.vertices, "triangles",
+                            static_cast<Triangle*>(p.to[0]), static_cast<LabelPair*>(p.to[1]));
     }
     case v1::MeshResponse::kVolumeVertices:
-      return DecodeVertices(r.volume_vertices(), "volume vertices", transform_, p.at, keep_grid_,
-                            &volume_.positions, &volume_.grid);
+      return DecodeVertices(r.volume_vertices(), "volume vertices", transform_, static_cast<Vec3*>(p.to[0]),
+                            static_cast<GridPoint*>(p.to[1]));
     case v1::MeshResponse::kVolumeCells: {
       const auto& b = r.volume_cells();
-      VolumeMesh& v = volume_;
       switch (b.type()) {
         case v1::CELL_TYPE_TETRAHEDRON:
-          return DecodeElements(b.count(), b.packed_vertices(), b.packed_regions(), p.at, p.vertices, "tetrahedra",
-                                &v.tets, &v.tet_regions);
+          return DecodeElements(b.count(), b.packed_vertices(), b.packed_regions(), p.vertices, "tetrahedra",
+                                static_cast<Tetrahedron*>(p.to[0]), static_cast<int32_t*>(p.to[1]));
         case v1::CELL_TYPE_PYRAMID:
-          return DecodeElements(b.count(), b.packed_vertices(), b.packed_regions(), p.at, p.vertices, "pyramids",
-                                &v.pyramids, &v.pyramid_regions);
+          return DecodeElements(b.count(), b.packed_vertices(), b.packed_regions(), p.vertices, "pyramids",
+                                static_cast<Pyramid*>(p.to[0]), static_cast<int32_t*>(p.to[1]));
         default:
-          return DecodeElements(b.count(), b.packed_vertices(), b.packed_regions(), p.at, p.vertices, "prisms",
-                                &v.prisms, &v.prism_regions);
+          return DecodeElements(b.count(), b.packed_vertices(), b.packed_regions(), p.vertices, "prisms",
+                                static_cast<Prism*>(p.to[0]), static_cast<int32_t*>(p.to[1]));
       }
     }
     case v1::MeshResponse::kVolumeFaces: {
       const auto& b = r.volume_faces();
-      VolumeMesh& v = volume_;
       if (b.quads()) {
-        return DecodeElements(b.count(), b.packed_vertices(), b.packed_labels(), p.at, p.vertices, "face quads",
-                              &v.face_quads, &v.face_quad_labels);
+        return DecodeElements(b.count(), b.packed_vertices(), b.packed_labels(), p.vertices, "face quads",
+                              static_cast<std::array<int32_t, 4>*>(p.to[0]), static_cast<LabelPair*>(p.to[1]));
       }
-      return DecodeElements(b.count(), b.packed_vertices(), b.packed_labels(), p.at, p.vertices, "face triangles",
-                            &v.face_triangles, &v.face_triangle_labels);
+      return DecodeElements(b.count(), b.packed_vertices(), b.packed_labels(), p.vertices, "face triangles",
+                            static_cast<Triangle*>(p.to[0]), static_cast<LabelPair*>(p.to[1]));
     }
     default:
       return absl::OkStatus();
   }
 }
 
+void MeshAssembler::ReserveFor(int64_t voxels, bool surface, bool volume) {
+  if (voxels <= 0 || decoder_.joinable()) return;
+  // Items per voxel reserved (address space only: untouched pages cost no memory), well above
+  // what labelled images give (the 256 mouse: 0.14 surface vertices, 0.28 triangles, 0.5 volume
+  // vertices, 2.1-5.6 cells per voxel); each array at most a quarter of the machine's memory.
+  const size_t cap = static_cast<size_t>(sysconf(_SC_PHYS_PAGES)) * static_cast<size_t>(sysconf(_SC_PAGESIZE)) / 4;
+  const size_t v = static_cast<size_t>(voxels);
+  auto reserve = [&](auto& a, size_t per_voxel) { a.reserve(std::min(per_voxel * v, cap / sizeof(a[0]))); };
+  try {
+    if (surface) {
+      InterfaceMesh& m = surfaces_[0];
+      reserve(m.positions, 1);
+      if (keep_grid_) reserve(m.grid, 1);
+      reserve(m.triangles, 2);
+      reserve(m.labels, 2);
+    }
+    if (volume) {
+      VolumeMesh& m = volume_;
+      reserve(m.positions, 2);
+      if (keep_grid_) reserve(m.grid, 2);
+      reserve(m.tets, 8);
+      reserve(m.tet_regions, 8);
+      reserve(m.pyramids, 4);
+      reserve(m.pyramid_regions, 4);
+      reserve(m.prisms, 4);
+      reserve(m.prism_regions, 4);
+      reserve(m.face_triangles, 4);
+      reserve(m.face_triangle_labels, 4);
+      reserve(m.face_quads, 2);
+      reserve(m.face_quad_labels, 2);
+    }
+  } catch (const std::bad_alloc&) {
+    // No room for the reservation (strict overcommit): blocks wait for Finish, as without it.
+    surfaces_.clear();
+    volume_ = VolumeMesh();
+    return;
+  }
+  decoder_ = std::thread([this] { DecodeQueued(); });
+}
+
+void MeshAssembler::DecodeQueued() {
+  for (;;) {
+    Pending p;
+    {
+      std::unique_lock<std::mutex> lock(queue_mu_);
+      queue_cv_.wait(lock, [&] { return closing_ || !queue_.empty(); });
+      if (queue_.empty()) return;
+      p = std::move(queue_.front());
+      queue_.pop_front();
+    }
+    PrefaultRange(p.to[0], p.bytes[0]);
+    PrefaultRange(p.to[1], p.bytes[1]);
+    absl::Status s = Decode(p);
+    if (!s.ok() && queued_error_.ok()) queued_error_ = s;  // read after the join
+  }
+}
+
+void MeshAssembler::StopDecoder() {
+  if (!decoder_.joinable()) return;
+  {
+    std::lock_guard<std::mutex> lock(queue_mu_);
+    closing_ = true;
+  }
+  queue_cv_.notify_all();
+  decoder_.join();
+}
+
+MeshAssembler::~MeshAssembler() { StopDecoder(); }
+
 absl::Status MeshAssembler::Finish(int threads) {
-  if (pending_.empty()) return absl::OkStatus();
+  StopDecoder();  // the blocks decoded as they came
+  if (pending_.empty()) return queued_error_;
   // Every array at its final size once: no growth, no copy; its pages touched in bulk before
   // the blocks are decoded into them (first-touch faults cost more than the decoding).
   std::vector<std::pair<void*, size_t>> fresh;
@@ -657,10 +825,11 @@ absl::Status MeshAssembler::Finish(int threads) {
                              Region(v.face_triangle_labels), Region(v.face_quads),
                              Region(v.face_quad_labels)});
   PrefaultInParallel(std::max(1, threads), fresh);
+  for (Pending& p : pending_) Bind(&p);
   // Blocks write disjoint ranges; each thread takes the next block, and frees it once decoded.
   std::atomic<size_t> next{0};
   std::mutex mu;
-  absl::Status first_error;
+  absl::Status first_error = queued_error_;
   auto work = [&] {
     for (size_t i = next++; i < pending_.size(); i = next++) {
       absl::Status s = Decode(pending_[i]);

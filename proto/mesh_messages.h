@@ -3,9 +3,13 @@
 #define MMT_PROTO_MESH_MESSAGES_H_
 
 #include <array>
+#include <condition_variable>
 #include <cstdint>
+#include <deque>
 #include <map>
+#include <mutex>
 #include <optional>
+#include <thread>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -101,6 +105,16 @@ class MeshAssembler {
   MeshAssembler() = default;
   explicit MeshAssembler(const GridTransform& transform, bool keep_grid = true)
       : transform_(transform), keep_grid_(keep_grid) {}
+  ~MeshAssembler();
+  MeshAssembler(const MeshAssembler&) = delete;
+  MeshAssembler& operator=(const MeshAssembler&) = delete;
+
+  // Before the first block: reserves address space for the meshes of `voxels` (surface level
+  // 0, volume) and decodes compact blocks as they come, on a thread of its own, into their
+  // final places (pages touched in bulk just before), overlapping decoding with the transfer.
+  // Blocks beyond the reservation wait for Finish as without it; so do all when the
+  // reservation cannot be had. The meshes are the same either way.
+  void ReserveFor(int64_t voxels, bool surface, bool volume);
 
   absl::Status Add(v1::MeshResponse response);
   // After the last block, before the meshes are read; `threads` >= 1 decode.
@@ -117,11 +131,20 @@ class MeshAssembler {
     std::array<size_t, 5> elements{};
     int grid = -1;
   };
-  // A compact block, its first item's index, and (elements) the vertices sent before it.
+  // A compact block, its first item's index, (elements) the vertices sent before it, and
+  // where its two arrays go (set by Bind; the second null for vertices whose grid is not kept).
   struct Pending {
     v1::MeshResponse block;
     size_t at = 0, vertices = 0;
+    std::array<void*, 2> to{};
+    std::array<size_t, 2> bytes{};
   };
+  // f(array, second array or null) for the mesh arrays block `r` fills.
+  template <typename F>
+  void Arrays(const v1::MeshResponse& r, F&& f);
+  void Bind(Pending* p);
+  void DecodeQueued();
+  void StopDecoder();
   absl::Status AddPlain(const v1::MeshResponse& response);
   absl::Status AddCompact(v1::MeshResponse response);
   absl::Status Decode(const Pending& pending);
@@ -132,6 +155,13 @@ class MeshAssembler {
   std::map<int32_t, Counts> surface_counts_;
   Counts volume_counts_;
   std::vector<Pending> pending_;
+  // Blocks decoded as they come (after ReserveFor).
+  std::thread decoder_;
+  std::mutex queue_mu_;
+  std::condition_variable queue_cv_;
+  std::deque<Pending> queue_;
+  bool closing_ = false;
+  absl::Status queued_error_;  // the decoder's first error; read after it is joined
   std::map<int32_t, InterfaceMesh> surfaces_;
   VolumeMesh volume_;
 };

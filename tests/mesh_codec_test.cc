@@ -151,15 +151,20 @@ TEST(MeshCodec, AssemblerRefusesBadCompactBlocks) {
     t->set_packed_labels(PackLabels(labels.data(), ids.size() / 3, 2));
     return r;
   };
+  // Decoded at Finish, or as they come (reserved; 1 voxel reserves less than the 4 vertices
+  // need, 64 voxels more): the same verdicts.
+  int64_t reserve = 0;
   auto finish = [&](std::vector<v1::MeshResponse> blocks) {
     MeshAssembler a(transform);
+    if (reserve > 0) a.ReserveFor(reserve, true, false);
     for (v1::MeshResponse& b : blocks) {
       if (absl::Status s = a.Add(std::move(b)); !s.ok()) return s;
     }
     return a.Finish(2);
   };
-  {  // the good case: positions through the map
+  for (int64_t r : {0, 1, 64}) {  // the good case: positions through the map
     MeshAssembler a(transform);
+    if (r > 0) a.ReserveFor(r, true, false);  // 1: vertices at Finish, triangles as they come
     ASSERT_TRUE(a.Add(vertices(0, 4)).ok());
     ASSERT_TRUE(a.Add(triangles({0, 1, 2, 1, 3, 2}, 2)).ok());
     ASSERT_TRUE(a.Finish(2).ok());
@@ -169,8 +174,9 @@ TEST(MeshCodec, AssemblerRefusesBadCompactBlocks) {
     EXPECT_TRUE(m.grid[3] == grid[3]);
     EXPECT_EQ(m.triangles[1], (Triangle{1, 3, 2}));
   }
-  {  // grid points not kept (a whole volume's call): the same positions, no grid array
+  for (int64_t r : {0, 64}) {  // grid points not kept (a whole volume's call): no grid array
     MeshAssembler a(transform, /*keep_grid=*/false);
+    if (r > 0) a.ReserveFor(r, true, false);
     ASSERT_TRUE(a.Add(vertices(0, 4)).ok());
     ASSERT_TRUE(a.Add(triangles({0, 1, 2, 1, 3, 2}, 2)).ok());
     ASSERT_TRUE(a.Finish(2).ok());
@@ -179,19 +185,22 @@ TEST(MeshCodec, AssemblerRefusesBadCompactBlocks) {
     for (size_t i = 0; i < grid.size(); ++i) EXPECT_EQ(m.positions[i], transform(grid[i]));
     EXPECT_TRUE(m.grid.empty());
   }
-  EXPECT_EQ(finish({vertices(0, 5)}).code(), absl::StatusCode::kDataLoss);   // count too big
-  EXPECT_EQ(finish({vertices(0, 3)}).code(), absl::StatusCode::kDataLoss);   // too small
-  EXPECT_EQ(finish({vertices(1, 4)}).code(), absl::StatusCode::kDataLoss);   // out of order
-  EXPECT_EQ(finish({vertices(0, -4)}).code(), absl::StatusCode::kDataLoss);  // negative
-  EXPECT_EQ(finish({vertices(0, 4), triangles({0, 1, 4}, 1)}).code(), absl::StatusCode::kDataLoss);
-  EXPECT_EQ(finish({vertices(0, 4), triangles({0, -1, 2}, 1)}).code(), absl::StatusCode::kDataLoss);
-  EXPECT_EQ(finish({vertices(0, 4), triangles({0, 1, 2, 3, 2, 4}, 2)}).code(), absl::StatusCode::kDataLoss);
-  EXPECT_EQ(finish({triangles({0, 1, 2}, 1), vertices(0, 4)}).code(), absl::StatusCode::kDataLoss);
-  EXPECT_EQ(finish({vertices(0, 4), triangles({0, 1, 2}, 2)}).code(), absl::StatusCode::kDataLoss);
-  v1::MeshResponse plain;
-  plain.mutable_surface_vertices()->set_first_vertex(4);
-  plain.mutable_surface_vertices()->set_positions(std::string(24, '\0'));
-  EXPECT_EQ(finish({vertices(0, 4), plain}).code(), absl::StatusCode::kDataLoss);  // mixed
+  for (int64_t r : {0, 1, 64}) {
+    reserve = r;
+    EXPECT_EQ(finish({vertices(0, 5)}).code(), absl::StatusCode::kDataLoss);   // count too big
+    EXPECT_EQ(finish({vertices(0, 3)}).code(), absl::StatusCode::kDataLoss);   // too small
+    EXPECT_EQ(finish({vertices(1, 4)}).code(), absl::StatusCode::kDataLoss);   // out of order
+    EXPECT_EQ(finish({vertices(0, -4)}).code(), absl::StatusCode::kDataLoss);  // negative
+    EXPECT_EQ(finish({vertices(0, 4), triangles({0, 1, 4}, 1)}).code(), absl::StatusCode::kDataLoss);
+    EXPECT_EQ(finish({vertices(0, 4), triangles({0, -1, 2}, 1)}).code(), absl::StatusCode::kDataLoss);
+    EXPECT_EQ(finish({vertices(0, 4), triangles({0, 1, 2, 3, 2, 4}, 2)}).code(), absl::StatusCode::kDataLoss);
+    EXPECT_EQ(finish({triangles({0, 1, 2}, 1), vertices(0, 4)}).code(), absl::StatusCode::kDataLoss);
+    EXPECT_EQ(finish({vertices(0, 4), triangles({0, 1, 2}, 2)}).code(), absl::StatusCode::kDataLoss);
+    v1::MeshResponse plain;
+    plain.mutable_surface_vertices()->set_first_vertex(4);
+    plain.mutable_surface_vertices()->set_positions(std::string(24, '\0'));
+    EXPECT_EQ(finish({vertices(0, 4), plain}).code(), absl::StatusCode::kDataLoss);  // mixed
+  }
   // Grid points alone, and no map to turn them into positions: the client's own error.
   MeshAssembler no_map;
   EXPECT_EQ(no_map.Add(vertices(0, 4)).code(), absl::StatusCode::kInternal);
