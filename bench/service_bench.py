@@ -9,8 +9,9 @@ Usage: service_bench.py BUILD_DIR [--repeat N] [--only SECTION,...]
   latency:    `mmt mesh` of the 256x192x256 mouse with --server (mmt-server --workers 1
               --job-threads 2) against the same command in-process (--threads 2); best of N;
               the whole command (read, mesh, statistics, write), and the meshing alone
-              (remote_s: upload, server, download; against extract_s); surface, then surface
-              and volume;
+              (remote_s: upload, server, download; against extract_s); and the CPU time (user +
+              system) of the whole command, client + server against in-process, which a loaded
+              machine disturbs less than wall time; surface, then surface and volume;
   memory:     the server's peak RSS (VmHWM) over a streamed surface-only job on a 512^3 uint8
               volume (nested spheres), against the volume's size, and its RSS when idle; then
               per voxel of the 256 mouse, a fresh server for each job kind: streamed surface,
