@@ -1,13 +1,7 @@
 #include "server/mesh_call.h"
 
 #include <chrono>
-#include <condition_variable>
-#include <deque>
-#include <memory>
-#include <mutex>
-#include <thread>
 #include <utility>
-#include <vector>
 
 #include "absl/strings/str_format.h"
 #include "core/grid/grid_transform.h"
@@ -35,21 +29,16 @@ constexpr size_t kOutboxChunks = 2;
 
 double Seconds(absl::Duration d) { return absl::ToDoubleSeconds(d); }
 
-// Chunks of a streaming sweep to the encoder; counts what went. The sweep's thread copies each
-// chunk (a chunk is valid during the call only) and goes on stitching the next slab while a
-// thread of the sink's own packs and sends this one: encoding overlaps extraction, in slab
-// order, so the blocks are the same as encoding in line. At most kQueued chunks wait (their
-// buffers recycled), so the memory held stays a few slabs'.
+// Chunks of a streaming sweep, straight to the encoder; counts what went.
 class StreamingSink final : public MeshSink {
  public:
   explicit StreamingSink(MeshEncoder* encoder) : encoder_(encoder) {}
-  ~StreamingSink() override { Stop(); }
   void set_transform(const GridTransform& t) { transform_.emplace(t); }
 
   absl::Status OnSurfaceChunk(const SurfaceChunk& c) override {
     surface_vertices = c.vertices.first_new() + static_cast<int64_t>(c.vertices.num_new());
     surface_triangles += static_cast<int64_t>(c.triangles.size());
-    return Enqueue(&c, nullptr);
+    return encoder_->SurfaceChunk(c, *transform_);
   }
   absl::Status OnVolumeChunk(const VolumeChunk& c) override {
     volume.vertices = c.vertices.first_new() + static_cast<int64_t>(c.vertices.num_new());
@@ -58,110 +47,15 @@ class StreamingSink final : public MeshSink {
     volume.prisms += static_cast<int64_t>(c.prisms.size());
     volume.face_triangles += static_cast<int64_t>(c.face_triangles.size());
     volume.face_quads += static_cast<int64_t>(c.face_quads.size());
-    return Enqueue(nullptr, &c);
-  }
-  // Once the sweep is done: waits until every chunk is sent; the first error, if any.
-  absl::Status Flush() {
-    std::unique_lock<std::mutex> lock(mu_);
-    cv_.wait(lock, [&] { return (queue_.empty() && !busy_) || !error_.ok(); });
-    return error_;
+    return encoder_->VolumeChunk(c, *transform_);
   }
 
   int64_t surface_vertices = 0, surface_triangles = 0;
   VolumeStatistics volume;
 
  private:
-  static constexpr size_t kQueued = 4;
-  struct Item {
-    std::unique_ptr<SurfaceChunk> surface;
-    std::unique_ptr<VolumeChunk> volume;
-  };
-
-  absl::Status Enqueue(const SurfaceChunk* s, const VolumeChunk* v) {
-    Item item;
-    {
-      std::unique_lock<std::mutex> lock(mu_);
-      cv_.wait(lock, [&] { return queue_.size() < kQueued || !error_.ok(); });
-      if (!error_.ok()) return error_;
-      if (s != nullptr) {
-        item.surface = TakeFree(&free_surface_);
-      } else {
-        item.volume = TakeFree(&free_volume_);
-      }
-      if (!thread_.joinable()) thread_ = std::thread([this] { Encode(); });
-    }
-    // The copy outside the lock (assignment reuses the recycled buffers' memory).
-    if (s != nullptr) *item.surface = *s;
-    if (v != nullptr) *item.volume = *v;
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      queue_.push_back(std::move(item));
-    }
-    cv_.notify_all();
-    return absl::OkStatus();
-  }
-
-  template <typename T>
-  static std::unique_ptr<T> TakeFree(std::vector<std::unique_ptr<T>>* free) {
-    if (free->empty()) return std::make_unique<T>();
-    std::unique_ptr<T> c = std::move(free->back());
-    free->pop_back();
-    return c;
-  }
-
-  void Encode() {
-    for (;;) {
-      Item item;
-      {
-        std::unique_lock<std::mutex> lock(mu_);
-        cv_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
-        if (queue_.empty()) return;
-        item = std::move(queue_.front());
-        queue_.pop_front();
-        busy_ = true;
-      }
-      absl::Status status = error_.ok() ? absl::OkStatus() : error_;
-      if (status.ok()) {
-        status = item.surface ? encoder_->SurfaceChunk(*item.surface, *transform_)
-                              : encoder_->VolumeChunk(*item.volume, *transform_);
-      }
-      {
-        std::lock_guard<std::mutex> lock(mu_);
-        if (!status.ok() && error_.ok()) error_ = status;
-        // Recycled unless a rare big slab made them large (as the sweep recycles its own).
-        if (item.surface && item.surface->ReservedBytes() <= kRecycledBytes) {
-          free_surface_.push_back(std::move(item.surface));
-        }
-        if (item.volume && item.volume->ReservedBytes() <= kRecycledBytes) {
-          free_volume_.push_back(std::move(item.volume));
-        }
-        busy_ = false;
-      }
-      cv_.notify_all();
-    }
-  }
-
-  void Stop() {
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      stopping_ = true;
-      queue_.clear();  // after Flush, empty; else the job ended early: nothing more is sent
-    }
-    cv_.notify_all();
-    if (thread_.joinable()) thread_.join();
-  }
-
-  static constexpr size_t kRecycledBytes = size_t{4} << 20;
   MeshEncoder* encoder_;
   std::optional<GridTransform> transform_;
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::deque<Item> queue_;
-  std::vector<std::unique_ptr<SurfaceChunk>> free_surface_;
-  std::vector<std::unique_ptr<VolumeChunk>> free_volume_;
-  bool busy_ = false, stopping_ = false;
-  absl::Status error_;
-  std::thread thread_;
 };
 
 // Whole meshes, for smoothing or simplification; the transform is known once the pipeline is.
@@ -630,8 +524,6 @@ absl::StatusOr<bool> MeshCall::RunJob() {
   }
   if (!j.extracted) {
     MMT_RETURN_IF_ERROR(j.pipeline->Finish());
-    // Every streamed chunk sent before the summary (and before the extraction counts as done).
-    if (!j.whole) MMT_RETURN_IF_ERROR(j.streaming.Flush());
     // The sweep's buffers go before refinement, which holds the whole mesh.
     j.mesh_geometry = j.pipeline->mesh_geometry();
     j.pipeline.reset();
