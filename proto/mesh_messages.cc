@@ -853,6 +853,7 @@ absl::Status MeshAssembler::Finish(int threads) {
                                Region(v.face_quad_labels)});
   }
   PrefaultInParallel(std::max(1, threads), fresh);
+  for (Pending& p : pending_) Bind(&p);
   // Blocks write disjoint ranges; each thread takes the next block, and frees it once decoded.
   std::atomic<size_t> next{0};
   std::mutex mu;
