@@ -80,23 +80,10 @@ class TriangleGrid {
   // with the query.
   template <typename F>
   void ForEach(const Box3& query, F&& f) const {
-    int64_t lo[3], hi[3];
-    Range(query, lo, hi);
-    for (int64_t z = lo[2]; z <= hi[2]; ++z) {
-      for (int64_t y = lo[1]; y <= hi[1]; ++y) {
-        const int64_t row = (z * n_[1] + y) * n_[0];
-        for (int64_t x = lo[0]; x <= hi[0]; ++x) {
-          const int64_t c = row + x;
-          const int64_t cell[3] = {x, y, z};
-          for (int64_t e = cells_[c].start; e < cells_[c + 1].start; ++e) {
-            if (Reports(entries_[e], query, cell)) f(entries_[e]);
-          }
-          for (int32_t n = cells_[c].head; n >= 0; n = added_[n].next) {
-            if (Reports(added_[n].entry, query, cell)) f(added_[n].entry);
-          }
-        }
-      }
-    }
+    ForEachUntil(query, [&](const auto& entry) {
+      f(entry);
+      return true;
+    });
   }
 
   // ForEach until f(entry) returns false; returns whether it never did. Comparisons are made
