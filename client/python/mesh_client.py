@@ -267,18 +267,18 @@ def main():
     labels = stacked(surface["labels"], 2, np.int32)
     write_vtk(f"{args.out_prefix}_surface.vtk", "mmt interface mesh", points, triangles, 5, "labels", labels)
     print(f"surface: {len(points)} vertices, {len(triangles)} triangles -> {args.out_prefix}_surface.vtk")
+
+    def write_tets(mesh, suffix, title, what):
+        points = stacked(mesh["positions"], 3, np.float64)
+        tets = stacked(mesh["cells"], 4, np.int32)
+        regions = stacked(mesh["regions"], 1, np.int32)
+        write_vtk(f"{args.out_prefix}_{suffix}.vtk", title, points, tets, 10, "region", regions)
+        print(f"{what}: {len(points)} vertices, {len(tets)} tetrahedra -> {args.out_prefix}_{suffix}.vtk")
+
     if args.volume:
-        vpoints = stacked(volume["positions"], 3, np.float64)
-        tets = stacked(volume["cells"], 4, np.int32)
-        regions = stacked(volume["regions"], 1, np.int32)
-        write_vtk(f"{args.out_prefix}_volume.vtk", "mmt volume mesh", vpoints, tets, 10, "region", regions)
-        print(f"volume: {len(vpoints)} vertices, {len(tets)} tetrahedra -> {args.out_prefix}_volume.vtk")
+        write_tets(volume, "volume", "mmt volume mesh", "volume")
     if args.fe:
-        fpoints = stacked(fe["positions"], 3, np.float64)
-        ftets = stacked(fe["cells"], 4, np.int32)
-        fregions = stacked(fe["regions"], 1, np.int32)
-        write_vtk(f"{args.out_prefix}_fe.vtk", "mmt finite-element mesh", fpoints, ftets, 10, "region", fregions)
-        print(f"fe: {len(fpoints)} vertices, {len(ftets)} tetrahedra -> {args.out_prefix}_fe.vtk")
+        write_tets(fe, "fe", "mmt finite-element mesh", "fe")
         for f in summary.fe:
             print(f"fe level {f.level}: {f.tetrahedra} tetrahedra in {f.seconds:.2f} s, smallest dihedral "
                   f"{f.min_dihedral_deg:.2f} deg (1st percentile {f.min_dihedral_p1_deg:.1f}, "
