@@ -17,6 +17,18 @@
 namespace mmt {
 namespace {
 
+// One line of a text format: PREFIX A B C, newline.
+template <typename T>
+void TextRow(OutputFile& out, std::string_view prefix, T a, T b, T c) {
+  out.Text(prefix);
+  out.Number(a);
+  out.Text(" ");
+  out.Number(b);
+  out.Text(" ");
+  out.Number(c);
+  out.Text("\n");
+}
+
 std::span<const int32_t> Flat(std::span<const Triangle> t) {
   return {reinterpret_cast<const int32_t*>(t.data()), t.size() * 3};
 }
@@ -161,45 +173,14 @@ absl::Status WriteRegionSurface(const std::string& path, const RegionSurface& s,
       case RegionFormat::kObj: {
         out.Text(absl::StrFormat("# mmt region %d, outward normals (counter-clockwise faces)\n",
                                  s.label));
-        for (const Vec3& p : s.positions) {
-          out.Text("v ");
-          out.Number(p[0]);
-          out.Text(" ");
-          out.Number(p[1]);
-          out.Text(" ");
-          out.Number(p[2]);
-          out.Text("\n");
-        }
-        for (const Triangle& t : s.triangles) {
-          out.Text("f ");
-          out.Number(t[0] + 1);
-          out.Text(" ");
-          out.Number(t[1] + 1);
-          out.Text(" ");
-          out.Number(t[2] + 1);
-          out.Text("\n");
-        }
+        for (const Vec3& p : s.positions) TextRow(out, "v ", p[0], p[1], p[2]);
+        for (const Triangle& t : s.triangles) TextRow(out, "f ", t[0] + 1, t[1] + 1, t[2] + 1);
         break;
       }
       case RegionFormat::kOff: {
         out.Text(absl::StrFormat("OFF\n%d %d 0\n", s.positions.size(), s.triangles.size()));
-        for (const Vec3& p : s.positions) {
-          out.Number(p[0]);
-          out.Text(" ");
-          out.Number(p[1]);
-          out.Text(" ");
-          out.Number(p[2]);
-          out.Text("\n");
-        }
-        for (const Triangle& t : s.triangles) {
-          out.Text("3 ");
-          out.Number(t[0]);
-          out.Text(" ");
-          out.Number(t[1]);
-          out.Text(" ");
-          out.Number(t[2]);
-          out.Text("\n");
-        }
+        for (const Vec3& p : s.positions) TextRow(out, "", p[0], p[1], p[2]);
+        for (const Triangle& t : s.triangles) TextRow(out, "3 ", t[0], t[1], t[2]);
         break;
       }
       case RegionFormat::kPly: {
