@@ -12,11 +12,14 @@ quick=false
 [ "${1:-}" = "--quick" ] && quick=true
 jobs=$(nproc)
 here=$(pwd)
+start=$(date +%s)
+stage() { echo "== $1 (at $(( $(date +%s) - start )) s)"; }  # each stage's start, for timing CI
 ./deploy/install-deps.sh --test
 
-echo "== Release build, whole suite"
+stage "Release build, whole suite"
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DMMT_BUILD_TESTS=ON -DMMT_BUILD_BENCH=ON
 cmake --build build --parallel "$jobs"
+stage "Release tests"
 ctest --test-dir build --output-on-failure --parallel "$jobs"
 $quick && exit 0
 
@@ -32,25 +35,28 @@ export LSAN_OPTIONS="suppressions=$here/tests/sanitizers/lsan.supp:print_suppres
 export UBSAN_OPTIONS=print_stacktrace=1
 export TSAN_OPTIONS="suppressions=$here/tests/sanitizers/tsan.supp:ignore_noninstrumented_modules=1:halt_on_error=1"
 
-echo "== AddressSanitizer + UndefinedBehaviorSanitizer, whole suite but its slowest runs"
+stage "AddressSanitizer + UndefinedBehaviorSanitizer, whole suite but its slowest runs"
 sanitized build-asan address,undefined
 cmake --build build-asan --parallel "$jobs"
 # The load test and the large real volumes run the same code paths as the smaller tests, at a
 # size that takes minutes under ASan; they run in the Release suite above. (The FE tests run:
 # TetGen's children are forked from one thread, see core/fe/tetrahedral_mesher.cc.)
+stage "AddressSanitizer tests"
 ctest --test-dir build-asan --output-on-failure --parallel "$jobs" -LE image --timeout 1200 \
   -E '^LoadTest\.|SharedData\.RealVolumeIsMeshedSeamlessly/.*colin27|HausdorffDistanceAtMostOneVoxelOnTheMouse'
 
-echo "== ThreadSanitizer, service, security and scale-out tests"
+stage "ThreadSanitizer, service, security and scale-out tests"
 sanitized build-tsan thread
 cmake --build build-tsan --parallel "$jobs" --target service_test security_test scale_out_test
 # Scale-out's file comparison is a plain client run per option set; the rest races threads.
+stage "ThreadSanitizer tests"
 ctest --test-dir build-tsan --output-on-failure --parallel "$jobs" --timeout 1200 \
   -R '^(Service|Security)\.|^ScaleOut\.(Awkward|AFailing|Servers)'
 
-echo "== libFuzzer targets, ${MMT_FUZZ_SECONDS:-20} s each"
+stage "libFuzzer targets, ${MMT_FUZZ_SECONDS:-20} s each"
 CC=clang CXX=clang++ sanitized build-fuzz address,undefined,fuzzer-no-link \
   -DMMT_BUILD_TESTS=OFF -DMMT_BUILD_FUZZERS=ON
 cmake --build build-fuzz --parallel "$jobs" --target request_stream_fuzzer mesh_fuzzer image_check_fuzzer
+stage "fuzzing"
 tests/fuzz/run_fuzzers.sh build-fuzz "${MMT_FUZZ_SECONDS:-20}"
-echo "== all passed"
+stage "all passed"
