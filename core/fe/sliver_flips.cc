@@ -17,6 +17,13 @@ namespace {
 
 using FaceKey = std::array<int32_t, 3>;  // vertex ids, sorted
 
+// (std::array's == compares through memcmp, a call per probe.)
+struct FaceKeyEq {
+  bool operator()(const FaceKey& x, const FaceKey& y) const {
+    return x[0] == y[0] && x[1] == y[1] && x[2] == y[2];
+  }
+};
+
 FaceKey Key(int32_t a, int32_t b, int32_t c) {
   FaceKey k = {a, b, c};
   std::sort(k.begin(), k.end());
@@ -25,22 +32,8 @@ FaceKey Key(int32_t a, int32_t b, int32_t c) {
 
 Vec3 Sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
 double Dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-
-// The angle at edge p0p1 between the planes through p2 and p3, degrees.
-double DihedralDeg(const Vec3& p0, const Vec3& p1, const Vec3& p2, const Vec3& p3) {
-  const Vec3 e = Sub(p1, p0);
-  const double ee = Dot(e, e);
-  if (ee <= 0) return 0;
-  Vec3 u = Sub(p2, p0), w = Sub(p3, p0);
-  const double su = Dot(u, e) / ee, sw = Dot(w, e) / ee;
-  for (int k = 0; k < 3; ++k) {
-    u[k] -= su * e[k];
-    w[k] -= sw * e[k];
-  }
-  const double nu = std::sqrt(Dot(u, u)), nw = std::sqrt(Dot(w, w));
-  if (nu <= 0 || nw <= 0) return 0;
-  const double c = std::clamp(Dot(u, w) / (nu * nw), -1.0, 1.0);
-  return std::acos(c) * 180.0 / std::numbers::pi;
+Vec3 Cross(const Vec3& a, const Vec3& b) {
+  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
 }
 
 // +1 when abcd is positive in this library's convention, -1 negative, 0 flat (exact).
@@ -56,6 +49,8 @@ class Flipper {
   Flipper(std::vector<Vec3>* points, std::vector<Tetrahedron>* tets, double insert_below_deg)
       : p_(*points), t_(*tets), insert_below_(insert_below_deg) {
     alive_.assign(t_.size(), 1);
+    failed_at_.assign(t_.size(), 0);
+    touched_.assign(p_.size(), 0);
     q_.resize(t_.size());
     faces_.reserve(t_.size() * 2 + 16);
     for (size_t i = 0; i < t_.size(); ++i) {
@@ -69,7 +64,20 @@ class Flipper {
     bool changed = false;
     for (size_t i = 0; i < t_.size(); ++i) {
       if (!alive_[i] || q_[i] >= target) continue;
-      if (TryBest(static_cast<int32_t>(i), counts)) changed = true;
+      // A try reads only the tetrahedra on i's vertices: when none of them changed since i's
+      // last failed try, this one would fail the same way.
+      if (failed_at_[i] > 0) {
+        const Tetrahedron& t = t_[i];
+        if (std::max({touched_[t[0]], touched_[t[1]], touched_[t[2]], touched_[t[3]]}) <
+            failed_at_[i]) {
+          continue;
+        }
+      }
+      if (TryBest(static_cast<int32_t>(i), counts)) {
+        changed = true;
+      } else {
+        failed_at_[i] = ++clock_;
+      }
     }
     return changed;
   }
@@ -333,12 +341,21 @@ class Flipper {
     if (best < 0) return false;
     if (best_is_insert) {
       p_.push_back(best_point);
+      touched_.push_back(0);
       ++counts->inserted;
+    }
+    ++clock_;
+    for (int32_t o : best_old) {
+      for (int32_t v : t_[o]) touched_[v] = clock_;
+    }
+    for (const Tetrahedron& n : best_new) {
+      for (int32_t v : n) touched_[v] = clock_;
     }
     for (int32_t o : best_old) Unlink(o);
     for (const Tetrahedron& n : best_new) {
       t_.push_back(n);
       alive_.push_back(1);
+      failed_at_.push_back(0);
       q_.push_back(Quality(n));
       Link(static_cast<int32_t>(t_.size() - 1));
     }
@@ -350,15 +367,34 @@ class Flipper {
   std::vector<Tetrahedron>& t_;
   const double insert_below_;  // degrees: insertion for tetrahedra below this only
   std::vector<uint8_t> alive_;
+  // A counter of events (flips, failed tries); per tetrahedron, when its last try failed (0:
+  // none yet); per point, when a tetrahedron on it last changed.
+  int64_t clock_ = 0;
+  std::vector<int64_t> failed_at_, touched_;
   std::vector<double> q_;
-  absl::flat_hash_map<FaceKey, std::array<int32_t, 2>> faces_;
+  absl::flat_hash_map<FaceKey, std::array<int32_t, 2>, absl::Hash<FaceKey>, FaceKeyEq> faces_;
 };
 
 }  // namespace
 
 double MinDihedralDeg(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
-  return std::min({DihedralDeg(a, b, c, d), DihedralDeg(a, c, b, d), DihedralDeg(a, d, b, c),
-                   DihedralDeg(b, c, a, d), DihedralDeg(b, d, a, c), DihedralDeg(c, d, a, b)});
+  // The normals of the faces opposite a, b, c, d, all outward (or all inward, for a negative
+  // tetrahedron): the dihedral angle at the edge of faces i and j is acos(-n_i.n_j / |n_i||n_j|),
+  // so the smallest is that of the largest such cosine (one acos, not six).
+  const Vec3 ab = Sub(b, a), ac = Sub(c, a), ad = Sub(d, a), bc = Sub(c, b), bd = Sub(d, b);
+  const Vec3 n[4] = {Cross(bc, bd), Cross(ad, ac), Cross(ab, ad), Cross(ac, ab)};
+  double len[4];
+  for (int i = 0; i < 4; ++i) {
+    len[i] = std::sqrt(Dot(n[i], n[i]));
+    if (!(len[i] > 0)) return 0;
+  }
+  double largest = -1;
+  for (int i = 0; i < 4; ++i) {
+    for (int j = i + 1; j < 4; ++j) {
+      largest = std::max(largest, -Dot(n[i], n[j]) / (len[i] * len[j]));
+    }
+  }
+  return std::acos(std::clamp(largest, -1.0, 1.0)) * 180.0 / std::numbers::pi;
 }
 
 FlipCounts ImproveByFlips(std::vector<Vec3>* points, std::vector<Tetrahedron>* tets,
