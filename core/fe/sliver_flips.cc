@@ -46,8 +46,9 @@ int Orientation(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
 
 class Flipper {
  public:
-  Flipper(std::vector<Vec3>* points, std::vector<Tetrahedron>* tets, double insert_below_deg)
-      : p_(*points), t_(*tets), insert_below_(insert_below_deg) {
+  Flipper(std::vector<Vec3>* points, std::vector<Tetrahedron>* tets, int32_t fixed_points,
+          double insert_below_deg)
+      : p_(*points), t_(*tets), fixed_(fixed_points), insert_below_(insert_below_deg) {
     alive_.assign(t_.size(), 1);
     failed_at_.assign(t_.size(), 0);
     touched_.assign(p_.size(), 0);
@@ -73,7 +74,7 @@ class Flipper {
           continue;
         }
       }
-      if (TryBest(static_cast<int32_t>(i), counts)) {
+      if (TryBest(static_cast<int32_t>(i), counts) || Smooth(static_cast<int32_t>(i), counts)) {
         changed = true;
       } else {
         failed_at_[i] = ++clock_;
@@ -145,6 +146,100 @@ class Flipper {
     double m = 180;
     for (const Tetrahedron& t : c) m = std::min(m, Quality(t));
     return m;
+  }
+
+  // The tetrahedra on vertex v, reached from i (which holds v) across the faces on v.
+  std::vector<int32_t> Star(int32_t v, int32_t i) const {
+    std::vector<int32_t> star = {i};
+    for (size_t k = 0; k < star.size(); ++k) {
+      for (const FaceKey& f : Faces(t_[star[k]])) {
+        if (f[0] != v && f[1] != v && f[2] != v) continue;
+        const int32_t j = Across(f, star[k]);
+        if (j >= 0 && std::find(star.begin(), star.end(), j) == star.end()) star.push_back(j);
+      }
+    }
+    return star;
+  }
+
+  // Moves one of tetrahedron i's movable vertices (not the surface's) to where the smallest
+  // angle of its star is larger, every tetrahedron of it staying positive (exact); candidates:
+  // the centroid of its link, half-way there, and away from the face opposite it in its worst
+  // tetrahedron. Whether a vertex moved.
+  bool Smooth(int32_t i, FlipCounts* counts) {
+    if (q_[i] >= insert_below_) return false;
+    double best = -1;
+    int32_t best_v = -1;
+    Vec3 best_x{};
+    std::vector<int32_t> best_star;
+    for (int32_t v : t_[i]) {
+      if (v < fixed_) continue;
+      const std::vector<int32_t> star = Star(v, i);
+      double now = 180;
+      int32_t worst = i;
+      Vec3 link{0, 0, 0};
+      int links = 0;
+      for (int32_t s : star) {
+        if (q_[s] < now) {
+          now = q_[s];
+          worst = s;
+        }
+        for (int32_t u : t_[s]) {
+          if (u == v) continue;
+          for (int k = 0; k < 3; ++k) link[k] += p_[u][k];
+          ++links;
+        }
+      }
+      for (int k = 0; k < 3; ++k) link[k] /= links;
+      const Vec3 at = p_[v];
+      std::vector<Vec3> candidates = {
+          link, {(at[0] + link[0]) / 2, (at[1] + link[1]) / 2, (at[2] + link[2]) / 2}};
+      {
+        // Away from the opposite face of the worst tetrahedron, along its normal.
+        std::array<int32_t, 3> f{};
+        int m = 0;
+        for (int32_t u : t_[worst]) {
+          if (u != v) f[m++] = u;
+        }
+        const Vec3 e1 = Sub(p_[f[1]], p_[f[0]]), e2 = Sub(p_[f[2]], p_[f[0]]);
+        Vec3 n = Cross(e1, e2);
+        const double nn = std::sqrt(Dot(n, n));
+        if (nn > 0) {
+          if (Dot(n, Sub(at, p_[f[0]])) < 0) n = {-n[0], -n[1], -n[2]};
+          const double edge = (std::sqrt(Dot(e1, e1)) + std::sqrt(Dot(e2, e2))) / 2;
+          for (double h : {0.1, 0.2, 0.4}) {
+            candidates.push_back({at[0] + h * edge * n[0] / nn, at[1] + h * edge * n[1] / nn,
+                                  at[2] + h * edge * n[2] / nn});
+          }
+        }
+      }
+      for (const Vec3& x : candidates) {
+        double after = 180;
+        for (int32_t s : star) {
+          std::array<Vec3, 4> c;
+          for (int k = 0; k < 4; ++k) c[k] = t_[s][k] == v ? x : p_[t_[s][k]];
+          if (Orientation(c[0], c[1], c[2], c[3]) != 1) {
+            after = -1;
+            break;
+          }
+          after = std::min(after, MinDihedralDeg(c[0], c[1], c[2], c[3]));
+          if (!(after > best)) break;
+        }
+        if (!(after > now + 1e-9) || !(after > best)) continue;
+        best = after;
+        best_v = v;
+        best_x = x;
+        best_star = star;
+      }
+    }
+    if (best_v < 0) return false;
+    p_[best_v] = best_x;
+    ++clock_;
+    for (int32_t s : best_star) {
+      q_[s] = Quality(t_[s]);
+      for (int32_t u : t_[s]) touched_[u] = clock_;
+    }
+    ++counts->smoothed;
+    return true;
   }
 
   // The best flip that removes tetrahedron i, taken when it raises the smallest angle.
@@ -365,6 +460,7 @@ class Flipper {
 
   std::vector<Vec3>& p_;
   std::vector<Tetrahedron>& t_;
+  const int32_t fixed_;        // points [0, fixed_) never move
   const double insert_below_;  // degrees: insertion for tetrahedra below this only
   std::vector<uint8_t> alive_;
   // A counter of events (flips, failed tries); per tetrahedron, when its last try failed (0:
@@ -398,9 +494,10 @@ double MinDihedralDeg(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d
 }
 
 FlipCounts ImproveByFlips(std::vector<Vec3>* points, std::vector<Tetrahedron>* tets,
-                          double target_deg, int passes, double insert_below_deg) {
+                          int32_t fixed_points, double target_deg, int passes,
+                          double insert_below_deg) {
   FlipCounts counts;
-  Flipper f(points, tets, insert_below_deg);
+  Flipper f(points, tets, fixed_points, insert_below_deg);
   for (int pass = 0; pass < passes; ++pass) {
     if (!f.Sweep(target_deg, &counts)) break;
   }

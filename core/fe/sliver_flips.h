@@ -13,7 +13,7 @@
 namespace mmt {
 
 struct FlipCounts {
-  int64_t two_three = 0, three_two = 0, inserted = 0;
+  int64_t two_three = 0, three_two = 0, inserted = 0, smoothed = 0;
 };
 
 // `tets`: positively oriented tetrahedra over `points` (det(v1-v0, v2-v0, v3-v0) > 0) filling
@@ -26,8 +26,12 @@ struct FlipCounts {
 // around the bad tetrahedron (it and its neighbours across interior faces, or the ring around
 // one of its interior edges), joined to the cavity's boundary faces (appended to `points`;
 // every new tetrahedron positive, so the point lies inside the cavity).
+// Below `insert_below_deg` too, when no flip or insertion helps, a point of index >=
+// `fixed_points` (not a surface point) of the tetrahedron may move to raise the smallest angle
+// of the tetrahedra on it (every one staying positive).
 FlipCounts ImproveByFlips(std::vector<Vec3>* points, std::vector<Tetrahedron>* tets,
-                          double target_deg, int passes, double insert_below_deg);
+                          int32_t fixed_points, double target_deg, int passes,
+                          double insert_below_deg);
 
 // The smallest dihedral angle of tetrahedron abcd, degrees (0 for a flat one).
 double MinDihedralDeg(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d);

@@ -423,7 +423,7 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
     // that raises the smallest angle (core/fe/sliver_flips.h); the surface stays as it is.
     std::vector<Vec3> points = r.positions;
     points.insert(points.end(), out.interior_points.begin(), out.interior_points.end());
-    ImproveByFlips(&points, &out.tets, kFlipTargetDeg, kFlipPasses, kInsertBelowDeg);
+    ImproveByFlips(&points, &out.tets, n_points, kFlipTargetDeg, kFlipPasses, kInsertBelowDeg);
     // A point inside a later cavity is left on no tetrahedron: dropped, the rest in order.
     std::vector<int32_t> index(points.size() - n_points, -1);
     for (const Tetrahedron& t : out.tets) {
