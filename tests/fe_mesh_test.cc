@@ -2,6 +2,7 @@
 // surface's triangles exactly as its boundary and interfaces, region volumes and components
 // as the surface's, a clear error for a surface that cannot be meshed, threads-independence.
 #include <algorithm>
+#include <filesystem>
 #include <map>
 #include <numeric>
 #include <set>
@@ -14,6 +15,7 @@
 #include "core/fe/tetrahedral_mesher.h"
 #include "core/grid/label_set.h"
 #include "core/grid/phantom.h"
+#include "core/io/image_io.h"
 #include "core/measure/volume_statistics.h"
 #include "core/mesh_pipeline.h"
 #include "core/refine/surface_simplification.h"
@@ -292,6 +294,19 @@ TEST(FeMesh, MousePhantom) {
   // measured 9.7 at 2 %, 11.4 at 10 %).
   const double q[1] = {0.01};
   EXPECT_GE(TetMinDihedralQuantiles(coarse, q)[0], 9.0);
+}
+
+// A real volume made by others (../shared/data; skipped when absent): Cleaver2's mickey, 63^3,
+// background label 1 (left out), a 27-voxel blob; every property at 10 % and 2 %.
+TEST(FeMesh, SharedDataMickey) {
+  const std::string path = std::string(MMT_SHARED_DATA) + "/cleaver2_mickey.nii.gz";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " not present";
+  const absl::StatusOr<LabelVolume> v = ReadLabelVolume(path);
+  ASSERT_TRUE(v.ok()) << v.status();
+  FeMeshOptions o;
+  o.threads = 2;
+  o.exclude = {1};
+  for (const Level& l : Levels("mickey", *v, {0.1, 0.02})) CheckLevel(l, o);
 }
 
 // Two cubes of region 1 and 2 that overlap (a surface made by hand that intersects itself).
