@@ -44,7 +44,8 @@ def main():
     seconds, cgal_tets, cgal_min = cgal(args.volume)
     print(f"  CGAL Mesh_3 (1 thread): {cgal_tets} tetrahedra in {seconds:.2f} s = "
           f"{cgal_tets / seconds / 1e3:.0f} k tets/s, smallest dihedral {cgal_min:.2f} deg")
-    print(f"  mmt FE / CGAL rate: {(tets / fe_s) / (cgal_tets / seconds):.2f}x")
+    print(f"  mmt FE / CGAL rate: {(tets / fe_s) / (cgal_tets / seconds):.2f}x "
+          f"(load average {os.getloadavg()[0]:.1f}: wall-clock rates move with it)")
 
 
 if __name__ == "__main__":
