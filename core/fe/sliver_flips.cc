@@ -44,6 +44,9 @@ int Orientation(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
   return o < 0 ? 1 : o > 0 ? -1 : 0;
 }
 
+// Below this (degrees), an interior point of a tetrahedron no flip or insertion helps may move.
+constexpr double kSmoothBelowDeg = 15.0;
+
 class Flipper {
  public:
   Flipper(std::vector<Vec3>* points, std::vector<Tetrahedron>* tets, int32_t fixed_points,
@@ -161,12 +164,12 @@ class Flipper {
     return star;
   }
 
-  // Moves one of tetrahedron i's movable vertices (not the surface's) to where the smallest
-  // angle of its star is larger, every tetrahedron of it staying positive (exact); candidates:
-  // the centroid of its link, half-way there, and away from the face opposite it in its worst
-  // tetrahedron. Whether a vertex moved.
+  // Below kSmoothBelowDeg, moves one of tetrahedron i's movable vertices (not the surface's) to
+  // where the smallest angle of its star is larger, every tetrahedron of it staying positive
+  // (exact); candidates: the centroid of its link, half-way there, and away from the face
+  // opposite it in its worst tetrahedron. Whether a vertex moved.
   bool Smooth(int32_t i, FlipCounts* counts) {
-    if (q_[i] >= insert_below_) return false;
+    if (q_[i] >= kSmoothBelowDeg) return false;
     double best = -1;
     int32_t best_v = -1;
     Vec3 best_x{};

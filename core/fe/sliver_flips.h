@@ -26,7 +26,7 @@ struct FlipCounts {
 // around the bad tetrahedron (it and its neighbours across interior faces, or the ring around
 // one of its interior edges), joined to the cavity's boundary faces (appended to `points`;
 // every new tetrahedron positive, so the point lies inside the cavity).
-// Below `insert_below_deg` too, when no flip or insertion helps, a point of index >=
+// Below 15 degrees, when no flip or insertion helps, a point of index >=
 // `fixed_points` (not a surface point) of the tetrahedron may move to raise the smallest angle
 // of the tetrahedra on it (every one staying positive).
 FlipCounts ImproveByFlips(std::vector<Vec3>* points, std::vector<Tetrahedron>* tets,
