@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <vector>
 
 #include "absl/container/flat_hash_map.h"
+#include "core/grid/grid_transform.h"
 #include "core/refine/box_pair_grid.h"
 #include "core/refine/fan_embedding.h"
 #include "core/refine/surface_topology.h"
@@ -281,7 +283,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
 
   const int threads = std::max(1, options.threads);
   const size_t ns = surface->num_vertices();
-  const SurfaceTopology topology = AnalyseTopology(*surface, geometry.dims, threads);
+  SurfaceTopology topology = AnalyseTopology(*surface, geometry.dims, threads);
   const BoxPlanes planes = MakeBoxPlanes(geometry);
 
   Vertices vx;
@@ -330,20 +332,51 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     }
   }
   const size_t nu = vx.position.size();
+  // The volume mesh's positions, when each is its grid point's map (as extracted), are dropped
+  // until the end: vx holds them, and the start positions are the grid points' maps, bit for
+  // bit. Every return puts them back (the smoothed ones, or on failure the start ones). (The
+  // surface keeps its own: its vertex count is its positions'.)
+  const GridTransform transform(geometry);
+  auto all_from_grid = [&](const Buffer<Vec3>& p, const Buffer<GridPoint>& g) {
+    if (g.size() != p.size()) return false;
+    for (size_t i = 0; i < p.size(); ++i) {
+      const Vec3 q = transform(g[i]);
+      if (std::memcmp(&q, &p[i], sizeof(Vec3)) != 0) return false;
+    }
+    return true;
+  };
+  struct DroppedPositions {
+    const GridTransform& transform;
+    VolumeMesh* volume;
+    bool volume_dropped = false;
+    ~DroppedPositions() {  // only on failure: the start positions
+      if (!volume_dropped) return;
+      volume->positions.resize(volume->grid.size());
+      for (size_t i = 0; i < volume->grid.size(); ++i) volume->positions[i] = transform(volume->grid[i]);
+    }
+  } dropped{transform, volume};
+  if (volume != nullptr && all_from_grid(volume->positions, volume->grid)) {
+    Buffer<Vec3>().swap(volume->positions);
+    dropped.volume_dropped = true;
+  }
   const size_t nt = surface->num_triangles();
   auto unified = [&](int32_t volume_vertex) { return vx.from_volume[volume_vertex]; };
 
-  // Cells around each vertex (cell c, as element nt + c), to check again only those whose
-  // corners moved back; the triangles around surface vertices are the topology's.
+  // Cells around each vertex (cell c, as element nt + c), to find the volume-only vertices'
+  // neighbours and to check again only the cells whose corners moved back; the triangles
+  // around surface vertices are the topology's. Sinc frees them for its recursion (which
+  // holds the most besides) and builds them again for the checks.
   CompactLists cells_around;
-  if (volume != nullptr) {
+  auto build_cells_around = [&] {
+    if (volume == nullptr) return;
     cells_around.Build(nu, [&](auto&& f) {
       for (size_t c = 0; c < n_cells; ++c) {
         const Cell cell = cell_at(c);
         for (int k = 0; k < cell.n; ++k) f(unified(cell.v[k]), static_cast<int32_t>(c));
       }
     });
-  }
+  };
+  build_cells_around();
 
   // Neighbours. Surface vertices by role; volume-only vertices along the edges of their cells
   // (found through the elements around them: no per-vertex lists), sorted, each once.
@@ -413,31 +446,43 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     }).IgnoreError();
   }
 
-  // What the steps must keep: each triangle's original orientation and a share of its area,
-  // each cell's positive volume (a share of its original).
-  std::vector<std::array<float, 3>> normal0(nt);
-  std::vector<float> area0(nt);
-  ParallelFor(threads, (static_cast<int64_t>(nt) + 65535) / 65536, [&](int, int64_t b) {
-    for (size_t t = b * 65536; t < std::min<size_t>(nt, (b + 1) * 65536); ++t) {
-      const Triangle& tri = surface->triangles[t];
-      const Vec3 n = Cross(Sub(vx.position[tri[1]], vx.position[tri[0]]),
-                           Sub(vx.position[tri[2]], vx.position[tri[0]]));
-      const double len = std::sqrt(Dot(n, n));
-      normal0[t] = {static_cast<float>(n[0] / len), static_cast<float>(n[1] / len),
-                    static_cast<float>(n[2] / len)};
-      area0[t] = static_cast<float>(len);
-    }
-    return absl::OkStatus();
-  }).IgnoreError();
-  std::vector<float> volume0(n_cells);
-  for (size_t c = 0; c < n_cells; ++c) {
-    const Cell cell = cell_at(c);
-    volume0[c] = static_cast<float>(
-        MinTet6(cell.v, cell.n, [&](int32_t v) { return vx.position[unified(v)]; }));
-  }
+  // The surface neighbours are in vx now.
+  std::vector<int32_t>().swap(topology.neighbours);
+  std::vector<int32_t>().swap(topology.neighbour_start);
+  std::vector<std::array<int32_t, 2>>().swap(topology.curve_neighbours);
 
-  std::vector<Vec3> d(nu), next(nu);  // a step's move, and where it takes the vertex
-  std::vector<float> scale(nu);
+  // What the steps must keep: each triangle's original orientation and a share of its area,
+  // each cell's positive volume (a share of its original); measured at the start positions
+  // once the checks begin (sinc: after its recursion, whose arrays are gone by then).
+  std::vector<std::array<float, 3>> normal0;
+  std::vector<float> area0, volume0;
+  auto measure_start = [&] {
+    normal0.resize(nt);
+    area0.resize(nt);
+    ParallelFor(threads, (static_cast<int64_t>(nt) + 65535) / 65536, [&](int, int64_t b) {
+      for (size_t t = b * 65536; t < std::min<size_t>(nt, (b + 1) * 65536); ++t) {
+        const Triangle& tri = surface->triangles[t];
+        const Vec3 n = Cross(Sub(vx.position[tri[1]], vx.position[tri[0]]),
+                             Sub(vx.position[tri[2]], vx.position[tri[0]]));
+        const double len = std::sqrt(Dot(n, n));
+        normal0[t] = {static_cast<float>(n[0] / len), static_cast<float>(n[1] / len),
+                      static_cast<float>(n[2] / len)};
+        area0[t] = static_cast<float>(len);
+      }
+      return absl::OkStatus();
+    }).IgnoreError();
+    volume0.resize(n_cells);
+    for (size_t c = 0; c < n_cells; ++c) {
+      const Cell cell = cell_at(c);
+      volume0[c] = static_cast<float>(
+          MinTet6(cell.v, cell.n, [&](int32_t v) { return vx.position[unified(v)]; }));
+    }
+  };
+
+  // A step's move, and where it takes the vertex; next and scale are sized once the checks
+  // begin (after sinc's recursion, whose arrays are gone by then).
+  std::vector<Vec3> d(nu), next;
+  std::vector<float> scale;
   // Whether element e (a triangle, or cell e - nt) would be spoilt at the `next` positions.
   auto spoilt = [&](int64_t e) {
     if (e < static_cast<int64_t>(nt)) {
@@ -471,10 +516,13 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   const double max_move = MaxMoveMm(options, geometry);
   const bool bounded = std::isfinite(max_move);
   // Where every vertex began, for max_move: the meshes' positions, which stay as extracted
-  // until the end (no copy).
-  auto start_of = [&](int64_t u) -> const Vec3& {
-    return u < static_cast<int64_t>(ns) ? surface->positions[u]
-                                        : volume->positions[vx.volume_of[u]];
+  // until the end (no copy), or their grid points' maps when dropped.
+  auto start_of = [&](int64_t u) -> Vec3 {
+    if (u < static_cast<int64_t>(ns)) {
+      return surface->positions[u];
+    }
+    const int32_t v = vx.volume_of[u];
+    return dropped.volume_dropped ? transform(volume->grid[v]) : volume->positions[v];
   };
   // Shortens move d[u] of vertex u (now at vx.position[u]) so that it ends within max_move of
   // its start; sets next[u]. The ball is convex: any scaled-back move stays within it too.
@@ -769,6 +817,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     // windowed_sinc.h). Both arrays are freed before the checks.
     const std::vector<Vec3>& p0 = vx.position;
     using Delta = std::array<float, 3>;
+    cells_around = CompactLists();
     std::vector<Delta> older(nu, Delta{0, 0, 0}), cur(nu, Delta{0, 0, 0});
     // h(P_0) before the box projection, once (float, as the D_i).
     std::vector<Delta> h0(nu, Delta{0, 0, 0});
@@ -833,6 +882,11 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     std::vector<Delta>().swap(older);
     std::vector<Delta>().swap(h0);
     std::vector<Delta>().swap(cur);
+    std::vector<int32_t>().swap(vx.neighbours);  // the recursion was their last use
+    build_cells_around();
+    measure_start();  // vx.position is still the start
+    next.resize(nu);
+    scale.resize(nu);
     // Box vertices: the recursion keeps them on their planes up to rounding; project the
     // filtered move once more so they stay there exactly.
     team.Run(vblocks, [&](int, int64_t b) {
@@ -846,6 +900,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         bound_move(u);
       }
     });
+    std::vector<int32_t>().swap(vx.start);  // fixed vertices have d = 0 from here on
     // The filter shrinks what is small against its pass band (a thin rib, a small sphere):
     // give each region back its volume by moving each interface along its normal by one
     // offset t_i, the smallest (sum of area_i t_i^2) that restores every region's volume:
@@ -888,6 +943,9 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       weights.push_back(options.lambda);
       if (options.method == SmoothingMethod::kTaubin) weights.push_back(options.mu);
     }
+    measure_start();
+    next.resize(nu);
+    scale.resize(nu);
     for (size_t step = 0; step < weights.size(); ++step) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       const double w = weights[step];
@@ -903,11 +961,17 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       context.ReportProgress("smooth", static_cast<double>(step + 1) / weights.size());
     }
   }
-  // Back into the meshes.
+  // Back into the meshes, the working arrays gone first (the volume's positions come back).
+  std::vector<Vec3>().swap(d);
+  std::vector<Vec3>().swap(next);
+  std::vector<float>().swap(volume0);
+  cells_around = CompactLists();
   for (size_t v = 0; v < ns; ++v) surface->positions[v] = vx.position[v];
   if (volume != nullptr) {
-    for (size_t v = 0; v < volume->num_vertices(); ++v)
+    if (dropped.volume_dropped) volume->positions.resize(volume->grid.size());
+    for (size_t v = 0; v < volume->positions.size(); ++v)
       volume->positions[v] = vx.position[vx.from_volume[v]];
+    dropped.volume_dropped = false;
   }
   if (report != nullptr) report->limited_moves = limited;
   return absl::OkStatus();
