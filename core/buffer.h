@@ -4,6 +4,7 @@
 
 #include <sys/mman.h>
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -65,6 +66,20 @@ class BufferAllocator {
 // A growable array of trivially copyable elements; see BufferAllocator.
 template <typename T>
 using Buffer = std::vector<T, BufferAllocator<T>>;
+
+// Sizes scratch `v` (a vector whose contents are dead) to n elements, its contents then
+// unspecified. Growth is geometric in the capacity, not the size: resize() after a shrink grows
+// to exactly n, so scratch sized per slab, slabs growing a little each, would be allocated
+// again (fresh pages, each a fault) for nearly every slab.
+template <typename V>
+void ResizeScratch(V* v, size_t n) {
+  if (n > v->capacity()) {
+    const size_t capacity = std::max(n, 2 * v->capacity());
+    v->clear();  // nothing to copy
+    v->reserve(capacity);
+  }
+  v->resize(n);
+}
 
 }  // namespace mmt
 

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
+#include "core/buffer.h"
 
 namespace mmt {
 namespace {
@@ -31,7 +32,7 @@ struct DctxFree {
 struct Scratch {
   std::unique_ptr<ZSTD_CCtx, CctxFree> cctx{ZSTD_createCCtx()};
   std::unique_ptr<ZSTD_DCtx, DctxFree> dctx{ZSTD_createDCtx()};
-  std::vector<uint8_t> planes;
+  Buffer<uint8_t> planes;  // default-initialised: no zero fill
   std::unique_ptr<char[]> packed;  // compression output, of packed_size bytes
   size_t packed_size = 0;
 };
@@ -43,7 +44,7 @@ Scratch& ThreadScratch() {
 // The thread's planes scratch, `bytes` long (not zero-filled: every byte is written).
 uint8_t* PlanesFor(size_t bytes) {
   Scratch& s = ThreadScratch();
-  s.planes.resize(bytes);
+  ResizeScratch(&s.planes, bytes);
   return s.planes.data();
 }
 
@@ -63,9 +64,9 @@ std::string CompressPlanes() {
   Scratch& s = ThreadScratch();
   // Into a scratch buffer of zstd's bound (not zero-filled), then only the packed bytes copied.
   const size_t bound = ZSTD_compressBound(s.planes.size());
-  if (s.packed_size < bound) {
-    s.packed.reset(new char[bound]);
-    s.packed_size = bound;
+  if (s.packed_size < bound) {  // geometric growth: blocks grow a little from slab to slab
+    s.packed_size = std::max(bound, 2 * s.packed_size);
+    s.packed.reset(new char[s.packed_size]);
   }
   const size_t size = ZSTD_compressCCtx(s.cctx.get(), s.packed.get(), bound, s.planes.data(),
                                         s.planes.size(), kMeshZstdLevel);
@@ -85,7 +86,7 @@ absl::Status UnpackPlanes(std::string_view data, size_t bytes, const char* what,
     return absl::DataLossError(absl::StrFormat(
         "server sent %s whose packed data is not a zstd frame of %d bytes", what, bytes));
   }
-  s.planes.resize(bytes);
+  ResizeScratch(&s.planes, bytes);
   const size_t got =
       ZSTD_decompressDCtx(s.dctx.get(), s.planes.data(), bytes, data.data(), data.size());
   if (ZSTD_isError(got) || got != bytes) {

@@ -268,10 +268,10 @@ absl::Status MeshEncoder::ChunkVertices(bool surface, const SlabVertices& v,
       PerMessage(compact_ ? sizeof(GridPoint) : sizeof(Vec3) + (grid_points_ ? sizeof(GridPoint) : 0));
   for (size_t n = 0; n < v.num_new(); n += per_vertex) {
     const size_t m = std::min(per_vertex, v.num_new() - n);
-    grid_.resize(m);
+    ResizeScratch(&grid_, m);
     for (size_t i = 0; i < m; ++i) grid_[i] = v.New(n + i);
     if (!compact_) {
-      positions_.resize(m);
+      ResizeScratch(&positions_, m);
       for (size_t i = 0; i < m; ++i) positions_[i] = transform(grid_[i]);
     }
     if (absl::Status s = Vertices(surface, 0, v.first_new() + static_cast<int64_t>(n), positions_.data(),
@@ -289,7 +289,7 @@ absl::Status MeshEncoder::SurfaceChunk(const mmt::SurfaceChunk& c, const GridTra
   Buffer<Triangle>& global = Scratch<3>();
   for (size_t n = 0; n < c.triangles.size(); n += per_triangle) {
     const size_t m = std::min(per_triangle, c.triangles.size() - n);
-    global.resize(m);
+    ResizeScratch(&global, m);
     for (size_t i = 0; i < m; ++i) global[i] = c.GlobalTriangle(n + i);
     if (absl::Status s = Triangles(0, c.first_triangle + static_cast<int64_t>(n), global.data(),
                                    c.labels.data() + n, m);
@@ -310,7 +310,7 @@ absl::Status MeshEncoder::VolumeChunk(const mmt::VolumeChunk& c, const GridTrans
     Buffer<Array>& global = Scratch<std::tuple_size_v<Array>>();
     for (size_t n = 0; n < refs.size(); n += per) {
       const size_t m = std::min(per, refs.size() - n);
-      global.resize(m);
+      ResizeScratch(&global, m);
       for (size_t i = 0; i < m; ++i) global[i] = v.Global(refs[n + i]);
       if (absl::Status s = send(first + static_cast<int64_t>(n), global.data(), n, m); !s.ok()) return s;
     }
@@ -418,7 +418,7 @@ absl::Status DecodeVertices(const Block& b, const char* what, const std::optiona
     thread_local Buffer<GridPoint> scratch;
     GridPoint* to = grid;
     if (to == nullptr) {
-      scratch.resize(n);
+      ResizeScratch(&scratch, n);
       to = scratch.data();
     }
     if (absl::Status s = UnpackGridPoints(b.packed_grid(), n, what, to); !s.ok()) return s;

@@ -59,18 +59,18 @@ size_t VolumeChunk::ReservedBytes() const {
 
 void SlabVertices::Finalize(size_t plane_keys) {
   PlaneRanks ranks;
-  key_scratch_.resize(top.size());
+  ResizeScratch(&key_scratch_, top.size());
   for (size_t i = 0; i < top.size(); ++i) key_scratch_[i] = top[i].key;
   ranks.Build(key_scratch_, plane_keys);
-  top_rank.resize(top.size());
-  sort_scratch_.resize(top.size());
+  ResizeScratch(&top_rank, top.size());
+  ResizeScratch(&sort_scratch_, top.size());
   for (size_t i = 0; i < top.size(); ++i) {
     top_rank[i] = ranks.Rank(top[i].key);
     sort_scratch_[top_rank[i]] = top[i];
   }
   top.swap(sort_scratch_);
   ranks.Build(std::span<const uint32_t>(bottom_keys.data(), bottom_keys.size()), plane_keys);
-  bottom_rank.resize(bottom_keys.size());
+  ResizeScratch(&bottom_rank, bottom_keys.size());
   for (size_t i = 0; i < bottom_keys.size(); ++i) bottom_rank[i] = ranks.Rank(bottom_keys[i]);
   top_hash = bottom_hash = 0;
   for (const PlaneVertex& p : top) top_hash += Mix(p.key);
