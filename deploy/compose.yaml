@@ -19,7 +19,7 @@ services:
     deploy:
       resources:
         limits:
-          memory: 10g  # 2 workers x 16.8M voxels x 225 B (deploy/kubernetes/mmt.yaml)
+          memory: 7g  # 2 workers x 16.8M voxels x 175 B (deploy/kubernetes/mmt.yaml)
     restart: unless-stopped
     healthcheck:
       # The image's CLI asks the gRPC health service (exit 0 when SERVING).

@@ -7,11 +7,11 @@
 # streamed job (no smoothing, no simplification) holds only the slabs in flight and unsent
 # blocks: 1 byte per voxel added for the surface, 3 for surface + volume (the idle process is
 # ~46 MiB); a job with smoothing or simplification holds the whole surface and volume mesh and
-# smoothing's working arrays: 327 bytes per voxel added (3.99 GiB peak for surface + volume + 5
+# smoothing's working arrays: 167 bytes per voxel added (2.00 GiB peak for surface + volume + 5
 # smoothing iterations, measured Dec 2026 with windowed-sinc smoothing, the default; of it the
 # meshes are ~75 bytes per voxel, the rest smoothing's arrays). With 2 workers and
-# --max-voxels 16777216 (256^3) the worst case is 2 x 16.8M x 335 B = 11.2 GB: hence the
-# 12 GiB limit. Scale --max-voxels, --workers and the
+# --max-voxels 16777216 (256^3) the worst case is 2 x 16.8M x 175 B = 5.9 GB: hence the
+# 7 GiB limit. Scale --max-voxels, --workers and the
 # limit together. CPU: each job uses --job-threads meshing threads.
 apiVersion: apps/v1
 kind: Deployment
@@ -47,7 +47,7 @@ spec:
             - {name: metrics, containerPort: 9464}
           resources:
             requests: {cpu: "4", memory: 4Gi}
-            limits: {cpu: "4", memory: 12Gi}
+            limits: {cpu: "4", memory: 7Gi}
           readinessProbe:
             grpc: {port: 50051, service: mmt.v1.MeshService}  # NOT_SERVING while draining
             periodSeconds: 5
