@@ -53,7 +53,8 @@ int main(int argc, char** argv) {
   mesh_cmd->add_option("--smooth-method", mesh.smooth_method,
                        "sinc (windowed-sinc low pass, volumes kept), taubin (no shrinkage) or laplacian")
       ->capture_default_str();
-  mesh_cmd->add_option("--pass-band", mesh.pass_band, "Sinc: pass band in (0, 2); lower is smoother")
+  mesh_cmd->add_option("--pass-band", mesh.pass_band, "Sinc: pass band in (0, 2); lower is smoother (0: chosen from --smooth, "
+                       "see README)")
       ->capture_default_str();
   mesh_cmd->add_option("--max-move", mesh.max_move,
                        "Keep every vertex within D mm of where it was extracted (0: one voxel; "

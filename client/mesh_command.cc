@@ -223,8 +223,8 @@ absl::Status Validate(const MeshCommandOptions& o) {
     return absl::InvalidArgumentError(absl::StrFormat(
         "--smooth-method '%s' must be sinc, taubin or laplacian", o.smooth_method));
   }
-  if (!(o.pass_band > 0 && o.pass_band < kMaxPassBand)) {
-    return absl::InvalidArgumentError("--pass-band must be in (0, 2)");
+  if (!(o.pass_band >= 0 && o.pass_band < kMaxPassBand)) {
+    return absl::InvalidArgumentError("--pass-band must be in (0, 2), or 0 for the default");
   }
   if (std::isnan(o.max_move)) return absl::InvalidArgumentError("--max-move must be a distance in mm");
   if (!(o.lambda > 0 && o.lambda <= 1)) return absl::InvalidArgumentError("--lambda must be in (0, 1]");

@@ -23,7 +23,7 @@ struct MeshCommandOptions {
   bool binary = false;            // binary Gmsh output
   int smooth = 0;                 // smoothing iterations before simplification
   std::string smooth_method = "sinc";
-  double pass_band = 0.002;       // sinc
+  double pass_band = 0;           // sinc; 0: chosen from the iterations
   double max_move = 0;            // mm; 0: one voxel; negative: no limit
   double lambda = 0.5, mu = -0.53;
   int smooth_after = 0;           // iterations on each simplified surface

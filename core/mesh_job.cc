@@ -33,8 +33,9 @@ absl::Status ValidateMeshJobOptions(const MeshJobOptions& o) {
   if (!(s.mu < 0 && s.mu > -1)) {
     return absl::InvalidArgumentError(absl::StrFormat("mu %g must be in (-1, 0)", s.mu));
   }
-  if (!(s.pass_band > 0 && s.pass_band < kMaxPassBand)) {
-    return absl::InvalidArgumentError(absl::StrFormat("pass band %g must be in (0, 2)", s.pass_band));
+  if (!(s.pass_band >= 0 && s.pass_band < kMaxPassBand)) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("pass band %g must be in (0, 2), or 0 for the default", s.pass_band));
   }
   if (std::isnan(s.max_move_mm)) return absl::InvalidArgumentError("the largest move is NaN");
   if (o.simplify.has_value()) {

@@ -288,7 +288,7 @@ TEST_F(Cli, SmoothingAndSimplificationOptionsAreChecked) {
   const std::string base = "mesh " + P("s.nii.gz") + " --surface " + P("a.vtu") + " ";
   ExpectOneLineError(base + "--smooth -1", "--smooth");
   ExpectOneLineError(base + "--smooth 2 --smooth-method wiggle", "sinc, taubin or laplacian");
-  ExpectOneLineError(base + "--smooth 2 --pass-band 0", "--pass-band");
+  ExpectOneLineError(base + "--smooth 2 --pass-band -1", "--pass-band");
   ExpectOneLineError(base + "--smooth 2 --pass-band 2", "--pass-band");
   ExpectOneLineError(base + "--smooth 2 --pass-band nan", "--pass-band");
   ExpectOneLineError(base + "--smooth 2 --max-move nan", "--max-move");

@@ -23,6 +23,7 @@
 #include "core/refine/surface_simplification.h"
 #include "core/refine/surface_smoothing.h"
 #include "core/refine/surface_topology.h"
+#include "core/refine/windowed_sinc.h"
 #include "core/vec3.h"
 #include "gtest/gtest.h"
 #include "tests/test_support.h"
@@ -621,8 +622,9 @@ TEST(Smoothing, SincRemovesTheStaircaseOfNestedSpheres) {
   const std::vector<double> radii = {38.4, 28.8, 19.2};
   const MeshResult r = Mesh(NestedSpheres(n, radii));
   const Vec3 c = {0.5 * (n - 1), 0.5 * (n - 1), 0.5 * (n - 1)};
-  // 40 iterations at the default pass band meet the goals; 20 get half way.
-  for (int iterations : {40, 20}) {
+  // The goals at the default 20 iterations (the default pass band of 0.002 before gave
+  // 2.7-2.9 degrees there), and they hold with more iterations too.
+  for (int iterations : {20, 40}) {
     InterfaceMesh smoothed = r.surface;
     SmoothingOptions o;
     o.iterations = iterations;
@@ -641,17 +643,39 @@ TEST(Smoothing, SincRemovesTheStaircaseOfNestedSpheres) {
       EXPECT_GT(raw.mean_angle_deg, 20.0) << where;
       EXPECT_GT(raw.rms_radial, 0.2) << where;
       EXPECT_NEAR(f.volume, raw.volume, 0.003 * raw.volume) << where;
-      if (iterations == 40) {
-        EXPECT_LE(f.mean_angle_deg, 1.5) << where;
-        EXPECT_LE(f.p95_angle_deg, 4.0) << where;
-        EXPECT_LE(f.rms_radial, 0.1) << where;
-      } else {
-        EXPECT_LE(f.mean_angle_deg, 3.5) << where;
-        EXPECT_LE(f.p95_angle_deg, 8.0) << where;
-        EXPECT_LE(f.rms_radial, 0.1) << where;
-      }
+      EXPECT_LE(f.mean_angle_deg, 1.5) << where;
+      EXPECT_LE(f.p95_angle_deg, 4.0) << where;
+      EXPECT_LE(f.rms_radial, 0.1) << where;
     }
   }
+}
+
+// The default filter: affine, a pass band that widens with the degree, and a stop band at
+// the staircase once the degree allows one.
+TEST(WindowedSinc, DefaultFilterStopsTheStaircase) {
+  double last = 0;
+  for (int n : {1, 2, 5, 10, 20, 40, 60, 100, 200}) {
+    const double pb = DefaultPassBand(n);
+    EXPECT_GE(pb, kSincMinPassBand) << n;
+    EXPECT_LT(pb, kSincStopBand) << n;
+    EXPECT_GE(pb, last) << n;
+    last = pb;
+    const std::vector<double> c = WindowedSincCoefficients(n, pb).value();
+    double sum = 0;
+    for (double x : c) sum += x;
+    EXPECT_NEAR(sum, 1.0, 1e-14) << n;
+    EXPECT_NEAR(WindowedSincResponse(c, 0), 1.0, 1e-12) << n;
+    if (n >= 40) {
+      EXPECT_LE(WindowedSincResponse(c, kSincStopBand), kSincStopGain + 1e-9) << n;
+      // The stop band stays there (no shift by a ripple: |f| small up to k = 2).
+      for (double k = 2 * kSincStopBand; k <= 2; k += 0.01) {
+        EXPECT_LE(std::abs(WindowedSincResponse(c, k)), 0.06) << n << " " << k;
+      }
+      EXPECT_GE(WindowedSincResponse(c, 1e-3), 0.9) << n;  // shapes pass
+    }
+  }
+  EXPECT_FALSE(WindowedSincCoefficients(20, 0).ok());
+  EXPECT_FALSE(WindowedSincCoefficients(0, 0.01).ok());
 }
 
 }  // namespace

@@ -176,7 +176,7 @@ def main():
     parser.add_argument("--smooth-method", choices=["sinc", "taubin", "laplacian"], default="sinc",
                         help="sinc: windowed-sinc low pass, region volumes kept (default)")
     parser.add_argument("--pass-band", type=float, default=0.0,
-                        help="sinc pass band in (0, 2); 0: the server's default, 0.002")
+                        help="sinc pass band in (0, 2); 0: the default, chosen from the iterations")
     parser.add_argument("--max-move", type=float, default=0.0,
                         help="mm each vertex may move; 0: one voxel; negative: no limit")
     parser.add_argument("--simplify", type=float, default=0, help="fraction of triangles to keep")

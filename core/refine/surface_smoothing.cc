@@ -190,13 +190,34 @@ void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, 
   const size_t nr = f.labels.size();
   if (nr < 2) return;
   const std::vector<double> now = MeasureRegionVolumes(mesh, f, pos);
-  // The interfaces' areas (those between two regions; the box's stay).
+  // Patch vertex u's interface (-1: not a patch vertex of one between two regions) and the sum
+  // of the cross products of its triangles' edges (twice their area-weighted normals).
+  const size_t ns = mesh.num_vertices();
+  auto interface_of = [&](size_t u) -> int32_t {
+    if (topology.role[u] != VertexRole::kPatch) return -1;
+    const int32_t s = topology.triangles_around.start[u];
+    if (s == topology.triangles_around.start[u + 1]) return -1;
+    const int32_t pair = f.of_triangle[topology.triangles_around.triangles[s]];
+    return f.pairs[pair][1] < 0 ? -1 : pair;
+  };
+  auto normal_sum = [&](size_t u) {
+    Vec3 n{0, 0, 0};
+    for (int32_t k = topology.triangles_around.start[u]; k < topology.triangles_around.start[u + 1];
+         ++k) {
+      const Triangle& tri = mesh.triangles[topology.triangles_around.triangles[k]];
+      n = Add(n, Cross(Sub(pos[tri[1]], pos[tri[0]]), Sub(pos[tri[2]], pos[tri[0]])));
+    }
+    return n;
+  };
+  // Each interface's effective area, d(volume) / d(offset): moving patch vertex u by t along
+  // its unit normal changes the enclosed volume by t |sum of its triangles' area normals| / 3
+  // (the volume's gradient at u is that sum / 3), so curve and corner vertices, which stay,
+  // and the fans' curvature count as they do. With the whole area instead, each restoration
+  // fell 10-20 % short on thin structures and needed rounds more.
   std::vector<double> area(f.pairs.size(), 0.0);
-  for (size_t t = 0; t < mesh.num_triangles(); ++t) {
-    const int32_t i = f.of_triangle[t];
-    if (f.pairs[i][1] < 0) continue;
-    const Triangle& tri = mesh.triangles[t];
-    area[i] += 0.5 * Norm(Cross(Sub(pos[tri[1]], pos[tri[0]]), Sub(pos[tri[2]], pos[tri[0]])));
+  for (size_t u = 0; u < ns; ++u) {
+    const int32_t i = interface_of(u);
+    if (i >= 0) area[i] += Norm(normal_sum(u)) / 6;
   }
   // L lambda = lack, by conjugate gradients (L is positive semi-definite; the lacks sum to
   // about zero when the box stays, and the regularization keeps it definite).
@@ -243,19 +264,10 @@ void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, 
   }
   // Patch vertices along their unit normal (area-weighted over their triangles, all of one
   // interface and orientation), projected onto their box planes.
-  const size_t ns = mesh.num_vertices();
   for (size_t u = 0; u < ns; ++u) {
-    if (topology.role[u] != VertexRole::kPatch) continue;
-    const int32_t s = topology.triangles_around.start[u],
-                  e = topology.triangles_around.start[u + 1];
-    if (s == e) continue;
-    const int32_t pair = f.of_triangle[topology.triangles_around.triangles[s]];
-    if (f.pairs[pair][1] < 0) continue;
-    Vec3 n{0, 0, 0};
-    for (int32_t k = s; k < e; ++k) {
-      const Triangle& tri = mesh.triangles[topology.triangles_around.triangles[k]];
-      n = Add(n, Cross(Sub(pos[tri[1]], pos[tri[0]]), Sub(pos[tri[2]], pos[tri[0]])));
-    }
+    const int32_t pair = interface_of(u);
+    if (pair < 0) continue;
+    const Vec3 n = normal_sum(u);
     const double len = Norm(n);
     if (!(len > 0)) continue;
     // The normal points out of labels[0] (region a): a positive offset grows a.
@@ -760,7 +772,10 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       restoring ? MeasureRegionVolumes(*surface, interfaces, vx.position) : std::vector<double>{};
   if (options.method == SmoothingMethod::kSinc) {
     MMT_ASSIGN_OR_RETURN(const std::vector<double> c,
-                         WindowedSincCoefficients(options.iterations, options.pass_band));
+                         WindowedSincCoefficients(options.iterations,
+                                                  options.pass_band > 0
+                                                      ? options.pass_band
+                                                      : DefaultPassBand(options.iterations)));
     // The Chebyshev recursion P_i = 2 M P_{i-1} - P_{i-2} (P_1 = M P_0), M p = p + half_step,
     // kept as D_i = P_i - P_0 in float (moves of a few voxels at most: about 1e-7 of a voxel
     // lost), D_i = 2 (D_{i-1} + h(P_0 + D_{i-1})) - D_{i-2}, h the half step (linear:
@@ -843,7 +858,11 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         } else if (vx.box[u] != 0) {
           d[u] = planes.Project(d[u], vx.box[u]);
         }
-        bound_move(u);
+        if (options.preserve_volume) {
+          next[u] = Add(vx.position[u], d[u]);
+        } else {
+          bound_move(u);
+        }
       }
     });
     // The filter shrinks what is small against its pass band (a thin rib, a small sphere):
@@ -851,26 +870,44 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     // offset t_i, the smallest (sum of area_i t_i^2) that restores every region's volume:
     // t_i = lambda_a - lambda_b over interface i between regions a and b, where L lambda = the
     // volume each region lacks, L the graph Laplacian of the regions weighted by interface
-    // areas. Patch vertices move (their box planes still apply), curves and corners stay: so
-    // twice from the filtered positions, then once more from where the checks left them.
-    // Restores from the `next` positions into the moves d (and next): twice from the filtered
-    // positions, then once more after the checks have scaled some moves back.
-    auto restore = [&]() -> absl::Status {
+    // areas. Patch vertices move (their box planes still apply), curves and corners stay.
+    // Restores from the `next` positions into the moves d (and next): from the filtered
+    // positions, without the max_move bound (a strong filter shrinks a small sphere by more
+    // than max_move; bounding first cut the moves of the most shrunk vertices alone, and
+    // restoring then made bumps of them), then once more, bounded.
+    auto restore = [&](bool clamp) -> absl::Status {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       RestoreVolumes(*surface, topology, interfaces, start_volumes, next, planes, &d);
       team.Run(vblocks, [&](int, int64_t b) {
         for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
-          bound_move(u);
+          if (clamp) {
+            bound_move(u);
+          } else {
+            next[u] = Add(vx.position[u], d[u]);
+          }
         }
       });
       return absl::OkStatus();
     };
     if (options.preserve_volume) {
-      MMT_RETURN_IF_ERROR(restore());
-      MMT_RETURN_IF_ERROR(restore());
+      MMT_RETURN_IF_ERROR(restore(false));
+      MMT_RETURN_IF_ERROR(restore(true));
     }
     limit_and_apply(true);
-    if (options.preserve_volume) {
+    // Then again from where the checks left the vertices, while a region is further than
+    // kVolumeTolerance from its volume (the checks put back moves, mostly where thin
+    // structures shrank most: on the mouse's ribs 4-8 % of the bone's volume comes back that
+    // way, and each round gives back about a tenth of what is left).
+    auto volumes_restored = [&]() {
+      const std::vector<double> now = MeasureRegionVolumes(*surface, interfaces, vx.position);
+      for (size_t r = 0; r < now.size(); ++r) {
+        if (!(std::abs(now[r] - start_volumes[r]) <= kVolumeTolerance * std::abs(start_volumes[r])))
+          return false;
+      }
+      return true;
+    };
+    for (int round = 0; options.preserve_volume && round < kVolumeRounds && !volumes_restored();
+         ++round) {
       team.Run(vblocks, [&](int, int64_t b) {
         for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
           scale[u] = 1.0f;
@@ -878,7 +915,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
           next[u] = vx.position[u];
         }
       });
-      MMT_RETURN_IF_ERROR(restore());
+      MMT_RETURN_IF_ERROR(restore(true));
       limit_and_apply(true);
     }
     context.ReportProgress("smooth", 1.0);

@@ -26,7 +26,7 @@ struct SmoothingOptions {
   SmoothingMethod method = SmoothingMethod::kSinc;
   double lambda = 0.5;
   double mu = -0.53;
-  double pass_band = 0.002;  // in (0, 2)
+  double pass_band = 0;  // in (0, 2); 0: DefaultPassBand(iterations) (windowed_sinc.h)
   // Every vertex stays within this distance (mm) of where it started; 0: the default,
   // kDefaultMaxMoveVoxels times the smallest voxel spacing; infinite (or negative): no limit.
   double max_move_mm = 0;
@@ -35,6 +35,10 @@ struct SmoothingOptions {
   int threads = 1;
 };
 inline constexpr double kDefaultMaxMoveVoxels = 1.0;
+// Sinc with preserve_volume: the volume restoration is repeated after the checks while a
+// region's volume is further than this (relative) from its start, at most kVolumeRounds times.
+inline constexpr double kVolumeTolerance = 1e-4;
+inline constexpr int kVolumeRounds = 3;
 
 // The largest move `options` allow on `geometry`'s grid, mm (+inf: none).
 double MaxMoveMm(const SmoothingOptions& options, const VolumeGeometry& geometry);

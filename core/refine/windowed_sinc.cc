@@ -10,6 +10,18 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
+// The modified Bessel function I_0(x) = sum_k ((x / 2)^k / k!)^2, x >= 0 (terms fall below
+// 1e-17 of the sum within 30 terms for x <= 10).
+double BesselI0(double x) {
+  const double q = 0.25 * x * x;
+  double term = 1, sum = 1;
+  for (int k = 1; k < 60 && term > 1e-17 * sum; ++k) {
+    term *= q / (static_cast<double>(k) * k);
+    sum += term;
+  }
+  return sum;
+}
+
 // c_i for cut-off angle `theta`, windowed by w.
 void Coefficients(const std::vector<double>& w, double theta, std::vector<double>* c) {
   (*c)[0] = w[0] * theta / kPi;
@@ -29,7 +41,11 @@ absl::StatusOr<std::vector<double>> WindowedSincCoefficients(int iterations, dou
   }
   const int n = iterations;
   std::vector<double> w(n + 1), c(n + 1);
-  for (int i = 0; i <= n; ++i) w[i] = 0.54 + 0.46 * std::cos(i * kPi / (n + 1));
+  const double i0_beta = BesselI0(kSincKaiserBeta);
+  for (int i = 0; i <= n; ++i) {
+    const double x = static_cast<double>(i) / (n + 1);
+    w[i] = BesselI0(kSincKaiserBeta * std::sqrt(1.0 - x * x)) / i0_beta;
+  }
   const double theta_pb = std::acos(1.0 - 0.5 * pass_band);
   // cos(i theta_pb): the Chebyshev polynomials at the pass band's edge.
   std::vector<double> t(n + 1);
@@ -59,7 +75,14 @@ absl::StatusOr<std::vector<double>> WindowedSincCoefficients(int iterations, dou
     }
   }
   Coefficients(w, theta_pb + sigma, &c);
-  // Affine: f(0) = sum c_i = 1 exactly.
+  // Affine: f(0) = sum c_i = 1, by scaling (the stop band stays at zero), then exactly.
+  double all = 0;
+  for (int i = n; i >= 0; --i) all += c[i];
+  if (!(all > 0)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "no windowed-sinc filter of %d iterations has pass band %g", iterations, pass_band));
+  }
+  for (double& x : c) x /= all;
   double sum = 0;
   for (int i = n; i >= 1; --i) sum += c[i];
   c[0] = 1.0 - sum;
@@ -71,6 +94,24 @@ double WindowedSincResponse(const std::vector<double>& c, double k) {
   double f = 0;
   for (size_t i = 0; i < c.size(); ++i) f += c[i] * std::cos(static_cast<double>(i) * theta);
   return f;
+}
+
+double DefaultPassBand(int iterations) {
+  // Whether the filter with pass band k stops the staircase (a filter that cannot be made
+  // does not).
+  auto stops = [&](double k) {
+    const absl::StatusOr<std::vector<double>> c = WindowedSincCoefficients(iterations, k);
+    return c.ok() && WindowedSincResponse(*c, kSincStopBand) <= kSincStopGain;
+  };
+  if (!stops(kSincMinPassBand)) return kSincMinPassBand;
+  // Bisection on log k between a pass band that stops the staircase and the stop band itself
+  // (which does not): the response at the stop band grows with the pass band.
+  double lo = std::log(kSincMinPassBand), hi = std::log(kSincStopBand);
+  for (int step = 0; step < 40; ++step) {
+    const double mid = 0.5 * (lo + hi);
+    (stops(std::exp(mid)) ? lo : hi) = mid;
+  }
+  return std::exp(lo);
 }
 
 }  // namespace mmt
