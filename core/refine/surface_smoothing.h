@@ -37,7 +37,7 @@ struct SmoothingOptions {
 inline constexpr double kDefaultMaxMoveVoxels = 1.0;
 // Sinc with preserve_volume: the volume restoration is repeated after the checks while a
 // region's volume is further than this (relative) from its start, at most kVolumeRounds times.
-inline constexpr double kVolumeTolerance = 1e-4;
+inline constexpr double kVolumeTolerance = 1e-3;
 inline constexpr int kVolumeRounds = 3;
 
 // The largest move `options` allow on `geometry`'s grid, mm (+inf: none).
