@@ -123,6 +123,9 @@ class Simplifier {
     std::vector<std::array<int32_t, 2>> sig[4];
     std::vector<StarTriangle> star;
     std::vector<AfterTriangle> after;
+    // Link vertices of the collapse being checked, and whether the triangles around each
+    // after it form an embedded fan (UmbrellaEmbedded): 1 yes, 0 no, 2 not yet known.
+    std::vector<std::pair<int32_t, int>> umbrella;
   };
   // Coarse cells of space claimed by the collapses of one batch: collapses whose claims are
   // disjoint read and write disjoint parts of the mesh, so checking them all against the state
@@ -885,6 +888,42 @@ class Simplifier {
     for (size_t i = 0; i < star.size(); ++i) {
       if (star[i].changed) changed.push_back(static_cast<int32_t>(i));
     }
+    // The link vertices of the changed triangles (state 2: not yet known), and whether the fan
+    // around each after the collapse projects one to one (1; then no two of its triangles meet
+    // but in the edges they share), found when first asked.
+    auto& umbrella = scratch.umbrella;
+    umbrella.clear();
+    for (int32_t i : changed) {
+      for (int32_t a : star[i].ids) {
+        if (a == v) continue;
+        bool seen = false;
+        for (const auto& e : umbrella) seen |= e.first == a;
+        if (!seen) umbrella.push_back({a, 2});
+      }
+    }
+    // The plane the fans are projected on: normal to the changed triangles' mean normal.
+    const double n_len = Norm(n);
+    const bool has_plane = n_len > 0;
+    Vec3 e1{1, 0, 0}, e2{0, 1, 0};
+    if (has_plane) {
+      const Vec3 unit = Scale(n, 1.0 / n_len);
+      e1 = Cross(unit, std::abs(unit[0]) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0});
+      e1 = Scale(e1, 1.0 / Norm(e1));
+      e2 = Cross(unit, e1);
+    }
+    auto embedded_at = [&](int32_t a) {
+      for (auto& [w, state] : umbrella) {
+        if (w != a) continue;
+        if (state == 2) {
+          state = topology_.role[a] == VertexRole::kPatch && has_plane &&
+                          UmbrellaEmbedded(a, u, v, p, e1, e2)
+                      ? 1
+                      : 0;
+        }
+        return state == 1;
+      }
+      return false;
+    };
     bool hit = false;
     // Each entry once (by the grid's reporting rule), in float bounds so that the entries'
     // float boxes compare alike.
@@ -912,6 +951,19 @@ class Simplifier {
       const PlanarTriangle other =
           MakePlanarTriangle({pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]}, tolerance_);
       for (int32_t i : reach) {
+        // A pair with a common vertex whose fan is embedded meets only where it is shared
+        // (both triangles lie in that fan), which is all the exact test would allow. Degenerate
+        // triangles are refused as the exact test refuses them.
+        if (!star[i].tri.degenerate && !other.degenerate) {
+          bool proven = false;
+          for (int32_t a : star[i].ids) {
+            if (a != v && (tri[0] == a || tri[1] == a || tri[2] == a) && embedded_at(a)) {
+              proven = true;
+              break;
+            }
+          }
+          if (proven) continue;
+        }
         if (Intersect(star[i].ids, star[i].tri, tri, other)) {
           hit = true;
           return false;
@@ -920,6 +972,54 @@ class Simplifier {
       return true;
     });
     return !hit;
+  }
+
+  // Whether the triangles around vertex a (not u or v) after u merges into v at p, projected
+  // onto the plane spanned by the orthonormal e1, e2, form an embedded fan: their link is one
+  // cycle, each turns counter-clockwise about a by less than half a turn (with a margin) and
+  // together they wind around a once. Then the projection is one to one on them (their
+  // projected sectors tile a disc around a without overlap), so no two of them meet but in the
+  // edges they share. The argument of mmt::FanEmbedded, in a plane given for the collapse.
+  bool UmbrellaEmbedded(int32_t a, int32_t u, int32_t v, const Vec3& p, const Vec3& e1,
+                        const Vec3& e2) const {
+    constexpr int kMax = 64;
+    int32_t from[kMax], to[kMax];
+    int k = 0;
+    for (int32_t t : tris_of_[a]) {
+      Triangle ids = tris_[t];
+      bool has_u = false, has_v = false;
+      for (int32_t w : ids) {
+        has_u |= w == u;
+        has_v |= w == v;
+      }
+      if (has_u && has_v) continue;  // goes
+      if (k == kMax) return false;
+      int r = 0;
+      for (int i = 0; i < 3; ++i) {
+        if (ids[i] == u) ids[i] = v;
+        if (ids[i] == a) r = i;
+      }
+      from[k] = ids[(r + 1) % 3];
+      to[k] = ids[(r + 2) % 3];
+      ++k;
+    }
+    if (k < 3 || !FanLinkIsCycle(from, to, k)) return false;
+    // Positions after the collapse: v at p, every other vertex where it is.
+    auto at = [&](int32_t w) -> const Vec3& { return w == v ? p : pos_[w]; };
+    const Vec3& o = pos_[a];
+    constexpr double kMargin = 1e-6;  // sine of the smallest projected angle accepted
+    int crossings = 0;
+    for (int i = 0; i < k; ++i) {
+      const Vec3 da = Sub(at(from[i]), o), db = Sub(at(to[i]), o);
+      const double ax = Dot(da, e1), ay = Dot(da, e2), bx = Dot(db, e1), by = Dot(db, e2);
+      const double cross = ax * by - ay * bx;
+      // cross > kMargin |a| |b|, squared (no square roots).
+      if (!(cross > 0 &&
+            cross * cross > kMargin * kMargin * (ax * ax + ay * ay) * (bx * bx + by * by)))
+        return false;
+      crossings += ay < 0 && by >= 0;
+    }
+    return crossings == 1;
   }
 
   // Whether the triangles around v after the collapse (`star`), when u and v lie inside one
