@@ -43,19 +43,6 @@ std::array<float, 6> TriangleGrid::FloatBox(const Box3& box) {
   return f;
 }
 
-int64_t TriangleGrid::CellOf(double coordinate, int axis) const {
-  // Clamped before the conversion, which then rounds down.
-  return static_cast<int64_t>(std::clamp((coordinate - origin_[axis]) * inverse_cell_, 0.0,
-                                         static_cast<double>(n_[axis] - 1)));
-}
-
-void TriangleGrid::Range(const Box3& box, int64_t lo[3], int64_t hi[3]) const {
-  for (int k = 0; k < 3; ++k) {
-    lo[k] = CellOf(box.lo[k], k);
-    hi[k] = CellOf(box.hi[k], k);
-  }
-}
-
 void TriangleGrid::Build(const Box3& bounds, double cell, int64_t max_cells,
                          std::span<const int32_t> ids, std::span<const Box3> boxes,
                          std::span<const uint32_t> versions) {

@@ -146,8 +146,17 @@ class TriangleGrid {
     Entry entry;
     int32_t next;
   };
-  void Range(const Box3& box, int64_t lo[3], int64_t hi[3]) const;
-  int64_t CellOf(double coordinate, int axis) const;
+  void Range(const Box3& box, int64_t lo[3], int64_t hi[3]) const {
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = CellOf(box.lo[k], k);
+      hi[k] = CellOf(box.hi[k], k);
+    }
+  }
+  int64_t CellOf(double coordinate, int axis) const {
+    // Clamped before the conversion, which then rounds down.
+    return static_cast<int64_t>(std::clamp((coordinate - origin_[axis]) * inverse_cell_, 0.0,
+                                           static_cast<double>(n_[axis] - 1)));
+  }
   bool Reports(const Entry& e, const Box3& q, const int64_t cell[3]) const {
     if (!e.Overlaps(q)) return false;
     for (int k = 0; k < 3; ++k) {
