@@ -940,8 +940,9 @@ class Simplifier {
         if (w == u || w == v) return true;
       }
       reach.clear();
+      const Box3 box = entry.box();  // in double once (exact), for the comparisons below
       for (int32_t i : changed) {
-        if (entry.Overlaps(star[i].box)) reach.push_back(i);
+        if (box.Overlaps(star[i].box)) reach.push_back(i);
       }
       if (reach.empty()) return true;
       const double d0 = Dot(n, pos_[tri[0]]), d1 = Dot(n, pos_[tri[1]]), d2 = Dot(n, pos_[tri[2]]);

@@ -99,10 +99,10 @@ class TriangleGrid {
           const int64_t c = row + x;
           const int64_t cell[3] = {x, y, z};
           for (int64_t e = cells_[c].start; e < cells_[c + 1].start; ++e) {
-            if (Reports(entries_[e], query, cell) && !f(entries_[e])) return false;
+            if (Reports(entries_[e], query, cell, lo) && !f(entries_[e])) return false;
           }
           for (int32_t n = cells_[c].head; n >= 0; n = added_[n].next) {
-            if (Reports(added_[n].entry, query, cell) && !f(added_[n].entry)) return false;
+            if (Reports(added_[n].entry, query, cell, lo) && !f(added_[n].entry)) return false;
           }
         }
       }
@@ -157,10 +157,16 @@ class TriangleGrid {
     return static_cast<int64_t>(std::clamp((coordinate - origin_[axis]) * inverse_cell_, 0.0,
                                            static_cast<double>(n_[axis] - 1)));
   }
-  bool Reports(const Entry& e, const Box3& q, const int64_t cell[3]) const {
-    if (!e.Overlaps(q)) return false;
+  // `query_lo`: the cells of q's low corner (Range), which is where the overlap starts on an
+  // axis where the entry starts no higher than q.
+  bool Reports(const Entry& e, const Box3& q, const int64_t cell[3],
+               const int64_t query_lo[3]) const {
+    const double lo[3] = {e.lo[0], e.lo[1], e.lo[2]}, hi[3] = {e.hi[0], e.hi[1], e.hi[2]};
     for (int k = 0; k < 3; ++k) {
-      if (CellOf(std::max<double>(e.lo[k], q.lo[k]), k) != cell[k]) return false;
+      if (lo[k] > q.hi[k] || q.lo[k] > hi[k]) return false;
+    }
+    for (int k = 0; k < 3; ++k) {
+      if ((lo[k] > q.lo[k] ? CellOf(lo[k], k) : query_lo[k]) != cell[k]) return false;
     }
     return true;
   }
