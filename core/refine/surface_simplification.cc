@@ -126,6 +126,8 @@ class Simplifier {
     // Link vertices of the collapse being checked, and whether the triangles around each
     // after it form an embedded fan (UmbrellaEmbedded): 1 yes, 0 no, 2 not yet known.
     std::vector<std::pair<int32_t, int>> umbrella;
+    // Per star triangle: its corners projected on the plane of the fans (Projected2).
+    std::vector<std::array<std::array<double, 2>, 3>> flat;
   };
   // Coarse cells of space claimed by the collapses of one batch: collapses whose claims are
   // disjoint read and write disjoint parts of the mesh, so checking them all against the state
@@ -924,6 +926,19 @@ class Simplifier {
       }
       return false;
     };
+    // The changed triangles projected on that plane, for the separation test of pairs with no
+    // common vertex.
+    auto& flat = scratch.flat;
+    flat.resize(star.size());
+    auto project = [&](const Vec3& x) { return std::array<double, 2>{Dot(x, e1), Dot(x, e2)}; };
+    if (has_plane) {
+      for (int32_t i : changed) {
+        for (int k = 0; k < 3; ++k) flat[i][k] = project(star[i].tri.p[k]);
+      }
+    }
+    // Projections further apart than this (mm) prove two triangles apart: far above the
+    // rounding of the projection and below any feature.
+    const double apart = 1e3 * tolerance_;
     bool hit = false;
     // Each entry once (by the grid's reporting rule), in float bounds so that the entries'
     // float boxes compare alike.
@@ -951,19 +966,34 @@ class Simplifier {
         return true;
       const PlanarTriangle other =
           MakePlanarTriangle({pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]}, tolerance_);
+      std::array<std::array<double, 2>, 3> flat_other;
+      bool projected = false;
       for (int32_t i : reach) {
         // A pair with a common vertex whose fan is embedded meets only where it is shared
         // (both triangles lie in that fan), which is all the exact test would allow. Degenerate
         // triangles are refused as the exact test refuses them.
         if (!star[i].tri.degenerate && !other.degenerate) {
+          const Triangle& ids = star[i].ids;
           bool proven = false;
-          for (int32_t a : star[i].ids) {
+          for (int32_t a : ids) {
             if (a != v && (tri[0] == a || tri[1] == a || tri[2] == a) && embedded_at(a)) {
               proven = true;
               break;
             }
           }
           if (proven) continue;
+          // No common vertex: projections (a projection does not increase distances) apart
+          // along a side of one of them prove the triangles apart.
+          const bool common = ids[0] == tri[0] || ids[0] == tri[1] || ids[0] == tri[2] ||
+                              ids[1] == tri[0] || ids[1] == tri[1] || ids[1] == tri[2] ||
+                              ids[2] == tri[0] || ids[2] == tri[1] || ids[2] == tri[2];
+          if (!common && has_plane) {
+            if (!projected) {
+              for (int k = 0; k < 3; ++k) flat_other[k] = project(pos_[tri[k]]);
+              projected = true;
+            }
+            if (ProjectionsApart(flat[i], flat_other, apart)) continue;
+          }
         }
         if (Intersect(star[i].ids, star[i].tri, tri, other)) {
           hit = true;
@@ -973,6 +1003,32 @@ class Simplifier {
       return true;
     });
     return !hit;
+  }
+
+  // Whether two triangles in a plane lie more than `apart` from each other beyond the line of
+  // one of their sides (a separating line; sufficient, not necessary).
+  static bool ProjectionsApart(const std::array<std::array<double, 2>, 3>& a,
+                               const std::array<std::array<double, 2>, 3>& b, double apart) {
+    auto beyond = [apart](const std::array<std::array<double, 2>, 3>& s,
+                          const std::array<std::array<double, 2>, 3>& t) {
+      const double turn = (s[1][0] - s[0][0]) * (s[2][1] - s[0][1]) -
+                          (s[1][1] - s[0][1]) * (s[2][0] - s[0][0]);
+      if (turn == 0) return false;
+      const double sign = turn > 0 ? 1.0 : -1.0;  // interior to the left of each side
+      for (int k = 0; k < 3; ++k) {
+        const auto &p = s[k], &q = s[(k + 1) % 3];
+        const double dx = q[0] - p[0], dy = q[1] - p[1];
+        // Every corner of t right of p -> q by more than apart: cross < -apart |pq|.
+        const double limit = apart * std::sqrt(dx * dx + dy * dy);
+        bool all = true;
+        for (int j = 0; j < 3 && all; ++j) {
+          all = sign * (dx * (t[j][1] - p[1]) - dy * (t[j][0] - p[0])) < -limit;
+        }
+        if (all) return true;
+      }
+      return false;
+    };
+    return beyond(a, b) || beyond(b, a);
   }
 
   // Whether the triangles around vertex a (not u or v) after u merges into v at p, projected
