@@ -161,12 +161,10 @@ class TriangleGrid {
   // axis where the entry starts no higher than q.
   bool Reports(const Entry& e, const Box3& q, const int64_t cell[3],
                const int64_t query_lo[3]) const {
-    const double lo[3] = {e.lo[0], e.lo[1], e.lo[2]}, hi[3] = {e.hi[0], e.hi[1], e.hi[2]};
+    if (!e.Overlaps(q)) return false;
     for (int k = 0; k < 3; ++k) {
-      if (lo[k] > q.hi[k] || q.lo[k] > hi[k]) return false;
-    }
-    for (int k = 0; k < 3; ++k) {
-      if ((lo[k] > q.lo[k] ? CellOf(lo[k], k) : query_lo[k]) != cell[k]) return false;
+      const double lo = e.lo[k];
+      if ((lo > q.lo[k] ? CellOf(lo, k) : query_lo[k]) != cell[k]) return false;
     }
     return true;
   }
