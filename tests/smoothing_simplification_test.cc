@@ -373,6 +373,38 @@ TEST(Simplification, RandomLabelsStayIntersectionFreeAtTenAndTwoPercent) {
   }
 }
 
+// The pair tests' proofs (a common vertex's fan embedded, projections apart) also decide on
+// smoothed surfaces, whose box faces hold coplanar triangles a rounding off their plane, where
+// the exact test refuses some pairs that lie apart: no two triangles may cross, for any thread
+// count.
+TEST(Simplification, SmoothedMouseStaysIntersectionFreeForAnyThreadCount) {
+  const MeshResult r = Mesh(MousePhantom(40).value());
+  InterfaceMesh smoothed = r.surface;
+  SmoothingOptions so;
+  so.iterations = 3;
+  so.threads = 2;
+  ExecutionContext context;
+  ASSERT_TRUE(SmoothMeshes(r.mesh_geometry, so, context, &smoothed, nullptr, nullptr).ok());
+  SimplifyOptions o;
+  o.fractions = {0.3, 0.1};
+  const auto one = SimplifyInterfaceMesh(smoothed, r.mesh_geometry, o, context, 1).value();
+  const auto two = SimplifyInterfaceMesh(smoothed, r.mesh_geometry, o, context, 2).value();
+  ASSERT_EQ(one.size(), 2u);
+  for (size_t l = 0; l < one.size(); ++l) {
+    const InterfaceMesh& m = one[l].mesh;
+    EXPECT_LE(m.num_triangles(), smoothed.num_triangles() * o.fractions[l] + 1) << l;
+    EXPECT_EQ(testing::CheckRegionsClosed(m), "") << l;
+    EXPECT_EQ(CheckNoSelfIntersection(m), "") << l;
+    EXPECT_EQ(CheckNoCrossings(m), "") << l;
+    EXPECT_EQ(CheckBoxVertices(m, r.mesh_geometry), "") << l;
+    ASSERT_EQ(m.num_triangles(), two[l].mesh.num_triangles()) << l;
+    EXPECT_EQ(std::memcmp(m.positions.data(), two[l].mesh.positions.data(),
+                          m.positions.size() * sizeof(Vec3)),
+              0)
+        << l;
+  }
+}
+
 TEST(Simplification, HausdorffDistanceAtMostOneVoxelOnTheMouse) {
   const LabelVolume v = MousePhantom(96).value();
   const MeshResult r = Mesh(v);
