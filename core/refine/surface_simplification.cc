@@ -126,7 +126,8 @@ class Simplifier {
     // Link vertices of the collapse being checked, and whether the triangles around each
     // after it form an embedded fan (UmbrellaEmbedded): 1 yes, 0 no, 2 not yet known.
     std::vector<std::pair<int32_t, int>> umbrella;
-    // Per star triangle: its corners projected on the plane of the fans (Projected2).
+    // Per star triangle: its corners projected on the plane of the fans (e1, e2 of the
+    // collapse, in IntersectionFree).
     std::vector<std::array<std::array<double, 2>, 3>> flat;
   };
   // Coarse cells of space claimed by the collapses of one batch: collapses whose claims are
