@@ -99,10 +99,10 @@ class TriangleGrid {
           const int64_t c = row + x;
           const int64_t cell[3] = {x, y, z};
           for (int64_t e = cells_[c].start; e < cells_[c + 1].start; ++e) {
-            if (Reports(entries_[e], query, cell) && !f(entries_[e])) return false;
+            if (Reports(entries_[e], query, cell, lo) && !f(entries_[e])) return false;
           }
           for (int32_t n = cells_[c].head; n >= 0; n = added_[n].next) {
-            if (Reports(added_[n].entry, query, cell) && !f(added_[n].entry)) return false;
+            if (Reports(added_[n].entry, query, cell, lo) && !f(added_[n].entry)) return false;
           }
         }
       }
@@ -146,12 +146,25 @@ class TriangleGrid {
     Entry entry;
     int32_t next;
   };
-  void Range(const Box3& box, int64_t lo[3], int64_t hi[3]) const;
-  int64_t CellOf(double coordinate, int axis) const;
-  bool Reports(const Entry& e, const Box3& q, const int64_t cell[3]) const {
+  void Range(const Box3& box, int64_t lo[3], int64_t hi[3]) const {
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = CellOf(box.lo[k], k);
+      hi[k] = CellOf(box.hi[k], k);
+    }
+  }
+  int64_t CellOf(double coordinate, int axis) const {
+    // Clamped before the conversion, which then rounds down.
+    return static_cast<int64_t>(std::clamp((coordinate - origin_[axis]) * inverse_cell_, 0.0,
+                                           static_cast<double>(n_[axis] - 1)));
+  }
+  // `query_lo`: the cells of q's low corner (Range), which is where the overlap starts on an
+  // axis where the entry starts no higher than q.
+  bool Reports(const Entry& e, const Box3& q, const int64_t cell[3],
+               const int64_t query_lo[3]) const {
     if (!e.Overlaps(q)) return false;
     for (int k = 0; k < 3; ++k) {
-      if (CellOf(std::max<double>(e.lo[k], q.lo[k]), k) != cell[k]) return false;
+      const double lo = e.lo[k];
+      if ((lo > q.lo[k] ? CellOf(lo, k) : query_lo[k]) != cell[k]) return false;
     }
     return true;
   }
