@@ -184,7 +184,9 @@ TEST_F(Service, RemoteMeshesEqualLocalOnesByteForByte) {
           }
         }
         EXPECT_TRUE(SameVolume(remote->result.volume, local.volume)) << name;
-        if (c.job.mesh.volume) EXPECT_GT(remote->result.volume.num_cells(), 0u) << name;
+        if (c.job.mesh.volume) {
+          EXPECT_GT(remote->result.volume.num_cells(), 0u) << name;
+        }
         EXPECT_EQ(remote->refined.smoothing_limited_moves, refined.smoothing_limited_moves);
         EXPECT_FALSE(remote->server_report.empty());
       }
@@ -384,7 +386,7 @@ TEST_F(Service, MalformedStreamsEndWithInvalidArgument) {
     h.mutable_header()->mutable_options()->mutable_simplification()->set_min_angle_deg(70);
     cases.push_back({"min_angle_deg 70", {h}, "min_angle_deg is 70: it must be below 60"});
   }
-  for (const std::vector<double> d : {std::vector<double>{1, 0.5, 0, 0, 1, 0, 0, 0, 1},   // sheared
+  for (const std::vector<double>& d : {std::vector<double>{1, 0.5, 0, 0, 1, 0, 0, 0, 1},   // sheared
                                       std::vector<double>{2, 0, 0, 0, 2, 0, 0, 0, 2}}) {  // scaled
     v1::MeshRequest h = header;
     h.mutable_header()->clear_direction();
@@ -798,7 +800,9 @@ TEST_F(Service, FeMeshesFromTheServerEqualLocalOnes) {
         EXPECT_TRUE(SameVolume(remote->fe[l].mesh, fe[l].mesh)) << name << " level " << l;
       }
       EXPECT_TRUE(SameVolume(remote->result.volume, local.volume)) << name;
-      if (job->mesh.volume) EXPECT_GT(remote->result.volume.num_cells(), 0u) << name;
+      if (job->mesh.volume) {
+        EXPECT_GT(remote->result.volume.num_cells(), 0u) << name;
+      }
       EXPECT_NE(remote->server_report.find("fe_volumes"), std::string::npos) << name;
     }
   }
