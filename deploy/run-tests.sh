@@ -48,10 +48,12 @@ ctest --test-dir build-asan --output-on-failure --parallel "$jobs" -LE image --t
 stage "ThreadSanitizer, service, security and scale-out tests"
 sanitized build-tsan thread
 cmake --build build-tsan --parallel "$jobs" --target service_test security_test scale_out_test
-# Scale-out's file comparison is a plain client run per option set; the rest races threads.
+# Scale-out's file comparison is a plain client run per option set, and the command-line
+# runs through a server repeat the in-process comparisons with a client subprocess (both run
+# in the builds above); the rest races threads.
 stage "ThreadSanitizer tests"
 ctest --test-dir build-tsan --output-on-failure --parallel "$jobs" --timeout 1200 \
-  -R '^(Service|Security)\.|^ScaleOut\.(Awkward|AFailing|Servers)'
+  -R '^(Service|Security)\.|^ScaleOut\.(Awkward|AFailing|Servers)' -E '^Service\.CommandLineRemote'
 
 stage "libFuzzer targets, ${MMT_FUZZ_SECONDS:-20} s each"
 CC=clang CXX=clang++ sanitized build-fuzz address,undefined,fuzzer-no-link \
