@@ -26,20 +26,11 @@ inline bool FanLinkIsCycle(const int32_t* from, const int32_t* to, int k) {
   return true;
 }
 
-// The geometric half of FanEmbedded, for a fan whose link is one cycle.
+// The geometric half of FanEmbedded in a given plane (e1, e2 orthonormal): every triangle
+// turns counter-clockwise about p, projected, by less than half a turn, and they wind once.
 template <typename Positions>
-bool FanWindsOnce(const Vec3& p, const int32_t* from, const int32_t* to, int k,
-                  const Positions& positions) {
-  Vec3 n{0, 0, 0};
-  for (int i = 0; i < k; ++i) {
-    n = Add(n, Cross(Sub(positions[from[i]], p), Sub(positions[to[i]], p)));
-  }
-  const double len = Norm(n);
-  if (!(len > 0)) return false;
-  n = Scale(n, 1.0 / len);
-  Vec3 e1 = Cross(n, std::abs(n[0]) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0});
-  e1 = Scale(e1, 1.0 / Norm(e1));
-  const Vec3 e2 = Cross(n, e1);
+bool FanWindsOnceInPlane(const Vec3& p, const int32_t* from, const int32_t* to, int k,
+                         const Positions& positions, const Vec3& e1, const Vec3& e2) {
   constexpr double kMargin = 1e-6;  // sine of the smallest projected angle accepted
   int crossings = 0;
   for (int i = 0; i < k; ++i) {
@@ -53,6 +44,24 @@ bool FanWindsOnce(const Vec3& p, const int32_t* from, const int32_t* to, int k,
     crossings += ay < 0 && by >= 0;
   }
   return crossings == 1;
+}
+
+// The geometric half of FanEmbedded, for a fan whose link is one cycle, in the plane normal
+// to the fan's area vector.
+template <typename Positions>
+bool FanWindsOnce(const Vec3& p, const int32_t* from, const int32_t* to, int k,
+                  const Positions& positions) {
+  Vec3 n{0, 0, 0};
+  for (int i = 0; i < k; ++i) {
+    n = Add(n, Cross(Sub(positions[from[i]], p), Sub(positions[to[i]], p)));
+  }
+  const double len = Norm(n);
+  if (!(len > 0)) return false;
+  n = Scale(n, 1.0 / len);
+  Vec3 e1 = Cross(n, std::abs(n[0]) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0});
+  e1 = Scale(e1, 1.0 / Norm(e1));
+  const Vec3 e2 = Cross(n, e1);
+  return FanWindsOnceInPlane(p, from, to, k, positions, e1, e2);
 }
 
 template <typename Positions>

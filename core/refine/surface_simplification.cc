@@ -1063,21 +1063,13 @@ class Simplifier {
     }
     if (k < 3 || !FanLinkIsCycle(from, to, k)) return false;
     // Positions after the collapse: v at p, every other vertex where it is.
-    auto at = [&](int32_t w) -> const Vec3& { return w == v ? p : pos_[w]; };
-    const Vec3& o = pos_[a];
-    constexpr double kMargin = 1e-6;  // sine of the smallest projected angle accepted
-    int crossings = 0;
-    for (int i = 0; i < k; ++i) {
-      const Vec3 da = Sub(at(from[i]), o), db = Sub(at(to[i]), o);
-      const double ax = Dot(da, e1), ay = Dot(da, e2), bx = Dot(db, e1), by = Dot(db, e2);
-      const double cross = ax * by - ay * bx;
-      // cross > kMargin |a| |b|, squared (no square roots).
-      if (!(cross > 0 &&
-            cross * cross > kMargin * kMargin * (ax * ax + ay * ay) * (bx * bx + by * by)))
-        return false;
-      crossings += ay < 0 && by >= 0;
-    }
-    return crossings == 1;
+    struct AfterCollapse {
+      const std::vector<Vec3>& pos;
+      int32_t v;
+      const Vec3& p;
+      const Vec3& operator[](int32_t w) const { return w == v ? p : pos[w]; }
+    };
+    return FanWindsOnceInPlane(pos_[a], from, to, k, AfterCollapse{pos_, v, p}, e1, e2);
   }
 
   // Whether the triangles around v after the collapse (`star`), when u and v lie inside one
