@@ -11,6 +11,7 @@
 #include <numbers>
 
 #include "absl/container/flat_hash_map.h"
+#include "core/vec3.h"
 
 namespace mmt {
 namespace {
@@ -28,12 +29,6 @@ FaceKey Key(int32_t a, int32_t b, int32_t c) {
   FaceKey k = {a, b, c};
   std::sort(k.begin(), k.end());
   return k;
-}
-
-Vec3 Sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-double Dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-Vec3 Cross(const Vec3& a, const Vec3& b) {
-  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
 }
 
 // +1 when abcd is positive in this library's convention, -1 negative, 0 flat (exact).
