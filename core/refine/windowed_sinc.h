@@ -44,7 +44,7 @@ double WindowedSincResponse(const std::vector<double>& c, double k);
 // surfaces (edges of about half a voxel) the staircase lies at k of about 0.01-0.1 of the
 // umbrella spectrum and shapes of 10 voxels and more below 0.003; 0.02 is the staircase's
 // low end. So the filter's stop edge stays where the staircase begins whatever N, and more
-// iterations pass more of the shape (N 20: 1e-4; 40: about 1e-3; 100: 6e-3).
+// iterations pass more of the shape (N up to 30: 1e-4; 40: 9e-4; 60: 4.5e-3; 100: 9.5e-3).
 double DefaultPassBand(int iterations);
 inline constexpr double kSincStopBand = 0.02;
 inline constexpr double kSincStopGain = 0.1;
