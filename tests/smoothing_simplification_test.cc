@@ -403,6 +403,8 @@ TEST(Simplification, SmoothedMouseStaysIntersectionFreeForAnyThreadCount) {
                           m.positions.size() * sizeof(Vec3)),
               0)
         << l;
+    EXPECT_EQ(m.triangles, two[l].mesh.triangles) << l;
+    EXPECT_EQ(m.labels, two[l].mesh.labels) << l;
   }
 }
 

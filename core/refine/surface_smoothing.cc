@@ -364,7 +364,9 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     ~DroppedPositions() {  // only on failure: the start positions
       if (!volume_dropped) return;
       volume->positions.resize(volume->grid.size());
-      for (size_t i = 0; i < volume->grid.size(); ++i) volume->positions[i] = transform(volume->grid[i]);
+      for (size_t i = 0; i < volume->grid.size(); ++i) {
+        volume->positions[i] = transform(volume->grid[i]);
+      }
     }
   } dropped{transform, volume};
   if (volume != nullptr && all_from_grid(volume->positions, volume->grid)) {
