@@ -26,6 +26,13 @@ inline bool FanLinkIsCycle(const int32_t* from, const int32_t* to, int k) {
   return true;
 }
 
+// An orthonormal basis (e1, e2) of the plane normal to the unit vector n.
+inline void PlaneBasis(const Vec3& n, Vec3* e1, Vec3* e2) {
+  *e1 = Cross(n, std::abs(n[0]) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0});
+  *e1 = Scale(*e1, 1.0 / Norm(*e1));
+  *e2 = Cross(n, *e1);
+}
+
 // The geometric half of FanEmbedded in a given plane (e1, e2 orthonormal): every triangle
 // turns counter-clockwise about p, projected, by less than half a turn, and they wind once.
 template <typename Positions>
@@ -57,10 +64,8 @@ bool FanWindsOnce(const Vec3& p, const int32_t* from, const int32_t* to, int k,
   }
   const double len = Norm(n);
   if (!(len > 0)) return false;
-  n = Scale(n, 1.0 / len);
-  Vec3 e1 = Cross(n, std::abs(n[0]) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0});
-  e1 = Scale(e1, 1.0 / Norm(e1));
-  const Vec3 e2 = Cross(n, e1);
+  Vec3 e1, e2;
+  PlaneBasis(Scale(n, 1.0 / len), &e1, &e2);
   return FanWindsOnceInPlane(p, from, to, k, positions, e1, e2);
 }
 

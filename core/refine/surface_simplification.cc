@@ -908,12 +908,7 @@ class Simplifier {
     const double n_len = Norm(n);
     const bool has_plane = n_len > 0;
     Vec3 e1{1, 0, 0}, e2{0, 1, 0};
-    if (has_plane) {
-      const Vec3 unit = Scale(n, 1.0 / n_len);
-      e1 = Cross(unit, std::abs(unit[0]) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0});
-      e1 = Scale(e1, 1.0 / Norm(e1));
-      e2 = Cross(unit, e1);
-    }
+    if (has_plane) PlaneBasis(Scale(n, 1.0 / n_len), &e1, &e2);
     auto embedded_at = [&](int32_t a) {
       for (auto& [w, state] : umbrella) {
         if (w != a) continue;
