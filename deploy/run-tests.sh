@@ -39,11 +39,14 @@ stage "AddressSanitizer + UndefinedBehaviorSanitizer, whole suite but its slowes
 sanitized build-asan address,undefined
 cmake --build build-asan --parallel "$jobs"
 # The load test and the large real volumes run the same code paths as the smaller tests, at a
-# size that takes minutes under ASan; they run in the Release suite above. (The FE tests run:
-# TetGen's children are forked from one thread, see core/fe/tetrahedral_mesher.cc.)
+# size that takes minutes under ASan; they run in the Release suite above, as do the largest
+# cases of some tests (tests/test_support.h, kSanitizedBuild). The client subprocess's FE run
+# through a server adds no code path that Service.FeMeshesFromTheServerEqualLocalOnes and
+# Cli.FeMeshPerLevel do not run. (The FE tests run: TetGen's children are forked from one
+# thread, see core/fe/tetrahedral_mesher.cc.)
 stage "AddressSanitizer tests"
 ctest --test-dir build-asan --output-on-failure --parallel "$jobs" -LE image --timeout 1200 \
-  -E '^LoadTest\.|SharedData\.RealVolumeIsMeshedSeamlessly/.*colin27|HausdorffDistanceAtMostOneVoxelOnTheMouse'
+  -E '^LoadTest\.|SharedData\.RealVolumeIsMeshedSeamlessly/.*colin27|HausdorffDistanceAtMostOneVoxelOnTheMouse|^Service\.CommandLineRemoteFeRun'
 
 stage "ThreadSanitizer, service, security and scale-out tests"
 sanitized build-tsan thread

@@ -3,6 +3,9 @@ include(GoogleTest)
 
 add_library(mmt_test_support test_support.cc mesh_readers.cc piece_support.cc volume_support.cc)
 target_link_libraries(mmt_test_support PUBLIC mmt_core GTest::gtest)
+if(MMT_SANITIZE)
+  target_compile_definitions(mmt_test_support PUBLIC MMT_SANITIZED_BUILD)
+endif()
 
 function(mmt_test name)
   add_executable(${name} ${name}.cc)

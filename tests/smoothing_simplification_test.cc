@@ -128,8 +128,9 @@ struct Case {
 
 std::vector<Case> Cases() {
   std::vector<Case> cases;
-  // Large enough that the ribs are more than a voxel thick.
-  cases.push_back({"mouse", MousePhantom(96).value(), true});
+  // Large enough that the ribs are more than a voxel thick (Release only: the sanitized suite
+  // smooths and simplifies the 40 mouse in the tests below).
+  if (!testing::kSanitizedBuild) cases.push_back({"mouse", MousePhantom(96).value(), true});
   cases.push_back({"spheres", SpheresPhantom(28, 4).value(), true});
   cases.push_back(
       {"random4", testing::RandomVolume({14, 13, 12}, {0, 1, 2, 3}, LabelType::kUint8, 5), false});

@@ -13,6 +13,16 @@
 
 namespace mmt::testing {
 
+// Whether this build runs under a sanitizer (MMT_SANITIZE). Its suite looks for memory errors,
+// undefined behaviour and races on every code path; the largest inputs of a test, there for
+// sizes the small ones cannot show (a voxel-thin rib kept through smoothing), run in the
+// Release suite only.
+#ifdef MMT_SANITIZED_BUILD
+inline constexpr bool kSanitizedBuild = true;
+#else
+inline constexpr bool kSanitizedBuild = false;
+#endif
+
 // Directed edges (a, b) of `triangles` not cancelled by a reverse (b, a), counting
 // multiplicity: 0 exactly when the surface is closed and consistently oriented.
 int64_t UnmatchedDirectedEdges(const std::vector<Triangle>& triangles);
