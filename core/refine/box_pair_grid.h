@@ -44,6 +44,20 @@ class BoxPairGrid {
     for (size_t i = 0; i < n; ++i) boxes_[i] = Round(box(i));
     Index(cell, max_cells);
   }
+  // The same with the cell edge `cells_per_extent` times the boxes' mean extent (the largest
+  // side of each float box), the boxes computed once.
+  template <typename BoxOf>
+  void BuildByExtent(size_t n, BoxOf&& box, double cells_per_extent, int64_t max_cells) {
+    boxes_.resize(n);
+    double extent = 0;
+    for (size_t i = 0; i < n; ++i) {
+      const FloatBox& f = boxes_[i] = Round(box(i));
+      extent += std::max({static_cast<double>(f.hi[0]) - f.lo[0],
+                          static_cast<double>(f.hi[1]) - f.lo[1],
+                          static_cast<double>(f.hi[2]) - f.lo[2]});
+    }
+    Index(n > 0 ? cells_per_extent * extent / static_cast<double>(n) : 1.0, max_cells);
+  }
   // Box `id` moved to `box`.
   void Update(int32_t id, const Box3& box);
   const FloatBox& box(int32_t id) const { return boxes_[id]; }

@@ -6,6 +6,10 @@
 #include <limits>
 #include <vector>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "absl/container/flat_hash_map.h"
 #include "core/grid/grid_transform.h"
 #include "core/refine/box_pair_grid.h"
@@ -20,6 +24,72 @@
 
 namespace mmt {
 namespace {
+
+// The sums of p[ids[k]] over k < n, per coordinate, in double, in order of k (so the same
+// bits with or without SSE2: the same additions, two coordinates at a time).
+inline void SumInDouble(const std::array<float, 3>* p, const int32_t* ids, int n, double* x,
+                        double* y, double* z) {
+#if defined(__SSE2__)
+  __m128d xy = _mm_setzero_pd();
+  double sz = 0;
+  for (int k = 0; k < n; ++k) {
+    const float* q = p[ids[k]].data();
+    xy = _mm_add_pd(xy, _mm_cvtps_pd(_mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(q)))));
+    sz += q[2];
+  }
+  double out[2];
+  _mm_storeu_pd(out, xy);
+  *x = out[0];
+  *y = out[1];
+  *z = sz;
+#else
+  double sx = 0, sy = 0, sz = 0;
+  for (int k = 0; k < n; ++k) {
+    const std::array<float, 3>& q = p[ids[k]];
+    sx += q[0];
+    sy += q[1];
+    sz += q[2];
+  }
+  *x = sx;
+  *y = sy;
+  *z = sz;
+#endif
+}
+
+// Whether triangles p and q, with no common vertex and area vectors (p1 - p0) x (p2 - p0) np
+// and nq, lie apart across an edge: for some edge of either, the plane through it normal to
+// its triangle has that triangle on one side and the other triangle beyond it by more than
+// 64 tolerance (longest edge of the two) / (the edge's length), far outside the tolerance
+// band of TrianglesIntersect's projected orientations. Then they do not meet, and the exact
+// test would say so: a sufficient test for coplanar and nearly coplanar neighbours, which the
+// planes of the triangles do not separate. Triangles the exact test calls degenerate (and
+// refuses) never pass.
+bool ApartAcrossAnEdge(const std::array<Vec3, 3>& p, const Vec3& np, const std::array<Vec3, 3>& q,
+                       const Vec3& nq, double tolerance) {
+  auto longest2 = [](const std::array<Vec3, 3>& t) {
+    const Vec3 u = Sub(t[1], t[0]), w = Sub(t[2], t[0]), z = Sub(t[2], t[1]);
+    return std::max({Dot(u, u), Dot(w, w), Dot(z, z)});
+  };
+  const double lp = longest2(p), lq = longest2(q);
+  const double tol2 = tolerance * tolerance;
+  if (!(Dot(np, np) > tol2 * lp) || !(Dot(nq, nq) > tol2 * lq)) return false;
+  const double band = 64 * tolerance * std::sqrt(std::max(lp, lq));
+  // The edge i -> i + 1 of t, its inward normal in t's plane u = n x edge (|u| = |n| |edge|):
+  // the other triangle's vertices below -band |n| along u.
+  auto across = [band](const std::array<Vec3, 3>& t, const Vec3& n,
+                       const std::array<Vec3, 3>& other) {
+    const double limit = -band * Norm(n);
+    for (int i = 0; i < 3; ++i) {
+      const Vec3& o = t[i];
+      const Vec3 u = Cross(n, Sub(t[i == 2 ? 0 : i + 1], o));
+      if (Dot(u, Sub(other[0], o)) < limit && Dot(u, Sub(other[1], o)) < limit &&
+          Dot(u, Sub(other[2], o)) < limit)
+        return true;
+    }
+    return false;
+  };
+  return across(p, np, q) || across(q, nq, p);
+}
 
 // Cells in this library's convention, as tetrahedra (for their volumes).
 constexpr int kPyramidTets[2][4] = {{0, 1, 2, 4}, {0, 2, 3, 4}};
@@ -606,8 +676,10 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     }
     return Norm(Sub(b.hi, b.lo)) + 1.0;
   }();
-  // Cell edge of the grid of triangle boxes, in mean box extents.
-  constexpr double kCellPerExtent = 1.5;
+  // Cell edge of the grid of triangle boxes, in mean box extents: fewer, longer cell lists than
+  // at 1.5 (callgrind, one thread: 1.5 % less of the smoothing on the 64 mouse and the 80
+  // spheres; 3.0-3.5 another 0.3-0.5 %, with longer lists to scan in the partial checks).
+  constexpr double kCellPerExtent = 2.5;
   BoxPairGrid grid;
   // Whether the triangles around patch vertex v (at `next`) form a disc that projects one to
   // one onto a plane: each turns counter-clockwise about v by less than half a turn (with a
@@ -668,13 +740,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     };
     if (around == nullptr) {
       // All triangles, into a new grid; the cell edge from their mean extent.
-      double extent = 0;
-      for (size_t t = 0; t < nt; ++t) {
-        const Box3 b = box_of(t);
-        extent += std::max({b.hi[0] - b.lo[0], b.hi[1] - b.lo[1], b.hi[2] - b.lo[2]});
-      }
-      grid.Build(nt, box_of, kCellPerExtent * extent / static_cast<double>(nt),
-                 2 * static_cast<int64_t>(nt) + 1);
+      grid.BuildByExtent(nt, box_of, kCellPerExtent, 2 * static_cast<int64_t>(nt) + 1);
     }
     std::vector<int32_t> candidates;
     if (around != nullptr) {
@@ -749,6 +815,10 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
           const Vec3 b0 = next[bt[0]];
           const Vec3 nb = Cross(Sub(next[bt[1]], b0), Sub(next[bt[2]], b0));
           if (one_side(nb, b0, 8 * tolerance * Norm(nb), a, ia)) return;
+          if (shared == 0 &&
+              ApartAcrossAnEdge({next[a[0]], next[a[1]], next[a[2]]}, na,
+                                {next[bt[0]], next[bt[1]], next[bt[2]]}, nb, tolerance))
+            return;
           if (!have_pa) {
             pa = MakePlanarTriangle({next[a[0]], next[a[1]], next[a[2]]}, tolerance);
             have_pa = true;
@@ -867,13 +937,8 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
           }
           // Half the umbrella step at P_0 + D_{i-1}: h(P_0) + h(D_{i-1}).
           const Delta& q = cur[u];
-          double mx = 0, my = 0, mz = 0;
-          for (int32_t k = s; k < e; ++k) {
-            const Delta& qw = cur[vx.neighbours[k]];
-            mx += qw[0];
-            my += qw[1];
-            mz += qw[2];
-          }
+          double mx, my, mz;
+          SumInDouble(cur.data(), vx.neighbours.data() + s, e - s, &mx, &my, &mz);
           const double half = 0.5 / (e - s);
           const double n = e - s;
           Vec3 m = {h0[u][0] + half * (mx - n * q[0]), h0[u][1] + half * (my - n * q[1]),
