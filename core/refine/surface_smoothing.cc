@@ -771,7 +771,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         bool have_pa = false;
         PlanarTriangle pa;
         // Each pair once: the smaller id tests, unless only t is a candidate.
-        grid.ForEachOverlap(t, around == nullptr, [&](int32_t o) {
+        auto test_pair = [&](int32_t o) {
           if (around != nullptr && o < t &&
               std::binary_search(candidates.begin(), candidates.end(), o))
             return;
@@ -829,6 +829,20 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
             out.insert(out.end(), a.begin(), a.end());
             out.insert(out.end(), bt.begin(), bt.end());
           }
+        };
+        // With every corner's fan one to one, a triangle sharing a corner with t needs no test
+        // (below: a shared vertex with fan_ok): told apart here, inline, from the ids alone.
+        const bool fans_around = use_fans && fan_ok[a[0]] && fan_ok[a[1]] && fan_ok[a[2]];
+        // Each pair once: the smaller id tests, unless only t is a candidate.
+        grid.ForEachOverlap(t, around == nullptr, [&](int32_t o) {
+          if (fans_around) {
+            const Triangle& bt = surface->triangles[o];
+            if ((bt[0] == a[0]) | (bt[0] == a[1]) | (bt[0] == a[2]) | (bt[1] == a[0]) |
+                (bt[1] == a[1]) | (bt[1] == a[2]) | (bt[2] == a[0]) | (bt[2] == a[1]) |
+                (bt[2] == a[2]))
+              return;
+          }
+          test_pair(o);
         });
       }
     });
