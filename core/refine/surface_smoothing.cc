@@ -942,33 +942,46 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     for (int i = 1; i <= options.iterations; ++i) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       const double ci = c[i];
+      const bool first = i == 1;
       team.Run(vblocks, [&](int, int64_t b) {
-        for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
-          const int32_t s = vx.start[u], e = vx.start[u + 1];
+        // Raw pointers, read once: the compiler cannot tell that the stores below leave the
+        // vectors themselves alone.
+        const int32_t* start = vx.start.data();
+        const int32_t* neighbours = vx.neighbours.data();
+        const uint8_t* box = vx.box.data();
+        const Delta* now = cur.data();
+        const Delta* h = h0.data();
+        Delta* out = older.data();  // D_{i-2} in, D_i out
+        Vec3* sum = d.data();
+        const int64_t end = std::min<int64_t>(nu, (b + 1) * kBlock);
+        for (int64_t u = b * kBlock; u < end; ++u) {
+          const int32_t s = start[u], e = start[u + 1];
           if (s == e) {
-            if (i == 1) d[u] = {0, 0, 0};
+            if (first) sum[u] = {0, 0, 0};
             continue;  // fixed: D_i = 0
           }
           // Half the umbrella step at P_0 + D_{i-1}: h(P_0) + h(D_{i-1}).
-          const Delta& q = cur[u];
+          const Delta q = now[u];
           double mx, my, mz;
-          SumInDouble(cur.data(), vx.neighbours.data() + s, e - s, &mx, &my, &mz);
+          SumInDouble(now, neighbours + s, e - s, &mx, &my, &mz);
           const double half = 0.5 / (e - s);
           const double n = e - s;
-          Vec3 m = {h0[u][0] + half * (mx - n * q[0]), h0[u][1] + half * (my - n * q[1]),
-                    h0[u][2] + half * (mz - n * q[2])};
-          if (vx.box[u] != 0) m = planes.Project(m, vx.box[u]);
+          Vec3 m = {h[u][0] + half * (mx - n * q[0]), h[u][1] + half * (my - n * q[1]),
+                    h[u][2] + half * (mz - n * q[2])};
+          if (box[u] != 0) m = planes.Project(m, box[u]);
           Vec3 di;
-          if (i == 1) {
+          Vec3 acc;
+          if (first) {
             di = m;
-            d[u] = {0, 0, 0};
+            acc = {0, 0, 0};
           } else {
-            const Delta& r = older[u];
+            const Delta r = out[u];
             di = {2 * (q[0] + m[0]) - r[0], 2 * (q[1] + m[1]) - r[1], 2 * (q[2] + m[2]) - r[2]};
+            acc = sum[u];
           }
-          d[u] = {d[u][0] + ci * di[0], d[u][1] + ci * di[1], d[u][2] + ci * di[2]};
-          older[u] = {static_cast<float>(di[0]), static_cast<float>(di[1]),
-                      static_cast<float>(di[2])};
+          sum[u] = {acc[0] + ci * di[0], acc[1] + ci * di[1], acc[2] + ci * di[2]};
+          out[u] = {static_cast<float>(di[0]), static_cast<float>(di[1]),
+                    static_cast<float>(di[2])};
         }
       });
       // older holds D_i, cur D_{i-1}: swap so that cur is the newest.
