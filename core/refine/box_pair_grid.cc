@@ -50,6 +50,10 @@ void BoxPairGrid::Index(double cell, int64_t max_cells) {
   overflow_.clear();
   auto for_cells = [&](size_t i, auto&& f) {
     const Cells &l = listed_lo_[i], &h = listed_hi_[i];
+    if (l[0] == h[0] && l[1] == h[1] && l[2] == h[2]) {  // most boxes: one cell
+      f((static_cast<int64_t>(l[2]) * n_[1] + l[1]) * n_[0] + l[0]);
+      return;
+    }
     for (int32_t z = l[2]; z <= h[2]; ++z) {
       for (int32_t y = l[1]; y <= h[1]; ++y) {
         for (int32_t x = l[0]; x <= h[0]; ++x) f((static_cast<int64_t>(z) * n_[1] + y) * n_[0] + x);
