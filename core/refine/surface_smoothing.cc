@@ -681,6 +681,9 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   // spheres; 3.0-3.5 another 0.3-0.5 %, with longer lists to scan in the partial checks).
   constexpr double kCellPerExtent = 2.5;
   BoxPairGrid grid;
+  // Built at the first full check; from then on every triangle is in it at its box at `next`
+  // as last checked (each check moves the boxes of the triangles it tests).
+  bool grid_built = false;
   // Whether the triangles around patch vertex v (at `next`) form a disc that projects one to
   // one onto a plane: each turns counter-clockwise about v by less than half a turn (with a
   // margin) and together they wind around v once. Then no two of them meet but in the edges
@@ -739,8 +742,15 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       return b;
     };
     if (around == nullptr) {
-      // All triangles, into a new grid; the cell edge from their mean extent.
-      grid.BuildByExtent(nt, box_of, kCellPerExtent, 2 * static_cast<int64_t>(nt) + 1);
+      if (!grid_built) {
+        // All triangles, into a new grid; the cell edge from their mean extent.
+        grid.BuildByExtent(nt, box_of, kCellPerExtent, 2 * static_cast<int64_t>(nt) + 1);
+        grid_built = true;
+      } else {
+        // Later full checks (after a volume restoration: small moves) move every box instead;
+        // most stay within the cells they are listed in.
+        for (size_t t = 0; t < nt; ++t) grid.Update(static_cast<int32_t>(t), box_of(t));
+      }
     }
     std::vector<int32_t> candidates;
     if (around != nullptr) {
