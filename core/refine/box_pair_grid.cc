@@ -4,17 +4,6 @@
 
 namespace mmt {
 
-BoxPairGrid::FloatBox BoxPairGrid::Round(const Box3& box) {
-  FloatBox f;
-  for (int k = 0; k < 3; ++k) {
-    // Outwards by far more than float rounding, so that the float box contains the double one.
-    const double pad = 1e-6 * (std::abs(box.lo[k]) + std::abs(box.hi[k])) + 1e-30;
-    f.lo[k] = static_cast<float>(box.lo[k] - pad);
-    f.hi[k] = static_cast<float>(box.hi[k] + pad);
-  }
-  return f;
-}
-
 void BoxPairGrid::Index(double cell, int64_t max_cells) {
   const size_t n = boxes_.size();
   double lo[3] = {1e300, 1e300, 1e300}, hi[3] = {-1e300, -1e300, -1e300};

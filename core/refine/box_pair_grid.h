@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -29,7 +30,16 @@ class BoxPairGrid {
                lo[2] > o.hi[2] || o.lo[2] > hi[2]);
     }
   };
-  static FloatBox Round(const Box3& box);
+  static FloatBox Round(const Box3& box) {
+    FloatBox f;
+    for (int k = 0; k < 3; ++k) {
+      // Outwards by far more than float rounding, so that the float box contains the double one.
+      const double pad = 1e-6 * (std::abs(box.lo[k]) + std::abs(box.hi[k])) + 1e-30;
+      f.lo[k] = static_cast<float>(box.lo[k] - pad);
+      f.hi[k] = static_cast<float>(box.hi[k] + pad);
+    }
+    return f;
+  }
 
   // All boxes, ids 0..boxes.size()-1; `cell` the wanted cell edge (mm), enlarged when the grid
   // would have more than `max_cells` cells.

@@ -736,9 +736,14 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       });
     }
     auto box_of = [&](size_t t) {
+      // Box3::Of and Grow, inline.
       const Triangle& tri = surface->triangles[t];
-      Box3 b = Box3::Of({next[tri[0]], next[tri[1]], next[tri[2]]});
-      b.Grow(2 * tolerance);
+      const Vec3 &p = next[tri[0]], &q = next[tri[1]], &r = next[tri[2]];
+      Box3 b;
+      for (int k = 0; k < 3; ++k) {
+        b.lo[k] = std::min(std::min(p[k], q[k]), r[k]) - 2 * tolerance;
+        b.hi[k] = std::max(std::max(p[k], q[k]), r[k]) + 2 * tolerance;
+      }
       return b;
     };
     if (around == nullptr) {
