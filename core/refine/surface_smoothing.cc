@@ -845,16 +845,19 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
             out.insert(out.end(), bt.begin(), bt.end());
           }
         };
-        // With every corner's fan one to one, a triangle sharing a corner with t needs no test
-        // (below: a shared vertex with fan_ok): told apart here, inline, from the ids alone.
-        const bool fans_around = use_fans && fan_ok[a[0]] && fan_ok[a[1]] && fan_ok[a[2]];
+        // A triangle sharing a corner of t whose fan is one to one needs no test (test_pair
+        // drops it, after more work): told apart here, inline, from the ids alone. ok[x]: corner
+        // x of t if its fan is one to one, else -1 (no vertex id).
+        const bool fans = use_fans && (fan_ok[a[0]] | fan_ok[a[1]] | fan_ok[a[2]]);
+        const int32_t ok0 = fans && fan_ok[a[0]] ? a[0] : -1, ok1 = fans && fan_ok[a[1]] ? a[1] : -1,
+                      ok2 = fans && fan_ok[a[2]] ? a[2] : -1;
         // Each pair once: the smaller id tests, unless only t is a candidate.
         grid.ForEachOverlap(t, around == nullptr, [&](int32_t o) {
-          if (fans_around) {
+          if (fans) {
             const Triangle& bt = surface->triangles[o];
-            if ((bt[0] == a[0]) | (bt[0] == a[1]) | (bt[0] == a[2]) | (bt[1] == a[0]) |
-                (bt[1] == a[1]) | (bt[1] == a[2]) | (bt[2] == a[0]) | (bt[2] == a[1]) |
-                (bt[2] == a[2]))
+            if ((bt[0] == ok0) | (bt[0] == ok1) | (bt[0] == ok2) | (bt[1] == ok0) |
+                (bt[1] == ok1) | (bt[1] == ok2) | (bt[2] == ok0) | (bt[2] == ok1) |
+                (bt[2] == ok2))
               return;
           }
           test_pair(o);
