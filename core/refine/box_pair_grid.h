@@ -62,9 +62,9 @@ class BoxPairGrid {
     double extent = 0;
     for (size_t i = 0; i < n; ++i) {
       const FloatBox& f = boxes_[i] = Round(box(i));
-      extent += std::max({static_cast<double>(f.hi[0]) - f.lo[0],
-                          static_cast<double>(f.hi[1]) - f.lo[1],
-                          static_cast<double>(f.hi[2]) - f.lo[2]});
+      extent +=
+          std::max({static_cast<double>(f.hi[0]) - f.lo[0], static_cast<double>(f.hi[1]) - f.lo[1],
+                    static_cast<double>(f.hi[2]) - f.lo[2]});
     }
     Index(n > 0 ? cells_per_extent * extent / static_cast<double>(n) : 1.0, max_cells);
   }

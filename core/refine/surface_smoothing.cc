@@ -34,7 +34,8 @@ inline void SumInDouble(const std::array<float, 3>* p, const int32_t* ids, int n
   double sz = 0;
   for (int k = 0; k < n; ++k) {
     const float* q = p[ids[k]].data();
-    xy = _mm_add_pd(xy, _mm_cvtps_pd(_mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(q)))));
+    const __m128d pair = _mm_load_sd(reinterpret_cast<const double*>(q));  // q[0], q[1]
+    xy = _mm_add_pd(xy, _mm_cvtps_pd(_mm_castpd_ps(pair)));
     sz += q[2];
   }
   double out[2];
@@ -849,15 +850,15 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         // drops it, after more work): told apart here, inline, from the ids alone. ok[x]: corner
         // x of t if its fan is one to one, else -1 (no vertex id).
         const bool fans = use_fans && (fan_ok[a[0]] | fan_ok[a[1]] | fan_ok[a[2]]);
-        const int32_t ok0 = fans && fan_ok[a[0]] ? a[0] : -1, ok1 = fans && fan_ok[a[1]] ? a[1] : -1,
-                      ok2 = fans && fan_ok[a[2]] ? a[2] : -1;
+        const int32_t ok0 = fans && fan_ok[a[0]] ? a[0] : -1;
+        const int32_t ok1 = fans && fan_ok[a[1]] ? a[1] : -1;
+        const int32_t ok2 = fans && fan_ok[a[2]] ? a[2] : -1;
         // Each pair once: the smaller id tests, unless only t is a candidate.
         grid.ForEachOverlap(t, around == nullptr, [&](int32_t o) {
           if (fans) {
             const Triangle& bt = surface->triangles[o];
-            if ((bt[0] == ok0) | (bt[0] == ok1) | (bt[0] == ok2) | (bt[1] == ok0) |
-                (bt[1] == ok1) | (bt[1] == ok2) | (bt[2] == ok0) | (bt[2] == ok1) |
-                (bt[2] == ok2))
+            if ((bt[0] == ok0) | (bt[0] == ok1) | (bt[0] == ok2) | (bt[1] == ok0) | (bt[1] == ok1) |
+                (bt[1] == ok2) | (bt[2] == ok0) | (bt[2] == ok1) | (bt[2] == ok2))
               return;
           }
           test_pair(o);
