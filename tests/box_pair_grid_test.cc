@@ -66,5 +66,40 @@ TEST(BoxPairGrid, FindsEveryOverlappingPairAfterMoves) {
   }
 }
 
+// The smoothing's use: built once (cell edge from the boxes' mean extent), then every box moved
+// a little at each later check, a few far; the sweep still finds exactly the overlapping pairs.
+TEST(BoxPairGrid, BuiltByExtentThenEveryBoxMovedFindsEveryPair) {
+  std::mt19937 rng(11);
+  const int32_t n = 800;
+  std::vector<Box3> boxes(n);
+  for (Box3& b : boxes) b = RandomBox(rng, 0.8);
+  BoxPairGrid grid;
+  grid.BuildByExtent(
+      n, [&](size_t i) { return boxes[i]; }, 2.5, 2 * n + 1);
+  std::uniform_real_distribution<double> shift(-0.05, 0.05);
+  for (int round = 0; round < 3; ++round) {
+    std::set<std::pair<int32_t, int32_t>> expected;
+    for (int32_t a = 0; a < n; ++a) {
+      for (int32_t b = a + 1; b < n; ++b) {
+        if (grid.box(a).Overlaps(grid.box(b))) expected.insert({a, b});
+      }
+    }
+    ASSERT_GT(expected.size(), 100u);
+    EXPECT_EQ(Sweep(grid, n), expected) << "round " << round;
+    for (int32_t id = 0; id < n; ++id) {
+      if (id % 97 == 0) {
+        boxes[id] = RandomBox(rng, 0.8);
+      } else {
+        for (int k = 0; k < 3; ++k) {
+          const double d = shift(rng);
+          boxes[id].lo[k] += d;
+          boxes[id].hi[k] += d;
+        }
+      }
+      grid.Update(id, boxes[id]);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace mmt
