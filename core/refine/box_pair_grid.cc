@@ -4,17 +4,6 @@
 
 namespace mmt {
 
-BoxPairGrid::FloatBox BoxPairGrid::Round(const Box3& box) {
-  FloatBox f;
-  for (int k = 0; k < 3; ++k) {
-    // Outwards by far more than float rounding, so that the float box contains the double one.
-    const double pad = 1e-6 * (std::abs(box.lo[k]) + std::abs(box.hi[k])) + 1e-30;
-    f.lo[k] = static_cast<float>(box.lo[k] - pad);
-    f.hi[k] = static_cast<float>(box.hi[k] + pad);
-  }
-  return f;
-}
-
 void BoxPairGrid::Index(double cell, int64_t max_cells) {
   const size_t n = boxes_.size();
   double lo[3] = {1e300, 1e300, 1e300}, hi[3] = {-1e300, -1e300, -1e300};
@@ -50,6 +39,10 @@ void BoxPairGrid::Index(double cell, int64_t max_cells) {
   overflow_.clear();
   auto for_cells = [&](size_t i, auto&& f) {
     const Cells &l = listed_lo_[i], &h = listed_hi_[i];
+    if (l[0] == h[0] && l[1] == h[1] && l[2] == h[2]) {  // most boxes: one cell
+      f((static_cast<int64_t>(l[2]) * n_[1] + l[1]) * n_[0] + l[0]);
+      return;
+    }
     for (int32_t z = l[2]; z <= h[2]; ++z) {
       for (int32_t y = l[1]; y <= h[1]; ++y) {
         for (int32_t x = l[0]; x <= h[0]; ++x) f((static_cast<int64_t>(z) * n_[1] + y) * n_[0] + x);

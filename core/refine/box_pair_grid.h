@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -29,7 +30,16 @@ class BoxPairGrid {
                lo[2] > o.hi[2] || o.lo[2] > hi[2]);
     }
   };
-  static FloatBox Round(const Box3& box);
+  static FloatBox Round(const Box3& box) {
+    FloatBox f;
+    for (int k = 0; k < 3; ++k) {
+      // Outwards by far more than float rounding, so that the float box contains the double one.
+      const double pad = 1e-6 * (std::abs(box.lo[k]) + std::abs(box.hi[k])) + 1e-30;
+      f.lo[k] = static_cast<float>(box.lo[k] - pad);
+      f.hi[k] = static_cast<float>(box.hi[k] + pad);
+    }
+    return f;
+  }
 
   // All boxes, ids 0..boxes.size()-1; `cell` the wanted cell edge (mm), enlarged when the grid
   // would have more than `max_cells` cells.
@@ -43,6 +53,20 @@ class BoxPairGrid {
     boxes_.resize(n);
     for (size_t i = 0; i < n; ++i) boxes_[i] = Round(box(i));
     Index(cell, max_cells);
+  }
+  // The same with the cell edge `cells_per_extent` times the boxes' mean extent (the largest
+  // side of each float box), the boxes computed once.
+  template <typename BoxOf>
+  void BuildByExtent(size_t n, BoxOf&& box, double cells_per_extent, int64_t max_cells) {
+    boxes_.resize(n);
+    double extent = 0;
+    for (size_t i = 0; i < n; ++i) {
+      const FloatBox& f = boxes_[i] = Round(box(i));
+      extent +=
+          std::max({static_cast<double>(f.hi[0]) - f.lo[0], static_cast<double>(f.hi[1]) - f.lo[1],
+                    static_cast<double>(f.hi[2]) - f.lo[2]});
+    }
+    Index(n > 0 ? cells_per_extent * extent / static_cast<double>(n) : 1.0, max_cells);
   }
   // Box `id` moved to `box`.
   void Update(int32_t id, const Box3& box);

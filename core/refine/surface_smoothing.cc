@@ -6,6 +6,10 @@
 #include <limits>
 #include <vector>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "absl/container/flat_hash_map.h"
 #include "core/grid/grid_transform.h"
 #include "core/refine/box_pair_grid.h"
@@ -20,6 +24,73 @@
 
 namespace mmt {
 namespace {
+
+// The sums of p[ids[k]] over k < n, per coordinate, in double, in order of k (so the same
+// bits with or without SSE2: the same additions, two coordinates at a time).
+inline void SumInDouble(const std::array<float, 3>* p, const int32_t* ids, int n, double* x,
+                        double* y, double* z) {
+#if defined(__SSE2__)
+  __m128d xy = _mm_setzero_pd();
+  double sz = 0;
+  for (int k = 0; k < n; ++k) {
+    const float* q = p[ids[k]].data();
+    const __m128d pair = _mm_load_sd(reinterpret_cast<const double*>(q));  // q[0], q[1]
+    xy = _mm_add_pd(xy, _mm_cvtps_pd(_mm_castpd_ps(pair)));
+    sz += q[2];
+  }
+  double out[2];
+  _mm_storeu_pd(out, xy);
+  *x = out[0];
+  *y = out[1];
+  *z = sz;
+#else
+  double sx = 0, sy = 0, sz = 0;
+  for (int k = 0; k < n; ++k) {
+    const std::array<float, 3>& q = p[ids[k]];
+    sx += q[0];
+    sy += q[1];
+    sz += q[2];
+  }
+  *x = sx;
+  *y = sy;
+  *z = sz;
+#endif
+}
+
+// Whether triangles p and q, with no common vertex and area vectors (p1 - p0) x (p2 - p0) np
+// and nq, lie apart across an edge: for some edge of either, the plane through it normal to
+// its triangle has that triangle on one side and the other triangle beyond it by more than
+// 64 tolerance (longest edge of the two) / (the edge's length), far outside the tolerance
+// band of TrianglesIntersect's projected orientations. Then they do not meet, and the exact
+// test would say so: a sufficient test for coplanar and nearly coplanar neighbours, which the
+// planes of the triangles do not separate. Triangles the exact test calls degenerate (and
+// refuses) never pass.
+bool ApartAcrossAnEdge(const std::array<Vec3, 3>& p, const Vec3& np, const std::array<Vec3, 3>& q,
+                       const Vec3& nq, double tolerance) {
+  auto longest2 = [](const std::array<Vec3, 3>& t) {
+    const Vec3 u = Sub(t[1], t[0]), w = Sub(t[2], t[0]), z = Sub(t[2], t[1]);
+    return std::max({Dot(u, u), Dot(w, w), Dot(z, z)});
+  };
+  const double lp = longest2(p), lq = longest2(q);
+  const double tol2 = tolerance * tolerance;
+  if (!(Dot(np, np) > tol2 * lp) || !(Dot(nq, nq) > tol2 * lq)) return false;
+  const double band = 64 * tolerance * std::sqrt(std::max(lp, lq));
+  // The edge i -> i + 1 of t, its inward normal in t's plane u = n x edge (|u| = |n| |edge|):
+  // the other triangle's vertices below -band |n| along u.
+  auto across = [band](const std::array<Vec3, 3>& t, const Vec3& n,
+                       const std::array<Vec3, 3>& other) {
+    const double limit = -band * Norm(n);
+    for (int i = 0; i < 3; ++i) {
+      const Vec3& o = t[i];
+      const Vec3 u = Cross(n, Sub(t[i == 2 ? 0 : i + 1], o));
+      if (Dot(u, Sub(other[0], o)) < limit && Dot(u, Sub(other[1], o)) < limit &&
+          Dot(u, Sub(other[2], o)) < limit)
+        return true;
+    }
+    return false;
+  };
+  return across(p, np, q) || across(q, nq, p);
+}
 
 // Cells in this library's convention, as tetrahedra (for their volumes).
 constexpr int kPyramidTets[2][4] = {{0, 1, 2, 4}, {0, 2, 3, 4}};
@@ -606,9 +677,14 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     }
     return Norm(Sub(b.hi, b.lo)) + 1.0;
   }();
-  // Cell edge of the grid of triangle boxes, in mean box extents.
-  constexpr double kCellPerExtent = 1.5;
+  // Cell edge of the grid of triangle boxes, in mean box extents: fewer, longer cell lists than
+  // at 1.5 (callgrind, one thread: 1.5 % less of the smoothing on the 64 mouse and the 80
+  // spheres; 3.0-3.5 another 0.3-0.5 %, with longer lists to scan in the partial checks).
+  constexpr double kCellPerExtent = 2.5;
   BoxPairGrid grid;
+  // Built at the first full check; from then on every triangle is in it at its box at `next`
+  // as last checked (each check moves the boxes of the triangles it tests).
+  bool grid_built = false;
   // Whether the triangles around patch vertex v (at `next`) form a disc that projects one to
   // one onto a plane: each turns counter-clockwise about v by less than half a turn (with a
   // margin) and together they wind around v once. Then no two of them meet but in the edges
@@ -661,20 +737,26 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       });
     }
     auto box_of = [&](size_t t) {
+      // Box3::Of and Grow, inline.
       const Triangle& tri = surface->triangles[t];
-      Box3 b = Box3::Of({next[tri[0]], next[tri[1]], next[tri[2]]});
-      b.Grow(2 * tolerance);
+      const Vec3 &p = next[tri[0]], &q = next[tri[1]], &r = next[tri[2]];
+      Box3 b;
+      for (int k = 0; k < 3; ++k) {
+        b.lo[k] = std::min(std::min(p[k], q[k]), r[k]) - 2 * tolerance;
+        b.hi[k] = std::max(std::max(p[k], q[k]), r[k]) + 2 * tolerance;
+      }
       return b;
     };
     if (around == nullptr) {
-      // All triangles, into a new grid; the cell edge from their mean extent.
-      double extent = 0;
-      for (size_t t = 0; t < nt; ++t) {
-        const Box3 b = box_of(t);
-        extent += std::max({b.hi[0] - b.lo[0], b.hi[1] - b.lo[1], b.hi[2] - b.lo[2]});
+      if (!grid_built) {
+        // All triangles, into a new grid; the cell edge from their mean extent.
+        grid.BuildByExtent(nt, box_of, kCellPerExtent, 2 * static_cast<int64_t>(nt) + 1);
+        grid_built = true;
+      } else {
+        // Later full checks (after a volume restoration: small moves) move every box instead;
+        // most stay within the cells they are listed in.
+        for (size_t t = 0; t < nt; ++t) grid.Update(static_cast<int32_t>(t), box_of(t));
       }
-      grid.Build(nt, box_of, kCellPerExtent * extent / static_cast<double>(nt),
-                 2 * static_cast<int64_t>(nt) + 1);
     }
     std::vector<int32_t> candidates;
     if (around != nullptr) {
@@ -705,7 +787,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         bool have_pa = false;
         PlanarTriangle pa;
         // Each pair once: the smaller id tests, unless only t is a candidate.
-        grid.ForEachOverlap(t, around == nullptr, [&](int32_t o) {
+        auto test_pair = [&](int32_t o) {
           if (around != nullptr && o < t &&
               std::binary_search(candidates.begin(), candidates.end(), o))
             return;
@@ -749,6 +831,10 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
           const Vec3 b0 = next[bt[0]];
           const Vec3 nb = Cross(Sub(next[bt[1]], b0), Sub(next[bt[2]], b0));
           if (one_side(nb, b0, 8 * tolerance * Norm(nb), a, ia)) return;
+          if (shared == 0 &&
+              ApartAcrossAnEdge({next[a[0]], next[a[1]], next[a[2]]}, na,
+                                {next[bt[0]], next[bt[1]], next[bt[2]]}, nb, tolerance))
+            return;
           if (!have_pa) {
             pa = MakePlanarTriangle({next[a[0]], next[a[1]], next[a[2]]}, tolerance);
             have_pa = true;
@@ -759,6 +845,23 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
             out.insert(out.end(), a.begin(), a.end());
             out.insert(out.end(), bt.begin(), bt.end());
           }
+        };
+        // A triangle sharing a corner of t whose fan is one to one needs no test (test_pair
+        // drops it, after more work): told apart here, inline, from the ids alone. ok[x]: corner
+        // x of t if its fan is one to one, else -1 (no vertex id).
+        const bool fans = use_fans && (fan_ok[a[0]] | fan_ok[a[1]] | fan_ok[a[2]]);
+        const int32_t ok0 = fans && fan_ok[a[0]] ? a[0] : -1;
+        const int32_t ok1 = fans && fan_ok[a[1]] ? a[1] : -1;
+        const int32_t ok2 = fans && fan_ok[a[2]] ? a[2] : -1;
+        // Each pair once: the smaller id tests, unless only t is a candidate.
+        grid.ForEachOverlap(t, around == nullptr, [&](int32_t o) {
+          if (fans) {
+            const Triangle& bt = surface->triangles[o];
+            if ((bt[0] == ok0) | (bt[0] == ok1) | (bt[0] == ok2) | (bt[1] == ok0) | (bt[1] == ok1) |
+                (bt[1] == ok2) | (bt[2] == ok0) | (bt[2] == ok1) | (bt[2] == ok2))
+              return;
+          }
+          test_pair(o);
         });
       }
     });
@@ -858,38 +961,46 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     for (int i = 1; i <= options.iterations; ++i) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       const double ci = c[i];
+      const bool first = i == 1;
       team.Run(vblocks, [&](int, int64_t b) {
-        for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
-          const int32_t s = vx.start[u], e = vx.start[u + 1];
+        // Raw pointers, read once: the compiler cannot tell that the stores below leave the
+        // vectors themselves alone.
+        const int32_t* start = vx.start.data();
+        const int32_t* neighbours = vx.neighbours.data();
+        const uint8_t* box = vx.box.data();
+        const Delta* now = cur.data();
+        const Delta* h = h0.data();
+        Delta* out = older.data();  // D_{i-2} in, D_i out
+        Vec3* sum = d.data();
+        const int64_t end = std::min<int64_t>(nu, (b + 1) * kBlock);
+        for (int64_t u = b * kBlock; u < end; ++u) {
+          const int32_t s = start[u], e = start[u + 1];
           if (s == e) {
-            if (i == 1) d[u] = {0, 0, 0};
+            if (first) sum[u] = {0, 0, 0};
             continue;  // fixed: D_i = 0
           }
           // Half the umbrella step at P_0 + D_{i-1}: h(P_0) + h(D_{i-1}).
-          const Delta& q = cur[u];
-          double mx = 0, my = 0, mz = 0;
-          for (int32_t k = s; k < e; ++k) {
-            const Delta& qw = cur[vx.neighbours[k]];
-            mx += qw[0];
-            my += qw[1];
-            mz += qw[2];
-          }
+          const Delta q = now[u];
+          double mx, my, mz;
+          SumInDouble(now, neighbours + s, e - s, &mx, &my, &mz);
           const double half = 0.5 / (e - s);
           const double n = e - s;
-          Vec3 m = {h0[u][0] + half * (mx - n * q[0]), h0[u][1] + half * (my - n * q[1]),
-                    h0[u][2] + half * (mz - n * q[2])};
-          if (vx.box[u] != 0) m = planes.Project(m, vx.box[u]);
+          Vec3 m = {h[u][0] + half * (mx - n * q[0]), h[u][1] + half * (my - n * q[1]),
+                    h[u][2] + half * (mz - n * q[2])};
+          if (box[u] != 0) m = planes.Project(m, box[u]);
           Vec3 di;
-          if (i == 1) {
+          Vec3 acc;
+          if (first) {
             di = m;
-            d[u] = {0, 0, 0};
+            acc = {0, 0, 0};
           } else {
-            const Delta& r = older[u];
+            const Delta r = out[u];
             di = {2 * (q[0] + m[0]) - r[0], 2 * (q[1] + m[1]) - r[1], 2 * (q[2] + m[2]) - r[2]};
+            acc = sum[u];
           }
-          d[u] = {d[u][0] + ci * di[0], d[u][1] + ci * di[1], d[u][2] + ci * di[2]};
-          older[u] = {static_cast<float>(di[0]), static_cast<float>(di[1]),
-                      static_cast<float>(di[2])};
+          sum[u] = {acc[0] + ci * di[0], acc[1] + ci * di[1], acc[2] + ci * di[2]};
+          out[u] = {static_cast<float>(di[0]), static_cast<float>(di[1]),
+                    static_cast<float>(di[2])};
         }
       });
       // older holds D_i, cur D_{i-1}: swap so that cur is the newest.
