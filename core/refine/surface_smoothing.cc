@@ -34,8 +34,9 @@ inline void SumInDouble(const std::array<float, 3>* p, const int32_t* ids, int n
   double sz = 0;
   for (int k = 0; k < n; ++k) {
     const float* q = p[ids[k]].data();
-    const __m128d pair = _mm_load_sd(reinterpret_cast<const double*>(q));  // q[0], q[1]
-    xy = _mm_add_pd(xy, _mm_cvtps_pd(_mm_castpd_ps(pair)));
+    // q[0], q[1] through __m128i (a may-alias type; no float read as a double).
+    const __m128i pair = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(q));
+    xy = _mm_add_pd(xy, _mm_cvtps_pd(_mm_castsi128_ps(pair)));
     sz += q[2];
   }
   double out[2];
