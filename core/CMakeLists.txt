@@ -13,6 +13,7 @@ add_library(mmt_core
   measure/volume_statistics.cc
   mesh_job.cc
   mesh_pipeline.cc
+  packed_ints.cc
   prefault.cc
   refine/mesh_distance.cc
   refine/surface_simplification.cc

@@ -2,8 +2,10 @@
 
 #include <chrono>
 #include <cmath>
+#include <optional>
 
 #include "absl/strings/str_format.h"
+#include "core/packed_ints.h"
 #include "core/thread_pool.h"
 
 namespace mmt {
@@ -12,6 +14,53 @@ namespace {
 double SecondsSince(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
 }
+
+// The volume mesh's arrays that smoothing does not read (the cells' regions, the boundary
+// faces and their labels: about a fifth of a lattice mesh), packed while it runs and put back,
+// unchanged, when this goes (on every return).
+class PackedVolumeExtras {
+ public:
+  explicit PackedVolumeExtras(VolumeMesh* volume) : volume_(volume) {
+    Pack(&volume_->tet_regions, &tet_regions_);
+    Pack(&volume_->pyramid_regions, &pyramid_regions_);
+    Pack(&volume_->prism_regions, &prism_regions_);
+    Pack(&volume_->face_triangles, &face_triangles_);
+    Pack(&volume_->face_triangle_labels, &face_triangle_labels_);
+    Pack(&volume_->face_quads, &face_quads_);
+    Pack(&volume_->face_quad_labels, &face_quad_labels_);
+  }
+  ~PackedVolumeExtras() {
+    Unpack(tet_regions_, &volume_->tet_regions);
+    Unpack(pyramid_regions_, &volume_->pyramid_regions);
+    Unpack(prism_regions_, &volume_->prism_regions);
+    Unpack(face_triangles_, &volume_->face_triangles);
+    Unpack(face_triangle_labels_, &volume_->face_triangle_labels);
+    Unpack(face_quads_, &volume_->face_quads);
+    Unpack(face_quad_labels_, &volume_->face_quad_labels);
+  }
+  PackedVolumeExtras(const PackedVolumeExtras&) = delete;
+  PackedVolumeExtras& operator=(const PackedVolumeExtras&) = delete;
+
+ private:
+  // Elements of int32_t or arrays of them, as one run of int32_t.
+  template <typename T>
+  static constexpr size_t kInts = sizeof(T) / sizeof(int32_t);
+  template <typename T>
+  static void Pack(Buffer<T>* from, PackedInts* to) {
+    static_assert(sizeof(T) % sizeof(int32_t) == 0 && alignof(T) == alignof(int32_t));
+    *to = PackedInts(reinterpret_cast<const int32_t*>(from->data()), from->size() * kInts<T>);
+    Buffer<T>().swap(*from);
+  }
+  template <typename T>
+  static void Unpack(const PackedInts& from, Buffer<T>* to) {
+    to->resize(from.size() / kInts<T>);
+    from.Unpack(reinterpret_cast<int32_t*>(to->data()));
+  }
+
+  VolumeMesh* volume_;
+  PackedInts tet_regions_, pyramid_regions_, prism_regions_, face_triangles_,
+      face_triangle_labels_, face_quads_, face_quad_labels_;
+};
 
 }  // namespace
 
@@ -91,6 +140,8 @@ absl::StatusOr<RefinedMeshes> RefineMeshes(const MeshJobOptions& options,
   if (smoothing.iterations > 0) {
     SmoothingReport report;
     VolumeMesh* volume = result->volume.num_cells() > 0 ? &result->volume : nullptr;
+    std::optional<PackedVolumeExtras> packed;
+    if (volume != nullptr) packed.emplace(volume);
     if (absl::Status s = SmoothMeshes(result->mesh_geometry, smoothing, context, &result->surface,
                                       volume, &report);
         !s.ok()) {

@@ -21,6 +21,7 @@ mmt_test(cli_test nlohmann_json::nlohmann_json)
 target_compile_definitions(cli_test PRIVATE MMT_BINARY="$<TARGET_FILE:mmt>")
 add_dependencies(cli_test mmt)
 mmt_test(pipeline_test)
+mmt_test(packed_ints_test)
 mmt_test(piece_stitching_test)
 mmt_test(phantom_test mmt_io)
 # Real volumes made by others; the tests skip when the folder is absent.
