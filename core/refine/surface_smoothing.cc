@@ -166,8 +166,9 @@ Interfaces MakeInterfaces(const InterfaceMesh& mesh) {
 }
 
 // Each region's enclosed volume (mm^3, about the first vertex), by region index.
+template <typename Positions>
 std::vector<double> MeasureRegionVolumes(const InterfaceMesh& mesh, const Interfaces& f,
-                                         const std::vector<Vec3>& pos) {
+                                         const Positions& pos) {
   std::vector<double> by_pair(f.pairs.size(), 0.0), volume(f.labels.size(), 0.0);
   if (mesh.num_vertices() == 0) return volume;
   const Vec3 o = pos[0];
@@ -186,8 +187,9 @@ std::vector<double> MeasureRegionVolumes(const InterfaceMesh& mesh, const Interf
 
 // Adds to d the moves that give every region of `mesh` (at `pos`) back its volume in
 // `target`, to first order (see the caller); nothing for vertices that are not patch vertices.
+template <typename Positions>
 void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, const Interfaces& f,
-                    const std::vector<double>& target, const std::vector<Vec3>& pos,
+                    const std::vector<double>& target, const Positions& pos,
                     const BoxPlanes& planes, std::vector<Vec3>* d) {
   const size_t nr = f.labels.size();
   if (nr < 2) return;
@@ -265,7 +267,9 @@ void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, 
     if (f.pairs[i][1] >= 0) offset[i] = x[f.pairs[i][0]] - x[f.pairs[i][1]];
   }
   // Patch vertices along their unit normal (area-weighted over their triangles, all of one
-  // interface and orientation), projected onto their box planes.
+  // interface and orientation), projected onto their box planes. All moves are found before
+  // any is added: `pos` may be read through d.
+  std::vector<Vec3> moves(ns, Vec3{0, 0, 0});
   for (size_t u = 0; u < ns; ++u) {
     const int32_t pair = interface_of(u);
     if (pair < 0) continue;
@@ -275,7 +279,10 @@ void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, 
     // The normal points out of labels[0] (region a): a positive offset grows a.
     Vec3 m = Scale(n, offset[pair] / len);
     if (topology.box[u] != 0) m = planes.Project(m, topology.box[u]);
-    (*d)[u] = Add((*d)[u], m);
+    moves[u] = m;
+  }
+  for (size_t u = 0; u < ns; ++u) {
+    if (interface_of(u) >= 0) (*d)[u] = Add((*d)[u], moves[u]);
   }
 }
 
@@ -493,15 +500,23 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     }
   };
 
-  // A step's move, and where it takes the vertex; next and scale are sized once the checks
-  // begin (after sinc's recursion, whose arrays are gone by then).
-  std::vector<Vec3> d(nu), next;
+  // A step's move, and the share of it kept; scale is sized once the checks begin (after
+  // sinc's recursion, whose arrays are gone by then).
+  std::vector<Vec3> d(nu);
   std::vector<float> scale;
+  // Where the step takes vertex u: position + scale x move, computed where read (no array).
+  struct NextPositions {
+    const std::vector<Vec3>& position;
+    const std::vector<Vec3>& d;
+    const std::vector<float>& scale;
+    Vec3 operator[](size_t u) const { return Add(position[u], Scale(d[u], scale[u])); }
+  };
+  const NextPositions next{vx.position, d, scale};
   // Whether element e (a triangle, or cell e - nt) would be spoilt at the `next` positions.
   auto spoilt = [&](int64_t e) {
     if (e < static_cast<int64_t>(nt)) {
       const Triangle& tri = surface->triangles[e];
-      const Vec3& p0 = next[tri[0]];
+      const Vec3 p0 = next[tri[0]];
       const Vec3 n = Cross(Sub(next[tri[1]], p0), Sub(next[tri[2]], p0));
       const double along = n[0] * normal0[e][0] + n[1] * normal0[e][1] + n[2] * normal0[e][2];
       return !(along > 0.05 * area0[e]);  // flipped, or shrunk to a sliver of its area
@@ -538,8 +553,8 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     const int32_t v = vx.volume_of[u];
     return dropped.volume_dropped ? transform(volume->grid[v]) : volume->positions[v];
   };
-  // Shortens move d[u] of vertex u (now at vx.position[u]) so that it ends within max_move of
-  // its start; sets next[u]. The ball is convex: any scaled-back move stays within it too.
+  // Shortens move d[u] of vertex u (now at vx.position[u], scale 1) so that it ends within
+  // max_move of its start. The ball is convex: any scaled-back move stays within it too.
   auto bound_move = [&](int64_t u) {
     if (bounded) {
       const Vec3 from = Sub(vx.position[u], start_of(u));
@@ -549,7 +564,6 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         d[u] = Sub(Scale(to, max_move / std::sqrt(len2)), from);
       }
     }
-    next[u] = Add(vx.position[u], d[u]);
   };
   // Scales back the moves d (next = position + d, scale 1) of the corners of elements they
   // would spoil, until none is: all elements in the first round, then those around a vertex
@@ -566,7 +580,6 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       for (int32_t u : offenders) {
         if (scale[u] == 0) continue;
         scale[u] = round < 4 ? scale[u] * 0.5f : 0.0f;
-        next[u] = Add(vx.position[u], Scale(d[u], scale[u]));
         moved_back.push_back(u);
         ++limited;
         any = true;
@@ -795,7 +808,12 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         find_intersections(&moved_back);
       }
     }
-    vx.position.swap(next);  // next is rewritten whole before it is read again
+    // The moves applied; d and scale are rewritten whole before `next` is read again.
+    team.Run(vblocks, [&](int, int64_t b) {
+      for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
+        vx.position[u] = next[u];
+      }
+    });
   };
   // Half the umbrella step of vertex u from positions `p`: 0.5 (mean of neighbours - p[u]),
   // projected onto u's box planes; zero for fixed vertices.
@@ -902,7 +920,6 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     std::vector<int32_t>().swap(vx.neighbours);  // the recursion was their last use
     build_cells_around();
     measure_start();  // vx.position is still the start
-    next.resize(nu);
     scale.resize(nu);
     // Box vertices: the recursion keeps them on their planes up to rounding; project the
     // filtered move once more so they stay there exactly.
@@ -914,11 +931,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         } else if (vx.box[u] != 0) {
           d[u] = planes.Project(d[u], vx.box[u]);
         }
-        if (options.preserve_volume) {
-          next[u] = Add(vx.position[u], d[u]);
-        } else {
-          bound_move(u);
-        }
+        if (!options.preserve_volume) bound_move(u);
       }
     });
     std::vector<int32_t>().swap(vx.start);  // fixed vertices have d = 0 from here on
@@ -928,22 +941,20 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     // t_i = lambda_a - lambda_b over interface i between regions a and b, where L lambda = the
     // volume each region lacks, L the graph Laplacian of the regions weighted by interface
     // areas. Patch vertices move (their box planes still apply), curves and corners stay.
-    // Restores from the `next` positions into the moves d (and next): from the filtered
+    // Restores from the `next` positions into the moves d (so into next): from the filtered
     // positions, without the max_move bound (a strong filter shrinks a small sphere by more
     // than max_move; bounding first cut the moves of the most shrunk vertices alone, and
     // restoring then made bumps of them), then once more, bounded.
     auto restore = [&](bool clamp) -> absl::Status {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       RestoreVolumes(*surface, topology, interfaces, start_volumes, next, planes, &d);
-      team.Run(vblocks, [&](int, int64_t b) {
-        for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
-          if (clamp) {
+      if (clamp) {
+        team.Run(vblocks, [&](int, int64_t b) {
+          for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
             bound_move(u);
-          } else {
-            next[u] = Add(vx.position[u], d[u]);
           }
-        }
-      });
+        });
+      }
       return absl::OkStatus();
     };
     if (options.preserve_volume) {
@@ -969,7 +980,6 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
           scale[u] = 1.0f;
           d[u] = {0, 0, 0};
-          next[u] = vx.position[u];
         }
       });
       MMT_RETURN_IF_ERROR(restore(true));
@@ -983,7 +993,6 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       if (options.method == SmoothingMethod::kTaubin) weights.push_back(options.mu);
     }
     measure_start();
-    next.resize(nu);
     scale.resize(nu);
     for (size_t step = 0; step < weights.size(); ++step) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
@@ -1002,7 +1011,6 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
   }
   // Back into the meshes, the working arrays gone first (the volume's positions come back).
   std::vector<Vec3>().swap(d);
-  std::vector<Vec3>().swap(next);
   std::vector<float>().swap(volume0);
   cells_around = CompactLists();
   for (size_t v = 0; v < ns; ++v) surface->positions[v] = vx.position[v];
