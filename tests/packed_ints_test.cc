@@ -92,7 +92,9 @@ TEST(PackedIntsTest, RefineMeshesPutsTheVolumeExtrasBack) {
     ASSERT_TRUE(RefineMeshes(job, context, &r).ok());
     const VolumeMesh &a = r.volume, &b = before.volume;
     ASSERT_GT(b.face_triangles.size(), 0u);
-    if (!pure) ASSERT_GT(b.prisms.size() + b.pyramids.size(), 0u);
+    if (!pure) {
+      ASSERT_GT(b.prisms.size() + b.pyramids.size(), 0u);
+    }
     EXPECT_TRUE(testing::SameBytes(a.tet_regions, b.tet_regions)) << pure;
     EXPECT_TRUE(testing::SameBytes(a.pyramid_regions, b.pyramid_regions)) << pure;
     EXPECT_TRUE(testing::SameBytes(a.prism_regions, b.prism_regions)) << pure;
