@@ -7,11 +7,12 @@
 # streamed job (no smoothing, no simplification) holds only the slabs in flight and unsent
 # blocks: 1 byte per voxel added for the surface, 3 for surface + volume (the idle process is
 # ~46 MiB); a job with smoothing or simplification holds the whole surface and volume mesh and
-# smoothing's working arrays: 167 bytes per voxel added (2.00 GiB peak for surface + volume + 5
-# smoothing iterations, measured Dec 2026 with windowed-sinc smoothing, the default; of it the
-# meshes are ~75 bytes per voxel, the rest smoothing's arrays). With 2 workers and
-# --max-voxels 16777216 (256^3) the worst case is 2 x 16.8M x 175 B = 5.9 GB: hence the
-# 7 GiB limit. Scale --max-voxels, --workers and the
+# smoothing's working arrays: 144 bytes per voxel added (1.73 GiB peak = 148 B/voxel for
+# surface + volume + 5 smoothing iterations, measured Dec 2026 with windowed-sinc smoothing,
+# the default; of it the meshes are ~75 bytes per voxel, the rest smoothing's arrays). With 2
+# workers and --max-voxels 16777216 (256^3) the worst case is 2 x 16.8M x 150 B = 5.0 GB; the
+# 7 GiB limit is kept as headroom for other refinements (simplification, more iterations),
+# whose peaks were not measured here. Scale --max-voxels, --workers and the
 # limit together. CPU: each job uses --job-threads meshing threads.
 apiVersion: apps/v1
 kind: Deployment
