@@ -591,7 +591,8 @@ absl::Status Run(const MeshCommandOptions& o) {
       fe_meshes.push_back({path, std::move(f.mesh)});
     }
   }
-  const double fe_s = Seconds(fe_start, Clock::now());
+  // The whole FE stage: the levels' shaping (in RefineMeshes) and their tetrahedralization.
+  const double fe_s = refined->shape_s + Seconds(fe_start, Clock::now());
   const Clock::time_point simplified_done = Clock::now();
 
   WrittenFiles written;

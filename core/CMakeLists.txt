@@ -2,6 +2,7 @@
 add_library(mmt_core
   fe/fe_stage.cc
   fe/sliver_flips.cc
+  fe/surface_shaping.cc
   fe/tetrahedral_mesher.cc
   grid/label_volume.cc
   grid/mode_downsample.cc

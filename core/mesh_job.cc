@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "absl/strings/str_format.h"
+#include "core/fe/fe_stage.h"
 #include "core/thread_pool.h"
 
 namespace mmt {
@@ -117,6 +118,12 @@ absl::StatusOr<RefinedMeshes> RefineMeshes(const MeshJobOptions& options,
       }
     }
     out.smooth_s += SecondsSince(t0);
+  }
+  if (options.fe.has_value()) {
+    t0 = std::chrono::steady_clock::now();
+    out.shape_flips = ShapeLevelsForFe(result->surface, result->mesh_geometry,
+                                       options.simplify->max_distance_mm, &out.levels);
+    out.shape_s = SecondsSince(t0);
   }
   return out;
 }

@@ -41,10 +41,14 @@ struct RefinedMeshes {
   std::vector<SimplifyLevel> levels;  // one per fraction asked for; empty without simplify
   int64_t smoothing_limited_moves = 0;
   double smooth_s = 0, simplify_s = 0;  // seconds (smooth_s includes smooth_after)
+  // With fe: the levels' shaping for their FE meshes (ShapeLevelsForFe), seconds and flips.
+  double shape_s = 0;
+  int64_t shape_flips = 0;
 };
 
 // Smooths result's surface (and volume, when it has cells) in place, then simplifies the
-// surface into levels and smooths each by smooth_after. Cancellable through `context`.
+// surface into levels and smooths each by smooth_after; with fe, shapes the levels for their FE
+// meshes (core/fe/fe_stage.h: the levels returned are the shaped ones). Cancellable through `context`.
 absl::StatusOr<RefinedMeshes> RefineMeshes(const MeshJobOptions& options,
                                            const ExecutionContext& context, MeshResult* result);
 

@@ -622,7 +622,7 @@ absl::StatusOr<bool> MeshCall::RunJob() {
         o->set_min_dihedral_p5_deg(s.min_dihedral_p5_deg);
         o->set_max_dihedral_deg(s.volume.max_dihedral_deg);
       }
-      summary.timings.push_back({"fe_s", Seconds(absl::Now() - meshing)});
+      summary.timings.push_back({"fe_s", refined->shape_s + Seconds(absl::Now() - meshing)});
     }
     if (std::optional<LabelVolume>& input = j.input; input.has_value()) {
       // As `mmt mesh --preview` draws it: the same meshes give the same bytes.

@@ -1,6 +1,13 @@
 // The FE mesh (TetGen on the simplified surface): positive tetrahedra, conforming faces, the
 // surface's triangles exactly as its boundary and interfaces, region volumes and components
-// as the surface's, a clear error for a surface that cannot be meshed, threads-independence.
+// as the surface's, a clear error for a surface that cannot be meshed, threads-independence;
+// the surface shaping before it keeps every surface guarantee.
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Polygon_mesh_processing/self_intersections.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/box_intersection_d.h>
+#include <CGAL/intersections.h>
+
 #include <algorithm>
 #include <filesystem>
 #include <map>
@@ -12,12 +19,16 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_format.h"
 #include "core/execution_context.h"
+#include "core/fe/fe_stage.h"
+#include "core/fe/surface_shaping.h"
 #include "core/fe/tetrahedral_mesher.h"
 #include "core/grid/label_set.h"
 #include "core/grid/phantom.h"
 #include "core/io/image_io.h"
 #include "core/measure/volume_statistics.h"
 #include "core/mesh_pipeline.h"
+#include "core/measure/triangle_shape.h"
+#include "core/refine/mesh_distance.h"
 #include "core/refine/surface_simplification.h"
 #include "gtest/gtest.h"
 #include "tests/test_support.h"
@@ -307,6 +318,129 @@ TEST(FeMesh, SharedDataMickey) {
   o.threads = 2;
   o.exclude = {1};
   for (const Level& l : Levels("mickey", *v, {0.1, 0.02})) CheckLevel(l, o);
+}
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using CgalMesh = CGAL::Surface_mesh<Kernel::Point_3>;
+
+// "" when every region's surface is a 2-manifold that does not intersect itself (CGAL), and no
+// two triangles of the whole mesh without a common vertex meet (CGAL's exact predicates).
+std::string CheckIntersectionFree(const InterfaceMesh& mesh) {
+  for (const RegionSurface& r : ExtractRegionSurfaces(mesh)) {
+    CgalMesh m;
+    std::vector<CgalMesh::Vertex_index> v;
+    for (const Vec3& p : r.positions) v.push_back(m.add_vertex(Kernel::Point_3(p[0], p[1], p[2])));
+    for (const Triangle& t : r.triangles) {
+      if (m.add_face(v[t[0]], v[t[1]], v[t[2]]) == CgalMesh::null_face()) {
+        return absl::StrFormat("region %d is not a manifold surface", r.label);
+      }
+    }
+    if (CGAL::Polygon_mesh_processing::does_self_intersect(m)) {
+      return absl::StrFormat("region %d intersects itself", r.label);
+    }
+  }
+  using Box = CGAL::Box_intersection_d::Box_with_handle_d<double, 3, size_t,
+                                                          CGAL::Box_intersection_d::ID_EXPLICIT>;
+  std::vector<Kernel::Triangle_3> tris;
+  std::vector<Box> boxes;
+  for (const Triangle& tri : mesh.triangles) {
+    auto point = [&](int k) {
+      const Vec3& p = mesh.positions[tri[k]];
+      return Kernel::Point_3(p[0], p[1], p[2]);
+    };
+    tris.emplace_back(point(0), point(1), point(2));
+  }
+  for (size_t t = 0; t < tris.size(); ++t) boxes.emplace_back(tris[t].bbox(), t);
+  std::string found;
+  CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), [&](const Box& a, const Box& b) {
+    for (int32_t x : mesh.triangles[a.handle()]) {
+      for (int32_t y : mesh.triangles[b.handle()]) {
+        if (x == y) return;
+      }
+    }
+    if (found.empty() && CGAL::do_intersect(tris[a.handle()], tris[b.handle()])) {
+      found = absl::StrFormat("triangles %d and %d cross", a.handle(), b.handle());
+    }
+  });
+  return found;
+}
+
+// The feature edges (junction curves: not exactly two triangles of one label pair), sorted,
+// each with the sorted label pairs of its triangles.
+std::set<std::pair<std::array<int32_t, 2>, std::vector<LabelPair>>> FeatureEdges(
+    const InterfaceMesh& m) {
+  std::map<std::array<int32_t, 2>, std::vector<LabelPair>> edges;
+  for (size_t t = 0; t < m.num_triangles(); ++t) {
+    const Triangle& tri = m.triangles[t];
+    for (int k = 0; k < 3; ++k) {
+      edges[{std::min(tri[k], tri[(k + 1) % 3]), std::max(tri[k], tri[(k + 1) % 3])}].push_back(
+          m.labels[t]);
+    }
+  }
+  std::set<std::pair<std::array<int32_t, 2>, std::vector<LabelPair>>> out;
+  for (auto& [e, pairs] : edges) {
+    std::sort(pairs.begin(), pairs.end());
+    if (pairs.size() != 2 || pairs[0] != pairs[1]) out.insert({e, pairs});
+  }
+  return out;
+}
+
+// The shaping of a level (edge flips inside patches, core/fe/surface_shaping.h) keeps every
+// surface guarantee: vertices where they were (box vertices on the box), every region closed,
+// oriented, 2-manifold and intersection-free (CGAL, and over the whole mesh), no copy of a
+// triangle, none degenerate, the junction curves' edges and their label pairs the same, the
+// smallest triangle angle no smaller, every extracted vertex within the distance bound; and the
+// shaped level meshes with every FE property. It flips something and is deterministic.
+void CheckShaping(const std::string& name, const LabelVolume& volume, double fraction) {
+  SCOPED_TRACE(name);
+  MeshOptions mo;
+  mo.threads = 2;
+  ExecutionContext context;
+  MeshResult r = MeshVolume(volume, mo, context).value();
+  SimplifyOptions so;
+  so.fractions = {fraction};
+  std::vector<SimplifyLevel> levels =
+      SimplifyInterfaceMesh(r.surface, r.mesh_geometry, so, context, 2).value();
+  const InterfaceMesh before = levels[0].mesh;
+  const double bound = 0.5 * std::min({r.mesh_geometry.spacing[0], r.mesh_geometry.spacing[1],
+                                       r.mesh_geometry.spacing[2]});
+  // The simplifier's distance bound is on nearby triangles (upper bounds); a few extracted
+  // vertices may end further from the level, and none gets further through the shaping.
+  const double far = std::max(bound, SampledDistance(r.surface.positions, r.surface.triangles,
+                                                     before.positions, before.triangles, 0));
+  const int64_t flips = ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, &levels);
+  const InterfaceMesh& after = levels[0].mesh;
+  EXPECT_GT(flips, 0);
+  EXPECT_TRUE(after.positions == before.positions);
+  EXPECT_TRUE(after.grid == before.grid);
+  EXPECT_TRUE(after.labels == before.labels);
+  EXPECT_NE(after.triangles, before.triangles);
+  EXPECT_EQ(testing::CheckRegionsClosed(after), "");
+  EXPECT_EQ(testing::CheckNoDuplicateFaces(after), "");
+  EXPECT_EQ(testing::CheckNoDegenerateTriangles(after), "");
+  EXPECT_EQ(testing::CheckLabelOrder(after), "");
+  EXPECT_EQ(CheckIntersectionFree(after), "");
+  EXPECT_TRUE(FeatureEdges(after) == FeatureEdges(before));
+  EXPECT_GE(ComputeTriangleShape(after).min_angle_deg, ComputeTriangleShape(before).min_angle_deg);
+  EXPECT_LE(SampledDistance(r.surface.positions, r.surface.triangles, after.positions,
+                            after.triangles, 0),
+            far);
+  // The same flips again.
+  std::vector<SimplifyLevel> again = {{fraction, 0, before, 0.0}};
+  ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, &again);
+  EXPECT_TRUE(again[0].mesh.triangles == after.triangles);
+  FeMeshOptions o;
+  o.threads = 2;
+  CheckLevel({name + ", shaped", after}, o);
+}
+
+TEST(FeMesh, ShapingKeepsTheSurfaceGuaranteesOnTheMouse) {
+  CheckShaping("mouse 64 at 0.1", MousePhantom(64).value(), 0.1);
+}
+
+TEST(FeMesh, ShapingKeepsTheSurfaceGuaranteesOnRandomLabels) {
+  CheckShaping("iid random 16 at 0.1",
+               testing::RandomVolume({16, 16, 16}, {0, 1, 2, 3}, LabelType::kUint8, 1), 0.1);
 }
 
 // Two cubes of region 1 and 2 that overlap (a surface made by hand that intersects itself).

@@ -1,9 +1,11 @@
 #include "core/fe/fe_stage.h"
 
+#include <algorithm>
 #include <chrono>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "core/fe/surface_shaping.h"
 #include "core/measure/volume_statistics.h"
 
 namespace mmt {
@@ -40,6 +42,20 @@ absl::StatusOr<std::vector<FeLevelMesh>> TetrahedralizeLevels(
   }
   context.ReportProgress("tetrahedralize", 1.0);
   return out;
+}
+
+int64_t ShapeLevelsForFe(const InterfaceMesh& reference, const VolumeGeometry& geometry,
+                         double max_distance_mm, std::vector<SimplifyLevel>* levels) {
+  SurfaceShapingOptions o;
+  o.max_distance_mm = max_distance_mm >= 0
+                          ? max_distance_mm
+                          : 0.5 * std::min({geometry.spacing[0], geometry.spacing[1],
+                                            geometry.spacing[2]});
+  int64_t flips = 0;
+  for (SimplifyLevel& level : *levels) {
+    flips += ShapeSurfaceForFe(&level.mesh, &reference, o).flips;
+  }
+  return flips;
 }
 
 FeSummary SummarizeFeMesh(const FeLevelMesh& fe, int threads) {

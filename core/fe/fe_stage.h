@@ -34,6 +34,15 @@ absl::StatusOr<std::vector<FeLevelMesh>> TetrahedralizeLevels(
     const InterfaceMesh& surface, const std::vector<SimplifyLevel>& levels,
     const FeMeshOptions& options, const ExecutionContext& context);
 
+// Shapes each level for its FE mesh in place (core/fe/surface_shaping.h: edge flips between
+// nearly coplanar triangles of one label pair), so that the levels written are the ones the FE
+// meshes fill. `reference`: the extracted surface the levels were simplified from, whose
+// vertices stay within `max_distance_mm` of each level as far as they were (mm; negative: the
+// simplifier's default, half the smallest voxel spacing of `geometry`). Without levels nothing
+// changes (the extracted surface is also the lattice volume mesh's). Returns the flips made.
+int64_t ShapeLevelsForFe(const InterfaceMesh& reference, const VolumeGeometry& geometry,
+                         double max_distance_mm, std::vector<SimplifyLevel>* levels);
+
 // The report's figures of an FE mesh (everything but `path`); `seconds` as given.
 FeSummary SummarizeFeMesh(const FeLevelMesh& fe, int threads);
 

@@ -1,0 +1,315 @@
+#include "core/fe/surface_shaping.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <deque>
+#include <numbers>
+#include <vector>
+
+#include "core/refine/mesh_distance.h"
+#include "core/refine/triangle_grid.h"
+#include "core/refine/triangle_intersection.h"
+#include "core/vec3.h"
+
+namespace mmt {
+namespace {
+
+// The smallest angle of triangle abc as its cosine (larger: smaller angle); 1 when degenerate.
+double MaxAngleCosine(const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 e[3] = {Sub(b, a), Sub(c, b), Sub(a, c)};
+  const double l[3] = {Norm(e[0]), Norm(e[1]), Norm(e[2])};
+  if (!(l[0] > 0 && l[1] > 0 && l[2] > 0)) return 1.0;
+  double worst = -1.0;
+  for (int k = 0; k < 3; ++k) {
+    // The angle between edge k and edge k+2 reversed, at the vertex they share.
+    const int j = (k + 2) % 3;
+    worst = std::max(worst, -Dot(e[k], e[j]) / (l[k] * l[j]));
+  }
+  return worst;
+}
+
+Box3 BoxOf(std::initializer_list<Vec3> points) {
+  Box3 b{*points.begin(), *points.begin()};
+  for (const Vec3& p : points) {
+    for (int k = 0; k < 3; ++k) {
+      b.lo[k] = std::min(b.lo[k], p[k]);
+      b.hi[k] = std::max(b.hi[k], p[k]);
+    }
+  }
+  return b;
+}
+
+class Shaper {
+ public:
+  Shaper(InterfaceMesh* mesh, const InterfaceMesh* reference, const SurfaceShapingOptions& o)
+      : m_(*mesh), ref_(reference), o_(o) {
+    cos_bound_ = std::cos(o.max_normal_angle_deg * std::numbers::pi / 180.0);
+    around_.resize(m_.num_vertices());
+    for (size_t t = 0; t < m_.triangles.size(); ++t) {
+      for (int32_t v : m_.triangles[t]) around_[v].push_back(static_cast<int32_t>(t));
+    }
+    version_.assign(m_.triangles.size(), 0);
+    BuildGrids();
+  }
+
+  ShapingCounts Run() {
+    std::deque<std::array<int32_t, 2>> queue;
+    for (const Triangle& t : m_.triangles) {
+      for (int k = 0; k < 3; ++k) {
+        if (t[k] < t[(k + 1) % 3]) queue.push_back({t[k], t[(k + 1) % 3]});
+      }
+    }
+    // Each flip raises the sorted vector of all angles lexicographically, so this ends; the
+    // cap only guards against rounding.
+    const int64_t cap = 8 * static_cast<int64_t>(m_.triangles.size()) + 16;
+    while (!queue.empty() && counts_.flips < cap) {
+      const auto [a, b] = queue.front();
+      queue.pop_front();
+      int32_t c = -1, d = -1;
+      if (TryFlip(a, b, &c, &d)) {
+        queue.push_back({std::min(a, c), std::max(a, c)});
+        queue.push_back({std::min(b, c), std::max(b, c)});
+        queue.push_back({std::min(a, d), std::max(a, d)});
+        queue.push_back({std::min(b, d), std::max(b, d)});
+      }
+    }
+    return counts_;
+  }
+
+ private:
+  void BuildGrids() {
+    const size_t n = m_.triangles.size();
+    std::vector<int32_t> ids(n);
+    std::vector<Box3> boxes(n);
+    double extent = 0.0;
+    Box3 bounds{m_.positions[0], m_.positions[0]};
+    for (size_t t = 0; t < n; ++t) {
+      const Triangle& tri = m_.triangles[t];
+      boxes[t] = BoxOf({m_.positions[tri[0]], m_.positions[tri[1]], m_.positions[tri[2]]});
+      ids[t] = static_cast<int32_t>(t);
+      extent += std::max({boxes[t].hi[0] - boxes[t].lo[0], boxes[t].hi[1] - boxes[t].lo[1],
+                          boxes[t].hi[2] - boxes[t].lo[2]});
+      for (int k = 0; k < 3; ++k) {
+        bounds.lo[k] = std::min(bounds.lo[k], boxes[t].lo[k]);
+        bounds.hi[k] = std::max(bounds.hi[k], boxes[t].hi[k]);
+      }
+    }
+    cell_ = n == 0 || extent <= 0 ? 1.0 : 1.5 * extent / static_cast<double>(n);
+    double span = 0.0;
+    for (int k = 0; k < 3; ++k) span = std::max(span, bounds.hi[k] - bounds.lo[k]);
+    tolerance_ = 1e-10 * std::max(span, 1e-300);
+    grid_.Build(bounds, cell_, 2 * static_cast<int64_t>(n) + 1, ids, boxes);
+    if (ref_ != nullptr && o_.max_distance_mm >= 0 && ref_->num_vertices() > 0) {
+      std::vector<int32_t> pid(ref_->num_vertices());
+      std::vector<Box3> pbox(ref_->num_vertices());
+      for (size_t v = 0; v < pid.size(); ++v) {
+        pid[v] = static_cast<int32_t>(v);
+        pbox[v] = {ref_->positions[v], ref_->positions[v]};
+      }
+      points_.Build(bounds, std::max(cell_, 2 * o_.max_distance_mm), 2 * static_cast<int64_t>(pid.size()) + 1,
+                    pid, pbox);
+      use_points_ = true;
+    }
+  }
+
+  // The triangles on edge ab.
+  int EdgeTriangles(int32_t a, int32_t b, int32_t out[3]) const {
+    int n = 0;
+    for (int32_t t : around_[a]) {
+      const Triangle& tri = m_.triangles[t];
+      if (tri[0] == b || tri[1] == b || tri[2] == b) {
+        if (n < 3) out[n] = t;
+        ++n;
+      }
+    }
+    return n;
+  }
+
+  bool Intersects(const std::array<int32_t, 3>& fresh, int32_t skip0, int32_t skip1) const {
+    const Vec3* p = m_.positions.data();
+    const std::array<Vec3, 3> f = {p[fresh[0]], p[fresh[1]], p[fresh[2]]};
+    const Box3 query = TriangleGrid::FloatBounds(BoxOf({f[0], f[1], f[2]}));
+    return !grid_.ForEachUntil(query, [&](const TriangleGrid::Entry& e) {
+      const int32_t t = e.id;
+      if (t == skip0 || t == skip1 || e.version != version_[t]) return true;
+      const Triangle& u = m_.triangles[t];
+      // Shared vertices first, in the same order on both.
+      int ia[3], ib[3], shared = 0;
+      bool used_a[3] = {false, false, false}, used_b[3] = {false, false, false};
+      for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+          if (fresh[i] == u[j]) {
+            ia[shared] = i;
+            ib[shared] = j;
+            used_a[i] = used_b[j] = true;
+            ++shared;
+          }
+        }
+      }
+      if (shared == 3) return false;  // a copy of a triangle
+      std::array<Vec3, 3> qa, qb;
+      for (int k = 0; k < shared; ++k) {
+        qa[k] = f[ia[k]];
+        qb[k] = p[u[ib[k]]];
+      }
+      for (int i = 0, k = shared; i < 3; ++i) {
+        if (!used_a[i]) qa[k++] = f[i];
+      }
+      for (int j = 0, k = shared; j < 3; ++j) {
+        if (!used_b[j]) qb[k++] = p[u[j]];
+      }
+      return !TrianglesIntersect(qa, qb, shared, tolerance_);
+    });
+  }
+
+  // Whether a vertex of a triangle other than the four corners lies in tetrahedron abcd
+  // (within the tolerance: then refused).
+  bool VertexInside(int32_t a, int32_t b, int32_t c, int32_t d) const {
+    const Vec3* p = m_.positions.data();
+    const Vec3 q[4] = {p[a], p[b], p[c], p[d]};
+    const Box3 query = TriangleGrid::FloatBounds(BoxOf({q[0], q[1], q[2], q[3]}));
+    const Vec3 centre = Scale(Add(Add(q[0], q[1]), Add(q[2], q[3])), 0.25);
+    static constexpr int kFace[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
+    return !grid_.ForEachUntil(query, [&](const TriangleGrid::Entry& e) {
+      if (e.version != version_[e.id]) return true;
+      for (int32_t v : m_.triangles[e.id]) {
+        if (v == a || v == b || v == c || v == d) continue;
+        bool inside = true;
+        for (const auto& f : kFace) {
+          // Same side of face f's plane as the centre, or within the tolerance of it.
+          const Vec3 n = Cross(Sub(q[f[1]], q[f[0]]), Sub(q[f[2]], q[f[0]]));
+          const double len = Norm(n);
+          const double sv = Dot(n, Sub(p[v], q[f[0]])), sc = Dot(n, Sub(centre, q[f[0]]));
+          if (sv * (sc >= 0 ? 1.0 : -1.0) < -tolerance_ * len) {
+            inside = false;
+            break;
+          }
+        }
+        if (inside) return false;
+      }
+      return true;
+    });
+  }
+
+  // Whether every reference vertex near the quad is within the bound of the new triangles, or
+  // no further from them than from the old ones. (A vertex within the bound through the old
+  // triangles stays within it; one further away, as the simplifier may leave a few, gets no
+  // further through these triangles. Vertices further than kReach bounds from the quad are not
+  // looked at: their nearest triangles are elsewhere.)
+  bool DistanceKept(const Triangle& old0, const Triangle& old1, const Triangle& new0,
+                    const Triangle& new1) const {
+    if (!use_points_) return true;
+    constexpr double kReach = 4.0;
+    const Vec3* p = m_.positions.data();
+    Box3 query = BoxOf({p[old0[0]], p[old0[1]], p[old0[2]], p[old1[0]], p[old1[1]], p[old1[2]]});
+    query.Grow(kReach * o_.max_distance_mm);
+    query = TriangleGrid::FloatBounds(query);
+    const double d2 = o_.max_distance_mm * o_.max_distance_mm;
+    const double reach2 = kReach * kReach * d2;
+    auto dist2 = [&](const Vec3& v, const Triangle& t) {
+      return PointTriangleDistance2(v, p[t[0]], p[t[1]], p[t[2]]);
+    };
+    return points_.ForEachUntil(query, [&](const TriangleGrid::Entry& e) {
+      const Vec3& v = ref_->positions[e.id];
+      const double before = std::min(dist2(v, old0), dist2(v, old1));
+      if (before > reach2) return true;
+      const double after = std::min(dist2(v, new0), dist2(v, new1));
+      return after <= d2 || after <= before;
+    });
+  }
+
+  bool TryFlip(int32_t a, int32_t b, int32_t* c_out, int32_t* d_out) {
+    int32_t on[3];
+    if (EdgeTriangles(a, b, on) != 2) return false;
+    int32_t t1 = on[0], t2 = on[1];
+    if (m_.labels[t1] != m_.labels[t2]) return false;
+    // Rotate t1 to (a, b, c): a -> b directed in it; else swap a and b.
+    auto rotated = [&](int32_t t, int32_t from) {
+      Triangle r = m_.triangles[t];
+      while (r[0] != from) std::rotate(r.begin(), r.begin() + 1, r.end());
+      return r;
+    };
+    Triangle r1 = rotated(t1, a);
+    if (r1[1] != b) {
+      std::swap(a, b);
+      r1 = rotated(t1, a);
+      if (r1[1] != b) return false;
+    }
+    const Triangle r2 = rotated(t2, b);
+    if (r2[1] != a) return false;  // not consistently oriented: never in a valid mesh
+    const int32_t c = r1[2], d = r2[2];
+    if (c == d) return false;
+    int32_t on_cd[3];
+    if (EdgeTriangles(c, d, on_cd) != 0) return false;
+    const Vec3* p = m_.positions.data();
+    const Vec3 &pa = p[a], &pb = p[b], &pc = p[c], &pd = p[d];
+    // Quad a, d, b, c counter-clockwise; the new triangles (a, d, c) and (d, b, c).
+    const Vec3 n[4] = {Cross(Sub(pb, pa), Sub(pc, pa)), Cross(Sub(pa, pb), Sub(pd, pb)),
+                       Cross(Sub(pd, pa), Sub(pc, pa)), Cross(Sub(pb, pd), Sub(pc, pd))};
+    double len[4];
+    for (int k = 0; k < 4; ++k) {
+      len[k] = Norm(n[k]);
+      if (!(len[k] > 0)) return false;
+    }
+    for (int i = 0; i < 4; ++i) {
+      for (int j = i + 1; j < 4; ++j) {
+        if (Dot(n[i], n[j]) < cos_bound_ * len[i] * len[j]) return false;
+      }
+    }
+    const double before = std::max(MaxAngleCosine(pa, pb, pc), MaxAngleCosine(pb, pa, pd));
+    const double after = std::max(MaxAngleCosine(pa, pd, pc), MaxAngleCosine(pd, pb, pc));
+    // Strictly better, by more than rounding.
+    if (!(after < before - 1e-9)) return false;
+    const Triangle n1 = {a, d, c}, n2 = {d, b, c};
+    if (Intersects(n1, t1, t2) || Intersects(n2, t1, t2) || VertexInside(a, b, c, d)) {
+      ++counts_.refused_intersection;
+      return false;
+    }
+    if (!DistanceKept(r1, r2, n1, n2)) {
+      ++counts_.refused_distance;
+      return false;
+    }
+    // Apply: t1 (a, b, c) -> (a, d, c): b loses it, d gains it; t2 (b, a, d) -> (d, b, c): a
+    // loses it, c gains it.
+    m_.triangles[t1] = n1;
+    m_.triangles[t2] = n2;
+    auto drop = [&](int32_t v, int32_t t) {
+      std::vector<int32_t>& l = around_[v];
+      l.erase(std::find(l.begin(), l.end(), t));
+    };
+    drop(b, t1);
+    around_[d].push_back(t1);
+    drop(a, t2);
+    around_[c].push_back(t2);
+    for (int32_t t : {t1, t2}) {
+      ++version_[t];
+      const Triangle& tri = m_.triangles[t];
+      grid_.Add(t, BoxOf({p[tri[0]], p[tri[1]], p[tri[2]]}), version_[t]);
+    }
+    ++counts_.flips;
+    *c_out = c;
+    *d_out = d;
+    return true;
+  }
+
+  InterfaceMesh& m_;
+  const InterfaceMesh* ref_;
+  SurfaceShapingOptions o_;
+  double cos_bound_ = 1.0, cell_ = 1.0, tolerance_ = 0.0;
+  std::vector<std::vector<int32_t>> around_;  // per vertex, its triangles
+  std::vector<uint32_t> version_;             // per triangle, its flips
+  TriangleGrid grid_, points_;
+  bool use_points_ = false;
+  ShapingCounts counts_;
+};
+
+}  // namespace
+
+ShapingCounts ShapeSurfaceForFe(InterfaceMesh* mesh, const InterfaceMesh* reference,
+                                const SurfaceShapingOptions& options) {
+  if (mesh->num_triangles() == 0) return {};
+  return Shaper(mesh, reference, options).Run();
+}
+
+}  // namespace mmt
