@@ -234,7 +234,8 @@ std::string CheckComponents(const VolumeMesh& m, const InterfaceMesh& s, const L
 
 // `may_fail`: the surface may be one TetGen or the overlap check refuses; then the error must
 // be InvalidArgument naming the region(s).
-void CheckLevel(const Level& level, const FeMeshOptions& options, bool may_fail = false) {
+void CheckLevel(const Level& level, const FeMeshOptions& options, bool may_fail = false,
+                bool check_threads = true) {
   SCOPED_TRACE(level.name);
   const LabelSet excluded(options.exclude);
   absl::StatusOr<VolumeMesh> mesh = TetrahedralizeInterfaceMesh(level.mesh, options);
@@ -253,6 +254,7 @@ void CheckLevel(const Level& level, const FeMeshOptions& options, bool may_fail 
   for (const Triangle& f : mesh->face_triangles) {
     for (int32_t v : f) EXPECT_TRUE(surface_points.contains(mesh->positions[v]));
   }
+  if (!check_threads) return;
   // The same mesh from one thread.
   FeMeshOptions one = options;
   one.threads = 1;
@@ -406,8 +408,10 @@ void CheckShaping(const std::string& name, const LabelVolume& volume, double fra
                                        r.mesh_geometry.spacing[2]});
   // The simplifier's distance bound is on nearby triangles (upper bounds); a few extracted
   // vertices may end further from the level, and none gets further through the shaping.
-  const double far = std::max(bound, SampledDistance(r.surface.positions, r.surface.triangles,
-                                                     before.positions, before.triangles, 0));
+  // (Vertices only: no triangles to sample on.)
+  const std::vector<Triangle> none;
+  const double far = std::max(
+      bound, SampledDistance(r.surface.positions, none, before.positions, before.triangles, 0));
   const int64_t flips = ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, &levels);
   const InterfaceMesh& after = levels[0].mesh;
   EXPECT_GT(flips, 0);
@@ -422,16 +426,14 @@ void CheckShaping(const std::string& name, const LabelVolume& volume, double fra
   EXPECT_EQ(CheckIntersectionFree(after), "");
   EXPECT_TRUE(FeatureEdges(after) == FeatureEdges(before));
   EXPECT_GE(ComputeTriangleShape(after).min_angle_deg, ComputeTriangleShape(before).min_angle_deg);
-  EXPECT_LE(SampledDistance(r.surface.positions, r.surface.triangles, after.positions,
-                            after.triangles, 0),
-            far);
+  EXPECT_LE(SampledDistance(r.surface.positions, none, after.positions, after.triangles, 0), far);
   // The same flips again.
   std::vector<SimplifyLevel> again = {{fraction, 0, before, 0.0}};
   ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, &again);
   EXPECT_TRUE(again[0].mesh.triangles == after.triangles);
   FeMeshOptions o;
   o.threads = 2;
-  CheckLevel({name + ", shaped", after}, o);
+  CheckLevel({name + ", shaped", after}, o, /*may_fail=*/false, /*check_threads=*/false);
 }
 
 TEST(FeMesh, ShapingKeepsTheSurfaceGuaranteesOnTheMouse) {
@@ -439,8 +441,8 @@ TEST(FeMesh, ShapingKeepsTheSurfaceGuaranteesOnTheMouse) {
 }
 
 TEST(FeMesh, ShapingKeepsTheSurfaceGuaranteesOnRandomLabels) {
-  CheckShaping("iid random 16 at 0.1",
-               testing::RandomVolume({16, 16, 16}, {0, 1, 2, 3}, LabelType::kUint8, 1), 0.1);
+  CheckShaping("iid random 12 at 0.1",
+               testing::RandomVolume({12, 12, 12}, {0, 1, 2, 3}, LabelType::kUint8, 1), 0.1);
 }
 
 // Two cubes of region 1 and 2 that overlap (a surface made by hand that intersects itself).

@@ -107,7 +107,7 @@ class Shaper {
         pid[v] = static_cast<int32_t>(v);
         pbox[v] = {ref_->positions[v], ref_->positions[v]};
       }
-      points_.Build(bounds, std::max(cell_, 2 * o_.max_distance_mm), 2 * static_cast<int64_t>(pid.size()) + 1,
+      points_.Build(bounds, std::max(cell_, o_.max_distance_mm), 2 * static_cast<int64_t>(pid.size()) + 1,
                     pid, pbox);
       use_points_ = true;
     }
@@ -192,30 +192,47 @@ class Shaper {
     });
   }
 
-  // Whether every reference vertex near the quad is within the bound of the new triangles, or
-  // no further from them than from the old ones. (A vertex within the bound through the old
-  // triangles stays within it; one further away, as the simplifier may leave a few, gets no
-  // further through these triangles. Vertices further than kReach bounds from the quad are not
-  // looked at: their nearest triangles are elsewhere.)
-  bool DistanceKept(const Triangle& old0, const Triangle& old1, const Triangle& new0,
-                    const Triangle& new1) const {
-    if (!use_points_) return true;
-    constexpr double kReach = 4.0;
+  // The squared distance from v to the surface's triangles other than skip0 and skip1, when
+  // below `limit2`; else limit2.
+  double RestDistance2(const Vec3& v, double limit2, int32_t skip0, int32_t skip1) const {
     const Vec3* p = m_.positions.data();
+    Box3 query{v, v};
+    query.Grow(std::sqrt(limit2));
+    double best = limit2;
+    grid_.ForEach(TriangleGrid::FloatBounds(query), [&](const TriangleGrid::Entry& e) {
+      if (e.id == skip0 || e.id == skip1 || e.version != version_[e.id]) return;
+      const Triangle& t = m_.triangles[e.id];
+      best = std::min(best, PointTriangleDistance2(v, p[t[0]], p[t[1]], p[t[2]]));
+    });
+    return best;
+  }
+
+  // Whether no reference vertex near the quad gets further from the surface than the bound
+  // and than it was: a vertex within the bound stays so, one further (the simplifier's bound
+  // is on nearby triangles, so a few are) gets no further. Exact distances to the triangles
+  // (the rest of the surface only looked at when the new pair alone does not settle it).
+  bool DistanceKept(int32_t t1, int32_t t2, const Triangle& old0, const Triangle& old1,
+                    const Triangle& new0, const Triangle& new1) const {
+    if (!use_points_) return true;
+    const Vec3* p = m_.positions.data();
+    constexpr double kReach = 2.0;
     Box3 query = BoxOf({p[old0[0]], p[old0[1]], p[old0[2]], p[old1[0]], p[old1[1]], p[old1[2]]});
     query.Grow(kReach * o_.max_distance_mm);
     query = TriangleGrid::FloatBounds(query);
     const double d2 = o_.max_distance_mm * o_.max_distance_mm;
-    const double reach2 = kReach * kReach * d2;
     auto dist2 = [&](const Vec3& v, const Triangle& t) {
       return PointTriangleDistance2(v, p[t[0]], p[t[1]], p[t[2]]);
     };
+    // Vertices within kReach bounds of the old pair's box: every one within kReach bounds of
+    // the surface whose nearest point is on the old pair (the simplifier leaves a few beyond
+    // one bound, none measured beyond 1.1).
     return points_.ForEachUntil(query, [&](const TriangleGrid::Entry& e) {
       const Vec3& v = ref_->positions[e.id];
-      const double before = std::min(dist2(v, old0), dist2(v, old1));
-      if (before > reach2) return true;
       const double after = std::min(dist2(v, new0), dist2(v, new1));
-      return after <= d2 || after <= before;
+      if (after <= d2) return true;
+      const double before = std::min(dist2(v, old0), dist2(v, old1));
+      if (after <= before) return true;
+      return RestDistance2(v, after, t1, t2) <= std::max(d2, before);
     });
   }
 
@@ -266,7 +283,7 @@ class Shaper {
       ++counts_.refused_intersection;
       return false;
     }
-    if (!DistanceKept(r1, r2, n1, n2)) {
+    if (!DistanceKept(t1, t2, r1, r2, n1, n2)) {
       ++counts_.refused_distance;
       return false;
     }

@@ -14,12 +14,12 @@ namespace mmt {
 
 struct SurfaceShapingOptions {
   // The planes of the two triangles of a flipped edge, before and after, agree within this
-  // (degrees: the angle between any two of the four normals). On the 128 mouse at 10 %, 10°
-  // left 96 tetrahedra below 5°, 20° 76, 40° 70 (README, FE figures).
-  double max_normal_angle_deg = 20.0;
-  // Every vertex of `reference` (the extracted surface a level was simplified from) near a
-  // flip is within this of the flipped triangles (mm), or no further from them than from the
-  // triangles they replace: one within this of the surface stays so. Negative: no bound.
+  // (degrees: the angle between any two of the four normals). Nearly coplanar: the 128 mouse's
+  // FE figures at 5°, 10° and 20° in the README.
+  double max_normal_angle_deg = 10.0;
+  // No vertex of `reference` (the extracted surface a level was simplified from) gets further
+  // than this from the surface (mm) and than it was: one within it stays so (of those within
+  // twice this; the simplifier leaves none further). Negative: no bound.
   double max_distance_mm = -1.0;
 };
 
