@@ -462,10 +462,20 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
   for (const auto& [key, count] : face_count) {
     if (count > 2 || (count == 1 && !surface_face.contains(key)) ||
         (count == 2 && surface_face.contains(key))) {
+      // What and where (the face's centroid).
+      auto at = [&](int32_t v) {
+        return v < n_points ? r.positions[v] : out.interior_points[v - n_points];
+      };
+      Vec3 c;
+      for (int k = 0; k < 3; ++k) c[k] = (at(key[0])[k] + at(key[1])[k] + at(key[2])[k]) / 3.0;
+      const std::string what =
+          count > 2   ? absl::StrFormat("a face on %d tetrahedra", count)
+          : count == 1 ? std::string("a face on one tetrahedron that is no surface triangle")
+                       : std::string("a surface triangle between two of its tetrahedra");
       out.status = absl::InvalidArgumentError(absl::StrFormat(
           "region %d cannot be tetrahedralized: its tetrahedra do not fill exactly its surface "
-          "(is it closed and free of self-intersections?)",
-          r.label));
+          "(%s, near (%.4g, %.4g, %.4g) mm; is it closed and free of self-intersections?)",
+          r.label, what, c[0], c[1], c[2]));
       return out;
     }
     boundary += count == 1;
