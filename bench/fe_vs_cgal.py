@@ -36,7 +36,8 @@ def main():
     fe_s = r["timings"]["fe_s"]
     tets = sum(f["elements"] for f in r["fe_volumes"])
     print(f"{args.volume}: mmt FE stage (--smooth {args.smooth} --simplify {args.simplify}, "
-          f"{args.threads} threads): {tets} tetrahedra in {fe_s:.2f} s = {tets / fe_s / 1e3:.0f} k tets/s")
+          f"{args.threads} threads): {tets} tetrahedra in {fe_s:.2f} s = {tets / fe_s / 1e3:.0f} k tets/s"
+          f" (surface shaping {r['timings'].get('fe_shape_s', 0):.2f} s of it)")
     for f in r["fe_volumes"]:
         print(f"  level {f['fraction']}: {f['elements']} tetrahedra, {f['seconds']:.2f} s, smallest dihedral "
               f"{f['min_dihedral_deg']:.2f} deg, 1st percentile {f['min_dihedral_p1_deg']:.1f}, "

@@ -664,7 +664,10 @@ absl::Status Run(const MeshCommandOptions& o) {
                      {"statistics_s", Seconds(smooth_done, stats_done)}};
   if (summary.has_volume) summary.timings.push_back({"volume_s", Seconds(stats_done, volume_done)});
   summary.timings.push_back({"simplify_s", simplify_s});
-  if (!o.fe_volume.empty()) summary.timings.push_back({"fe_s", fe_s});
+  if (!o.fe_volume.empty()) {
+    summary.timings.push_back({"fe_s", fe_s});
+    summary.timings.push_back({"fe_shape_s", refined->shape_s});  // of fe_s: the levels' shaping
+  }
   summary.timings.push_back({"write_s", Seconds(simplified_done, write_done) - preview_s});
   if (!o.preview.empty()) summary.timings.push_back({"preview_s", preview_s});
   summary.timings.push_back({"total_s", Seconds(start, Clock::now())});
