@@ -177,11 +177,15 @@ class Simplifier {
         carried_next_(mesh.num_vertices(), -1),
         alive_triangles_(static_cast<int64_t>(mesh.num_triangles())),
         box_(mesh.num_triangles()),
+        degenerate_(mesh.num_triangles(), 0),
         version_(mesh.num_triangles(), 0),
         claimed_(mesh.num_vertices(), 0) {
     for (size_t t = 0; t < tris_.size(); ++t) {
       for (int32_t v : tris_[t]) tris_of_[v].push_back(static_cast<int32_t>(t));
-      box_[t] = Box3::Of({pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]});
+      const std::array<Vec3, 3> corners = {pos_[tris_[t][0]], pos_[tris_[t][1]],
+                                           pos_[tris_[t][2]]};
+      box_[t] = Box3::Of(corners);
+      degenerate_[t] = MakePlanarTriangle(corners, tolerance_).degenerate;
     }
     // Each input vertex carried by one of its triangles.
     for (size_t v = tris_of_.size(); v-- > 0;) {
@@ -960,15 +964,17 @@ class Simplifier {
       if ((d0 < slab_lo && d1 < slab_lo && d2 < slab_lo) ||
           (d0 > slab_hi && d1 > slab_hi && d2 > slab_hi))
         return true;
-      const PlanarTriangle other =
-          MakePlanarTriangle({pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]}, tolerance_);
+      // Its plane only for an exact test; whether it is degenerate, from when it last changed.
+      PlanarTriangle other;
+      bool planar = false;
+      const bool other_degenerate = degenerate_[t];
       std::array<std::array<double, 2>, 3> flat_other;
       bool projected = false;
       for (int32_t i : reach) {
         // A pair with a common vertex whose fan is embedded meets only where it is shared
         // (both triangles lie in that fan), which is all the exact test would allow. Degenerate
         // triangles are refused as the exact test refuses them.
-        if (!star[i].tri.degenerate && !other.degenerate) {
+        if (!star[i].tri.degenerate && !other_degenerate) {
           const Triangle& ids = star[i].ids;
           bool proven = false;
           for (int32_t a : ids) {
@@ -990,6 +996,10 @@ class Simplifier {
             }
             if (ProjectionsApart(flat[i], flat_other, apart)) continue;
           }
+        }
+        if (!planar) {
+          other = MakePlanarTriangle({pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]}, tolerance_);
+          planar = true;
         }
         if (Intersect(star[i].ids, star[i].tri, tri, other)) {
           hit = true;
@@ -1262,7 +1272,9 @@ class Simplifier {
     std::fill(claimed_.begin(), claimed_.end(), 0);
   }
   void GridInsert(int32_t t) {
-    box_[t] = Box3::Of({pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]});
+    const std::array<Vec3, 3> corners = {pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]};
+    box_[t] = Box3::Of(corners);
+    degenerate_[t] = MakePlanarTriangle(corners, tolerance_).degenerate;
     grid_.Add(t, box_[t], ++version_[t]);
   }
 
@@ -1349,6 +1361,8 @@ class Simplifier {
   TriangleGrid grid_;             // of the alive triangles, for the intersection tests
   Claims claims_;
   std::vector<Box3> box_;  // per triangle: its current bounding box
+  // Per triangle: whether MakePlanarTriangle finds it degenerate (kept with box_).
+  std::vector<uint8_t> degenerate_;
   // Per triangle: how often it has moved or been removed; its current grid entry has this
   // version, older entries less.
   std::vector<uint32_t> version_;

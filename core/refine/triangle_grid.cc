@@ -61,6 +61,19 @@ void TriangleGrid::Build(const Box3& bounds, double cell, int64_t max_cells,
     cell *= 1.25;
   }
   inverse_cell_ = 1.0 / cell;
+  // CellOf does not decrease in x (a difference, a product by a positive constant, a clamp and
+  // a truncation, each rounded monotonically): from a guess, step down while the cell is c or
+  // above, then up until it is.
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < 3; ++k) {
+    start_[k].assign(n_[k], -kInf);
+    for (int64_t c = 1; c < n_[k]; ++c) {
+      double x = origin_[k] + static_cast<double>(c) * cell;
+      while (CellOf(x, k) >= c) x = std::nextafter(x, -kInf);
+      while (CellOf(x, k) < c) x = std::nextafter(x, kInf);
+      start_[k][c] = x;
+    }
+  }
   const int64_t cells = n_[0] * n_[1] * n_[2];
   cells_.assign(cells + 1, Cell{0, -1});
   added_.clear();

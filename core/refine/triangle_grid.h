@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <span>
 #include <vector>
 
@@ -92,17 +93,21 @@ class TriangleGrid {
   bool ForEachUntil(const Box3& query, F&& f) const {
     int64_t lo[3], hi[3];
     Range(query, lo, hi);
+    // Per axis, the least low bound an entry reported from the cell may have (StartsIn).
+    constexpr double kAny = -std::numeric_limits<double>::infinity();
     for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+      const double start_z = z == lo[2] ? kAny : start_[2][z];
       for (int64_t y = lo[1]; y <= hi[1]; ++y) {
+        const double start_y = y == lo[1] ? kAny : start_[1][y];
         const int64_t row = (z * n_[1] + y) * n_[0];
         for (int64_t x = lo[0]; x <= hi[0]; ++x) {
           const int64_t c = row + x;
-          const int64_t cell[3] = {x, y, z};
+          const double start[3] = {x == lo[0] ? kAny : start_[0][x], start_y, start_z};
           for (int64_t e = cells_[c].start; e < cells_[c + 1].start; ++e) {
-            if (Reports(entries_[e], query, cell, lo) && !f(entries_[e])) return false;
+            if (Reports(entries_[e], query, start) && !f(entries_[e])) return false;
           }
           for (int32_t n = cells_[c].head; n >= 0; n = added_[n].next) {
-            if (Reports(added_[n].entry, query, cell, lo) && !f(added_[n].entry)) return false;
+            if (Reports(added_[n].entry, query, start) && !f(added_[n].entry)) return false;
           }
         }
       }
@@ -157,16 +162,14 @@ class TriangleGrid {
     return static_cast<int64_t>(std::clamp((coordinate - origin_[axis]) * inverse_cell_, 0.0,
                                            static_cast<double>(n_[axis] - 1)));
   }
-  // `query_lo`: the cells of q's low corner (Range), which is where the overlap starts on an
-  // axis where the entry starts no higher than q.
-  bool Reports(const Entry& e, const Box3& q, const int64_t cell[3],
-               const int64_t query_lo[3]) const {
-    if (!e.Overlaps(q)) return false;
-    for (int k = 0; k < 3; ++k) {
-      const double lo = e.lo[k];
-      if ((lo > q.lo[k] ? CellOf(lo, k) : query_lo[k]) != cell[k]) return false;
-    }
-    return true;
+  // Whether entry e, stored in a cell the query q visits, is reported from it: e overlaps q,
+  // and the cell holds the low corner of the overlap, max(e.lo, q.lo). Per axis, with c the
+  // cell's index and c_q that of q.lo: CellOf(max(e.lo, q.lo)) = max(CellOf(e.lo), c_q)
+  // (CellOf does not decrease), and CellOf(e.lo) <= c (e is stored in cells from CellOf(e.lo)
+  // on). So the rule is c == c_q, or else CellOf(e.lo) >= c, which is e.lo >= start_[k][c]:
+  // `start` holds -infinity on the axes where c == c_q, start_[k][c] on the others.
+  static bool Reports(const Entry& e, const Box3& q, const double start[3]) {
+    return e.Overlaps(q) && e.lo[0] >= start[0] && e.lo[1] >= start[1] && e.lo[2] >= start[2];
   }
 
   Vec3 origin_{};
@@ -180,6 +183,10 @@ class TriangleGrid {
     int32_t head;
   };
   std::vector<Cell> cells_;
+  // Per axis k and cell index c < n_[k]: the least double x with CellOf(x, k) >= c (-infinity
+  // for c = 0), found with CellOf itself, so that x >= start_[k][c] exactly when
+  // CellOf(x, k) >= c.
+  std::vector<double> start_[3];
   std::vector<Entry> entries_;
   std::vector<Added> added_;
 };
