@@ -126,6 +126,8 @@ class Simplifier {
     // Link vertices of the collapse being checked, and whether the triangles around each
     // after it form an embedded fan (UmbrellaEmbedded): 1 yes, 0 no, 2 not yet known.
     std::vector<std::pair<int32_t, int>> umbrella;
+    // Per star triangle (changed ones only): where each corner is in `umbrella` (-1 for v).
+    std::vector<std::array<int32_t, 3>> corner_umbrella;
     // Per star triangle: its corners projected on the plane of the fans (e1, e2 of the
     // collapse, in IntersectionFree).
     std::vector<std::array<std::array<double, 2>, 3>> flat;
@@ -899,13 +901,23 @@ class Simplifier {
     // around each after the collapse projects one to one (1; then no two of its triangles meet
     // but in the edges they share), found when first asked.
     auto& umbrella = scratch.umbrella;
+    auto& corner_umbrella = scratch.corner_umbrella;
     umbrella.clear();
+    corner_umbrella.resize(star.size());
     for (int32_t i : changed) {
-      for (int32_t a : star[i].ids) {
-        if (a == v) continue;
-        bool seen = false;
-        for (const auto& e : umbrella) seen |= e.first == a;
-        if (!seen) umbrella.push_back({a, 2});
+      for (int k = 0; k < 3; ++k) {
+        const int32_t a = star[i].ids[k];
+        int32_t at = -1;
+        if (a != v) {
+          for (size_t j = 0; j < umbrella.size() && at < 0; ++j) {
+            if (umbrella[j].first == a) at = static_cast<int32_t>(j);
+          }
+          if (at < 0) {
+            at = static_cast<int32_t>(umbrella.size());
+            umbrella.push_back({a, 2});
+          }
+        }
+        corner_umbrella[i][k] = at;
       }
     }
     // The plane the fans are projected on: normal to the changed triangles' mean normal.
@@ -913,18 +925,16 @@ class Simplifier {
     const bool has_plane = n_len > 0;
     Vec3 e1{1, 0, 0}, e2{0, 1, 0};
     if (has_plane) PlaneBasis(Scale(n, 1.0 / n_len), &e1, &e2);
-    auto embedded_at = [&](int32_t a) {
-      for (auto& [w, state] : umbrella) {
-        if (w != a) continue;
-        if (state == 2) {
-          state = topology_.role[a] == VertexRole::kPatch && has_plane &&
-                          UmbrellaEmbedded(a, u, v, p, e1, e2)
-                      ? 1
-                      : 0;
-        }
-        return state == 1;
+    // By its place in `umbrella`.
+    auto embedded_at = [&](int32_t at) {
+      auto& [a, state] = umbrella[at];
+      if (state == 2) {
+        state = topology_.role[a] == VertexRole::kPatch && has_plane &&
+                        UmbrellaEmbedded(a, u, v, p, e1, e2)
+                    ? 1
+                    : 0;
       }
-      return false;
+      return state == 1;
     };
     // The changed triangles projected on that plane, for the separation test of pairs with no
     // common vertex.
@@ -954,16 +964,16 @@ class Simplifier {
       for (int32_t w : tri) {
         if (w == u || w == v) return true;
       }
+      const double d0 = Dot(n, pos_[tri[0]]), d1 = Dot(n, pos_[tri[1]]), d2 = Dot(n, pos_[tri[2]]);
+      if ((d0 < slab_lo && d1 < slab_lo && d2 < slab_lo) ||
+          (d0 > slab_hi && d1 > slab_hi && d2 > slab_hi))
+        return true;
       reach.clear();
       const Box3 box = entry.box();  // in double once (exact), for the comparisons below
       for (int32_t i : changed) {
         if (box.Overlaps(star[i].box)) reach.push_back(i);
       }
       if (reach.empty()) return true;
-      const double d0 = Dot(n, pos_[tri[0]]), d1 = Dot(n, pos_[tri[1]]), d2 = Dot(n, pos_[tri[2]]);
-      if ((d0 < slab_lo && d1 < slab_lo && d2 < slab_lo) ||
-          (d0 > slab_hi && d1 > slab_hi && d2 > slab_hi))
-        return true;
       // Its plane only for an exact test; whether it is degenerate, from when it last changed.
       PlanarTriangle other;
       bool planar = false;
@@ -977,8 +987,10 @@ class Simplifier {
         if (!star[i].tri.degenerate && !other_degenerate) {
           const Triangle& ids = star[i].ids;
           bool proven = false;
-          for (int32_t a : ids) {
-            if (a != v && (tri[0] == a || tri[1] == a || tri[2] == a) && embedded_at(a)) {
+          for (int k = 0; k < 3; ++k) {
+            const int32_t a = ids[k];
+            if (a != v && (tri[0] == a || tri[1] == a || tri[2] == a) &&
+                embedded_at(corner_umbrella[i][k])) {
               proven = true;
               break;
             }
