@@ -182,6 +182,13 @@ class Simplifier {
         degenerate_(mesh.num_triangles(), 0),
         version_(mesh.num_triangles(), 0),
         claimed_(mesh.num_vertices(), 0) {
+    {
+      std::vector<int32_t> degree(pos_.size(), 0);
+      for (const Triangle& tri : tris_) {
+        for (int32_t v : tri) ++degree[v];
+      }
+      for (size_t v = 0; v < pos_.size(); ++v) tris_of_[v].reserve(degree[v]);
+    }
     for (size_t t = 0; t < tris_.size(); ++t) {
       for (int32_t v : tris_[t]) tris_of_[v].push_back(static_cast<int32_t>(t));
       const std::array<Vec3, 3> corners = {pos_[tris_[t][0]], pos_[tris_[t][1]],
@@ -277,7 +284,10 @@ class Simplifier {
     std::vector<uint32_t> locked_pass(pos_.size(), 0);
     WorkerTeam team(std::max(1, threads));
     scratch_.resize(team.size());
-    std::vector<Slot> batch;
+    // The batch: its first batch_size slots. Slots are kept from batch to batch, so that their
+    // lists keep their storage.
+    std::vector<Slot> batch(kBatch);
+    size_t batch_size = 0;
     for (uint32_t pass = 1; level < goals.size(); ++pass) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       // Every edge's cheapest allowed collapse, from the current mesh.
@@ -318,7 +328,7 @@ class Simplifier {
         // on the mesh only, not on the number of threads.
         ++claims_.batch;
         ++batches;
-        batch.clear();
+        batch_size = 0;
         deferred.clear();
         // The claim cells of the candidates this batch may look at, found by all workers a
         // chunk at a time, in the order they are looked at: the mesh does not change while a
@@ -359,8 +369,7 @@ class Simplifier {
           // the placement found then holds.
           const ClaimRange range = range_for(index, k);
           if (!Claim(k.from, k.to, range)) return 2;
-          batch.emplace_back();
-          Slot& slot = batch.back();
+          Slot& slot = batch[batch_size++];
           slot.from = k.from;
           slot.to = k.to;
           slot.p = k.p;
@@ -369,11 +378,11 @@ class Simplifier {
         };
         // At most 4 kBatch of them are looked at per batch; the rest wait, in order.
         for (size_t r = 0; r < retry.size(); ++r) {
-          if (batch.size() == kBatch || r >= 4 * kBatch || consider(retry[r]) == 2)
+          if (batch_size == kBatch || r >= 4 * kBatch || consider(retry[r]) == 2)
             deferred.push_back(retry[r]);
         }
         for (size_t scanned = 0;
-             !exhausted && c < candidates.size() && batch.size() < kBatch && scanned < 4 * kBatch;
+             !exhausted && c < candidates.size() && batch_size < kBatch && scanned < 4 * kBatch;
              ++scanned, ++c) {
           if (c == take) std::sort(order.begin() + take, order.end(), before);
           if (order[c].cost > max_cost) {
@@ -383,12 +392,13 @@ class Simplifier {
           if (consider(c) == 2) deferred.push_back(c);
         }
         retry.swap(deferred);
-        team.Run(static_cast<int64_t>(batch.size()), [&](int worker, int64_t i) {
+        team.Run(static_cast<int64_t>(batch_size), [&](int worker, int64_t i) {
           Slot& slot = batch[i];
           slot.valid =
               Valid(slot.from, slot.to, slot.p, scratch_[worker], &slot.pending, &slot.volumes);
         });
-        for (const Slot& slot : batch) {
+        for (size_t b = 0; b < batch_size; ++b) {
+          const Slot& slot = batch[b];
           if (!slot.valid) continue;
           Collapse(slot.from, slot.to, slot.p, slot.pending);
           for (const auto& [c, d] : slot.volumes) volume_[c] += d;
