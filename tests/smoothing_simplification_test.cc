@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstring>
 #include <map>
+#include <random>
 #include <set>
 
 #include "absl/strings/str_format.h"
@@ -23,6 +24,7 @@
 #include "core/refine/surface_simplification.h"
 #include "core/refine/surface_smoothing.h"
 #include "core/refine/surface_topology.h"
+#include "core/refine/triangle_grid.h"
 #include "core/refine/windowed_sinc.h"
 #include "core/vec3.h"
 #include "gtest/gtest.h"
@@ -710,6 +712,78 @@ TEST(WindowedSinc, DefaultFilterStopsTheStaircase) {
   }
   EXPECT_FALSE(WindowedSincCoefficients(20, 0).ok());
   EXPECT_FALSE(WindowedSincCoefficients(0, 0.01).ok());
+}
+
+
+// The grid behind the simplifier's intersection test reports every entry whose (float) box
+// overlaps a query exactly once, built or added, also when entries and queries start exactly on,
+// or one float step beside, cell boundaries (where the reporting rule's cell starts decide).
+TEST(TriangleGrid, ReportsEachOverlappingEntryOnce) {
+  std::mt19937 rng(7);
+  // Cells 0.25 wide from a binary origin: the boundaries are floats, and CellOf is exact there.
+  const double cell = 0.25;
+  const Vec3 origin{0.5, 0.75, 1.0};
+  // A float near a cell boundary (on it, or one float step either side), or anywhere.
+  auto target = [&](int axis) {
+    const float x = static_cast<float>(origin[axis] + static_cast<double>(rng() % 13) * cell);
+    switch (rng() % 4) {
+      case 0: return x;
+      case 1: return std::nextafter(x, -1e30f);
+      case 2: return std::nextafter(x, 1e30f);
+      default: return x + static_cast<float>(cell * static_cast<double>(rng() % 1000) / 1000.0);
+    }
+  };
+  // A box whose entry (Entry::Of pads it outwards, then rounds to float) starts at a target.
+  auto entry_box = [&] {
+    Box3 b;
+    for (int k = 0; k < 3; ++k) {
+      const double lo = target(k);
+      b.hi[k] = lo + cell * static_cast<double>(rng() % 3000) / 1000.0;
+      // lo' - 1e-6 (lo' + hi) = lo, all positive.
+      b.lo[k] = std::min((lo + 1e-6 * b.hi[k]) / (1.0 - 1e-6), b.hi[k]);
+    }
+    return b;
+  };
+  auto query_box = [&] {
+    Box3 b;
+    for (int k = 0; k < 3; ++k) {
+      b.lo[k] = target(k);
+      b.hi[k] = b.lo[k] + cell * static_cast<double>(rng() % 3000) / 1000.0;
+    }
+    return TriangleGrid::FloatBounds(b);
+  };
+  std::vector<int32_t> ids;
+  std::vector<Box3> boxes;
+  std::vector<TriangleGrid::Entry> all;
+  for (int32_t i = 0; i < 400; ++i) {
+    ids.push_back(i);
+    boxes.push_back(entry_box());
+    all.push_back(TriangleGrid::Entry::Of(i, boxes.back()));
+  }
+  int on_boundary = 0;
+  for (const TriangleGrid::Entry& e : all) {
+    for (int k = 0; k < 3; ++k) {
+      const double c = (e.lo[k] - origin[k]) / cell;
+      on_boundary += c == std::floor(c);
+    }
+  }
+  ASSERT_GT(on_boundary, 100);  // the case that matters is there
+  TriangleGrid grid;
+  const Box3 bounds{origin, {origin[0] + 3.0, origin[1] + 3.0, origin[2] + 3.0}};
+  grid.Build(bounds, cell, 1 << 20, ids, boxes);
+  for (int32_t i = 400; i < 600; ++i) {
+    const Box3 b = entry_box();
+    grid.Add(i, b);
+    all.push_back(TriangleGrid::Entry::Of(i, b));
+  }
+  for (int q = 0; q < 3000; ++q) {
+    const Box3 query = query_box();
+    std::vector<int> count(all.size(), 0);
+    grid.ForEach(query, [&](const TriangleGrid::Entry& e) { ++count[e.id]; });
+    for (size_t i = 0; i < all.size(); ++i) {
+      ASSERT_EQ(count[i], all[i].Overlaps(query) ? 1 : 0) << "query " << q << ", entry " << i;
+    }
+  }
 }
 
 }  // namespace
