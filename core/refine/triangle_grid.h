@@ -93,7 +93,7 @@ class TriangleGrid {
   bool ForEachUntil(const Box3& query, F&& f) const {
     int64_t lo[3], hi[3];
     Range(query, lo, hi);
-    // Per axis, the least low bound an entry reported from the cell may have (StartsIn).
+    // Per axis, the least low corner an entry reported from the cell may have (see Reports).
     constexpr double kAny = -std::numeric_limits<double>::infinity();
     for (int64_t z = lo[2]; z <= hi[2]; ++z) {
       const double start_z = z == lo[2] ? kAny : start_[2][z];
