@@ -126,6 +126,8 @@ class Simplifier {
     // Link vertices of the collapse being checked, and whether the triangles around each
     // after it form an embedded fan (UmbrellaEmbedded): 1 yes, 0 no, 2 not yet known.
     std::vector<std::pair<int32_t, int>> umbrella;
+    // Per star triangle (changed ones only): where each corner is in `umbrella` (-1 for v).
+    std::vector<std::array<int32_t, 3>> corner_umbrella;
     // Per star triangle: its corners projected on the plane of the fans (e1, e2 of the
     // collapse, in IntersectionFree).
     std::vector<std::array<std::array<double, 2>, 3>> flat;
@@ -177,11 +179,22 @@ class Simplifier {
         carried_next_(mesh.num_vertices(), -1),
         alive_triangles_(static_cast<int64_t>(mesh.num_triangles())),
         box_(mesh.num_triangles()),
+        degenerate_(mesh.num_triangles(), 0),
         version_(mesh.num_triangles(), 0),
         claimed_(mesh.num_vertices(), 0) {
+    {
+      std::vector<int32_t> degree(pos_.size(), 0);
+      for (const Triangle& tri : tris_) {
+        for (int32_t v : tri) ++degree[v];
+      }
+      for (size_t v = 0; v < pos_.size(); ++v) tris_of_[v].reserve(degree[v]);
+    }
     for (size_t t = 0; t < tris_.size(); ++t) {
       for (int32_t v : tris_[t]) tris_of_[v].push_back(static_cast<int32_t>(t));
-      box_[t] = Box3::Of({pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]});
+      const std::array<Vec3, 3> corners = {pos_[tris_[t][0]], pos_[tris_[t][1]],
+                                           pos_[tris_[t][2]]};
+      box_[t] = Box3::Of(corners);
+      degenerate_[t] = MakePlanarTriangle(corners, tolerance_).degenerate;
     }
     // Each input vertex carried by one of its triangles.
     for (size_t v = tris_of_.size(); v-- > 0;) {
@@ -271,7 +284,10 @@ class Simplifier {
     std::vector<uint32_t> locked_pass(pos_.size(), 0);
     WorkerTeam team(std::max(1, threads));
     scratch_.resize(team.size());
-    std::vector<Slot> batch;
+    // The batch: its first batch_size slots. Slots are kept from batch to batch, so that their
+    // lists keep their storage.
+    std::vector<Slot> batch(kBatch);
+    size_t batch_size = 0;
     for (uint32_t pass = 1; level < goals.size(); ++pass) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       // Every edge's cheapest allowed collapse, from the current mesh.
@@ -312,7 +328,7 @@ class Simplifier {
         // on the mesh only, not on the number of threads.
         ++claims_.batch;
         ++batches;
-        batch.clear();
+        batch_size = 0;
         deferred.clear();
         // The claim cells of the candidates this batch may look at, found by all workers a
         // chunk at a time, in the order they are looked at: the mesh does not change while a
@@ -353,8 +369,7 @@ class Simplifier {
           // the placement found then holds.
           const ClaimRange range = range_for(index, k);
           if (!Claim(k.from, k.to, range)) return 2;
-          batch.emplace_back();
-          Slot& slot = batch.back();
+          Slot& slot = batch[batch_size++];
           slot.from = k.from;
           slot.to = k.to;
           slot.p = k.p;
@@ -363,11 +378,11 @@ class Simplifier {
         };
         // At most 4 kBatch of them are looked at per batch; the rest wait, in order.
         for (size_t r = 0; r < retry.size(); ++r) {
-          if (batch.size() == kBatch || r >= 4 * kBatch || consider(retry[r]) == 2)
+          if (batch_size == kBatch || r >= 4 * kBatch || consider(retry[r]) == 2)
             deferred.push_back(retry[r]);
         }
         for (size_t scanned = 0;
-             !exhausted && c < candidates.size() && batch.size() < kBatch && scanned < 4 * kBatch;
+             !exhausted && c < candidates.size() && batch_size < kBatch && scanned < 4 * kBatch;
              ++scanned, ++c) {
           if (c == take) std::sort(order.begin() + take, order.end(), before);
           if (order[c].cost > max_cost) {
@@ -377,12 +392,13 @@ class Simplifier {
           if (consider(c) == 2) deferred.push_back(c);
         }
         retry.swap(deferred);
-        team.Run(static_cast<int64_t>(batch.size()), [&](int worker, int64_t i) {
+        team.Run(static_cast<int64_t>(batch_size), [&](int worker, int64_t i) {
           Slot& slot = batch[i];
           slot.valid =
               Valid(slot.from, slot.to, slot.p, scratch_[worker], &slot.pending, &slot.volumes);
         });
-        for (const Slot& slot : batch) {
+        for (size_t b = 0; b < batch_size; ++b) {
+          const Slot& slot = batch[b];
           if (!slot.valid) continue;
           Collapse(slot.from, slot.to, slot.p, slot.pending);
           for (const auto& [c, d] : slot.volumes) volume_[c] += d;
@@ -895,13 +911,23 @@ class Simplifier {
     // around each after the collapse projects one to one (1; then no two of its triangles meet
     // but in the edges they share), found when first asked.
     auto& umbrella = scratch.umbrella;
+    auto& corner_umbrella = scratch.corner_umbrella;
     umbrella.clear();
+    corner_umbrella.resize(star.size());
     for (int32_t i : changed) {
-      for (int32_t a : star[i].ids) {
-        if (a == v) continue;
-        bool seen = false;
-        for (const auto& e : umbrella) seen |= e.first == a;
-        if (!seen) umbrella.push_back({a, 2});
+      for (int k = 0; k < 3; ++k) {
+        const int32_t a = star[i].ids[k];
+        int32_t at = -1;
+        if (a != v) {
+          for (size_t j = 0; j < umbrella.size() && at < 0; ++j) {
+            if (umbrella[j].first == a) at = static_cast<int32_t>(j);
+          }
+          if (at < 0) {
+            at = static_cast<int32_t>(umbrella.size());
+            umbrella.push_back({a, 2});
+          }
+        }
+        corner_umbrella[i][k] = at;
       }
     }
     // The plane the fans are projected on: normal to the changed triangles' mean normal.
@@ -909,18 +935,16 @@ class Simplifier {
     const bool has_plane = n_len > 0;
     Vec3 e1{1, 0, 0}, e2{0, 1, 0};
     if (has_plane) PlaneBasis(Scale(n, 1.0 / n_len), &e1, &e2);
-    auto embedded_at = [&](int32_t a) {
-      for (auto& [w, state] : umbrella) {
-        if (w != a) continue;
-        if (state == 2) {
-          state = topology_.role[a] == VertexRole::kPatch && has_plane &&
-                          UmbrellaEmbedded(a, u, v, p, e1, e2)
-                      ? 1
-                      : 0;
-        }
-        return state == 1;
+    // By its place in `umbrella`.
+    auto embedded_at = [&](int32_t at) {
+      auto& [a, state] = umbrella[at];
+      if (state == 2) {
+        state = topology_.role[a] == VertexRole::kPatch && has_plane &&
+                        UmbrellaEmbedded(a, u, v, p, e1, e2)
+                    ? 1
+                    : 0;
       }
-      return false;
+      return state == 1;
     };
     // The changed triangles projected on that plane, for the separation test of pairs with no
     // common vertex.
@@ -950,29 +974,33 @@ class Simplifier {
       for (int32_t w : tri) {
         if (w == u || w == v) return true;
       }
+      const double d0 = Dot(n, pos_[tri[0]]), d1 = Dot(n, pos_[tri[1]]), d2 = Dot(n, pos_[tri[2]]);
+      if ((d0 < slab_lo && d1 < slab_lo && d2 < slab_lo) ||
+          (d0 > slab_hi && d1 > slab_hi && d2 > slab_hi))
+        return true;
       reach.clear();
       const Box3 box = entry.box();  // in double once (exact), for the comparisons below
       for (int32_t i : changed) {
         if (box.Overlaps(star[i].box)) reach.push_back(i);
       }
       if (reach.empty()) return true;
-      const double d0 = Dot(n, pos_[tri[0]]), d1 = Dot(n, pos_[tri[1]]), d2 = Dot(n, pos_[tri[2]]);
-      if ((d0 < slab_lo && d1 < slab_lo && d2 < slab_lo) ||
-          (d0 > slab_hi && d1 > slab_hi && d2 > slab_hi))
-        return true;
-      const PlanarTriangle other =
-          MakePlanarTriangle({pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]}, tolerance_);
+      // Its plane only for an exact test; whether it is degenerate, from when it last changed.
+      PlanarTriangle other;
+      bool planar = false;
+      const bool other_degenerate = degenerate_[t];
       std::array<std::array<double, 2>, 3> flat_other;
       bool projected = false;
       for (int32_t i : reach) {
         // A pair with a common vertex whose fan is embedded meets only where it is shared
         // (both triangles lie in that fan), which is all the exact test would allow. Degenerate
         // triangles are refused as the exact test refuses them.
-        if (!star[i].tri.degenerate && !other.degenerate) {
+        if (!star[i].tri.degenerate && !other_degenerate) {
           const Triangle& ids = star[i].ids;
           bool proven = false;
-          for (int32_t a : ids) {
-            if (a != v && (tri[0] == a || tri[1] == a || tri[2] == a) && embedded_at(a)) {
+          for (int k = 0; k < 3; ++k) {
+            const int32_t a = ids[k];
+            if (a != v && (tri[0] == a || tri[1] == a || tri[2] == a) &&
+                embedded_at(corner_umbrella[i][k])) {
               proven = true;
               break;
             }
@@ -990,6 +1018,10 @@ class Simplifier {
             }
             if (ProjectionsApart(flat[i], flat_other, apart)) continue;
           }
+        }
+        if (!planar) {
+          other = MakePlanarTriangle({pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]}, tolerance_);
+          planar = true;
         }
         if (Intersect(star[i].ids, star[i].tri, tri, other)) {
           hit = true;
@@ -1262,7 +1294,9 @@ class Simplifier {
     std::fill(claimed_.begin(), claimed_.end(), 0);
   }
   void GridInsert(int32_t t) {
-    box_[t] = Box3::Of({pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]});
+    const std::array<Vec3, 3> corners = {pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]};
+    box_[t] = Box3::Of(corners);
+    degenerate_[t] = MakePlanarTriangle(corners, tolerance_).degenerate;
     grid_.Add(t, box_[t], ++version_[t]);
   }
 
@@ -1349,6 +1383,8 @@ class Simplifier {
   TriangleGrid grid_;             // of the alive triangles, for the intersection tests
   Claims claims_;
   std::vector<Box3> box_;  // per triangle: its current bounding box
+  // Per triangle: whether MakePlanarTriangle finds it degenerate (kept with box_).
+  std::vector<uint8_t> degenerate_;
   // Per triangle: how often it has moved or been removed; its current grid entry has this
   // version, older entries less.
   std::vector<uint32_t> version_;
