@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <set>
@@ -443,6 +444,26 @@ TEST(FeMesh, ShapingKeepsTheSurfaceGuaranteesOnTheMouse) {
 TEST(FeMesh, ShapingKeepsTheSurfaceGuaranteesOnRandomLabels) {
   CheckShaping("iid random 12 at 0.1",
                testing::RandomVolume({12, 12, 12}, {0, 1, 2, 3}, LabelType::kUint8, 1), 0.1);
+}
+
+// An infinite distance bound (`--max-distance inf`, the simplifier's "no bound") is no bound
+// for the shaping either (no point grid of infinite cells, whose queries would make NaN cells).
+TEST(FeMesh, ShapingWithoutADistanceBound) {
+  const LabelVolume v = testing::RandomVolume({12, 12, 12}, {0, 1, 2, 3}, LabelType::kUint8, 1);
+  ExecutionContext context;
+  const MeshResult r = MeshVolume(v, MeshOptions(), context).value();
+  SimplifyOptions so;
+  so.fractions = {0.1};
+  so.max_distance_mm = std::numeric_limits<double>::infinity();
+  std::vector<SimplifyLevel> levels =
+      SimplifyInterfaceMesh(r.surface, r.mesh_geometry, so, context, 2).value();
+  const InterfaceMesh before = levels[0].mesh;
+  EXPECT_GT(ShapeLevelsForFe(r.surface, r.mesh_geometry, so.max_distance_mm, &levels), 0);
+  const InterfaceMesh& after = levels[0].mesh;
+  EXPECT_TRUE(after.positions == before.positions);
+  EXPECT_EQ(testing::CheckRegionsClosed(after), "");
+  EXPECT_EQ(CheckIntersectionFree(after), "");
+  EXPECT_TRUE(FeatureEdges(after) == FeatureEdges(before));
 }
 
 // Two cubes of region 1 and 2 that overlap (a surface made by hand that intersects itself).

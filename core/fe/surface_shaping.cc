@@ -100,7 +100,8 @@ class Shaper {
     for (int k = 0; k < 3; ++k) span = std::max(span, bounds.hi[k] - bounds.lo[k]);
     tolerance_ = 1e-10 * std::max(span, 1e-300);
     grid_.Build(bounds, cell_, 2 * static_cast<int64_t>(n) + 1, ids, boxes);
-    if (ref_ != nullptr && o_.max_distance_mm >= 0 && ref_->num_vertices() > 0) {
+    if (ref_ != nullptr && o_.max_distance_mm >= 0 && std::isfinite(o_.max_distance_mm) &&
+        ref_->num_vertices() > 0) {
       std::vector<int32_t> pid(ref_->num_vertices());
       std::vector<Box3> pbox(ref_->num_vertices());
       for (size_t v = 0; v < pid.size(); ++v) {

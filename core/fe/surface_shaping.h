@@ -19,7 +19,7 @@ struct SurfaceShapingOptions {
   double max_normal_angle_deg = 10.0;
   // No vertex of `reference` (the extracted surface a level was simplified from) gets further
   // than this from the surface (mm) and than it was: one within it stays so (of those within
-  // twice this; the simplifier leaves none further). Negative: no bound.
+  // twice this; the simplifier leaves none further). Negative or infinite: no bound.
   double max_distance_mm = -1.0;
 };
 
