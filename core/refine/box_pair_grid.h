@@ -20,7 +20,9 @@ namespace mmt {
 // of its current box's low corner. The pair (a, b) with overlapping current boxes is reported
 // from the one cell max(cell_lo_[a], cell_lo_[b]) (per axis), which lies in both boxes' ranges
 // since the boxes overlap and the cell of a coordinate is monotone in it: so exactly once by
-// a query over a's range (twice at most when b is also listed there from before an Update).
+// a query over a's range, and once more for each further listing of b there: a box that left a
+// cell in an Update and came back is listed in it again (callers that need each pair once
+// deduplicate, as the smoothing's check does with its offenders).
 class BoxPairGrid {
  public:
   struct FloatBox {
