@@ -172,8 +172,11 @@ absl::StatusOr<RefinedMeshes> RefineMeshes(const MeshJobOptions& options,
   }
   if (options.fe.has_value()) {
     t0 = std::chrono::steady_clock::now();
-    out.shape_flips = ShapeLevelsForFe(result->surface, result->mesh_geometry,
-                                       options.simplify->max_distance_mm, &out.levels);
+    absl::StatusOr<int64_t> flips = ShapeLevelsForFe(
+        result->surface, result->mesh_geometry, options.simplify->max_distance_mm, context,
+        &out.levels);
+    if (!flips.ok()) return flips.status();
+    out.shape_flips = *flips;
     out.shape_s = SecondsSince(t0);
   }
   return out;

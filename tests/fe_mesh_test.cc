@@ -413,7 +413,7 @@ void CheckShaping(const std::string& name, const LabelVolume& volume, double fra
   const std::vector<Triangle> none;
   const double far = std::max(
       bound, SampledDistance(r.surface.positions, none, before.positions, before.triangles, 0));
-  const int64_t flips = ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, &levels);
+  const int64_t flips = ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, context, &levels).value();
   const InterfaceMesh& after = levels[0].mesh;
   EXPECT_GT(flips, 0);
   EXPECT_TRUE(after.positions == before.positions);
@@ -430,7 +430,7 @@ void CheckShaping(const std::string& name, const LabelVolume& volume, double fra
   EXPECT_LE(SampledDistance(r.surface.positions, none, after.positions, after.triangles, 0), far);
   // The same flips again.
   std::vector<SimplifyLevel> again = {{fraction, 0, before, 0.0}};
-  ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, &again);
+  ASSERT_TRUE(ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, context, &again).ok());
   EXPECT_TRUE(again[0].mesh.triangles == after.triangles);
   FeMeshOptions o;
   o.threads = 2;
@@ -458,12 +458,19 @@ TEST(FeMesh, ShapingWithoutADistanceBound) {
   std::vector<SimplifyLevel> levels =
       SimplifyInterfaceMesh(r.surface, r.mesh_geometry, so, context, 2).value();
   const InterfaceMesh before = levels[0].mesh;
-  EXPECT_GT(ShapeLevelsForFe(r.surface, r.mesh_geometry, so.max_distance_mm, &levels), 0);
+  EXPECT_GT(ShapeLevelsForFe(r.surface, r.mesh_geometry, so.max_distance_mm, context, &levels).value(), 0);
   const InterfaceMesh& after = levels[0].mesh;
   EXPECT_TRUE(after.positions == before.positions);
   EXPECT_EQ(testing::CheckRegionsClosed(after), "");
   EXPECT_EQ(CheckIntersectionFree(after), "");
   EXPECT_TRUE(FeatureEdges(after) == FeatureEdges(before));
+  // A cancelled job stops before shaping a level.
+  ExecutionContext cancelled;
+  cancelled.Cancel();
+  std::vector<SimplifyLevel> untouched = {{0.1, 0, before, 0.0}};
+  EXPECT_EQ(ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, cancelled, &untouched).status().code(),
+            absl::StatusCode::kCancelled);
+  EXPECT_TRUE(untouched[0].mesh.triangles == before.triangles);
 }
 
 // Two cubes of region 1 and 2 that overlap (a surface made by hand that intersects itself).

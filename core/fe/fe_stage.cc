@@ -44,8 +44,10 @@ absl::StatusOr<std::vector<FeLevelMesh>> TetrahedralizeLevels(
   return out;
 }
 
-int64_t ShapeLevelsForFe(const InterfaceMesh& reference, const VolumeGeometry& geometry,
-                         double max_distance_mm, std::vector<SimplifyLevel>* levels) {
+absl::StatusOr<int64_t> ShapeLevelsForFe(const InterfaceMesh& reference,
+                                         const VolumeGeometry& geometry, double max_distance_mm,
+                                         const ExecutionContext& context,
+                                         std::vector<SimplifyLevel>* levels) {
   SurfaceShapingOptions o;
   o.max_distance_mm = max_distance_mm >= 0
                           ? max_distance_mm
@@ -53,6 +55,7 @@ int64_t ShapeLevelsForFe(const InterfaceMesh& reference, const VolumeGeometry& g
                                             geometry.spacing[2]});
   int64_t flips = 0;
   for (SimplifyLevel& level : *levels) {
+    if (absl::Status s = context.CheckContinue(); !s.ok()) return s;
     flips += ShapeSurfaceForFe(&level.mesh, &reference, o).flips;
   }
   return flips;

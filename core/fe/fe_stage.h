@@ -39,9 +39,13 @@ absl::StatusOr<std::vector<FeLevelMesh>> TetrahedralizeLevels(
 // meshes fill. `reference`: the extracted surface the levels were simplified from, whose
 // vertices stay within `max_distance_mm` of each level as far as they were (mm; negative: the
 // simplifier's default, half the smallest voxel spacing of `geometry`). Without levels nothing
-// changes (the extracted surface is also the lattice volume mesh's). Returns the flips made.
-int64_t ShapeLevelsForFe(const InterfaceMesh& reference, const VolumeGeometry& geometry,
-                         double max_distance_mm, std::vector<SimplifyLevel>* levels);
+// changes (the extracted surface is also the lattice volume mesh's). Returns the flips made,
+// or the context's status when it is cancelled or past its deadline (checked before each
+// level; the levels shaped so far stay shaped).
+absl::StatusOr<int64_t> ShapeLevelsForFe(const InterfaceMesh& reference,
+                                         const VolumeGeometry& geometry, double max_distance_mm,
+                                         const ExecutionContext& context,
+                                         std::vector<SimplifyLevel>* levels);
 
 // The report's figures of an FE mesh (everything but `path`); `seconds` as given.
 FeSummary SummarizeFeMesh(const FeLevelMesh& fe, int threads);
