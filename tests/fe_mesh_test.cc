@@ -413,7 +413,8 @@ void CheckShaping(const std::string& name, const LabelVolume& volume, double fra
   const std::vector<Triangle> none;
   const double far = std::max(
       bound, SampledDistance(r.surface.positions, none, before.positions, before.triangles, 0));
-  const int64_t flips = ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, context, &levels).value();
+  const int64_t flips =
+      ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, context, &levels).value();
   const InterfaceMesh& after = levels[0].mesh;
   EXPECT_GT(flips, 0);
   EXPECT_TRUE(after.positions == before.positions);
@@ -458,7 +459,9 @@ TEST(FeMesh, ShapingWithoutADistanceBound) {
   std::vector<SimplifyLevel> levels =
       SimplifyInterfaceMesh(r.surface, r.mesh_geometry, so, context, 2).value();
   const InterfaceMesh before = levels[0].mesh;
-  EXPECT_GT(ShapeLevelsForFe(r.surface, r.mesh_geometry, so.max_distance_mm, context, &levels).value(), 0);
+  EXPECT_GT(
+      ShapeLevelsForFe(r.surface, r.mesh_geometry, so.max_distance_mm, context, &levels).value(),
+      0);
   const InterfaceMesh& after = levels[0].mesh;
   EXPECT_TRUE(after.positions == before.positions);
   EXPECT_EQ(testing::CheckRegionsClosed(after), "");
@@ -468,8 +471,9 @@ TEST(FeMesh, ShapingWithoutADistanceBound) {
   ExecutionContext cancelled;
   cancelled.Cancel();
   std::vector<SimplifyLevel> untouched = {{0.1, 0, before, 0.0}};
-  EXPECT_EQ(ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, cancelled, &untouched).status().code(),
-            absl::StatusCode::kCancelled);
+  EXPECT_EQ(
+      ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, cancelled, &untouched).status().code(),
+      absl::StatusCode::kCancelled);
   EXPECT_TRUE(untouched[0].mesh.triangles == before.triangles);
 }
 
