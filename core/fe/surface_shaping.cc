@@ -135,32 +135,11 @@ class Shaper {
       const int32_t t = e.id;
       if (t == skip0 || t == skip1 || e.version != version_[t]) return true;
       const Triangle& u = m_.triangles[t];
-      // Shared vertices first, in the same order on both.
-      int ia[3], ib[3], shared = 0;
-      bool used_a[3] = {false, false, false}, used_b[3] = {false, false, false};
-      for (int i = 0; i < 3; ++i) {
-        for (int j = 0; j < 3; ++j) {
-          if (fresh[i] == u[j]) {
-            ia[shared] = i;
-            ib[shared] = j;
-            used_a[i] = used_b[j] = true;
-            ++shared;
-          }
-        }
-      }
-      if (shared == 3) return false;  // a copy of a triangle
-      std::array<Vec3, 3> qa, qb;
-      for (int k = 0; k < shared; ++k) {
-        qa[k] = f[ia[k]];
-        qb[k] = p[u[ib[k]]];
-      }
-      for (int i = 0, k = shared; i < 3; ++i) {
-        if (!used_a[i]) qa[k++] = f[i];
-      }
-      for (int j = 0, k = shared; j < 3; ++j) {
-        if (!used_b[j]) qb[k++] = p[u[j]];
-      }
-      return !TrianglesIntersect(qa, qb, shared, tolerance_);
+      const CommonCornersFirst o = OrderCommonCornersFirst(fresh, u);
+      if (o.shared == 3) return false;  // a copy of a triangle
+      const std::array<Vec3, 3> qa = {f[o.ia[0]], f[o.ia[1]], f[o.ia[2]]};
+      const std::array<Vec3, 3> qb = {p[u[o.ib[0]]], p[u[o.ib[1]]], p[u[o.ib[2]]]};
+      return !TrianglesIntersect(qa, qb, o.shared, tolerance_);
     });
   }
 

@@ -1126,25 +1126,9 @@ class Simplifier {
   // Triangles given by vertex ids and positions: reordered so that their common vertices lead.
   bool Intersect(const Triangle& a, const PlanarTriangle& pa, const Triangle& b,
                  const PlanarTriangle& pb) const {
-    int ia[3], ib[3], shared = 0;
-    bool used_a[3] = {false, false, false}, used_b[3] = {false, false, false};
-    for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) {
-        if (a[i] == b[j]) {
-          ia[shared] = i;
-          ib[shared] = j;
-          used_a[i] = used_b[j] = true;
-          ++shared;
-        }
-      }
-    }
-    if (shared == 3) return true;
-    int na = shared, nb = shared;
-    for (int i = 0; i < 3; ++i) {
-      if (!used_a[i]) ia[na++] = i;
-      if (!used_b[i]) ib[nb++] = i;
-    }
-    return TrianglesIntersect(pa, ia, pb, ib, shared, tolerance_);
+    const CommonCornersFirst o = OrderCommonCornersFirst(a, b);
+    if (o.shared == 3) return true;
+    return TrianglesIntersect(pa, o.ia, pb, o.ib, o.shared, tolerance_);
   }
 
   // Claims the cells around the collapse of u into v at p: everything it reads or writes lies

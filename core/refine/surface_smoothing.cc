@@ -806,28 +806,15 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
               std::binary_search(candidates.begin(), candidates.end(), o))
             return;
           const Triangle& bt = surface->triangles[o];
-          int ia[3], ib[3], shared = 0;
-          bool used_a[3] = {false, false, false}, used_b[3] = {false, false, false};
-          for (int x = 0; x < 3; ++x) {
-            for (int y = 0; y < 3; ++y) {
-              if (a[x] == bt[y]) {
-                ia[shared] = x;
-                ib[shared] = y;
-                used_a[x] = used_b[y] = true;
-                ++shared;
-              }
-            }
-          }
+          const CommonCornersFirst order = OrderCommonCornersFirst(a, bt);
+          const int* ia = order.ia;
+          const int* ib = order.ib;
+          const int shared = order.shared;
           if (shared == 3) return;
           if (use_fans) {
             for (int x = 0; x < shared; ++x) {
               if (fan_ok[a[ia[x]]]) return;
             }
-          }
-          int ka = shared, kb = shared;
-          for (int x = 0; x < 3; ++x) {
-            if (!used_a[x]) ia[ka++] = x;
-            if (!used_b[x]) ib[kb++] = x;
           }
           // Wholly on one side of the other's plane, but for the shared vertices: they meet in
           // those alone (a cheap, conservative test first, both ways).
