@@ -2,11 +2,6 @@
 // surface's triangles exactly as its boundary and interfaces, region volumes and components
 // as the surface's, a clear error for a surface that cannot be meshed, threads-independence;
 // the surface shaping before it keeps every surface guarantee.
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/Polygon_mesh_processing/self_intersections.h>
-#include <CGAL/Surface_mesh.h>
-#include <CGAL/box_intersection_d.h>
-#include <CGAL/intersections.h>
 
 #include <algorithm>
 #include <filesystem>
@@ -32,6 +27,7 @@
 #include "core/refine/mesh_distance.h"
 #include "core/refine/surface_simplification.h"
 #include "gtest/gtest.h"
+#include "tests/cgal_checks.h"
 #include "tests/test_support.h"
 #include "tests/volume_support.h"
 
@@ -323,49 +319,11 @@ TEST(FeMesh, SharedDataMickey) {
   for (const Level& l : Levels("mickey", *v, {0.1, 0.02})) CheckLevel(l, o);
 }
 
-using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-using CgalMesh = CGAL::Surface_mesh<Kernel::Point_3>;
-
 // "" when every region's surface is a 2-manifold that does not intersect itself (CGAL), and no
 // two triangles of the whole mesh without a common vertex meet (CGAL's exact predicates).
 std::string CheckIntersectionFree(const InterfaceMesh& mesh) {
-  for (const RegionSurface& r : ExtractRegionSurfaces(mesh)) {
-    CgalMesh m;
-    std::vector<CgalMesh::Vertex_index> v;
-    for (const Vec3& p : r.positions) v.push_back(m.add_vertex(Kernel::Point_3(p[0], p[1], p[2])));
-    for (const Triangle& t : r.triangles) {
-      if (m.add_face(v[t[0]], v[t[1]], v[t[2]]) == CgalMesh::null_face()) {
-        return absl::StrFormat("region %d is not a manifold surface", r.label);
-      }
-    }
-    if (CGAL::Polygon_mesh_processing::does_self_intersect(m)) {
-      return absl::StrFormat("region %d intersects itself", r.label);
-    }
-  }
-  using Box = CGAL::Box_intersection_d::Box_with_handle_d<double, 3, size_t,
-                                                          CGAL::Box_intersection_d::ID_EXPLICIT>;
-  std::vector<Kernel::Triangle_3> tris;
-  std::vector<Box> boxes;
-  for (const Triangle& tri : mesh.triangles) {
-    auto point = [&](int k) {
-      const Vec3& p = mesh.positions[tri[k]];
-      return Kernel::Point_3(p[0], p[1], p[2]);
-    };
-    tris.emplace_back(point(0), point(1), point(2));
-  }
-  for (size_t t = 0; t < tris.size(); ++t) boxes.emplace_back(tris[t].bbox(), t);
-  std::string found;
-  CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), [&](const Box& a, const Box& b) {
-    for (int32_t x : mesh.triangles[a.handle()]) {
-      for (int32_t y : mesh.triangles[b.handle()]) {
-        if (x == y) return;
-      }
-    }
-    if (found.empty() && CGAL::do_intersect(tris[a.handle()], tris[b.handle()])) {
-      found = absl::StrFormat("triangles %d and %d cross", a.handle(), b.handle());
-    }
-  });
-  return found;
+  const std::string regions = testing::CheckNoSelfIntersection(mesh);
+  return regions.empty() ? testing::CheckNoCrossings(mesh) : regions;
 }
 
 // The feature edges (junction curves: not exactly two triangles of one label pair), sorted,

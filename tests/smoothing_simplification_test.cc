@@ -1,11 +1,6 @@
 // Smoothing and simplification keep every region closed, every interface shared once, no cracks,
 // no degenerate, flipped or self-intersecting triangles, the region volumes, the junction
 // curves and the box; a coupled volume mesh stays positive and seamless.
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/Polygon_mesh_processing/self_intersections.h>
-#include <CGAL/Surface_mesh.h>
-#include <CGAL/box_intersection_d.h>
-#include <CGAL/intersections.h>
 
 #include <cmath>
 #include <cstring>
@@ -28,65 +23,15 @@
 #include "core/refine/windowed_sinc.h"
 #include "core/vec3.h"
 #include "gtest/gtest.h"
+#include "tests/cgal_checks.h"
 #include "tests/test_support.h"
 #include "tests/volume_support.h"
 
 namespace mmt {
 namespace {
 
-using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-using CgalMesh = CGAL::Surface_mesh<Kernel::Point_3>;
-
-// "" when no region's closed surface intersects itself (CGAL), else the first that does.
-std::string CheckNoSelfIntersection(const InterfaceMesh& mesh) {
-  for (const RegionSurface& r : ExtractRegionSurfaces(mesh)) {
-    CgalMesh m;
-    std::vector<CgalMesh::Vertex_index> v;
-    for (const Vec3& p : r.positions) v.push_back(m.add_vertex(Kernel::Point_3(p[0], p[1], p[2])));
-    for (const Triangle& t : r.triangles) {
-      if (m.add_face(v[t[0]], v[t[1]], v[t[2]]) == CgalMesh::null_face()) {
-        return "region " + std::to_string(r.label) + " is not a manifold surface";
-      }
-    }
-    if (CGAL::Polygon_mesh_processing::does_self_intersect(m)) {
-      return "region " + std::to_string(r.label) + " intersects itself";
-    }
-  }
-  return "";
-}
-
-// "" when no two triangles of the whole interface mesh without a common vertex meet (CGAL's
-// exact predicates), whichever regions they bound: the per-region check above misses two
-// interfaces of four different regions crossing.
-std::string CheckNoCrossings(const InterfaceMesh& mesh) {
-  using Box = CGAL::Box_intersection_d::Box_with_handle_d<double, 3, size_t,
-                                                          CGAL::Box_intersection_d::ID_EXPLICIT>;
-  std::vector<Kernel::Triangle_3> tris;
-  std::vector<Box> boxes;
-  for (size_t t = 0; t < mesh.num_triangles(); ++t) {
-    const Triangle& tri = mesh.triangles[t];
-    auto point = [&](int k) {
-      const Vec3& p = mesh.positions[tri[k]];
-      return Kernel::Point_3(p[0], p[1], p[2]);
-    };
-    tris.emplace_back(point(0), point(1), point(2));
-  }
-  for (size_t t = 0; t < tris.size(); ++t) boxes.emplace_back(tris[t].bbox(), t);
-  std::string found;
-  CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), [&](const Box& a, const Box& b) {
-    const Triangle &ta = mesh.triangles[a.handle()], &tb = mesh.triangles[b.handle()];
-    for (int32_t x : ta) {
-      for (int32_t y : tb) {
-        if (x == y) return;
-      }
-    }
-    if (found.empty() && CGAL::do_intersect(tris[a.handle()], tris[b.handle()])) {
-      found = "triangles " + std::to_string(a.handle()) + " and " + std::to_string(b.handle()) +
-              " cross";
-    }
-  });
-  return found;
-}
+using testing::CheckNoCrossings;
+using testing::CheckNoSelfIntersection;
 
 // Per region: how many edge-connected components its closed surface has, and how many of
 // them enclose a negative signed volume (cavities; a component turned inside out too).
