@@ -34,6 +34,17 @@ std::set<std::pair<int32_t, int32_t>> Sweep(const BoxPairGrid& grid, int32_t n) 
   return found;
 }
 
+// Every pair a < b of overlapping boxes, by brute force.
+std::set<std::pair<int32_t, int32_t>> OverlappingPairs(const BoxPairGrid& grid, int32_t n) {
+  std::set<std::pair<int32_t, int32_t>> pairs;
+  for (int32_t a = 0; a < n; ++a) {
+    for (int32_t b = a + 1; b < n; ++b) {
+      if (grid.box(a).Overlaps(grid.box(b))) pairs.insert({a, b});
+    }
+  }
+  return pairs;
+}
+
 TEST(BoxPairGrid, FindsEveryOverlappingPairAfterMoves) {
   std::mt19937 rng(7);
   const int32_t n = 800;
@@ -42,12 +53,7 @@ TEST(BoxPairGrid, FindsEveryOverlappingPairAfterMoves) {
   BoxPairGrid grid;
   grid.Build(boxes, 0.4, 2 * n + 1);
   for (int round = 0; round < 4; ++round) {
-    std::set<std::pair<int32_t, int32_t>> expected;
-    for (int32_t a = 0; a < n; ++a) {
-      for (int32_t b = a + 1; b < n; ++b) {
-        if (grid.box(a).Overlaps(grid.box(b))) expected.insert({a, b});
-      }
-    }
+    const std::set<std::pair<int32_t, int32_t>> expected = OverlappingPairs(grid, n);
     ASSERT_GT(expected.size(), 100u);
     EXPECT_EQ(Sweep(grid, n), expected) << "round " << round;
     // Moved boxes, some far: each finds every box it overlaps, and the sweep stays whole.
@@ -78,12 +84,7 @@ TEST(BoxPairGrid, BuiltByExtentThenEveryBoxMovedFindsEveryPair) {
       n, [&](size_t i) { return boxes[i]; }, 2.5, 2 * n + 1);
   std::uniform_real_distribution<double> shift(-0.05, 0.05);
   for (int round = 0; round < 3; ++round) {
-    std::set<std::pair<int32_t, int32_t>> expected;
-    for (int32_t a = 0; a < n; ++a) {
-      for (int32_t b = a + 1; b < n; ++b) {
-        if (grid.box(a).Overlaps(grid.box(b))) expected.insert({a, b});
-      }
-    }
+    const std::set<std::pair<int32_t, int32_t>> expected = OverlappingPairs(grid, n);
     ASSERT_GT(expected.size(), 100u);
     EXPECT_EQ(Sweep(grid, n), expected) << "round " << round;
     for (int32_t id = 0; id < n; ++id) {
