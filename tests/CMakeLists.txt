@@ -5,6 +5,9 @@ add_library(mmt_test_support test_support.cc mesh_readers.cc piece_support.cc vo
 target_link_libraries(mmt_test_support PUBLIC mmt_core GTest::gtest)
 if(MMT_SANITIZE)
   target_compile_definitions(mmt_test_support PUBLIC MMT_SANITIZED_BUILD)
+  if(MMT_SANITIZE MATCHES "thread")
+    target_compile_definitions(mmt_test_support PUBLIC MMT_THREAD_SANITIZED_BUILD)
+  endif()
 endif()
 
 function(mmt_test name)

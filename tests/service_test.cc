@@ -160,7 +160,10 @@ TEST_F(Service, RemoteMeshesEqualLocalOnesByteForByte) {
       Case{"smoothed", Job(true, 3), mouse_},        Case{"mirrored smoothed", Job(true, 2), &mirrored},
       Case{"simplified", Job(false, 2, {0.5, 0.2}), mouse_},
       Case{"simplified, volume unsmoothed", Job(true, 0, {0.3}), mouse_}};
+  // Under ThreadSanitizer, one case per streaming path: lattice, smoothed, levels.
+  const std::set<std::string> thread_sanitized = {"surface+volume", "smoothed", "simplified"};
   for (const Case& c : cases) {
+    if (testing::kThreadSanitizedBuild && !thread_sanitized.contains(c.name)) continue;
     ExecutionContext context;
     MeshResult local = MeshVolume(*c.volume, c.job.mesh, context).value();
     RefinedMeshes refined = RefineMeshes(c.job, context, &local).value();
@@ -776,6 +779,9 @@ TEST_F(Service, FeMeshesFromTheServerEqualLocalOnes) {
   whole.fe->max_edge_mm = 3.0;
   whole.fe->radius_edge_ratio = 1.8;
   for (const MeshJobOptions* job : {&levels, &whole}) {
+    // Under ThreadSanitizer, the levels' streaming races in RemoteMeshesEqualLocalOnes; here
+    // the FE blocks next to the lattice blocks.
+    if (testing::kThreadSanitizedBuild && job == &levels) continue;
     ExecutionContext context;
     MeshResult local = MeshVolume(mouse, job->mesh, context).value();
     RefinedMeshes refined = RefineMeshes(*job, context, &local).value();

@@ -22,6 +22,14 @@ inline constexpr bool kSanitizedBuild = true;
 #else
 inline constexpr bool kSanitizedBuild = false;
 #endif
+// Whether that sanitizer is ThreadSanitizer: its suite races the service's threads, so a test
+// that repeats one streaming path over many mesh layouts (each checked byte for byte in the
+// Release and AddressSanitizer suites) keeps one case per path there.
+#ifdef MMT_THREAD_SANITIZED_BUILD
+inline constexpr bool kThreadSanitizedBuild = true;
+#else
+inline constexpr bool kThreadSanitizedBuild = false;
+#endif
 
 // Directed edges (a, b) of `triangles` not cancelled by a reverse (b, a), counting
 // multiplicity: 0 exactly when the surface is closed and consistently oriented.
