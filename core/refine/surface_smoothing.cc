@@ -204,8 +204,10 @@ Interfaces MakeInterfaces(const InterfaceMesh& mesh) {
   Interfaces f;
   std::vector<LabelPair> distinct;
   LabelPair last{kOutsideLabel, kOutsideLabel};
+  // Pairs compared by element (std::array's == goes through memcmp, a call per triangle).
+  auto same = [](const LabelPair& a, const LabelPair& b) { return a[0] == b[0] && a[1] == b[1]; };
   for (const LabelPair& l : mesh.labels) {
-    if (l == last) continue;
+    if (same(l, last)) continue;
     last = l;
     distinct.push_back(l);
   }
@@ -228,7 +230,7 @@ Interfaces MakeInterfaces(const InterfaceMesh& mesh) {
   int32_t cached = -1;
   for (size_t t = 0; t < mesh.num_triangles(); ++t) {
     const LabelPair& l = mesh.labels[t];
-    if (cached < 0 || distinct[cached] != l) {
+    if (cached < 0 || !same(distinct[cached], l)) {
       cached = static_cast<int32_t>(std::lower_bound(distinct.begin(), distinct.end(), l) -
                                     distinct.begin());
     }
