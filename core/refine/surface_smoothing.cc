@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 #if defined(__SSE2__)
@@ -26,17 +27,29 @@ namespace mmt {
 namespace {
 
 // The sums of p[ids[k]] over k < n, per coordinate, in double, in order of k (so the same
-// bits with or without SSE2: the same additions, two coordinates at a time).
+// bits with or without SSE2: the same additions, two coordinates at a time; two neighbours a
+// loop step, in order).
 inline void SumInDouble(const std::array<float, 3>* p, const int32_t* ids, int n, double* x,
                         double* y, double* z) {
 #if defined(__SSE2__)
   __m128d xy = _mm_setzero_pd();
   double sz = 0;
-  for (int k = 0; k < n; ++k) {
+  // q[0], q[1] through __m128i (a may-alias type; no float read as a double).
+  auto xy_of = [](const float* q) {
+    return _mm_cvtps_pd(_mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(q))));
+  };
+  int k = 0;
+  for (; k + 1 < n; k += 2) {
+    const float* q0 = p[ids[k]].data();
+    const float* q1 = p[ids[k + 1]].data();
+    xy = _mm_add_pd(xy, xy_of(q0));
+    sz += q0[2];
+    xy = _mm_add_pd(xy, xy_of(q1));
+    sz += q1[2];
+  }
+  if (k < n) {
     const float* q = p[ids[k]].data();
-    // q[0], q[1] through __m128i (a may-alias type; no float read as a double).
-    const __m128i pair = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(q));
-    xy = _mm_add_pd(xy, _mm_cvtps_pd(_mm_castsi128_ps(pair)));
+    xy = _mm_add_pd(xy, xy_of(q));
     sz += q[2];
   }
   double out[2];
@@ -969,8 +982,9 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     for (int i = 1; i <= options.iterations; ++i) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       const double ci = c[i];
-      const bool first = i == 1;
-      team.Run(vblocks, [&](int, int64_t b) {
+      // One pass over a block; `first` a constant in each of its two instances.
+      auto pass = [&](int64_t b, auto first_constant) {
+        constexpr bool first = decltype(first_constant)::value;
         // Raw pointers, read once: the compiler cannot tell that the stores below leave the
         // vectors themselves alone.
         const int32_t* start = vx.start.data();
@@ -984,7 +998,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         for (int64_t u = b * kBlock; u < end; ++u) {
           const int32_t s = start[u], e = start[u + 1];
           if (s == e) {
-            if (first) sum[u] = {0, 0, 0};
+            if constexpr (first) sum[u] = {0, 0, 0};
             continue;  // fixed: D_i = 0
           }
           // Half the umbrella step at P_0 + D_{i-1}: h(P_0) + h(D_{i-1}).
@@ -998,7 +1012,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
           if (box[u] != 0) m = planes.Project(m, box[u]);
           Vec3 di;
           Vec3 acc;
-          if (first) {
+          if constexpr (first) {
             di = m;
             acc = {0, 0, 0};
           } else {
@@ -1010,7 +1024,12 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
           out[u] = {static_cast<float>(di[0]), static_cast<float>(di[1]),
                     static_cast<float>(di[2])};
         }
-      });
+      };
+      if (i == 1) {
+        team.Run(vblocks, [&](int, int64_t b) { pass(b, std::true_type{}); });
+      } else {
+        team.Run(vblocks, [&](int, int64_t b) { pass(b, std::false_type{}); });
+      }
       // older holds D_i, cur D_{i-1}: swap so that cur is the newest.
       cur.swap(older);
       context.ReportProgress("smooth", static_cast<double>(i) / (options.iterations + 1));
