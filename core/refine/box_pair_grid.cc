@@ -28,7 +28,10 @@ void BoxPairGrid::Index(double cell, int64_t max_cells) {
       break;
     cell *= 1.25;
   }
-  for (int k = 0; k < 3; ++k) origin_[k] = lo[k];
+  for (int k = 0; k < 3; ++k) {
+    origin_[k] = lo[k];
+    last_cell_[k] = static_cast<double>(n_[k] - 1);
+  }
   inverse_cell_ = 1.0 / cell;
   const int64_t cells = n_[0] * n_[1] * n_[2];
   cell_lo_.resize(n);

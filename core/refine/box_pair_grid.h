@@ -117,8 +117,8 @@ class BoxPairGrid {
   void Index(double cell, int64_t max_cells);  // the grid over boxes_
   int32_t CellOf(double coordinate, int axis) const {
     // Clamped before the conversion, which then rounds down.
-    return static_cast<int32_t>(std::clamp((coordinate - origin_[axis]) * inverse_cell_, 0.0,
-                                           static_cast<double>(n_[axis] - 1)));
+    return static_cast<int32_t>(
+        std::clamp((coordinate - origin_[axis]) * inverse_cell_, 0.0, last_cell_[axis]));
   }
   Cells CellsOf(const float p[3]) const {
     return {static_cast<uint16_t>(CellOf(p[0], 0)), static_cast<uint16_t>(CellOf(p[1], 1)),
@@ -128,6 +128,7 @@ class BoxPairGrid {
   double origin_[3] = {0, 0, 0};
   double inverse_cell_ = 1.0;
   int64_t n_[3] = {1, 1, 1};
+  double last_cell_[3] = {0, 0, 0};  // n_ - 1, as double (for CellOf)
   std::vector<FloatBox> boxes_;               // per id, current
   std::vector<Cells> cell_lo_;                // per id, of the current box
   std::vector<Cells> listed_lo_, listed_hi_;  // per id: cells it is listed in
