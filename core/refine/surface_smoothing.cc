@@ -26,49 +26,65 @@
 namespace mmt {
 namespace {
 
-// The sums of p[ids[k]] over k < n, per coordinate, in double, in order of k (so the same
-// bits with or without SSE2: the same additions, two coordinates at a time; two neighbours a
-// loop step, in order).
-inline void SumInDouble(const std::array<float, 3>* p, const int32_t* ids, int n, double* x,
-                        double* y, double* z) {
+// The x and y of a vertex's double quantities in one SSE2 register, z apart: lane-wise IEEE
+// operations, so the same bits as the scalar ones (which stand in without SSE2).
 #if defined(__SSE2__)
-  __m128d xy = _mm_setzero_pd();
+using Xy = __m128d;
+inline Xy XyAdd(Xy a, Xy b) { return _mm_add_pd(a, b); }
+inline Xy XySub(Xy a, Xy b) { return _mm_sub_pd(a, b); }
+inline Xy XyMul(Xy a, Xy b) { return _mm_mul_pd(a, b); }
+inline Xy XySplat(double a) { return _mm_set1_pd(a); }
+inline Xy XyLoad(const double* p) { return _mm_loadu_pd(p); }
+inline void XyStore(Xy a, double* p) { _mm_storeu_pd(p, a); }
+// p[0], p[1] through __m128i (a may-alias type; no float read as a double), widened.
+inline Xy XyLoadFloats(const float* p) {
+  return _mm_cvtps_pd(_mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p))));
+}
+inline void XyStoreFloats(Xy a, float* p) {
+  _mm_storel_epi64(reinterpret_cast<__m128i*>(p), _mm_castps_si128(_mm_cvtpd_ps(a)));
+}
+#else
+struct Xy {
+  double x, y;
+};
+inline Xy XyAdd(Xy a, Xy b) { return {a.x + b.x, a.y + b.y}; }
+inline Xy XySub(Xy a, Xy b) { return {a.x - b.x, a.y - b.y}; }
+inline Xy XyMul(Xy a, Xy b) { return {a.x * b.x, a.y * b.y}; }
+inline Xy XySplat(double a) { return {a, a}; }
+inline Xy XyLoad(const double* p) { return {p[0], p[1]}; }
+inline void XyStore(Xy a, double* p) {
+  p[0] = a.x;
+  p[1] = a.y;
+}
+inline Xy XyLoadFloats(const float* p) { return {p[0], p[1]}; }
+inline void XyStoreFloats(Xy a, float* p) {
+  p[0] = static_cast<float>(a.x);
+  p[1] = static_cast<float>(a.y);
+}
+#endif
+
+// The sums of p[ids[k]] over k < n, per coordinate, in double, in order of k (x and y
+// together; two neighbours a loop step, in order).
+inline void SumInDouble(const std::array<float, 3>* p, const int32_t* ids, int n, Xy* xy,
+                        double* z) {
+  Xy sxy = XySplat(0);
   double sz = 0;
-  // q[0], q[1] through __m128i (a may-alias type; no float read as a double).
-  auto xy_of = [](const float* q) {
-    return _mm_cvtps_pd(_mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(q))));
-  };
   int k = 0;
   for (; k + 1 < n; k += 2) {
     const float* q0 = p[ids[k]].data();
     const float* q1 = p[ids[k + 1]].data();
-    xy = _mm_add_pd(xy, xy_of(q0));
+    sxy = XyAdd(sxy, XyLoadFloats(q0));
     sz += q0[2];
-    xy = _mm_add_pd(xy, xy_of(q1));
+    sxy = XyAdd(sxy, XyLoadFloats(q1));
     sz += q1[2];
   }
   if (k < n) {
     const float* q = p[ids[k]].data();
-    xy = _mm_add_pd(xy, xy_of(q));
+    sxy = XyAdd(sxy, XyLoadFloats(q));
     sz += q[2];
   }
-  double out[2];
-  _mm_storeu_pd(out, xy);
-  *x = out[0];
-  *y = out[1];
+  *xy = sxy;
   *z = sz;
-#else
-  double sx = 0, sy = 0, sz = 0;
-  for (int k = 0; k < n; ++k) {
-    const std::array<float, 3>& q = p[ids[k]];
-    sx += q[0];
-    sy += q[1];
-    sz += q[2];
-  }
-  *x = sx;
-  *y = sy;
-  *z = sz;
-#endif
 }
 
 // Whether triangles p and q, with no common vertex and area vectors (p1 - p0) x (p2 - p0) np
@@ -1001,28 +1017,44 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
             if constexpr (first) sum[u] = {0, 0, 0};
             continue;  // fixed: D_i = 0
           }
-          // Half the umbrella step at P_0 + D_{i-1}: h(P_0) + h(D_{i-1}).
-          const Delta q = now[u];
-          double mx, my, mz;
-          SumInDouble(now, neighbours + s, e - s, &mx, &my, &mz);
+          // Half the umbrella step at P_0 + D_{i-1}: h(P_0) + h(D_{i-1}), m = h(P_0) + half
+          // (sum of the neighbours' D - n D), x and y as a pair (Xy), z alone.
+          const float* q = now[u].data();
+          Xy sum_xy;
+          double sum_z;
+          SumInDouble(now, neighbours + s, e - s, &sum_xy, &sum_z);
           const double half = 0.5 / (e - s);
           const double n = e - s;
-          Vec3 m = {h[u][0] + half * (mx - n * q[0]), h[u][1] + half * (my - n * q[1]),
-                    h[u][2] + half * (mz - n * q[2])};
-          if (box[u] != 0) m = planes.Project(m, box[u]);
-          Vec3 di;
-          Vec3 acc;
-          if constexpr (first) {
-            di = m;
-            acc = {0, 0, 0};
-          } else {
-            const Delta r = out[u];
-            di = {2 * (q[0] + m[0]) - r[0], 2 * (q[1] + m[1]) - r[1], 2 * (q[2] + m[2]) - r[2]};
-            acc = sum[u];
+          const Xy q_xy = XyLoadFloats(q);
+          Xy m_xy = XyAdd(XyLoadFloats(h[u].data()),
+                          XyMul(XySplat(half), XySub(sum_xy, XyMul(XySplat(n), q_xy))));
+          double m_z = h[u][2] + half * (sum_z - n * q[2]);
+          if (box[u] != 0) {
+            Vec3 m;
+            XyStore(m_xy, m.data());
+            m[2] = m_z;
+            m = planes.Project(m, box[u]);
+            m_xy = XyLoad(m.data());
+            m_z = m[2];
           }
-          sum[u] = {acc[0] + ci * di[0], acc[1] + ci * di[1], acc[2] + ci * di[2]};
-          out[u] = {static_cast<float>(di[0]), static_cast<float>(di[1]),
-                    static_cast<float>(di[2])};
+          // D_i = 2 (D_{i-1} + m) - D_{i-2} (D_1 = m); the sum gains c_i D_i.
+          Xy di_xy;
+          double di_z;
+          if constexpr (first) {
+            di_xy = m_xy;
+            di_z = m_z;
+            // 0 + c_1 D_1, as before (-0 becomes +0).
+            XyStore(XyAdd(XySplat(0), XyMul(XySplat(ci), di_xy)), sum[u].data());
+            sum[u][2] = 0 + ci * di_z;
+          } else {
+            const float* r = out[u].data();
+            di_xy = XySub(XyMul(XySplat(2.0), XyAdd(q_xy, m_xy)), XyLoadFloats(r));
+            di_z = 2 * (q[2] + m_z) - r[2];
+            XyStore(XyAdd(XyLoad(sum[u].data()), XyMul(XySplat(ci), di_xy)), sum[u].data());
+            sum[u][2] = sum[u][2] + ci * di_z;
+          }
+          XyStoreFloats(di_xy, out[u].data());
+          out[u][2] = static_cast<float>(di_z);
         }
       };
       if (i == 1) {
