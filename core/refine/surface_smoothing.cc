@@ -63,6 +63,19 @@ inline void XyStoreFloats(Xy a, float* p) {
 }
 #endif
 
+// planes.Project(m, mask) for a nonzero mask, with the commonest case inline: the planes of
+// one axis (a box face), m - (m . u) u, the same operations as BoxPlanes::Project's.
+inline Vec3 ProjectOnBox(const BoxPlanes& planes, const Vec3& m, uint8_t mask) {
+  const int axis = (mask & 0x3) == mask    ? 0
+                   : (mask & 0xc) == mask  ? 1
+                   : (mask & 0x30) == mask ? 2
+                                           : -1;
+  if (axis < 0) return planes.Project(m, mask);
+  const Vec3& u = planes.normal[axis];
+  const double k = Dot(m, u);
+  return {m[0] - k * u[0], m[1] - k * u[1], m[2] - k * u[2]};
+}
+
 // The sums of p[ids[k]] over k < n, per coordinate, in double, in order of k (x and y
 // together; two neighbours a loop step, in order).
 inline void SumInDouble(const std::array<float, 3>* p, const int32_t* ids, int n, Xy* xy,
@@ -381,7 +394,7 @@ void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, 
     if (!(len > 0)) continue;
     // The normal points out of labels[0] (region a): a positive offset grows a.
     Vec3 m = Scale(n, offset[pair] / len);
-    if (topology.box[u] != 0) m = planes.Project(m, topology.box[u]);
+    if (topology.box[u] != 0) m = ProjectOnBox(planes, m, topology.box[u]);
     moves[u] = m;
   }
   for (size_t u = 0; u < ns; ++u) {
@@ -952,7 +965,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     const double inv = 1.0 / (e - s);
     const Vec3& o = p[u];
     Vec3 m = {w * (mx * inv - o[0]), w * (my * inv - o[1]), w * (mz * inv - o[2])};
-    if (vx.box[u] != 0) m = planes.Project(m, vx.box[u]);
+    if (vx.box[u] != 0) m = ProjectOnBox(planes, m, vx.box[u]);
     return m;
   };
 
@@ -1033,7 +1046,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
             Vec3 m;
             XyStore(m_xy, m.data());
             m[2] = m_z;
-            m = planes.Project(m, box[u]);
+            m = ProjectOnBox(planes, m, box[u]);
             m_xy = XyLoad(m.data());
             m_z = m[2];
           }
@@ -1081,7 +1094,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         if (vx.start[u] == vx.start[u + 1]) {
           d[u] = {0, 0, 0};
         } else if (vx.box[u] != 0) {
-          d[u] = planes.Project(d[u], vx.box[u]);
+          d[u] = ProjectOnBox(planes, d[u], vx.box[u]);
         }
         if (!options.preserve_volume) bound_move(u);
       }
