@@ -128,7 +128,7 @@ class BoxPairGrid {
   double origin_[3] = {0, 0, 0};
   double inverse_cell_ = 1.0;
   int64_t n_[3] = {1, 1, 1};
-  double last_cell_[3] = {0, 0, 0};  // n_ - 1, as double (for CellOf)
+  double last_cell_[3] = {0, 0, 0};           // n_ - 1, as double (for CellOf)
   std::vector<FloatBox> boxes_;               // per id, current
   std::vector<Cells> cell_lo_;                // per id, of the current box
   std::vector<Cells> listed_lo_, listed_hi_;  // per id: cells it is listed in
