@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 #if defined(__SSE2__)
@@ -25,37 +26,78 @@
 namespace mmt {
 namespace {
 
-// The sums of p[ids[k]] over k < n, per coordinate, in double, in order of k (so the same
-// bits with or without SSE2: the same additions, two coordinates at a time).
-inline void SumInDouble(const std::array<float, 3>* p, const int32_t* ids, int n, double* x,
-                        double* y, double* z) {
+// The x and y of a vertex's double quantities in one SSE2 register, z apart: lane-wise IEEE
+// operations, so the same bits as the scalar ones (which stand in without SSE2).
 #if defined(__SSE2__)
-  __m128d xy = _mm_setzero_pd();
-  double sz = 0;
-  for (int k = 0; k < n; ++k) {
-    const float* q = p[ids[k]].data();
-    // q[0], q[1] through __m128i (a may-alias type; no float read as a double).
-    const __m128i pair = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(q));
-    xy = _mm_add_pd(xy, _mm_cvtps_pd(_mm_castsi128_ps(pair)));
-    sz += q[2];
-  }
-  double out[2];
-  _mm_storeu_pd(out, xy);
-  *x = out[0];
-  *y = out[1];
-  *z = sz;
+using Xy = __m128d;
+inline Xy XyAdd(Xy a, Xy b) { return _mm_add_pd(a, b); }
+inline Xy XySub(Xy a, Xy b) { return _mm_sub_pd(a, b); }
+inline Xy XyMul(Xy a, Xy b) { return _mm_mul_pd(a, b); }
+inline Xy XySplat(double a) { return _mm_set1_pd(a); }
+inline Xy XyLoad(const double* p) { return _mm_loadu_pd(p); }
+inline void XyStore(Xy a, double* p) { _mm_storeu_pd(p, a); }
+// p[0], p[1] through __m128i (a may-alias type; no float read as a double), widened.
+inline Xy XyLoadFloats(const float* p) {
+  return _mm_cvtps_pd(_mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p))));
+}
+inline void XyStoreFloats(Xy a, float* p) {
+  _mm_storel_epi64(reinterpret_cast<__m128i*>(p), _mm_castps_si128(_mm_cvtpd_ps(a)));
+}
 #else
-  double sx = 0, sy = 0, sz = 0;
-  for (int k = 0; k < n; ++k) {
-    const std::array<float, 3>& q = p[ids[k]];
-    sx += q[0];
-    sy += q[1];
+struct Xy {
+  double x, y;
+};
+inline Xy XyAdd(Xy a, Xy b) { return {a.x + b.x, a.y + b.y}; }
+inline Xy XySub(Xy a, Xy b) { return {a.x - b.x, a.y - b.y}; }
+inline Xy XyMul(Xy a, Xy b) { return {a.x * b.x, a.y * b.y}; }
+inline Xy XySplat(double a) { return {a, a}; }
+inline Xy XyLoad(const double* p) { return {p[0], p[1]}; }
+inline void XyStore(Xy a, double* p) {
+  p[0] = a.x;
+  p[1] = a.y;
+}
+inline Xy XyLoadFloats(const float* p) { return {p[0], p[1]}; }
+inline void XyStoreFloats(Xy a, float* p) {
+  p[0] = static_cast<float>(a.x);
+  p[1] = static_cast<float>(a.y);
+}
+#endif
+
+// planes.Project(m, mask) for a nonzero mask, with the commonest case inline: the planes of
+// one axis (a box face), m - (m . u) u, the same operations as BoxPlanes::Project's.
+inline Vec3 ProjectOnBox(const BoxPlanes& planes, const Vec3& m, uint8_t mask) {
+  const int axis = (mask & 0x3) == mask    ? 0
+                   : (mask & 0xc) == mask  ? 1
+                   : (mask & 0x30) == mask ? 2
+                                           : -1;
+  if (axis < 0) return planes.Project(m, mask);
+  const Vec3& u = planes.normal[axis];
+  const double k = Dot(m, u);
+  return {m[0] - k * u[0], m[1] - k * u[1], m[2] - k * u[2]};
+}
+
+// The sums of p[ids[k]] over k < n, per coordinate, in double, in order of k (x and y
+// together; two neighbours a loop step, in order).
+inline void SumInDouble(const std::array<float, 3>* p, const int32_t* ids, int n, Xy* xy,
+                        double* z) {
+  Xy sxy = XySplat(0);
+  double sz = 0;
+  int k = 0;
+  for (; k + 1 < n; k += 2) {
+    const float* q0 = p[ids[k]].data();
+    const float* q1 = p[ids[k + 1]].data();
+    sxy = XyAdd(sxy, XyLoadFloats(q0));
+    sz += q0[2];
+    sxy = XyAdd(sxy, XyLoadFloats(q1));
+    sz += q1[2];
+  }
+  if (k < n) {
+    const float* q = p[ids[k]].data();
+    sxy = XyAdd(sxy, XyLoadFloats(q));
     sz += q[2];
   }
-  *x = sx;
-  *y = sy;
+  *xy = sxy;
   *z = sz;
-#endif
 }
 
 // Whether triangles p and q, with no common vertex and area vectors (p1 - p0) x (p2 - p0) np
@@ -204,8 +246,10 @@ Interfaces MakeInterfaces(const InterfaceMesh& mesh) {
   Interfaces f;
   std::vector<LabelPair> distinct;
   LabelPair last{kOutsideLabel, kOutsideLabel};
+  // Pairs compared by element (std::array's == goes through memcmp, a call per triangle).
+  auto same = [](const LabelPair& a, const LabelPair& b) { return a[0] == b[0] && a[1] == b[1]; };
   for (const LabelPair& l : mesh.labels) {
-    if (l == last) continue;
+    if (same(l, last)) continue;
     last = l;
     distinct.push_back(l);
   }
@@ -228,7 +272,7 @@ Interfaces MakeInterfaces(const InterfaceMesh& mesh) {
   int32_t cached = -1;
   for (size_t t = 0; t < mesh.num_triangles(); ++t) {
     const LabelPair& l = mesh.labels[t];
-    if (cached < 0 || distinct[cached] != l) {
+    if (cached < 0 || !same(distinct[cached], l)) {
       cached = static_cast<int32_t>(std::lower_bound(distinct.begin(), distinct.end(), l) -
                                     distinct.begin());
     }
@@ -350,7 +394,7 @@ void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, 
     if (!(len > 0)) continue;
     // The normal points out of labels[0] (region a): a positive offset grows a.
     Vec3 m = Scale(n, offset[pair] / len);
-    if (topology.box[u] != 0) m = planes.Project(m, topology.box[u]);
+    if (topology.box[u] != 0) m = ProjectOnBox(planes, m, topology.box[u]);
     moves[u] = m;
   }
   for (size_t u = 0; u < ns; ++u) {
@@ -921,7 +965,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     const double inv = 1.0 / (e - s);
     const Vec3& o = p[u];
     Vec3 m = {w * (mx * inv - o[0]), w * (my * inv - o[1]), w * (mz * inv - o[2])};
-    if (vx.box[u] != 0) m = planes.Project(m, vx.box[u]);
+    if (vx.box[u] != 0) m = ProjectOnBox(planes, m, vx.box[u]);
     return m;
   };
 
@@ -967,8 +1011,9 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     for (int i = 1; i <= options.iterations; ++i) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       const double ci = c[i];
-      const bool first = i == 1;
-      team.Run(vblocks, [&](int, int64_t b) {
+      // One pass over a block; `first` a constant in each of its two instances.
+      auto pass = [&](int64_t b, auto first_constant) {
+        constexpr bool first = decltype(first_constant)::value;
         // Raw pointers, read once: the compiler cannot tell that the stores below leave the
         // vectors themselves alone.
         const int32_t* start = vx.start.data();
@@ -982,33 +1027,54 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         for (int64_t u = b * kBlock; u < end; ++u) {
           const int32_t s = start[u], e = start[u + 1];
           if (s == e) {
-            if (first) sum[u] = {0, 0, 0};
+            if constexpr (first) sum[u] = {0, 0, 0};
             continue;  // fixed: D_i = 0
           }
-          // Half the umbrella step at P_0 + D_{i-1}: h(P_0) + h(D_{i-1}).
-          const Delta q = now[u];
-          double mx, my, mz;
-          SumInDouble(now, neighbours + s, e - s, &mx, &my, &mz);
+          // Half the umbrella step at P_0 + D_{i-1}: h(P_0) + h(D_{i-1}), m = h(P_0) + half
+          // (sum of the neighbours' D - n D), x and y as a pair (Xy), z alone.
+          const float* q = now[u].data();
+          Xy sum_xy;
+          double sum_z;
+          SumInDouble(now, neighbours + s, e - s, &sum_xy, &sum_z);
           const double half = 0.5 / (e - s);
           const double n = e - s;
-          Vec3 m = {h[u][0] + half * (mx - n * q[0]), h[u][1] + half * (my - n * q[1]),
-                    h[u][2] + half * (mz - n * q[2])};
-          if (box[u] != 0) m = planes.Project(m, box[u]);
-          Vec3 di;
-          Vec3 acc;
-          if (first) {
-            di = m;
-            acc = {0, 0, 0};
-          } else {
-            const Delta r = out[u];
-            di = {2 * (q[0] + m[0]) - r[0], 2 * (q[1] + m[1]) - r[1], 2 * (q[2] + m[2]) - r[2]};
-            acc = sum[u];
+          const Xy q_xy = XyLoadFloats(q);
+          Xy m_xy = XyAdd(XyLoadFloats(h[u].data()),
+                          XyMul(XySplat(half), XySub(sum_xy, XyMul(XySplat(n), q_xy))));
+          double m_z = h[u][2] + half * (sum_z - n * q[2]);
+          if (box[u] != 0) {
+            Vec3 m;
+            XyStore(m_xy, m.data());
+            m[2] = m_z;
+            m = ProjectOnBox(planes, m, box[u]);
+            m_xy = XyLoad(m.data());
+            m_z = m[2];
           }
-          sum[u] = {acc[0] + ci * di[0], acc[1] + ci * di[1], acc[2] + ci * di[2]};
-          out[u] = {static_cast<float>(di[0]), static_cast<float>(di[1]),
-                    static_cast<float>(di[2])};
+          // D_i = 2 (D_{i-1} + m) - D_{i-2} (D_1 = m); the sum gains c_i D_i.
+          Xy di_xy;
+          double di_z;
+          if constexpr (first) {
+            di_xy = m_xy;
+            di_z = m_z;
+            // 0 + c_1 D_1, as before (-0 becomes +0).
+            XyStore(XyAdd(XySplat(0), XyMul(XySplat(ci), di_xy)), sum[u].data());
+            sum[u][2] = 0 + ci * di_z;
+          } else {
+            const float* r = out[u].data();
+            di_xy = XySub(XyMul(XySplat(2.0), XyAdd(q_xy, m_xy)), XyLoadFloats(r));
+            di_z = 2 * (q[2] + m_z) - r[2];
+            XyStore(XyAdd(XyLoad(sum[u].data()), XyMul(XySplat(ci), di_xy)), sum[u].data());
+            sum[u][2] = sum[u][2] + ci * di_z;
+          }
+          XyStoreFloats(di_xy, out[u].data());
+          out[u][2] = static_cast<float>(di_z);
         }
-      });
+      };
+      if (i == 1) {
+        team.Run(vblocks, [&](int, int64_t b) { pass(b, std::true_type{}); });
+      } else {
+        team.Run(vblocks, [&](int, int64_t b) { pass(b, std::false_type{}); });
+      }
       // older holds D_i, cur D_{i-1}: swap so that cur is the newest.
       cur.swap(older);
       context.ReportProgress("smooth", static_cast<double>(i) / (options.iterations + 1));
@@ -1028,7 +1094,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         if (vx.start[u] == vx.start[u + 1]) {
           d[u] = {0, 0, 0};
         } else if (vx.box[u] != 0) {
-          d[u] = planes.Project(d[u], vx.box[u]);
+          d[u] = ProjectOnBox(planes, d[u], vx.box[u]);
         }
         if (!options.preserve_volume) bound_move(u);
       }
