@@ -240,10 +240,14 @@ constexpr int kFlipPasses = 4;
 // Below this (degrees), a point may be inserted inside the region instead (more tetrahedra).
 constexpr double kInsertBelowDeg = 12.0;
 
-// TetGen's quality switches for one try.
+// TetGen's switches for one try: its quality bounds, and its algorithm for the interior
+// Steiner points of boundary recovery with -Y (-Y/1, TetGen's default, or -Y/2). -Y/1 can end
+// with a Steiner point left on a surface segment (seen on an i.i.d. random 32^3 volume at 10 %:
+// a long interface edge split, its two triangles not in the output), where -Y/2 recovers it.
 struct Attempt {
   bool quality = true;
   double radius_edge_ratio = 1.5, min_dihedral_deg = 10.0;
+  int steiner_algorithm = 1;
 };
 
 // Drops the tetrahedra outside the region's surface (in the small cavities left without a hole
@@ -360,9 +364,13 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
       for (int k = 0; k < 3; ++k) in.holelist[3 * h + k] = holes[h][k];
     }
   }
-  // p: a piecewise linear complex; Y: no point added on the surface; q: quality bound; J: keep
+  // p: a piecewise linear complex; Y: no point added on the surface (/2: the other interior
+  // Steiner point algorithm); q: quality bound; J: keep
   // the point numbering; X: no static filter (see InitTetgenOnce); Q: quiet.
-  std::string switches = "pYJXQT1e-16";
+  std::string switches =
+      attempt.steiner_algorithm == 1
+          ? std::string("pYJXQT1e-16")
+          : absl::StrFormat("pY/%dJXQT1e-16", attempt.steiner_algorithm);
   if (attempt.quality) {
     switches += absl::StrFormat("q%.6g/%.6g", attempt.radius_edge_ratio, attempt.min_dihedral_deg);
   }
@@ -628,8 +636,8 @@ RegionTets FinishTry(Child& c, const RegionSurface& r) {
 }
 
 // Every region meshed, `processes` children at a time, in `order`: for each, the quality asked
-// for, then looser bounds, then none, until TetGen gets through (the first try's error when
-// none does). The children are all forked from this one thread, which does nothing else
+// for, then the same with -Y/2, then looser bounds, then none, until TetGen gets through (the
+// first try's error when none does). The children are all forked from this one thread, which does nothing else
 // meanwhile but read their pipes: a fork copies a process whose other threads may hold locks
 // (an allocator's: AddressSanitizer's, unlike glibc's malloc, is not made safe across fork), and
 // a child that needs such a lock waits forever; forking from worker threads, as this file once
@@ -639,9 +647,10 @@ std::vector<RegionTets> MeshRegions(const std::vector<RegionSurface>& regions,
                                     const std::vector<int64_t>& order, const FeMeshOptions& options,
                                     int processes) {
   const Attempt attempts[] = {
-      {true, options.radius_edge_ratio, options.min_dihedral_deg},
-      {true, options.radius_edge_ratio * 1.1, options.min_dihedral_deg * 0.5},
-      {false, 0, 0},
+      {true, options.radius_edge_ratio, options.min_dihedral_deg, 1},
+      {true, options.radius_edge_ratio, options.min_dihedral_deg, 2},
+      {true, options.radius_edge_ratio * 1.1, options.min_dihedral_deg * 0.5, 1},
+      {false, 0, 0, 1},
   };
   std::vector<RegionTets> meshed(regions.size()), first(regions.size());
   std::deque<std::pair<size_t, size_t>> todo;  // (region, attempt); retries go first
