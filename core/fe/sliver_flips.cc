@@ -41,6 +41,12 @@ int Orientation(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
 
 // Below this (degrees), an interior point of a tetrahedron no flip or insertion helps may move.
 constexpr double kSmoothBelowDeg = 15.0;
+// The last sweeps (after the others, at most kGrowPasses): a tetrahedron below this (degrees)
+// may get a new point in a cavity grown around it (GrowCavity) of at most kGrowMaxTets
+// tetrahedra.
+constexpr double kGrowBelowDeg = 5.0;
+constexpr size_t kGrowMaxTets = 48;
+constexpr int kGrowPasses = 3;
 
 class Flipper {
  public:
@@ -72,13 +78,24 @@ class Flipper {
           continue;
         }
       }
-      if (TryBest(static_cast<int32_t>(i), counts) || Smooth(static_cast<int32_t>(i), counts)) {
+      const bool improved = grow_ ? TryGrow(static_cast<int32_t>(i), counts)
+                                  : TryBest(static_cast<int32_t>(i), counts) ||
+                                        Smooth(static_cast<int32_t>(i), counts);
+      if (improved) {
         changed = true;
       } else {
         failed_at_[i] = ++clock_;
       }
     }
     return changed;
+  }
+
+  // From now on, sweeps try TryGrow only (the last sweeps), every tetrahedron afresh: a grown
+  // cavity reads beyond the tetrahedra on i's vertices, so a skipped try (Sweep) could have
+  // succeeded there; that only costs a chance, never validity.
+  void EnableGrowth() {
+    grow_ = true;
+    std::fill(failed_at_.begin(), failed_at_.end(), 0);
   }
 
   std::vector<Tetrahedron> Survivors() const {
@@ -238,6 +255,94 @@ class Flipper {
     }
     ++counts->smoothed;
     return true;
+  }
+
+  // The cavity of point x grown from tetrahedron i: i, the neighbours across interior faces
+  // whose circumsphere holds x (breadth first, at most kGrowMaxTets), then the neighbours
+  // across every face x does not see from inside (exact orient3d) until it sees them all.
+  // False when a face x does not see is a boundary face of the region, the cavity grows past
+  // kGrowMaxTets, or a surface point (index < fixed_) of the cavity is on none of its
+  // boundary faces; interior points inside it are left on no tetrahedron. `boundary`: the
+  // cavity's boundary faces, outward, x on the inner side of each.
+  bool GrowCavity(int32_t i, const Vec3& x, std::vector<int32_t>* cavity,
+                  std::vector<std::array<int32_t, 3>>* boundary) const {
+    std::vector<int32_t>& c = *cavity;
+    c = {i};
+    auto in_cavity = [&](int32_t y) { return std::find(c.begin(), c.end(), y) != c.end(); };
+    for (size_t k = 0; k < c.size() && c.size() < kGrowMaxTets; ++k) {
+      for (const FaceKey& f : Faces(t_[c[k]])) {
+        const int32_t j = Across(f, c[k]);
+        if (j < 0 || in_cavity(j) || !InCircumsphere(t_[j], x) || !SeesBoundaryFaces(j, x)) {
+          continue;
+        }
+        c.push_back(j);
+        if (c.size() >= kGrowMaxTets) break;
+      }
+    }
+    for (;;) {
+      boundary->clear();
+      int32_t grow = -1;
+      for (int32_t y : c) {
+        const Tetrahedron& v = t_[y];
+        const std::array<std::array<int32_t, 3>, 4> outward = {
+            {{v[1], v[2], v[3]}, {v[0], v[3], v[2]}, {v[0], v[1], v[3]}, {v[0], v[2], v[1]}}};
+        for (const auto& f : outward) {
+          const int32_t j = Across(Key(f[0], f[1], f[2]), y);
+          if (j >= 0 && in_cavity(j)) continue;
+          if (Orientation(x, p_[f[0]], p_[f[1]], p_[f[2]]) != 1) {
+            if (j < 0) return false;
+            grow = j;
+            break;
+          }
+          boundary->push_back(f);
+        }
+        if (grow >= 0) break;
+      }
+      if (grow < 0) break;
+      if (c.size() >= kGrowMaxTets) return false;
+      c.push_back(grow);
+    }
+    std::vector<int32_t> on_boundary;
+    for (const auto& f : *boundary) on_boundary.insert(on_boundary.end(), f.begin(), f.end());
+    std::sort(on_boundary.begin(), on_boundary.end());
+    for (int32_t y : c) {
+      for (int32_t v : t_[y]) {
+        if (v < fixed_ && !std::binary_search(on_boundary.begin(), on_boundary.end(), v)) {
+          return false;
+        }
+      }
+    }
+    return true;
+  }
+
+  // Whether x is on the inner side of every boundary face of tetrahedron j (exact).
+  bool SeesBoundaryFaces(int32_t j, const Vec3& x) const {
+    const Tetrahedron& v = t_[j];
+    const std::array<std::array<int32_t, 3>, 4> outward = {
+        {{v[1], v[2], v[3]}, {v[0], v[3], v[2]}, {v[0], v[1], v[3]}, {v[0], v[2], v[1]}}};
+    for (const auto& f : outward) {
+      if (Across(Key(f[0], f[1], f[2]), j) < 0 &&
+          Orientation(x, p_[f[0]], p_[f[1]], p_[f[2]]) != 1) {
+        return false;
+      }
+    }
+    return true;
+  }
+
+  // Whether x is strictly inside the circumsphere of t (floating point: it only chooses the
+  // cavity, whose validity GrowCavity checks exactly).
+  bool InCircumsphere(const Tetrahedron& t, const Vec3& x) const {
+    const Vec3 a = p_[t[0]];
+    const Vec3 b = Sub(p_[t[1]], a), c = Sub(p_[t[2]], a), d = Sub(p_[t[3]], a);
+    const double det = 2 * Dot(b, Cross(c, d));
+    if (!(std::abs(det) > 0)) return false;
+    const Vec3 bc = Cross(c, d), cd = Cross(d, b), db = Cross(b, c);
+    const double bb = Dot(b, b), cc = Dot(c, c), dd = Dot(d, d);
+    const Vec3 o = {(bb * bc[0] + cc * cd[0] + dd * db[0]) / det,
+                    (bb * bc[1] + cc * cd[1] + dd * db[1]) / det,
+                    (bb * bc[2] + cc * cd[2] + dd * db[2]) / det};
+    const Vec3 r = Sub(Sub(x, a), o);
+    return Dot(r, r) < Dot(o, o);
   }
 
   // The best flip that removes tetrahedron i, taken when it raises the smallest angle.
@@ -433,26 +538,133 @@ class Flipper {
     }
     if (best < 0) return false;
     if (best_is_insert) {
-      p_.push_back(best_point);
-      touched_.push_back(0);
       ++counts->inserted;
+    } else {
+      ++(best_is_23 ? counts->two_three : counts->three_two);
+    }
+    Replace(best_old, best_new, best_is_insert ? &best_point : nullptr);
+    return true;
+  }
+
+  // Replaces tetrahedra `old` by `fresh`, after adding `point` (when given: the index fresh
+  // refers to as p_.size()).
+  void Replace(const std::vector<int32_t>& old, const std::vector<Tetrahedron>& fresh,
+               const Vec3* point) {
+    if (point != nullptr) {
+      p_.push_back(*point);
+      touched_.push_back(0);
     }
     ++clock_;
-    for (int32_t o : best_old) {
+    for (int32_t o : old) {
       for (int32_t v : t_[o]) touched_[v] = clock_;
     }
-    for (const Tetrahedron& n : best_new) {
+    for (const Tetrahedron& n : fresh) {
       for (int32_t v : n) touched_[v] = clock_;
     }
-    for (int32_t o : best_old) Unlink(o);
-    for (const Tetrahedron& n : best_new) {
+    for (int32_t o : old) Unlink(o);
+    for (const Tetrahedron& n : fresh) {
       t_.push_back(n);
       alive_.push_back(1);
       failed_at_.push_back(0);
       q_.push_back(Quality(n));
       Link(static_cast<int32_t>(t_.size() - 1));
     }
-    if (!best_is_insert) ++(best_is_23 ? counts->two_three : counts->three_two);
+  }
+
+  // The last sweeps' move for a tetrahedron below kGrowBelowDeg: a new interior point in a
+  // cavity grown around it (GrowCavity); candidates: its centroid, points inward of each of its
+  // boundary faces and above each edge it has on two boundary faces (a cap over two surface
+  // triangles). Taken when it raises the smallest angle of the cavity and leaves fewer
+  // tetrahedra below kGrowBelowDeg there. Whether a point was inserted.
+  bool TryGrow(int32_t i, FlipCounts* counts) {
+    const Tetrahedron t = t_[i];
+    auto centroid = [&](const std::vector<int32_t>& ids) {
+      Vec3 m{0, 0, 0};
+      for (int32_t id : ids) {
+        for (int k = 0; k < 3; ++k) m[k] += p_[id][k];
+      }
+      for (int k = 0; k < 3; ++k) m[k] /= static_cast<double>(ids.size());
+      return m;
+    };
+    double best = -1;
+    std::vector<int32_t> best_old;
+    std::vector<Tetrahedron> best_new;
+    Vec3 best_point{};
+
+    // Points above i's edges that lie on two of its boundary faces (a cap over two surface
+    // triangles), along their mean inward normal, at half and a quarter of the edge.
+    std::vector<Vec3> points = {centroid({t[0], t[1], t[2], t[3]})};
+    const std::array<std::array<int32_t, 3>, 4> outward = {
+        {{t[1], t[2], t[3]}, {t[0], t[3], t[2]}, {t[0], t[1], t[3]}, {t[0], t[2], t[1]}}};
+    std::array<Vec3, 4> normal{};
+    std::array<bool, 4> on_boundary{};
+    for (int f = 0; f < 4; ++f) {
+      const auto& g = outward[f];
+      on_boundary[f] = Across(Key(g[0], g[1], g[2]), i) < 0;
+      const Vec3 n = Cross(Sub(p_[g[1]], p_[g[0]]), Sub(p_[g[2]], p_[g[0]]));
+      const double nn = Norm(n);
+      normal[f] = nn > 0 ? Vec3{n[0] / nn, n[1] / nn, n[2] / nn} : Vec3{0, 0, 0};
+      if (!on_boundary[f] || !(nn > 0)) continue;
+      const Vec3 a = p_[g[0]], b = p_[g[1]], c = p_[g[2]];
+      const double edge = (Norm(Sub(b, a)) + Norm(Sub(c, b)) + Norm(Sub(a, c))) / 3.0;
+      for (double scale : {0.6, 0.3, 0.15, 0.07}) {
+        Vec3 x;
+        for (int m = 0; m < 3; ++m) x[m] = (a[m] + b[m] + c[m]) / 3.0 - scale * edge * normal[f][m];
+        points.push_back(x);
+      }
+    }
+    // Face f is opposite corner f: the edge of faces f and g joins the other two corners.
+    for (int f = 0; f < 4; ++f) {
+      for (int g = f + 1; g < 4; ++g) {
+        if (!on_boundary[f] || !on_boundary[g]) continue;
+        int32_t e[2];
+        int m = 0;
+        for (int k = 0; k < 4; ++k) {
+          if (k != f && k != g) e[m++] = t[k];
+        }
+        Vec3 n = {normal[f][0] + normal[g][0], normal[f][1] + normal[g][1],
+                  normal[f][2] + normal[g][2]};
+        const double nn = Norm(n);
+        if (!(nn > 1e-6)) continue;
+        const Vec3 mid = {(p_[e[0]][0] + p_[e[1]][0]) / 2, (p_[e[0]][1] + p_[e[1]][1]) / 2,
+                          (p_[e[0]][2] + p_[e[1]][2]) / 2};
+        const double len = Norm(Sub(p_[e[1]], p_[e[0]]));
+        for (double scale : {0.5, 0.25, 0.12, 0.06}) {
+          Vec3 x;
+          for (int k = 0; k < 3; ++k) x[k] = mid[k] - scale * len * n[k] / nn;
+          points.push_back(x);
+        }
+      }
+    }
+    for (const Vec3& x : points) {
+      std::vector<int32_t> cavity;
+      std::vector<std::array<int32_t, 3>> boundary;
+      if (!GrowCavity(i, x, &cavity, &boundary)) continue;
+      double now = 180;
+      int below_before = 0, below_after = 0;
+      for (int32_t c : cavity) {
+        now = std::min(now, q_[c]);
+        below_before += q_[c] < kGrowBelowDeg;
+      }
+      double after = 180;
+      for (const auto& f : boundary) {
+        const double q = MinDihedralDeg(x, p_[f[0]], p_[f[1]], p_[f[2]]);
+        after = std::min(after, q);
+        below_after += q < kGrowBelowDeg;
+        if (!(after > best) || below_after >= below_before) break;
+      }
+      if (below_after >= below_before) continue;
+      if (!(after > now + 1e-9) || !(after > best)) continue;
+      best = after;
+      best_old = cavity;
+      best_point = x;
+      best_new.clear();
+      const int32_t id = static_cast<int32_t>(p_.size());
+      for (const auto& f : boundary) best_new.push_back({id, f[0], f[1], f[2]});
+    }
+    if (best < 0) return false;
+    ++counts->inserted;
+    Replace(best_old, best_new, &best_point);
     return true;
   }
 
@@ -460,6 +672,7 @@ class Flipper {
   std::vector<Tetrahedron>& t_;
   const int32_t fixed_;        // points [0, fixed_) never move
   const double insert_below_;  // degrees: insertion for tetrahedra below this only
+  bool grow_ = false;
   std::vector<uint8_t> alive_;
   // A counter of events (flips, failed tries); per tetrahedron, when its last try failed (0:
   // none yet); per point, when a tetrahedron on it last changed.
@@ -498,6 +711,10 @@ FlipCounts ImproveByFlips(std::vector<Vec3>* points, std::vector<Tetrahedron>* t
   Flipper f(points, tets, fixed_points, insert_below_deg);
   for (int pass = 0; pass < passes; ++pass) {
     if (!f.Sweep(target_deg, &counts)) break;
+  }
+  f.EnableGrowth();
+  for (int pass = 0; pass < kGrowPasses; ++pass) {
+    if (!f.Sweep(kGrowBelowDeg, &counts)) break;
   }
   *tets = f.Survivors();
   return counts;

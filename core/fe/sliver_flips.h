@@ -29,6 +29,10 @@ struct FlipCounts {
 // Below 15 degrees, when no flip or insertion helps, a point of index >=
 // `fixed_points` (not a surface point) of the tetrahedron may move to raise the smallest angle
 // of the tetrahedra on it (every one staying positive).
+// Then, over at most 3 more sweeps, each tetrahedron below 5 degrees may get a new point in a
+// cavity grown around it until the point sees every one of its boundary faces (at most 48
+// tetrahedra; never across a boundary face, and no surface point inside it), taken when that
+// raises the cavity's smallest angle and leaves fewer tetrahedra below 5 degrees there.
 FlipCounts ImproveByFlips(std::vector<Vec3>* points, std::vector<Tetrahedron>* tets,
                           int32_t fixed_points, double target_deg, int passes,
                           double insert_below_deg);
