@@ -405,6 +405,25 @@ TEST(FeMesh, ShapingKeepsTheSurfaceGuaranteesOnRandomLabels) {
                testing::RandomVolume({12, 12, 12}, {0, 1, 2, 3}, LabelType::kUint8, 1), 0.1);
 }
 
+// TetGen's boundary recovery under -Y (its first interior Steiner point algorithm) leaves a
+// Steiner point on a surface segment of region 1 of this shaped level (two of its triangles
+// missing from the output); the retry with -Y/2 meshes it.
+TEST(FeMesh, RandomLevelWhereTetGenLeavesASteinerPointOnTheSurface) {
+  const LabelVolume v = RandomPhantom(16, 4, 5).value();
+  ExecutionContext context;
+  MeshOptions mo;
+  mo.threads = 2;
+  const MeshResult r = MeshVolume(v, mo, context).value();
+  SimplifyOptions so;
+  so.fractions = {0.1};
+  std::vector<SimplifyLevel> levels =
+      SimplifyInterfaceMesh(r.surface, r.mesh_geometry, so, context, 2).value();
+  ASSERT_TRUE(ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, context, &levels).ok());
+  FeMeshOptions o;
+  o.threads = 2;
+  CheckLevel({"random phantom 16 seed 5 at 0.1, shaped", levels[0].mesh}, o);
+}
+
 // An infinite distance bound (`--max-distance inf`, the simplifier's "no bound") is no bound
 // for the shaping either (no point grid of infinite cells, whose queries would make NaN cells).
 TEST(FeMesh, ShapingWithoutADistanceBound) {
