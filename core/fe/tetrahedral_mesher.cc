@@ -367,10 +367,9 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
   // p: a piecewise linear complex; Y: no point added on the surface (/2: the other interior
   // Steiner point algorithm); q: quality bound; J: keep
   // the point numbering; X: no static filter (see InitTetgenOnce); Q: quiet.
-  std::string switches =
-      attempt.steiner_algorithm == 1
-          ? std::string("pYJXQT1e-16")
-          : absl::StrFormat("pY/%dJXQT1e-16", attempt.steiner_algorithm);
+  std::string switches = attempt.steiner_algorithm == 1
+                             ? std::string("pYJXQT1e-16")
+                             : absl::StrFormat("pY/%dJXQT1e-16", attempt.steiner_algorithm);
   if (attempt.quality) {
     switches += absl::StrFormat("q%.6g/%.6g", attempt.radius_edge_ratio, attempt.min_dihedral_deg);
   }
@@ -637,12 +636,12 @@ RegionTets FinishTry(Child& c, const RegionSurface& r) {
 
 // Every region meshed, `processes` children at a time, in `order`: for each, the quality asked
 // for, then the same with -Y/2, then looser bounds, then none, until TetGen gets through (the
-// first try's error when none does). The children are all forked from this one thread, which does nothing else
-// meanwhile but read their pipes: a fork copies a process whose other threads may hold locks
-// (an allocator's: AddressSanitizer's, unlike glibc's malloc, is not made safe across fork), and
-// a child that needs such a lock waits forever; forking from worker threads, as this file once
-// did, hung the FE tests under ASan whenever one worker forked while another allocated. The
-// result does not depend on `processes`.
+// first try's error when none does). The children are all forked from this one thread, which
+// does nothing else meanwhile but read their pipes: a fork copies a process whose other threads
+// may hold locks (an allocator's: AddressSanitizer's, unlike glibc's malloc, is not made safe
+// across fork), and a child that needs such a lock waits forever; forking from worker threads, as
+// this file once did, hung the FE tests under ASan whenever one worker forked while another
+// allocated. The result does not depend on `processes`.
 std::vector<RegionTets> MeshRegions(const std::vector<RegionSurface>& regions,
                                     const std::vector<int64_t>& order, const FeMeshOptions& options,
                                     int processes) {
