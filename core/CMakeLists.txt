@@ -17,6 +17,7 @@ add_library(mmt_core
   packed_ints.cc
   prefault.cc
   refine/mesh_distance.cc
+  refine/cost_order.cc
   refine/surface_simplification.cc
   refine/surface_smoothing.cc
   refine/surface_topology.cc

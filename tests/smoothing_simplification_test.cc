@@ -2,8 +2,10 @@
 // no degenerate, flipped or self-intersecting triangles, the region volumes, the junction
 // curves and the box; a coupled volume mesh stays positive and seamless.
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <map>
 #include <random>
 #include <set>
@@ -15,6 +17,7 @@
 #include "core/measure/triangle_shape.h"
 #include "core/measure/volume_statistics.h"
 #include "core/mesh_pipeline.h"
+#include "core/refine/cost_order.h"
 #include "core/refine/mesh_distance.h"
 #include "core/refine/surface_simplification.h"
 #include "core/refine/surface_smoothing.h"
@@ -728,6 +731,38 @@ TEST(TriangleGrid, ReportsEachOverlappingEntryOnce) {
     grid.ForEach(query, [&](const TriangleGrid::Entry& e) { ++count[e.id]; });
     for (size_t i = 0; i < all.size(); ++i) {
       ASSERT_EQ(count[i], all[i].Overlaps(query) ? 1 : 0) << "query " << q << ", entry " << i;
+    }
+  }
+}
+
+// The simplifier's order of candidates: the radix sort gives std::stable_sort's order by (cost,
+// scatter), with many equal costs (flat parts: 0), equal costs and scatters, subnormal, huge and
+// infinite costs, and digits every key shares.
+TEST(CostOrder, SameOrderAsStableSort) {
+  std::mt19937 rng(11);
+  for (int round = 0; round < 6; ++round) {
+    std::vector<CostKey> keys;
+    const int n = round == 0 ? 1 : round == 1 ? 2 : 20000;
+    for (int i = 0; i < n; ++i) {
+      const uint32_t kind = rng() % 6, r = rng();
+      const double cost = kind == 0   ? 0.0
+                          : kind == 1 ? static_cast<double>(r % 4) * 0.125
+                          : kind == 2 ? std::ldexp(static_cast<double>(r), -1074 + int(r % 30))
+                          : kind == 3 ? std::numeric_limits<double>::infinity()
+                          : kind == 4 ? std::ldexp(static_cast<double>(r), int(r % 900))
+                                      : static_cast<double>(r) / 4294967296.0;
+      // Round 3: one scatter for all (its digits are trivial); else few or many values.
+      const uint32_t scatter = round == 3 ? 77u : round == 4 ? rng() % 3 : rng();
+      keys.push_back({round == 5 ? 0.5 : cost, scatter, i});
+    }
+    std::vector<CostKey> expected = keys, scratch;
+    std::stable_sort(expected.begin(), expected.end(), [](const CostKey& a, const CostKey& b) {
+      return a.cost != b.cost ? a.cost < b.cost : a.scatter < b.scatter;
+    });
+    SortByCost(&keys, &scratch);
+    ASSERT_EQ(keys.size(), expected.size());
+    for (size_t i = 0; i < keys.size(); ++i) {
+      ASSERT_EQ(keys[i].index, expected[i].index) << "round " << round << ", place " << i;
     }
   }
 }

@@ -10,6 +10,7 @@
 #include "OpenMesh/Core/Geometry/QuadricT.hh"
 
 #include "absl/strings/str_format.h"
+#include "core/refine/cost_order.h"
 #include "core/refine/fan_embedding.h"
 #include "core/refine/mesh_distance.h"
 #include "core/refine/surface_topology.h"
@@ -270,12 +271,7 @@ class Simplifier {
     auto target_of = [&](size_t l) { return goals[l].triangles; };
     while (level < goals.size() && alive_triangles_ <= target_of(level)) snapshot(level++);
     std::vector<Candidate> candidates;
-    struct SortKey {
-      double cost;
-      uint32_t scatter;
-      int32_t index;  // into candidates
-    };
-    std::vector<SortKey> order;
+    std::vector<CostKey> order, order_scratch;  // index: into candidates
     // Per candidate (by place in `order`): its claim cells, and the batch they were found for.
     std::vector<ClaimRange> range_of;
     std::vector<uint64_t> range_batch;
@@ -299,22 +295,29 @@ class Simplifier {
       const int64_t needed = alive_triangles_ - target_of(level);
       const size_t limit = std::max<size_t>(
           1, std::min<size_t>(candidates.size() / 2 + 1, static_cast<size_t>(needed / 2 + 1)));
-      // Sorted in two steps: the likely part first; the rest only if the pass gets that far
+      // The batches look at the first `take` first; the rest only if the pass gets that far
       // (candidates refused again and again must not block it).
       const size_t take = std::min(candidates.size(), limit);
-      // Sorted as small keys (cost, scatter, index), in Candidate's order: ties of cost and
-      // scatter go by the candidates' ends.
+      // Sorted as small keys (cost, scatter, index), in Candidate's order: by radix on (cost,
+      // scatter), then ties of both (rare) by the candidates' ends.
       order.resize(candidates.size());
       for (size_t i = 0; i < candidates.size(); ++i) {
         order[i] = {candidates[i].cost, candidates[i].scatter, static_cast<int32_t>(i)};
       }
-      auto before = [&](const SortKey& x, const SortKey& y) {
-        if (x.cost != y.cost) return x.cost < y.cost;
-        if (x.scatter != y.scatter) return x.scatter < y.scatter;
-        return candidates[x.index] < candidates[y.index];
-      };
-      std::nth_element(order.begin(), order.begin() + (take - 1), order.end(), before);
-      std::sort(order.begin(), order.begin() + take, before);
+      SortByCost(&order, &order_scratch);
+      for (size_t i = 0; i + 1 < order.size();) {
+        size_t j = i + 1;
+        while (j < order.size() && order[j].cost == order[i].cost &&
+               order[j].scatter == order[i].scatter) {
+          ++j;
+        }
+        if (j - i > 1) {
+          std::sort(order.begin() + i, order.begin() + j, [&](const CostKey& x, const CostKey& y) {
+            return candidates[x.index] < candidates[y.index];
+          });
+        }
+        i = j;
+      }
       if (order.front().cost > max_cost) break;
       size_t collapsed = 0;
       bool stop = false, exhausted = false;
@@ -384,7 +387,6 @@ class Simplifier {
         for (size_t scanned = 0;
              !exhausted && c < candidates.size() && batch_size < kBatch && scanned < 4 * kBatch;
              ++scanned, ++c) {
-          if (c == take) std::sort(order.begin() + take, order.end(), before);
           if (order[c].cost > max_cost) {
             exhausted = true;
             break;
