@@ -369,7 +369,9 @@ class Simplifier {
             return 0;
           }
           // Neither end has changed since the pass began (else it would be locked, or gone):
-          // the placement found then holds.
+          // the placement found then holds. An end in an earlier claim's neighbourhood: Claim
+          // would refuse it, so its claim cells are not needed.
+          if (claimed_[k.from] == claims_.batch || claimed_[k.to] == claims_.batch) return 2;
           const ClaimRange range = range_for(index, k);
           if (!Claim(k.from, k.to, range)) return 2;
           Slot& slot = batch[batch_size++];

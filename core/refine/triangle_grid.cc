@@ -77,19 +77,27 @@ void TriangleGrid::Build(const Box3& bounds, double cell, int64_t max_cells,
   const int64_t cells = n_[0] * n_[1] * n_[2];
   cells_.assign(cells + 1, Cell{0, -1});
   added_.clear();
-  // Counting sort of (cell, entry).
+  // Counting sort of (cell, entry), cells by the entries' own (float) boxes, which ForEach's
+  // reporting rule relies on; each entry's cell range found once (per-axis cell indices fit
+  // int32: cells_ holds every cell, at 16 bytes each).
+  struct Span {
+    int32_t lo[3], hi[3];
+  };
+  std::vector<Span> spans(ids.size());
   int64_t lo[3], hi[3];
-  auto for_cells = [&](const Box3& b, auto&& f) {
-    Range(b, lo, hi);
+  for (size_t i = 0; i < ids.size(); ++i) {
+    Range(Entry::Of(ids[i], boxes[i]).box(), lo, hi);
+    Span& s = spans[i];
+    for (int k = 0; k < 3; ++k) {
+      s.lo[k] = static_cast<int32_t>(lo[k]);
+      s.hi[k] = static_cast<int32_t>(hi[k]);
+    }
     for (int64_t z = lo[2]; z <= hi[2]; ++z) {
       for (int64_t y = lo[1]; y <= hi[1]; ++y) {
-        for (int64_t x = lo[0]; x <= hi[0]; ++x) f((z * n_[1] + y) * n_[0] + x);
+        const int64_t row = (z * n_[1] + y) * n_[0];
+        for (int64_t x = lo[0]; x <= hi[0]; ++x) ++cells_[row + x + 1].start;
       }
     }
-  };
-  // Cells by the entries' own (float) boxes, which ForEach's reporting rule relies on.
-  for (size_t i = 0; i < ids.size(); ++i) {
-    for_cells(Entry::Of(ids[i], boxes[i]).box(), [&](int64_t c) { ++cells_[c + 1].start; });
   }
   for (int64_t c = 0; c < cells; ++c) cells_[c + 1].start += cells_[c].start;
   entries_.resize(cells_[cells].start);
@@ -97,7 +105,13 @@ void TriangleGrid::Build(const Box3& bounds, double cell, int64_t max_cells,
   for (int64_t c = 0; c < cells; ++c) fill[c] = cells_[c].start;
   for (size_t i = 0; i < ids.size(); ++i) {
     const Entry e = Entry::Of(ids[i], boxes[i], version(i));
-    for_cells(e.box(), [&](int64_t c) { entries_[fill[c]++] = e; });
+    const Span& s = spans[i];
+    for (int64_t z = s.lo[2]; z <= s.hi[2]; ++z) {
+      for (int64_t y = s.lo[1]; y <= s.hi[1]; ++y) {
+        const int64_t row = (z * n_[1] + y) * n_[0];
+        for (int64_t x = s.lo[0]; x <= s.hi[0]; ++x) entries_[fill[row + x]++] = e;
+      }
+    }
   }
 }
 
