@@ -156,6 +156,9 @@ class Simplifier {
     bool valid;
     Pending pending;
     VolumeChanges volumes;
+    // For a valid collapse: the triangles around v after it, each with whether
+    // MakePlanarTriangle finds it degenerate then (found by the check, kept for GridInsert).
+    std::vector<std::pair<int32_t, uint8_t>> degenerate;
   };
 
  public:
@@ -398,13 +401,19 @@ class Simplifier {
         retry.swap(deferred);
         team.Run(static_cast<int64_t>(batch_size), [&](int worker, int64_t i) {
           Slot& slot = batch[i];
-          slot.valid =
-              Valid(slot.from, slot.to, slot.p, scratch_[worker], &slot.pending, &slot.volumes);
+          Scratch& scratch = scratch_[worker];
+          slot.valid = Valid(slot.from, slot.to, slot.p, scratch, &slot.pending, &slot.volumes);
+          slot.degenerate.clear();
+          if (slot.valid) {
+            for (const StarTriangle& t : scratch.star) {
+              slot.degenerate.push_back({t.id, static_cast<uint8_t>(t.tri.degenerate)});
+            }
+          }
         });
         for (size_t b = 0; b < batch_size; ++b) {
           const Slot& slot = batch[b];
           if (!slot.valid) continue;
-          Collapse(slot.from, slot.to, slot.p, slot.pending);
+          Collapse(slot.from, slot.to, slot.p, slot.pending, slot.degenerate);
           for (const auto& [c, d] : slot.volumes) volume_[c] += d;
           if (grid_.added() > grid_.built()) RebuildGrid();
           locked_pass[slot.to] = pass;
@@ -427,12 +436,13 @@ class Simplifier {
   }
 
  private:
-  // Distinct current neighbours of v, sorted, into `out`.
+  // Distinct current neighbours of v, sorted, into `out`; with kAbove, only those after v.
+  template <bool kAbove = false>
   void Neighbours(int32_t v, std::vector<int32_t>* out) const {
     out->clear();
     for (int32_t t : tris_of_[v]) {
       for (int32_t w : tris_[t]) {
-        if (w != v) out->push_back(w);
+        if (kAbove ? w > v : w != v) out->push_back(w);
       }
     }
     // Few elements: insertion sort.
@@ -465,9 +475,8 @@ class Simplifier {
       std::vector<int32_t> nbrs;
       for (int64_t v = b * kBlock; v < std::min(n, (b + 1) * kBlock); ++v) {
         if (!vertex_alive_[v]) continue;
-        Neighbours(static_cast<int32_t>(v), &nbrs);
+        Neighbours</*kAbove=*/true>(static_cast<int32_t>(v), &nbrs);
         for (int32_t w : nbrs) {
-          if (w < v) continue;
           Vec3 pa, pb;
           double ca = 0, cb = 0;
           const int32_t a = static_cast<int32_t>(v);
@@ -1281,15 +1290,19 @@ class Simplifier {
     claims_.batch = 0;
     std::fill(claimed_.begin(), claimed_.end(), 0);
   }
-  void GridInsert(int32_t t) {
+  // Triangle t where it is now, whose degeneracy (MakePlanarTriangle's) is `degenerate`.
+  void GridInsert(int32_t t, bool degenerate) {
     const std::array<Vec3, 3> corners = {pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]};
     box_[t] = Box3::Of(corners);
-    degenerate_[t] = MakePlanarTriangle(corners, tolerance_).degenerate;
+    degenerate_[t] = degenerate;
     grid_.Add(t, box_[t], ++version_[t]);
   }
 
   // After Valid(u, v, p).
-  void Collapse(int32_t u, int32_t v, const Vec3& p, const Pending& pending) {
+  // `degenerate`: the Slot's, from the check (the star's triangles are those around v after the
+  // collapse, with the same corners in the same order).
+  void Collapse(int32_t u, int32_t v, const Vec3& p, const Pending& pending,
+                const std::vector<std::pair<int32_t, uint8_t>>& degenerate) {
     MoveCarried(u, v, pending);
     for (int32_t t : tris_of_[u]) {
       Triangle& tri = tris_[t];
@@ -1313,7 +1326,16 @@ class Simplifier {
     tris_of_[u].shrink_to_fit();
     vertex_alive_[u] = 0;
     pos_[v] = p;
-    for (int32_t t : tris_of_[v]) GridInsert(t);
+    for (int32_t t : tris_of_[v]) {
+      auto it = std::find_if(degenerate.begin(), degenerate.end(),
+                             [t](const auto& d) { return d.first == t; });
+      GridInsert(t, it != degenerate.end()
+                        ? it->second != 0
+                        : MakePlanarTriangle({pos_[tris_[t][0]], pos_[tris_[t][1]],
+                                              pos_[tris_[t][2]]},
+                                             tolerance_)
+                              .degenerate);
+    }
     quadric_[v] += quadric_[u];
     weight_[v] += weight_[u];
     // Along a curve: u's other curve neighbour x and v become neighbours on it.
