@@ -289,10 +289,10 @@ class Simplifier {
     size_t batch_size = 0;
     for (uint32_t pass = 1; level < goals.size(); ++pass) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
-      // Every edge's cheapest allowed collapse, from the current mesh.
-      Candidates(threads, &candidates);
+      // Every edge's cheapest allowed collapse, from the current mesh, and the grid for the
+      // pass, built alongside.
+      CandidatesAndGrid(threads, &candidates);
       if (candidates.empty()) break;
-      RebuildGrid();
       // Take the cheapest half of this pass's candidates (but no more than the next level needs),
       // in order, so that collapses stay cheapest-first across passes.
       const int64_t needed = alive_triangles_ - target_of(level);
@@ -465,13 +465,19 @@ class Simplifier {
     return true;
   }
 
-  // Every alive edge's cheaper allowed direction (unordered).
-  void Candidates(int threads, std::vector<Candidate>* out) {
+  // Every alive edge's cheaper allowed direction (unordered), and RebuildGrid(), which reads
+  // and writes none of what the candidates read and write, as the loop's first item.
+  void CandidatesAndGrid(int threads, std::vector<Candidate>* out) {
     constexpr int64_t kBlock = 16384;
     const int64_t n = static_cast<int64_t>(pos_.size());
     const int64_t blocks = (n + kBlock - 1) / kBlock;
     std::vector<std::vector<Candidate>> parts(blocks);
-    ParallelFor(threads, blocks, [&](int, int64_t b) {
+    ParallelFor(threads, blocks + 1, [&](int, int64_t item) {
+      if (item == 0) {
+        RebuildGrid();
+        return absl::OkStatus();
+      }
+      const int64_t b = item - 1;
       std::vector<int32_t> nbrs;
       for (int64_t v = b * kBlock; v < std::min(n, (b + 1) * kBlock); ++v) {
         if (!vertex_alive_[v]) continue;
