@@ -584,11 +584,13 @@ class Simplifier {
     return true;
   }
 
-  // Label pairs of the triangles on edge a-b except those through `skip`, each oriented as
-  // the triangle runs along a -> b, sorted: what kind of edge it is.
-  void Signature(int32_t a, int32_t b, int32_t skip,
-                 std::vector<std::array<int32_t, 2>>* out) const {
-    out->clear();
+  // Label pairs of the triangles on edge a-b, each oriented as the triangle runs along a -> b,
+  // sorted: what kind of edge it is (`all`); and the same without the triangles through `skip`
+  // (`rest`).
+  void Signatures(int32_t a, int32_t b, int32_t skip, std::vector<std::array<int32_t, 2>>* all,
+                  std::vector<std::array<int32_t, 2>>* rest) const {
+    all->clear();
+    rest->clear();
     for (int32_t t : tris_of_[a]) {
       const Triangle& tri = tris_[t];
       int k = -1;
@@ -598,12 +600,16 @@ class Simplifier {
         has_b |= tri[i] == b;
         has_skip |= tri[i] == skip;
       }
-      if (!has_b || has_skip) continue;
+      if (!has_b) continue;
       const LabelPair& l = in_.labels[t];
-      out->push_back(tri[(k + 1) % 3] == b ? std::array<int32_t, 2>{l[0], l[1]}
-                                           : std::array<int32_t, 2>{l[1], l[0]});
+      const std::array<int32_t, 2> pair = tri[(k + 1) % 3] == b
+                                              ? std::array<int32_t, 2>{l[0], l[1]}
+                                              : std::array<int32_t, 2>{l[1], l[0]};
+      all->push_back(pair);
+      if (!has_skip) rest->push_back(pair);
     }
-    std::sort(out->begin(), out->end());
+    std::sort(all->begin(), all->end());
+    std::sort(rest->begin(), rest->end());
   }
   // Two triangles of one interface, consistently oriented.
   static bool IsPatchEdge(const std::vector<std::array<int32_t, 2>>& s) {
@@ -658,12 +664,10 @@ class Simplifier {
     // look exactly like the feature edge among them (two feature edges may not merge), or like
     // the patch edges they were. Other edges of u move to v unchanged.
     for (int32_t w : apex) {
-      Signature(u, w, -1, &sig[0]);
-      Signature(v, w, -1, &sig[1]);
+      Signatures(u, w, v, &sig[0], &sig[2]);
+      Signatures(v, w, u, &sig[1], &sig[3]);
       const bool fu = !IsPatchEdge(sig[0]), fv = !IsPatchEdge(sig[1]);
       if (fu && fv) return false;
-      Signature(u, w, v, &sig[2]);
-      Signature(v, w, u, &sig[3]);
       sig[2].insert(sig[2].end(), sig[3].begin(), sig[3].end());
       std::sort(sig[2].begin(), sig[2].end());
       if (sig[2] != sig[fv ? 1 : 0]) return false;
