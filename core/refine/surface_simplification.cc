@@ -10,6 +10,7 @@
 #include "OpenMesh/Core/Geometry/QuadricT.hh"
 
 #include "absl/strings/str_format.h"
+#include "core/refine/cost_order.h"
 #include "core/refine/fan_embedding.h"
 #include "core/refine/mesh_distance.h"
 #include "core/refine/surface_topology.h"
@@ -155,6 +156,9 @@ class Simplifier {
     bool valid;
     Pending pending;
     VolumeChanges volumes;
+    // For a valid collapse: the triangles around v after it, each with whether
+    // MakePlanarTriangle finds it degenerate then (found by the check, kept for GridInsert).
+    std::vector<std::pair<int32_t, uint8_t>> degenerate;
   };
 
  public:
@@ -270,12 +274,7 @@ class Simplifier {
     auto target_of = [&](size_t l) { return goals[l].triangles; };
     while (level < goals.size() && alive_triangles_ <= target_of(level)) snapshot(level++);
     std::vector<Candidate> candidates;
-    struct SortKey {
-      double cost;
-      uint32_t scatter;
-      int32_t index;  // into candidates
-    };
-    std::vector<SortKey> order;
+    std::vector<CostKey> order, order_scratch;  // index: into candidates
     // Per candidate (by place in `order`): its claim cells, and the batch they were found for.
     std::vector<ClaimRange> range_of;
     std::vector<uint64_t> range_batch;
@@ -290,31 +289,38 @@ class Simplifier {
     size_t batch_size = 0;
     for (uint32_t pass = 1; level < goals.size(); ++pass) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
-      // Every edge's cheapest allowed collapse, from the current mesh.
-      Candidates(threads, &candidates);
+      // Every edge's cheapest allowed collapse, from the current mesh, and the grid for the
+      // pass, built alongside.
+      CandidatesAndGrid(threads, &candidates);
       if (candidates.empty()) break;
-      RebuildGrid();
       // Take the cheapest half of this pass's candidates (but no more than the next level needs),
       // in order, so that collapses stay cheapest-first across passes.
       const int64_t needed = alive_triangles_ - target_of(level);
       const size_t limit = std::max<size_t>(
           1, std::min<size_t>(candidates.size() / 2 + 1, static_cast<size_t>(needed / 2 + 1)));
-      // Sorted in two steps: the likely part first; the rest only if the pass gets that far
+      // The batches look at the first `take` first; the rest only if the pass gets that far
       // (candidates refused again and again must not block it).
       const size_t take = std::min(candidates.size(), limit);
-      // Sorted as small keys (cost, scatter, index), in Candidate's order: ties of cost and
-      // scatter go by the candidates' ends.
+      // Sorted as small keys (cost, scatter, index), in Candidate's order: by radix on (cost,
+      // scatter), then ties of both (rare) by the candidates' ends.
       order.resize(candidates.size());
       for (size_t i = 0; i < candidates.size(); ++i) {
         order[i] = {candidates[i].cost, candidates[i].scatter, static_cast<int32_t>(i)};
       }
-      auto before = [&](const SortKey& x, const SortKey& y) {
-        if (x.cost != y.cost) return x.cost < y.cost;
-        if (x.scatter != y.scatter) return x.scatter < y.scatter;
-        return candidates[x.index] < candidates[y.index];
-      };
-      std::nth_element(order.begin(), order.begin() + (take - 1), order.end(), before);
-      std::sort(order.begin(), order.begin() + take, before);
+      SortByCost(&order, &order_scratch);
+      for (size_t i = 0; i + 1 < order.size();) {
+        size_t j = i + 1;
+        while (j < order.size() && order[j].cost == order[i].cost &&
+               order[j].scatter == order[i].scatter) {
+          ++j;
+        }
+        if (j - i > 1) {
+          std::sort(order.begin() + i, order.begin() + j, [&](const CostKey& x, const CostKey& y) {
+            return candidates[x.index] < candidates[y.index];
+          });
+        }
+        i = j;
+      }
       if (order.front().cost > max_cost) break;
       size_t collapsed = 0;
       bool stop = false, exhausted = false;
@@ -366,7 +372,9 @@ class Simplifier {
             return 0;
           }
           // Neither end has changed since the pass began (else it would be locked, or gone):
-          // the placement found then holds.
+          // the placement found then holds. An end in an earlier claim's neighbourhood: Claim
+          // would refuse it, so its claim cells are not needed.
+          if (claimed_[k.from] == claims_.batch || claimed_[k.to] == claims_.batch) return 2;
           const ClaimRange range = range_for(index, k);
           if (!Claim(k.from, k.to, range)) return 2;
           Slot& slot = batch[batch_size++];
@@ -384,7 +392,6 @@ class Simplifier {
         for (size_t scanned = 0;
              !exhausted && c < candidates.size() && batch_size < kBatch && scanned < 4 * kBatch;
              ++scanned, ++c) {
-          if (c == take) std::sort(order.begin() + take, order.end(), before);
           if (order[c].cost > max_cost) {
             exhausted = true;
             break;
@@ -394,13 +401,19 @@ class Simplifier {
         retry.swap(deferred);
         team.Run(static_cast<int64_t>(batch_size), [&](int worker, int64_t i) {
           Slot& slot = batch[i];
-          slot.valid =
-              Valid(slot.from, slot.to, slot.p, scratch_[worker], &slot.pending, &slot.volumes);
+          Scratch& scratch = scratch_[worker];
+          slot.valid = Valid(slot.from, slot.to, slot.p, scratch, &slot.pending, &slot.volumes);
+          slot.degenerate.clear();
+          if (slot.valid) {
+            for (const StarTriangle& t : scratch.star) {
+              slot.degenerate.push_back({t.id, static_cast<uint8_t>(t.tri.degenerate)});
+            }
+          }
         });
         for (size_t b = 0; b < batch_size; ++b) {
           const Slot& slot = batch[b];
           if (!slot.valid) continue;
-          Collapse(slot.from, slot.to, slot.p, slot.pending);
+          Collapse(slot.from, slot.to, slot.p, slot.pending, slot.degenerate);
           for (const auto& [c, d] : slot.volumes) volume_[c] += d;
           if (grid_.added() > grid_.built()) RebuildGrid();
           locked_pass[slot.to] = pass;
@@ -423,12 +436,13 @@ class Simplifier {
   }
 
  private:
-  // Distinct current neighbours of v, sorted, into `out`.
+  // Distinct current neighbours of v, sorted, into `out`; with kAbove, only those after v.
+  template <bool kAbove = false>
   void Neighbours(int32_t v, std::vector<int32_t>* out) const {
     out->clear();
     for (int32_t t : tris_of_[v]) {
       for (int32_t w : tris_[t]) {
-        if (w != v) out->push_back(w);
+        if (kAbove ? w > v : w != v) out->push_back(w);
       }
     }
     // Few elements: insertion sort.
@@ -451,19 +465,24 @@ class Simplifier {
     return true;
   }
 
-  // Every alive edge's cheaper allowed direction (unordered).
-  void Candidates(int threads, std::vector<Candidate>* out) {
+  // Every alive edge's cheaper allowed direction (unordered), and RebuildGrid(), which reads
+  // and writes none of what the candidates read and write, as the loop's first item.
+  void CandidatesAndGrid(int threads, std::vector<Candidate>* out) {
     constexpr int64_t kBlock = 16384;
     const int64_t n = static_cast<int64_t>(pos_.size());
     const int64_t blocks = (n + kBlock - 1) / kBlock;
     std::vector<std::vector<Candidate>> parts(blocks);
-    ParallelFor(threads, blocks, [&](int, int64_t b) {
+    ParallelFor(threads, blocks + 1, [&](int, int64_t item) {
+      if (item == 0) {
+        RebuildGrid();
+        return absl::OkStatus();
+      }
+      const int64_t b = item - 1;
       std::vector<int32_t> nbrs;
       for (int64_t v = b * kBlock; v < std::min(n, (b + 1) * kBlock); ++v) {
         if (!vertex_alive_[v]) continue;
-        Neighbours(static_cast<int32_t>(v), &nbrs);
+        Neighbours</*kAbove=*/true>(static_cast<int32_t>(v), &nbrs);
         for (int32_t w : nbrs) {
-          if (w < v) continue;
           Vec3 pa, pb;
           double ca = 0, cb = 0;
           const int32_t a = static_cast<int32_t>(v);
@@ -565,11 +584,13 @@ class Simplifier {
     return true;
   }
 
-  // Label pairs of the triangles on edge a-b except those through `skip`, each oriented as
-  // the triangle runs along a -> b, sorted: what kind of edge it is.
-  void Signature(int32_t a, int32_t b, int32_t skip,
-                 std::vector<std::array<int32_t, 2>>* out) const {
-    out->clear();
+  // Label pairs of the triangles on edge a-b, each oriented as the triangle runs along a -> b,
+  // sorted: what kind of edge it is (`all`); and the same without the triangles through `skip`
+  // (`rest`).
+  void Signatures(int32_t a, int32_t b, int32_t skip, std::vector<std::array<int32_t, 2>>* all,
+                  std::vector<std::array<int32_t, 2>>* rest) const {
+    all->clear();
+    rest->clear();
     for (int32_t t : tris_of_[a]) {
       const Triangle& tri = tris_[t];
       int k = -1;
@@ -579,12 +600,16 @@ class Simplifier {
         has_b |= tri[i] == b;
         has_skip |= tri[i] == skip;
       }
-      if (!has_b || has_skip) continue;
+      if (!has_b) continue;
       const LabelPair& l = in_.labels[t];
-      out->push_back(tri[(k + 1) % 3] == b ? std::array<int32_t, 2>{l[0], l[1]}
-                                           : std::array<int32_t, 2>{l[1], l[0]});
+      const std::array<int32_t, 2> pair = tri[(k + 1) % 3] == b
+                                              ? std::array<int32_t, 2>{l[0], l[1]}
+                                              : std::array<int32_t, 2>{l[1], l[0]};
+      all->push_back(pair);
+      if (!has_skip) rest->push_back(pair);
     }
-    std::sort(out->begin(), out->end());
+    std::sort(all->begin(), all->end());
+    std::sort(rest->begin(), rest->end());
   }
   // Two triangles of one interface, consistently oriented.
   static bool IsPatchEdge(const std::vector<std::array<int32_t, 2>>& s) {
@@ -639,12 +664,10 @@ class Simplifier {
     // look exactly like the feature edge among them (two feature edges may not merge), or like
     // the patch edges they were. Other edges of u move to v unchanged.
     for (int32_t w : apex) {
-      Signature(u, w, -1, &sig[0]);
-      Signature(v, w, -1, &sig[1]);
+      Signatures(u, w, v, &sig[0], &sig[2]);
+      Signatures(v, w, u, &sig[1], &sig[3]);
       const bool fu = !IsPatchEdge(sig[0]), fv = !IsPatchEdge(sig[1]);
       if (fu && fv) return false;
-      Signature(u, w, v, &sig[2]);
-      Signature(v, w, u, &sig[3]);
       sig[2].insert(sig[2].end(), sig[3].begin(), sig[3].end());
       std::sort(sig[2].begin(), sig[2].end());
       if (sig[2] != sig[fv ? 1 : 0]) return false;
@@ -1277,15 +1300,19 @@ class Simplifier {
     claims_.batch = 0;
     std::fill(claimed_.begin(), claimed_.end(), 0);
   }
-  void GridInsert(int32_t t) {
+  // Triangle t where it is now, whose degeneracy (MakePlanarTriangle's) is `degenerate`.
+  void GridInsert(int32_t t, bool degenerate) {
     const std::array<Vec3, 3> corners = {pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]};
     box_[t] = Box3::Of(corners);
-    degenerate_[t] = MakePlanarTriangle(corners, tolerance_).degenerate;
+    degenerate_[t] = degenerate;
     grid_.Add(t, box_[t], ++version_[t]);
   }
 
   // After Valid(u, v, p).
-  void Collapse(int32_t u, int32_t v, const Vec3& p, const Pending& pending) {
+  // `degenerate`: the Slot's, from the check (the star's triangles are those around v after the
+  // collapse, with the same corners in the same order).
+  void Collapse(int32_t u, int32_t v, const Vec3& p, const Pending& pending,
+                const std::vector<std::pair<int32_t, uint8_t>>& degenerate) {
     MoveCarried(u, v, pending);
     for (int32_t t : tris_of_[u]) {
       Triangle& tri = tris_[t];
@@ -1309,7 +1336,16 @@ class Simplifier {
     tris_of_[u].shrink_to_fit();
     vertex_alive_[u] = 0;
     pos_[v] = p;
-    for (int32_t t : tris_of_[v]) GridInsert(t);
+    for (int32_t t : tris_of_[v]) {
+      auto it = std::find_if(degenerate.begin(), degenerate.end(),
+                             [t](const auto& d) { return d.first == t; });
+      GridInsert(t, it != degenerate.end()
+                        ? it->second != 0
+                        : MakePlanarTriangle({pos_[tris_[t][0]], pos_[tris_[t][1]],
+                                              pos_[tris_[t][2]]},
+                                             tolerance_)
+                              .degenerate);
+    }
     quadric_[v] += quadric_[u];
     weight_[v] += weight_[u];
     // Along a curve: u's other curve neighbour x and v become neighbours on it.
