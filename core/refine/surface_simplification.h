@@ -45,7 +45,7 @@ struct SimplifyLevel {
 
 // Garland-Heckbert edge collapses, cheapest first (area-weighted plane quadrics, plus quadrics
 // that hold junction curves), in passes: each pass evaluates every edge, sorts, and collapses
-// the cheapest third (each vertex at most once per pass), so a collapse refused once is tried
+// the cheapest half (each vertex at most once per pass), so a collapse refused once is tried
 // again later. Placement is optimal within each vertex's freedom:
 //   a patch vertex (see SurfaceTopology) may collapse into any neighbour; a junction-curve
 //   vertex only into its curve neighbours; corners never; a box vertex only into a vertex on
