@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <random>
 
 #include "absl/strings/str_format.h"
@@ -55,7 +56,6 @@ absl::StatusOr<LabelVolume> MousePhantom(int64_t size) {
   if (!volume.ok()) return volume.status();
   uint8_t* out = volume->mutable_bytes().data();
 
-  constexpr double kPi = 3.14159265358979323846;
   // Skin: 0.45 mm, but at least two voxels so that no tetrahedron edge jumps across it.
   const double skin = std::max(0.45, 2.01 * std::max(g.spacing[0], g.spacing[2]));
   // Trunk: an elliptic cross-section (13 x 10 mm) that narrows towards both ends (|z| < 22).
@@ -100,7 +100,7 @@ absl::StatusOr<LabelVolume> MousePhantom(int64_t size) {
             const double zn = z / 22.0;
             const double b = 10.0 * std::sqrt(std::max(0.0, 1.0 - zn * zn * zn * zn));
             const double sy = -0.72 * b;
-            const double vr = 1.4 + 0.35 * std::cos(2.0 * kPi * z / 2.6);
+            const double vr = 1.4 + 0.35 * std::cos(2.0 * std::numbers::pi * z / 2.6);
             if (std::abs(z) < 18.0 && (x * x + (y - sy) * (y - sy)) < vr * vr) label = kMouseBone;
           }
         }

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <numbers>
 
 #include "core/thread_pool.h"
 #include "core/vec3.h"
@@ -11,7 +12,6 @@
 namespace mmt {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 
 // Faces as outward cycles, per cell kind (this library's convention), and the pairs of faces
@@ -71,7 +71,7 @@ std::array<double, 2> DihedralRange(CellKind kind, std::span<const Vec3> v) {
     const double c = Dot(normals[a], normals[b]) /
                      std::sqrt(Dot(normals[a], normals[a]) * Dot(normals[b], normals[b]));
     // Interior dihedral angle = pi - angle between outward normals.
-    const double angle = 180.0 - std::acos(std::clamp(c, -1.0, 1.0)) * 180.0 / kPi;
+    const double angle = 180.0 - std::acos(std::clamp(c, -1.0, 1.0)) * 180.0 / std::numbers::pi;
     lo = std::min(lo, angle);
     hi = std::max(hi, angle);
   }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "OpenMesh/Core/Geometry/VectorT.hh"
 #include "OpenMesh/Core/Utils/vector_traits.hh"
@@ -25,7 +26,6 @@ namespace {
 
 using Quadric = OpenMesh::Geometry::QuadricT<double>;
 
-constexpr double kPi = 3.14159265358979323846;
 // Weight of the planes that hold a junction curve in place, relative to face planes.
 constexpr double kCurveWeight = 10.0;
 // Collapses checked at once, at most.
@@ -176,7 +176,7 @@ class Simplifier {
         weight_(mesh.num_vertices(), 0.0),
         tris_of_(mesh.num_vertices()),
         curve_(topology_.curve_neighbours),
-        max_cos_(std::cos(options.min_angle_deg * kPi / 180.0)),
+        max_cos_(std::cos(options.min_angle_deg * std::numbers::pi / 180.0)),
         tolerance_(1e-10 * Extent(mesh)),
         max_distance2_(MaxDistance(options, geometry) * MaxDistance(options, geometry)),
         carried_head_(mesh.num_triangles(), -1),

@@ -1,6 +1,7 @@
 #include "core/refine/windowed_sinc.h"
 
 #include <cmath>
+#include <numbers>
 
 #include "absl/status/status.h"
 #include "absl/strings/str_format.h"
@@ -8,7 +9,6 @@
 namespace mmt {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 // The modified Bessel function I_0(x) = sum_k ((x / 2)^k / k!)^2, x >= 0 (terms fall below
 // 1e-17 of the sum within 30 terms for x <= 10).
@@ -24,10 +24,10 @@ double BesselI0(double x) {
 
 // c_i for cut-off angle `theta`, windowed by w.
 void Coefficients(const std::vector<double>& w, double theta, std::vector<double>* c) {
-  (*c)[0] = w[0] * theta / kPi;
+  (*c)[0] = w[0] * theta / std::numbers::pi;
   for (size_t i = 1; i < w.size(); ++i) {
     (*c)[i] =
-        2.0 * w[i] * std::sin(static_cast<double>(i) * theta) / (static_cast<double>(i) * kPi);
+        2.0 * w[i] * std::sin(static_cast<double>(i) * theta) / (static_cast<double>(i) * std::numbers::pi);
   }
 }
 
@@ -56,10 +56,10 @@ absl::StatusOr<std::vector<double>> WindowedSincCoefficients(int iterations, dou
     bool done = false;
     for (int step = 0; step < 500 && !done; ++step) {
       const double theta = theta_pb + sigma;
-      double f = w[0] * theta / kPi, df = w[0] / kPi;
+      double f = w[0] * theta / std::numbers::pi, df = w[0] / std::numbers::pi;
       for (int i = 1; i <= n; ++i) {
-        f += 2.0 * w[i] * std::sin(i * theta) / (i * kPi) * t[i];
-        df += 2.0 * w[i] * std::cos(i * theta) / kPi * t[i];
+        f += 2.0 * w[i] * std::sin(i * theta) / (i * std::numbers::pi) * t[i];
+        df += 2.0 * w[i] * std::cos(i * theta) / std::numbers::pi * t[i];
       }
       if (std::abs(f - 1.0) < 1e-12) {
         done = true;

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <numbers>
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_format.h"
@@ -16,7 +17,6 @@
 namespace mmt {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kMargin = 10.0;
 constexpr double kTitleHeight = 26.0;
 constexpr double kCaptionHeight = 16.0;
@@ -89,7 +89,7 @@ void Draw(cairo_t* cr, const Picture& p) {
       SetColor(cr, kMarkColor);
       cairo_set_line_width(cr, 2.0);
       cairo_new_sub_path(cr);
-      cairo_arc(cr, x, y, 9.0, 0, 2 * kPi);
+      cairo_arc(cr, x, y, 9.0, 0, 2 * std::numbers::pi);
       cairo_move_to(cr, x - 14, y);
       cairo_line_to(cr, x + 14, y);
       cairo_move_to(cr, x, y - 14);
@@ -189,7 +189,7 @@ void Draw(cairo_t* cr, const Picture& p) {
     SetColor(cr, kMarkColor);
     cairo_set_line_width(cr, 2.0);
     cairo_new_sub_path(cr);
-    cairo_arc(cr, l.x + 7, y - 4, 6, 0, 2 * kPi);
+    cairo_arc(cr, l.x + 7, y - 4, 6, 0, 2 * std::numbers::pi);
     cairo_stroke(cr);
     SetColor(cr, kLineColor);
     Text(cr, l.x + 22, y,

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <thread>
 
 #include "core/grid/label_volume.h"
@@ -14,7 +15,6 @@ namespace {
 
 constexpr int kSupersample = 2;
 constexpr double kSectionShade = 0.75;  // intensity of cut regions' sections
-constexpr double kPi = 3.14159265358979323846;
 
 uint32_t Pack(double r, double g, double b) {
   auto c = [](double v) {
@@ -28,7 +28,7 @@ uint32_t Shade(Rgb rgb, double intensity) {
 }
 
 Camera MakeCamera() {
-  const double az = 35.0 * kPi / 180.0, el = 25.0 * kPi / 180.0;
+  const double az = 35.0 * std::numbers::pi / 180.0, el = 25.0 * std::numbers::pi / 180.0;
   Camera c;
   const Vec3 eye = {std::sin(az) * std::cos(el), -std::cos(az) * std::cos(el), std::sin(el)};
   c.forward = Scale(eye, -1.0);
