@@ -11,11 +11,10 @@
 namespace mmt {
 namespace {
 
-
-// Triangles binned in a uniform grid of cubes.
-class TriangleGrid {
+// Triangles binned in a uniform grid of cubes, for closest-point queries.
+class ClosestPointGrid {
  public:
-  TriangleGrid(std::span<const Vec3> pos, std::span<const Triangle> tris) : pos_(pos), tris_(tris) {
+  ClosestPointGrid(std::span<const Vec3> pos, std::span<const Triangle> tris) : pos_(pos), tris_(tris) {
     lo_ = {1e300, 1e300, 1e300};
     Vec3 hi = {-1e300, -1e300, -1e300};
     double edges = 0;
@@ -139,7 +138,7 @@ double SampledDistance(std::span<const Vec3> from_pos, std::span<const Triangle>
                        std::span<const Vec3> to_pos, std::span<const Triangle> to_tris,
                        int per_triangle, int threads) {
   if (to_tris.empty()) return std::numeric_limits<double>::infinity();
-  const TriangleGrid grid(to_pos, to_tris);
+  const ClosestPointGrid grid(to_pos, to_tris);
   // Stratified barycentric samples: a k x k lattice of sub-triangle centroids.
   const int k = std::max(1, static_cast<int>(std::ceil(std::sqrt(static_cast<double>(per_triangle)))));
   std::vector<std::array<double, 2>> bary;
