@@ -55,13 +55,16 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
   // Grid points are the join's (pieces); a whole volume's meshes need positions alone.
   MeshAssembler assembler{GridTransform(meshed), /*keep_grid=*/request.job.mesh.piece.has_value()};
   {
-    // Decoding overlaps the transfer (the meshes' places reserved from the voxels meshed).
+    // Decoding overlaps the transfer (the meshes' places reserved from the voxels meshed), on
+    // a thread per core: one thread's decoding falls behind the stream and is left over when
+    // it ends.
     const std::optional<SlicePiece>& piece = request.job.mesh.piece;
     const int64_t slices =
         piece ? std::min(meshed.dims[2], piece->end_slice - piece->first_slice) : meshed.dims[2];
     assembler.ReserveFor(meshed.dims[0] * meshed.dims[1] * slices,
                          request.job.mesh.surface && !request.job.simplify.has_value(),
-                         request.job.mesh.volume);
+                         request.job.mesh.volume,
+                         static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
   }
   v1::Summary summary;
   bool have_summary = false;

@@ -621,7 +621,7 @@ absl::Status MeshAssembler::AddCompact(v1::MeshResponse r) {
       return absl::OkStatus();
   }
   p.block = std::move(r);
-  if (decoder_.joinable()) {
+  if (!decoders_.empty()) {
     // Within the reservation: sized now (no reallocation, no touch) and decoded as it comes.
     const size_t end = p.at + BlockCount(p.block);
     bool fits = true;
@@ -748,8 +748,8 @@ absl::Status MeshAssembler::Decode(const Pending& p) {
   }
 }
 
-void MeshAssembler::ReserveFor(int64_t voxels, bool surface, bool volume) {
-  if (voxels <= 0 || decoder_.joinable()) return;
+void MeshAssembler::ReserveFor(int64_t voxels, bool surface, bool volume, int decoders) {
+  if (voxels <= 0 || !decoders_.empty()) return;
   // Items per voxel reserved (address space only: untouched pages cost no memory), well above
   // what labelled images give (the 256 mouse: 0.14 surface vertices, 0.28 triangles, 0.5 volume
   // vertices, 2.1-5.6 cells per voxel); each array at most a quarter of the machine's memory.
@@ -785,7 +785,7 @@ void MeshAssembler::ReserveFor(int64_t voxels, bool surface, bool volume) {
     volumes_.clear();
     return;
   }
-  decoder_ = std::thread([this] { DecodeQueued(); });
+  for (int i = 0; i < std::max(1, decoders); ++i) decoders_.emplace_back([this] { DecodeQueued(); });
 }
 
 void MeshAssembler::DecodeQueued() {
@@ -801,18 +801,22 @@ void MeshAssembler::DecodeQueued() {
     PrefaultRange(p.to[0], p.bytes[0]);
     PrefaultRange(p.to[1], p.bytes[1]);
     absl::Status s = Decode(p);
-    if (!s.ok() && queued_error_.ok()) queued_error_ = s;  // read after the join
+    if (!s.ok()) {
+      std::lock_guard<std::mutex> lock(queue_mu_);
+      if (queued_error_.ok()) queued_error_ = s;
+    }
   }
 }
 
 void MeshAssembler::StopDecoder() {
-  if (!decoder_.joinable()) return;
+  if (decoders_.empty()) return;
   {
     std::lock_guard<std::mutex> lock(queue_mu_);
     closing_ = true;
   }
   queue_cv_.notify_all();
-  decoder_.join();
+  for (std::thread& t : decoders_) t.join();
+  decoders_.clear();
 }
 
 MeshAssembler::~MeshAssembler() { StopDecoder(); }

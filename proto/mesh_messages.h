@@ -113,11 +113,12 @@ class MeshAssembler {
   MeshAssembler& operator=(const MeshAssembler&) = delete;
 
   // Before the first block: reserves address space for the meshes of `voxels` (surface level
-  // 0, volume) and decodes compact blocks as they come, on a thread of its own, into their
-  // final places (pages touched in bulk just before), overlapping decoding with the transfer.
-  // Blocks beyond the reservation wait for Finish as without it; so do all when the
-  // reservation cannot be had. The meshes are the same either way.
-  void ReserveFor(int64_t voxels, bool surface, bool volume);
+  // 0, volume) and decodes compact blocks as they come, on `decoders` (>= 1) threads of its
+  // own, each taking the next block, into their final places (pages touched in bulk just
+  // before), overlapping decoding with the transfer. Blocks beyond the reservation wait for
+  // Finish as without it; so do all when the reservation cannot be had. The meshes are the
+  // same either way (blocks fill disjoint ranges).
+  void ReserveFor(int64_t voxels, bool surface, bool volume, int decoders = 1);
 
   absl::Status Add(v1::MeshResponse response);
   // After the last block, before the meshes are read; `threads` >= 1 decode.
@@ -160,12 +161,12 @@ class MeshAssembler {
   std::map<int32_t, Counts> volume_counts_;  // by level
   std::vector<Pending> pending_;
   // Blocks decoded as they come (after ReserveFor).
-  std::thread decoder_;
+  std::vector<std::thread> decoders_;
   std::mutex queue_mu_;
   std::condition_variable queue_cv_;
   std::deque<Pending> queue_;
   bool closing_ = false;
-  absl::Status queued_error_;  // the decoder's first error; read after it is joined
+  absl::Status queued_error_;  // the decoders' first error (under queue_mu_)
   std::map<int32_t, InterfaceMesh> surfaces_;
   std::map<int32_t, VolumeMesh> volumes_;
 };

@@ -206,5 +206,74 @@ TEST(MeshCodec, AssemblerRefusesBadCompactBlocks) {
   EXPECT_EQ(no_map.Add(vertices(0, 4)).code(), absl::StatusCode::kInternal);
 }
 
+// Blocks decoded as they come on several threads land where one thread puts them: the same
+// meshes as decoding them all at Finish; a bad block among many is still DataLoss.
+TEST(MeshCodec, AssemblerDecodesOnSeveralThreadsAlike) {
+  VolumeGeometry g;
+  g.dims = {64, 64, 64};
+  const GridTransform transform(g);
+  std::mt19937 rng(7);
+  constexpr size_t kVertices = 3000, kTriangles = 6000, kPer = 37;  // many small blocks
+  std::vector<GridPoint> grid(kVertices);
+  for (GridPoint& p : grid) {
+    p = {static_cast<int32_t>(rng() % 768), static_cast<int32_t>(rng() % 768),
+         static_cast<int32_t>(rng() % 768)};
+  }
+  std::vector<int32_t> ids(3 * kTriangles), labels(2 * kTriangles);
+  for (size_t i = 0; i < ids.size(); ++i) ids[i] = static_cast<int32_t>(rng() % kVertices);
+  for (int32_t& l : labels) l = static_cast<int32_t>(rng() % 9);
+  auto blocks = [&](int32_t bad_id_at) {
+    std::vector<v1::MeshResponse> out;
+    for (size_t i = 0; i < kVertices; i += kPer) {
+      const size_t m = std::min(kPer, kVertices - i);
+      v1::MeshResponse r;
+      r.mutable_surface_vertices()->set_first_vertex(static_cast<int64_t>(i));
+      r.mutable_surface_vertices()->set_count(static_cast<int64_t>(m));
+      r.mutable_surface_vertices()->set_packed_grid(PackGridPoints(grid.data() + i, m));
+      out.push_back(std::move(r));
+    }
+    std::vector<int32_t> t = ids;
+    if (bad_id_at >= 0) t[static_cast<size_t>(bad_id_at)] = static_cast<int32_t>(kVertices);
+    for (size_t i = 0; i < kTriangles; i += kPer) {
+      const size_t m = std::min(kPer, kTriangles - i);
+      v1::MeshResponse r;
+      v1::SurfaceTriangles* b = r.mutable_surface_triangles();
+      b->set_first_triangle(static_cast<int64_t>(i));
+      b->set_count(static_cast<int64_t>(m));
+      b->set_packed_vertices(PackElementIds(t.data() + 3 * i, m, 3));
+      b->set_packed_labels(PackLabels(labels.data() + 2 * i, m, 2));
+      out.push_back(std::move(r));
+    }
+    return out;
+  };
+  // decoders 0: no reservation (all at Finish).
+  auto assemble = [&](int decoders, int32_t bad_id_at, InterfaceMesh* mesh) {
+    MeshAssembler a(transform);
+    if (decoders > 0) a.ReserveFor(static_cast<int64_t>(kTriangles), true, false, decoders);
+    for (v1::MeshResponse& b : blocks(bad_id_at)) {
+      if (absl::Status s = a.Add(std::move(b)); !s.ok()) return s;
+    }
+    if (absl::Status s = a.Finish(2); !s.ok()) return s;
+    *mesh = std::move(a.surfaces()[0]);
+    return absl::OkStatus();
+  };
+  InterfaceMesh at_finish;
+  ASSERT_TRUE(assemble(0, -1, &at_finish).ok());
+  ASSERT_EQ(at_finish.num_triangles(), kTriangles);
+  for (size_t i = 0; i < kVertices; ++i) ASSERT_EQ(at_finish.positions[i], transform(grid[i]));
+  for (int decoders : {1, 3}) {
+    InterfaceMesh m;
+    ASSERT_TRUE(assemble(decoders, -1, &m).ok());
+    ASSERT_EQ(m.num_vertices(), kVertices);
+    ASSERT_EQ(m.num_triangles(), kTriangles);
+    EXPECT_EQ(std::memcmp(m.positions.data(), at_finish.positions.data(), kVertices * sizeof(Vec3)), 0);
+    EXPECT_EQ(std::memcmp(m.grid.data(), at_finish.grid.data(), kVertices * sizeof(GridPoint)), 0);
+    EXPECT_EQ(std::memcmp(m.triangles.data(), at_finish.triangles.data(), kTriangles * sizeof(Triangle)), 0);
+    EXPECT_EQ(std::memcmp(m.labels.data(), at_finish.labels.data(), kTriangles * sizeof(LabelPair)), 0);
+    InterfaceMesh bad;
+    EXPECT_EQ(assemble(decoders, 3 * 4321 + 1, &bad).code(), absl::StatusCode::kDataLoss);
+  }
+}
+
 }  // namespace
 }  // namespace mmt
