@@ -6,6 +6,8 @@
 #include <atomic>
 #include <new>
 #include <bit>
+#include <condition_variable>
+#include <functional>
 #include <mutex>
 #include <thread>
 #include <tuple>
@@ -42,6 +44,104 @@ absl::Status InOrder(int64_t first, size_t have, const char* what) {
 }
 
 }  // namespace
+
+// Threads that join a loop of the caller's while it runs: Run(n, body) runs body(worker, i)
+// for i in [0, n), items handed out in increasing order, the caller as worker 0; it returns
+// once every item is done, without waiting for helpers that did not get to the loop (on a
+// loaded machine a helper may wake only after the caller has done all items alone).
+class PackingHelpers {
+ public:
+  explicit PackingHelpers(int threads) {
+    for (int w = 1; w < threads; ++w) helpers_.emplace_back([this, w] { Help(w); });
+  }
+  ~PackingHelpers() {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      stopping_ = true;
+    }
+    start_.notify_all();
+    for (std::thread& t : helpers_) t.join();
+  }
+  int size() const { return static_cast<int>(helpers_.size()) + 1; }
+
+  void Run(size_t n, const std::function<void(int, size_t)>& body) {
+    if (n <= 1 || helpers_.empty()) {
+      for (size_t i = 0; i < n; ++i) body(0, i);
+      return;
+    }
+    uint64_t generation;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      generation = ++generation_;
+      body_ = &body;
+      n_ = n;
+      done_ = 0;
+      state_.store(generation << 32);
+    }
+    start_.notify_all();
+    Items(0, generation, n, body);
+    std::unique_lock<std::mutex> lock(mu_);
+    finished_.wait(lock, [&] { return done_ == n; });
+  }
+
+ private:
+  // Items of loop `generation` while it has any: claimed one at a time (the claim fails once
+  // the loop is over, so body and n are still the loop's when an item is had).
+  void Items(int worker, uint64_t generation, size_t n, const std::function<void(int, size_t)>& body) {
+    for (;;) {
+      uint64_t s = state_.load();
+      size_t i;
+      do {
+        i = static_cast<size_t>(s & 0xffffffffu);
+        if ((s >> 32) != generation || i >= n) return;
+      } while (!state_.compare_exchange_weak(s, s + 1));
+      body(worker, i);
+      bool last;
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        last = ++done_ == n;
+      }
+      if (last) finished_.notify_all();
+    }
+  }
+  void Help(int worker) {
+    uint64_t seen = 0;
+    for (;;) {
+      const std::function<void(int, size_t)>* body;
+      size_t n;
+      {
+        std::unique_lock<std::mutex> lock(mu_);
+        start_.wait(lock, [&] { return stopping_ || generation_ != seen; });
+        if (stopping_) return;
+        seen = generation_;
+        body = body_;
+        n = n_;
+      }
+      Items(worker, seen, n, *body);
+    }
+  }
+
+  std::mutex mu_;
+  std::condition_variable start_, finished_;
+  uint64_t generation_ = 0;
+  const std::function<void(int, size_t)>* body_ = nullptr;
+  size_t n_ = 0, done_ = 0;
+  bool stopping_ = false;
+  std::atomic<uint64_t> state_{0};  // the loop's generation << 32 | its next item
+  std::vector<std::thread> helpers_;
+};
+
+MeshEncoder::MeshEncoder(ResponseWriter* out, uint32_t max_bytes, bool grid_points,
+                         v1::MeshEncoding encoding, int pack_threads)
+    : out_(out), max_bytes_(max_bytes), grid_points_(grid_points),
+      compact_(encoding == v1::MESH_ENCODING_COMPACT) {
+  if (compact_ && pack_threads > 1) {
+    team_ = std::make_unique<PackingHelpers>(pack_threads);
+    part_scratch_.resize(static_cast<size_t>(team_->size()));
+  }
+}
+
+MeshEncoder::~MeshEncoder() = default;
 
 size_t MeshEncoder::PerMessage(size_t item_bytes) const {
   const size_t room = max_bytes_ > kMessageOverhead ? max_bytes_ - kMessageOverhead : 1;
@@ -85,25 +185,66 @@ bool MeshEncoder::FromGrid(const Buffer<Vec3>& positions, const Buffer<GridPoint
   return true;
 }
 
+void MeshEncoder::FillVertices(bool surface, int32_t level, int64_t first, const Vec3* p,
+                               const GridPoint* g, size_t i, size_t m, bool from_grid,
+                               v1::MeshResponse* r) const {
+  const bool grid = from_grid || grid_points_;
+  auto fill = [&](auto* v) {
+    v->set_first_vertex(first + static_cast<int64_t>(i));
+    v->set_count(static_cast<int64_t>(m));
+    if (grid) v->set_packed_grid(PackGridPoints(g + i, m));
+    if (!from_grid) v->set_packed_positions(PackPositions(p + i, m));
+  };
+  if (surface) {
+    r->mutable_surface_vertices()->set_level(level);
+    fill(r->mutable_surface_vertices());
+  } else {
+    r->mutable_volume_vertices()->set_level(volume_level_);
+    fill(r->mutable_volume_vertices());
+  }
+}
+
+void MeshEncoder::FillTriangles(int32_t level, int64_t first, const Triangle* t, const LabelPair* l,
+                                size_t i, size_t m, v1::MeshResponse* r) const {
+  v1::SurfaceTriangles* b = r->mutable_surface_triangles();
+  b->set_level(level);
+  b->set_first_triangle(first + static_cast<int64_t>(i));
+  b->set_count(static_cast<int64_t>(m));
+  b->set_packed_vertices(PackElementIds(t[i].data(), m, 3));
+  b->set_packed_labels(PackLabels(l[i].data(), m, 2));
+}
+
+template <size_t N>
+void MeshEncoder::FillCells(v1::CellType type, int64_t first, const std::array<int32_t, N>* v,
+                            const int32_t* regions, size_t i, size_t m, v1::MeshResponse* r) const {
+  v1::VolumeCells* b = r->mutable_volume_cells();
+  b->set_level(volume_level_);
+  b->set_type(type);
+  b->set_first_cell(first + static_cast<int64_t>(i));
+  b->set_count(static_cast<int64_t>(m));
+  b->set_packed_vertices(PackElementIds(v[i].data(), m, N));
+  b->set_packed_regions(PackLabels(regions + i, m, 1));
+}
+
+template <size_t N>
+void MeshEncoder::FillFaces(int64_t first, const std::array<int32_t, N>* v, const LabelPair* l,
+                            size_t i, size_t m, v1::MeshResponse* r) const {
+  v1::VolumeFaces* b = r->mutable_volume_faces();
+  b->set_level(volume_level_);
+  b->set_quads(N == 4);
+  b->set_first_face(first + static_cast<int64_t>(i));
+  b->set_count(static_cast<int64_t>(m));
+  b->set_packed_vertices(PackElementIds(v[i].data(), m, N));
+  b->set_packed_labels(PackLabels(l[i].data(), m, 2));
+}
+
 absl::Status MeshEncoder::Vertices(bool surface, int32_t level, int64_t first, const Vec3* p,
                                    const GridPoint* g, size_t n, bool from_grid) {
   if (compact_) {
     const bool grid = from_grid || grid_points_;
     return SendPacked(n, (grid ? sizeof(GridPoint) : 0) + (from_grid ? 0 : sizeof(Vec3)),
                       [&](size_t i, size_t m, v1::MeshResponse* r) {
-                        auto fill = [&](auto* v) {
-                          v->set_first_vertex(first + static_cast<int64_t>(i));
-                          v->set_count(static_cast<int64_t>(m));
-                          if (grid) v->set_packed_grid(PackGridPoints(g + i, m));
-                          if (!from_grid) v->set_packed_positions(PackPositions(p + i, m));
-                        };
-                        if (surface) {
-                          r->mutable_surface_vertices()->set_level(level);
-                          fill(r->mutable_surface_vertices());
-                        } else {
-                          r->mutable_volume_vertices()->set_level(volume_level_);
-                          fill(r->mutable_volume_vertices());
-                        }
+                        FillVertices(surface, level, first, p, g, i, m, from_grid, r);
                       });
   }
   const size_t per = PerMessage(sizeof(Vec3) + (grid_points_ ? sizeof(GridPoint) : 0));
@@ -132,12 +273,7 @@ absl::Status MeshEncoder::Triangles(int32_t level, int64_t first, const Triangle
                                     const LabelPair* l, size_t n) {
   if (compact_) {
     return SendPacked(n, sizeof(Triangle) + sizeof(LabelPair), [&](size_t i, size_t m, v1::MeshResponse* r) {
-      v1::SurfaceTriangles* b = r->mutable_surface_triangles();
-      b->set_level(level);
-      b->set_first_triangle(first + static_cast<int64_t>(i));
-      b->set_count(static_cast<int64_t>(m));
-      b->set_packed_vertices(PackElementIds(t[i].data(), m, 3));
-      b->set_packed_labels(PackLabels(l[i].data(), m, 2));
+      FillTriangles(level, first, t, l, i, m, r);
     });
   }
   const size_t per = PerMessage(sizeof(Triangle) + sizeof(LabelPair));
@@ -160,13 +296,7 @@ absl::Status MeshEncoder::Cells(v1::CellType type, int64_t first, const std::arr
   if (compact_) {
     return SendPacked(n, sizeof(std::array<int32_t, N>) + sizeof(int32_t),
                       [&](size_t i, size_t m, v1::MeshResponse* r) {
-                        v1::VolumeCells* b = r->mutable_volume_cells();
-                        b->set_level(volume_level_);
-                        b->set_type(type);
-                        b->set_first_cell(first + static_cast<int64_t>(i));
-                        b->set_count(static_cast<int64_t>(m));
-                        b->set_packed_vertices(PackElementIds(v[i].data(), m, N));
-                        b->set_packed_regions(PackLabels(regions + i, m, 1));
+                        FillCells(type, first, v, regions, i, m, r);
                       });
   }
   const size_t per = PerMessage(sizeof(std::array<int32_t, N>) + sizeof(int32_t));
@@ -190,13 +320,7 @@ absl::Status MeshEncoder::Faces(int64_t first, const std::array<int32_t, N>* v, 
   if (compact_) {
     return SendPacked(n, sizeof(std::array<int32_t, N>) + sizeof(LabelPair),
                       [&](size_t i, size_t m, v1::MeshResponse* r) {
-                        v1::VolumeFaces* b = r->mutable_volume_faces();
-                        b->set_level(volume_level_);
-                        b->set_quads(N == 4);
-                        b->set_first_face(first + static_cast<int64_t>(i));
-                        b->set_count(static_cast<int64_t>(m));
-                        b->set_packed_vertices(PackElementIds(v[i].data(), m, N));
-                        b->set_packed_labels(PackLabels(l[i].data(), m, 2));
+                        FillFaces(first, v, l, i, m, r);
                       });
   }
   const size_t per = PerMessage(sizeof(std::array<int32_t, N>) + sizeof(LabelPair));
@@ -283,7 +407,132 @@ absl::Status MeshEncoder::ChunkVertices(bool surface, const SlabVertices& v,
   return absl::OkStatus();
 }
 
+void MeshEncoder::AddParts(int kind, size_t n, size_t item_bytes) {
+  const size_t per = PerMessage(item_bytes);
+  for (size_t i = 0; i < n; i += per) parts_.push_back({kind, i, std::min(per, n - i)});
+}
+
+absl::Status MeshEncoder::SendParts(const PartFill& fill,
+                                    const std::function<absl::Status(const Part&)>& serial) {
+  packed_parts_.clear();
+  packed_parts_.resize(parts_.size());
+  team_->Run(parts_.size(), [&](int worker, size_t k) {
+    fill(part_scratch_[static_cast<size_t>(worker)], parts_[k], &packed_parts_[k]);
+  });
+  for (size_t k = 0; k < parts_.size(); ++k) {
+    v1::MeshResponse& r = packed_parts_[k];
+    absl::Status s = r.ByteSizeLong() > max_bytes_ && parts_[k].count > 1 ? serial(parts_[k])
+                                                                          : out_->Send(std::move(r));
+    r.Clear();
+    if (!s.ok()) return s;
+  }
+  return absl::OkStatus();
+}
+
+// Compact chunks on several threads: the messages the one-thread path below sends, in the same
+// order (the same item ranges, each packed alone; grid points alone, as ChunkVertices sends).
+absl::Status MeshEncoder::SurfaceChunkParts(const mmt::SurfaceChunk& c) {
+  const SlabVertices& v = c.vertices;
+  parts_.clear();
+  AddParts(0, v.num_new(), sizeof(GridPoint));
+  AddParts(1, c.triangles.size(), sizeof(Triangle) + sizeof(LabelPair));
+  return SendParts(
+      [&](PartScratch& s, const Part& p, v1::MeshResponse* r) {
+        if (p.kind == 0) {
+          ResizeScratch(&s.grid, p.count);
+          for (size_t i = 0; i < p.count; ++i) s.grid[i] = v.New(p.begin + i);
+          FillVertices(true, 0, v.first_new() + static_cast<int64_t>(p.begin), nullptr,
+                       s.grid.data(), 0, p.count, /*from_grid=*/true, r);
+          return;
+        }
+        Buffer<Triangle>& g = s.Ids<3>();
+        ResizeScratch(&g, p.count);
+        for (size_t i = 0; i < p.count; ++i) g[i] = c.GlobalTriangle(p.begin + i);
+        FillTriangles(0, c.first_triangle + static_cast<int64_t>(p.begin), g.data(),
+                      c.labels.data() + p.begin, 0, p.count, r);
+      },
+      [&](const Part& p) -> absl::Status {
+        PartScratch& s = part_scratch_[0];
+        if (p.kind == 0) {
+          ResizeScratch(&s.grid, p.count);
+          for (size_t i = 0; i < p.count; ++i) s.grid[i] = v.New(p.begin + i);
+          return Vertices(true, 0, v.first_new() + static_cast<int64_t>(p.begin), nullptr,
+                          s.grid.data(), p.count, /*from_grid=*/true);
+        }
+        Buffer<Triangle>& g = s.Ids<3>();
+        ResizeScratch(&g, p.count);
+        for (size_t i = 0; i < p.count; ++i) g[i] = c.GlobalTriangle(p.begin + i);
+        return Triangles(0, c.first_triangle + static_cast<int64_t>(p.begin), g.data(),
+                         c.labels.data() + p.begin, p.count);
+      });
+}
+
+absl::Status MeshEncoder::VolumeChunkParts(const mmt::VolumeChunk& c) {
+  const SlabVertices& v = c.vertices;
+  parts_.clear();
+  AddParts(0, v.num_new(), sizeof(GridPoint));
+  AddParts(1, c.tets.size(), sizeof(Tetrahedron) + sizeof(int32_t));
+  AddParts(2, c.pyramids.size(), sizeof(Pyramid) + sizeof(int32_t));
+  AddParts(3, c.prisms.size(), sizeof(Prism) + sizeof(int32_t));
+  AddParts(4, c.face_triangles.size(), sizeof(Triangle) + sizeof(LabelPair));
+  AddParts(5, c.face_quads.size(), sizeof(std::array<int32_t, 4>) + sizeof(LabelPair));
+  // Globalises a part's ids into `s`, then fills (one thread) or sends (`send`) it.
+  auto elements = [&](PartScratch& s, const Part& p, auto&& fill) {
+    auto ids = [&](const auto& refs) {
+      using Array = typename std::decay_t<decltype(refs)>::value_type;
+      Buffer<Array>& g = s.template Ids<std::tuple_size_v<Array>>();
+      ResizeScratch(&g, p.count);
+      for (size_t i = 0; i < p.count; ++i) g[i] = v.Global(refs[p.begin + i]);
+      return g.data();
+    };
+    const int64_t at = static_cast<int64_t>(p.begin);
+    switch (p.kind) {
+      case 1:
+        return fill([&](auto* r) { FillCells(v1::CELL_TYPE_TETRAHEDRON, c.first_tet + at, ids(c.tets), c.tet_regions.data() + p.begin, 0, p.count, r); },
+                    [&] { return Cells(v1::CELL_TYPE_TETRAHEDRON, c.first_tet + at, ids(c.tets), c.tet_regions.data() + p.begin, p.count); });
+      case 2:
+        return fill([&](auto* r) { FillCells(v1::CELL_TYPE_PYRAMID, c.first_pyramid + at, ids(c.pyramids), c.pyramid_regions.data() + p.begin, 0, p.count, r); },
+                    [&] { return Cells(v1::CELL_TYPE_PYRAMID, c.first_pyramid + at, ids(c.pyramids), c.pyramid_regions.data() + p.begin, p.count); });
+      case 3:
+        return fill([&](auto* r) { FillCells(v1::CELL_TYPE_PRISM, c.first_prism + at, ids(c.prisms), c.prism_regions.data() + p.begin, 0, p.count, r); },
+                    [&] { return Cells(v1::CELL_TYPE_PRISM, c.first_prism + at, ids(c.prisms), c.prism_regions.data() + p.begin, p.count); });
+      case 4:
+        return fill([&](auto* r) { FillFaces(c.first_face_triangle + at, ids(c.face_triangles), c.face_triangle_labels.data() + p.begin, 0, p.count, r); },
+                    [&] { return Faces(c.first_face_triangle + at, ids(c.face_triangles), c.face_triangle_labels.data() + p.begin, p.count); });
+      default:
+        return fill([&](auto* r) { FillFaces(c.first_face_quad + at, ids(c.face_quads), c.face_quad_labels.data() + p.begin, 0, p.count, r); },
+                    [&] { return Faces(c.first_face_quad + at, ids(c.face_quads), c.face_quad_labels.data() + p.begin, p.count); });
+    }
+  };
+  auto grid = [&](PartScratch& s, const Part& p) {
+    ResizeScratch(&s.grid, p.count);
+    for (size_t i = 0; i < p.count; ++i) s.grid[i] = v.New(p.begin + i);
+    return s.grid.data();
+  };
+  return SendParts(
+      [&](PartScratch& s, const Part& p, v1::MeshResponse* r) {
+        if (p.kind == 0) {
+          FillVertices(false, 0, v.first_new() + static_cast<int64_t>(p.begin), nullptr, grid(s, p),
+                       0, p.count, /*from_grid=*/true, r);
+          return;
+        }
+        elements(s, p, [&](auto&& fill, auto&&) {
+          fill(r);
+          return absl::OkStatus();
+        }).IgnoreError();  // filling cannot fail
+      },
+      [&](const Part& p) -> absl::Status {
+        PartScratch& s = part_scratch_[0];
+        if (p.kind == 0) {
+          return Vertices(false, 0, v.first_new() + static_cast<int64_t>(p.begin), nullptr,
+                          grid(s, p), p.count, /*from_grid=*/true);
+        }
+        return elements(s, p, [&](auto&&, auto&& send) { return send(); });
+      });
+}
+
 absl::Status MeshEncoder::SurfaceChunk(const mmt::SurfaceChunk& c, const GridTransform& transform) {
+  if (team_ != nullptr) return SurfaceChunkParts(c);
   if (absl::Status s = ChunkVertices(true, c.vertices, transform); !s.ok()) return s;
   const size_t per_triangle = PerMessage(sizeof(Triangle) + sizeof(LabelPair));
   Buffer<Triangle>& global = Scratch<3>();
@@ -301,6 +550,7 @@ absl::Status MeshEncoder::SurfaceChunk(const mmt::SurfaceChunk& c, const GridTra
 }
 
 absl::Status MeshEncoder::VolumeChunk(const mmt::VolumeChunk& c, const GridTransform& transform) {
+  if (team_ != nullptr) return VolumeChunkParts(c);
   const SlabVertices& v = c.vertices;
   if (absl::Status s = ChunkVertices(false, v, transform); !s.ok()) return s;
   // Cells and faces of one kind, globalised a message at a time; `send` encodes a batch.

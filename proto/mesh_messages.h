@@ -6,7 +6,9 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -34,12 +36,17 @@ class ResponseWriter {
 // With `grid_points` (pieces), vertex blocks carry the vertices' grid points too.
 // MESH_ENCODING_COMPACT packs the arrays (proto/mesh_codec); a whole mesh whose positions are
 // all its grid points' map through `transform` (unsmoothed) goes as grid points alone.
+class PackingHelpers;
+
 class MeshEncoder {
  public:
+  // `pack_threads` > 1: compact chunks' blocks are packed on that many threads (the caller's
+  // and helpers of the encoder's own), then sent in order: the same messages as on one.
   MeshEncoder(ResponseWriter* out, uint32_t max_bytes, bool grid_points = false,
-              v1::MeshEncoding encoding = v1::MESH_ENCODING_PLAIN)
-      : out_(out), max_bytes_(max_bytes), grid_points_(grid_points),
-        compact_(encoding == v1::MESH_ENCODING_COMPACT) {}
+              v1::MeshEncoding encoding = v1::MESH_ENCODING_PLAIN, int pack_threads = 1);
+  ~MeshEncoder();
+  MeshEncoder(const MeshEncoder&) = delete;
+  MeshEncoder& operator=(const MeshEncoder&) = delete;
 
   // The map of the meshes' grid points (needed by Surface and Volume when compact).
   void set_transform(const GridTransform& transform) { transform_.emplace(transform); }
@@ -72,6 +79,49 @@ class MeshEncoder {
   // Items of `item_bytes` per message (the raw arrays' size, plain or, before packing, compact).
   size_t PerMessage(size_t item_bytes) const;
 
+  // The compact blocks' contents: items [i, i + m) of the arrays given.
+  void FillVertices(bool surface, int32_t level, int64_t first, const Vec3* p, const GridPoint* g,
+                    size_t i, size_t m, bool from_grid, v1::MeshResponse* r) const;
+  void FillTriangles(int32_t level, int64_t first, const Triangle* t, const LabelPair* l, size_t i,
+                     size_t m, v1::MeshResponse* r) const;
+  template <size_t N>
+  void FillCells(v1::CellType type, int64_t first, const std::array<int32_t, N>* v,
+                 const int32_t* regions, size_t i, size_t m, v1::MeshResponse* r) const;
+  template <size_t N>
+  void FillFaces(int64_t first, const std::array<int32_t, N>* v, const LabelPair* l, size_t i,
+                 size_t m, v1::MeshResponse* r) const;
+
+  // A compact chunk's message: items [begin, begin + count) of one of its arrays (`kind`: 0 the
+  // vertices, then the elements in the order they are sent).
+  struct Part {
+    int kind;
+    size_t begin, count;
+  };
+  // Per packing thread: the globalised ids of the part it packs.
+  struct PartScratch {
+    Buffer<GridPoint> grid;
+    Buffer<Triangle> triangles;
+    Buffer<std::array<int32_t, 4>> quads;
+    Buffer<std::array<int32_t, 5>> pyramids;
+    Buffer<std::array<int32_t, 6>> prisms;
+    template <size_t N>
+    Buffer<std::array<int32_t, N>>& Ids() {
+      if constexpr (N == 3) return triangles;
+      if constexpr (N == 4) return quads;
+      if constexpr (N == 5) return pyramids;
+      if constexpr (N == 6) return prisms;
+    }
+  };
+  using PartFill = std::function<void(PartScratch&, const Part&, v1::MeshResponse*)>;
+  // Appends to parts_ the messages of `n` items of `item_bytes`, as the serial path cuts them.
+  void AddParts(int kind, size_t n, size_t item_bytes);
+  // Fills parts_ on the team, then sends them in order; a part packed over max_bytes_ goes
+  // through `serial` instead (which splits it as the one-thread path does).
+  absl::Status SendParts(const PartFill& fill,
+                         const std::function<absl::Status(const Part&)>& serial);
+  absl::Status SurfaceChunkParts(const mmt::SurfaceChunk& chunk);
+  absl::Status VolumeChunkParts(const mmt::VolumeChunk& chunk);
+
   ResponseWriter* out_;
   uint32_t max_bytes_;
   bool grid_points_;
@@ -92,6 +142,11 @@ class MeshEncoder {
   Buffer<std::array<int32_t, 4>> quads_;
   Buffer<std::array<int32_t, 5>> pyramids_;
   Buffer<std::array<int32_t, 6>> prisms_;
+  // Packing on several threads (pack_threads > 1, compact chunks).
+  std::unique_ptr<PackingHelpers> team_;
+  std::vector<PartScratch> part_scratch_;  // one per team member
+  std::vector<Part> parts_;
+  std::vector<v1::MeshResponse> packed_parts_;
 };
 
 // Rebuilds the meshes from blocks, checking that they arrive in order and that every element

@@ -79,7 +79,10 @@ class WholeSink final : public MeshSink {
 struct MeshCall::JobState {
   JobState(MeshCall* call, const VolumeRequest& r, int64_t max_labels)
       : encoder(call, r.max_chunk_bytes, /*grid_points=*/r.job.mesh.piece.has_value(),
-                r.mesh_encoding),
+                r.mesh_encoding,
+                // A streamed job packs each slab's blocks on its meshing threads' count: one
+                // thread's packing was the job's critical path.
+                /*pack_threads=*/NeedsWholeMesh(r.job) ? 1 : r.job.mesh.threads),
         whole(NeedsWholeMesh(r.job)),
         streaming(&encoder),
         upload(r, max_labels) {}

@@ -9,11 +9,16 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "gtest/gtest.h"
+#include "core/mesh_pipeline.h"
+#include "core/status_macros.h"
 #include "proto/mesh_messages.h"
+#include "tests/test_support.h"
 
 namespace mmt {
 namespace {
@@ -272,6 +277,65 @@ TEST(MeshCodec, AssemblerDecodesOnSeveralThreadsAlike) {
     EXPECT_EQ(std::memcmp(m.labels.data(), at_finish.labels.data(), kTriangles * sizeof(LabelPair)), 0);
     InterfaceMesh bad;
     EXPECT_EQ(assemble(decoders, 3 * 4321 + 1, &bad).code(), absl::StatusCode::kDataLoss);
+  }
+}
+
+// Streamed chunks packed on several threads give the messages one thread sends, byte for
+// byte and in the same order, whole volumes and pieces, with blocks cut small (several a chunk)
+// and some packed over the bound (split as on one thread).
+TEST(MeshCodec, ChunksPackedOnSeveralThreadsAreTheSameMessages) {
+  struct Recorder final : ResponseWriter {
+    absl::Status Send(v1::MeshResponse r) override {
+      messages.push_back(r.SerializeAsString());
+      return absl::OkStatus();
+    }
+    std::vector<std::string> messages;
+  };
+  // Every chunk to one encoder per packing thread count.
+  struct Fanout final : MeshSink {
+    absl::Status OnSurfaceChunk(const SurfaceChunk& c) override {
+      for (MeshEncoder* e : encoders) MMT_RETURN_IF_ERROR(e->SurfaceChunk(c, *transform));
+      return absl::OkStatus();
+    }
+    absl::Status OnVolumeChunk(const VolumeChunk& c) override {
+      for (MeshEncoder* e : encoders) MMT_RETURN_IF_ERROR(e->VolumeChunk(c, *transform));
+      return absl::OkStatus();
+    }
+    std::vector<MeshEncoder*> encoders;
+    const GridTransform* transform = nullptr;
+  };
+  const LabelVolume v = testing::RandomVolume({14, 12, 16}, {0, 1, 2, 3}, LabelType::kUint8, 5);
+  const GridTransform transform(v.geometry());
+  for (const uint32_t max_bytes : {300u, 64u << 10}) {
+    for (const bool piece : {false, true}) {
+      std::vector<Recorder> out(3);
+      std::vector<std::unique_ptr<MeshEncoder>> encoders;
+      Fanout sink;
+      sink.transform = &transform;
+      for (int k = 0; k < 3; ++k) {
+        encoders.push_back(std::make_unique<MeshEncoder>(&out[k], max_bytes, piece,
+                                                         v1::MESH_ENCODING_COMPACT,
+                                                         /*pack_threads=*/k == 0 ? 1 : 2 * k));
+        sink.encoders.push_back(encoders.back().get());
+      }
+      MeshOptions o;
+      o.volume = true;
+      o.threads = 2;
+      if (piece) o.piece = SlicePiece{4, 12};
+      ExecutionContext context;
+      auto pipeline = MeshPipeline::Create(v.geometry(), v.type(), o, &sink, &context).value();
+      for (int64_t k = piece ? 4 : 0; k < (piece ? 12 : v.geometry().dims[2]); ++k) {
+        ASSERT_TRUE(pipeline->AddSlice(SliceRef{v.slice(k), nullptr}).ok());
+      }
+      ASSERT_TRUE(pipeline->Finish().ok());
+      ASSERT_GT(out[0].messages.size(), max_bytes < 1000 ? 100u : 20u);  // several per chunk
+      for (int k = 1; k < 3; ++k) {
+        ASSERT_EQ(out[k].messages.size(), out[0].messages.size()) << max_bytes << " " << piece;
+        for (size_t i = 0; i < out[0].messages.size(); ++i) {
+          ASSERT_EQ(out[k].messages[i], out[0].messages[i]) << "message " << i << ", " << max_bytes;
+        }
+      }
+    }
   }
 }
 
