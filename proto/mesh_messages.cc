@@ -93,7 +93,7 @@ class PackingHelpers {
       size_t i;
       do {
         i = static_cast<size_t>(s & 0xffffffffu);
-        if ((s >> 32) != generation || i >= n) return;
+        if ((s >> 32) != (generation & 0xffffffffu) || i >= n) return;
       } while (!state_.compare_exchange_weak(s, s + 1));
       body(worker, i);
       bool last;
@@ -127,7 +127,7 @@ class PackingHelpers {
   const std::function<void(int, size_t)>* body_ = nullptr;
   size_t n_ = 0, done_ = 0;
   bool stopping_ = false;
-  std::atomic<uint64_t> state_{0};  // the loop's generation << 32 | its next item
+  std::atomic<uint64_t> state_{0};  // the loop's generation (low 32 bits) << 32 | its next item
   std::vector<std::thread> helpers_;
 };
 
