@@ -9,11 +9,16 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "gtest/gtest.h"
+#include "core/mesh_pipeline.h"
+#include "core/status_macros.h"
 #include "proto/mesh_messages.h"
+#include "tests/test_support.h"
 
 namespace mmt {
 namespace {
@@ -204,6 +209,134 @@ TEST(MeshCodec, AssemblerRefusesBadCompactBlocks) {
   // Grid points alone, and no map to turn them into positions: the client's own error.
   MeshAssembler no_map;
   EXPECT_EQ(no_map.Add(vertices(0, 4)).code(), absl::StatusCode::kInternal);
+}
+
+// Blocks decoded as they come on several threads land where one thread puts them: the same
+// meshes as decoding them all at Finish; a bad block among many is still DataLoss.
+TEST(MeshCodec, AssemblerDecodesOnSeveralThreadsAlike) {
+  VolumeGeometry g;
+  g.dims = {64, 64, 64};
+  const GridTransform transform(g);
+  std::mt19937 rng(7);
+  constexpr size_t kVertices = 3000, kTriangles = 6000, kPer = 37;  // many small blocks
+  std::vector<GridPoint> grid(kVertices);
+  for (GridPoint& p : grid) {
+    p = {static_cast<int32_t>(rng() % 768), static_cast<int32_t>(rng() % 768),
+         static_cast<int32_t>(rng() % 768)};
+  }
+  std::vector<int32_t> ids(3 * kTriangles), labels(2 * kTriangles);
+  for (size_t i = 0; i < ids.size(); ++i) ids[i] = static_cast<int32_t>(rng() % kVertices);
+  for (int32_t& l : labels) l = static_cast<int32_t>(rng() % 9);
+  auto blocks = [&](int32_t bad_id_at) {
+    std::vector<v1::MeshResponse> out;
+    for (size_t i = 0; i < kVertices; i += kPer) {
+      const size_t m = std::min(kPer, kVertices - i);
+      v1::MeshResponse r;
+      r.mutable_surface_vertices()->set_first_vertex(static_cast<int64_t>(i));
+      r.mutable_surface_vertices()->set_count(static_cast<int64_t>(m));
+      r.mutable_surface_vertices()->set_packed_grid(PackGridPoints(grid.data() + i, m));
+      out.push_back(std::move(r));
+    }
+    std::vector<int32_t> t = ids;
+    if (bad_id_at >= 0) t[static_cast<size_t>(bad_id_at)] = static_cast<int32_t>(kVertices);
+    for (size_t i = 0; i < kTriangles; i += kPer) {
+      const size_t m = std::min(kPer, kTriangles - i);
+      v1::MeshResponse r;
+      v1::SurfaceTriangles* b = r.mutable_surface_triangles();
+      b->set_first_triangle(static_cast<int64_t>(i));
+      b->set_count(static_cast<int64_t>(m));
+      b->set_packed_vertices(PackElementIds(t.data() + 3 * i, m, 3));
+      b->set_packed_labels(PackLabels(labels.data() + 2 * i, m, 2));
+      out.push_back(std::move(r));
+    }
+    return out;
+  };
+  // decoders 0: no reservation (all at Finish).
+  auto assemble = [&](int decoders, int32_t bad_id_at, InterfaceMesh* mesh) {
+    MeshAssembler a(transform);
+    if (decoders > 0) a.ReserveFor(static_cast<int64_t>(kTriangles), true, false, decoders);
+    for (v1::MeshResponse& b : blocks(bad_id_at)) {
+      if (absl::Status s = a.Add(std::move(b)); !s.ok()) return s;
+    }
+    if (absl::Status s = a.Finish(2); !s.ok()) return s;
+    *mesh = std::move(a.surfaces()[0]);
+    return absl::OkStatus();
+  };
+  InterfaceMesh at_finish;
+  ASSERT_TRUE(assemble(0, -1, &at_finish).ok());
+  ASSERT_EQ(at_finish.num_triangles(), kTriangles);
+  for (size_t i = 0; i < kVertices; ++i) ASSERT_EQ(at_finish.positions[i], transform(grid[i]));
+  for (int decoders : {1, 3}) {
+    InterfaceMesh m;
+    ASSERT_TRUE(assemble(decoders, -1, &m).ok());
+    ASSERT_EQ(m.num_vertices(), kVertices);
+    ASSERT_EQ(m.num_triangles(), kTriangles);
+    EXPECT_EQ(std::memcmp(m.positions.data(), at_finish.positions.data(), kVertices * sizeof(Vec3)), 0);
+    EXPECT_EQ(std::memcmp(m.grid.data(), at_finish.grid.data(), kVertices * sizeof(GridPoint)), 0);
+    EXPECT_EQ(std::memcmp(m.triangles.data(), at_finish.triangles.data(), kTriangles * sizeof(Triangle)), 0);
+    EXPECT_EQ(std::memcmp(m.labels.data(), at_finish.labels.data(), kTriangles * sizeof(LabelPair)), 0);
+    InterfaceMesh bad;
+    EXPECT_EQ(assemble(decoders, 3 * 4321 + 1, &bad).code(), absl::StatusCode::kDataLoss);
+  }
+}
+
+// Streamed chunks packed on several threads give the messages one thread sends, byte for
+// byte and in the same order, whole volumes and pieces, with blocks cut small (several a chunk)
+// and some packed over the bound (split as on one thread).
+TEST(MeshCodec, ChunksPackedOnSeveralThreadsAreTheSameMessages) {
+  struct Recorder final : ResponseWriter {
+    absl::Status Send(v1::MeshResponse r) override {
+      messages.push_back(r.SerializeAsString());
+      return absl::OkStatus();
+    }
+    std::vector<std::string> messages;
+  };
+  // Every chunk to one encoder per packing thread count.
+  struct Fanout final : MeshSink {
+    absl::Status OnSurfaceChunk(const SurfaceChunk& c) override {
+      for (MeshEncoder* e : encoders) MMT_RETURN_IF_ERROR(e->SurfaceChunk(c, *transform));
+      return absl::OkStatus();
+    }
+    absl::Status OnVolumeChunk(const VolumeChunk& c) override {
+      for (MeshEncoder* e : encoders) MMT_RETURN_IF_ERROR(e->VolumeChunk(c, *transform));
+      return absl::OkStatus();
+    }
+    std::vector<MeshEncoder*> encoders;
+    const GridTransform* transform = nullptr;
+  };
+  const LabelVolume v = testing::RandomVolume({14, 12, 16}, {0, 1, 2, 3}, LabelType::kUint8, 5);
+  const GridTransform transform(v.geometry());
+  for (const uint32_t max_bytes : {300u, 64u << 10}) {
+    for (const bool piece : {false, true}) {
+      std::vector<Recorder> out(3);
+      std::vector<std::unique_ptr<MeshEncoder>> encoders;
+      Fanout sink;
+      sink.transform = &transform;
+      for (int k = 0; k < 3; ++k) {
+        encoders.push_back(std::make_unique<MeshEncoder>(&out[k], max_bytes, piece,
+                                                         v1::MESH_ENCODING_COMPACT,
+                                                         /*pack_threads=*/k == 0 ? 1 : 2 * k));
+        sink.encoders.push_back(encoders.back().get());
+      }
+      MeshOptions o;
+      o.volume = true;
+      o.threads = 2;
+      if (piece) o.piece = SlicePiece{4, 12};
+      ExecutionContext context;
+      auto pipeline = MeshPipeline::Create(v.geometry(), v.type(), o, &sink, &context).value();
+      for (int64_t k = piece ? 4 : 0; k < (piece ? 12 : v.geometry().dims[2]); ++k) {
+        ASSERT_TRUE(pipeline->AddSlice(SliceRef{v.slice(k), nullptr}).ok());
+      }
+      ASSERT_TRUE(pipeline->Finish().ok());
+      ASSERT_GT(out[0].messages.size(), max_bytes < 1000 ? 100u : 20u);  // several per chunk
+      for (int k = 1; k < 3; ++k) {
+        ASSERT_EQ(out[k].messages.size(), out[0].messages.size()) << max_bytes << " " << piece;
+        for (size_t i = 0; i < out[0].messages.size(); ++i) {
+          ASSERT_EQ(out[k].messages[i], out[0].messages[i]) << "message " << i << ", " << max_bytes;
+        }
+      }
+    }
+  }
 }
 
 }  // namespace
