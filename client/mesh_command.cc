@@ -12,6 +12,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "client/elapsed.h"
 #include "client/progress_bar.h"
 #include "client/remote_mesh.h"
 #include "client/render_command.h"
@@ -40,12 +41,6 @@
 
 namespace mmt {
 namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double Seconds(Clock::time_point a, Clock::time_point b) {
-  return std::chrono::duration<double>(b - a).count();
-}
 
 absl::StatusOr<std::vector<int32_t>> ParseLabelList(const std::string& text) {
   std::vector<int32_t> out;
@@ -451,7 +446,7 @@ absl::StatusOr<MeshJobOptions> JobOptionsFromFlags(const MeshCommandOptions& o,
 }
 
 absl::Status Run(const MeshCommandOptions& o) {
-  const Clock::time_point start = Clock::now();
+  const StageClock::time_point start = StageClock::now();
   if (absl::Status s = Validate(o); !s.ok()) return s;
   MeshSummary summary;
   summary.input_path = o.input;
@@ -466,7 +461,7 @@ absl::Status Run(const MeshCommandOptions& o) {
   summary.label_type = volume->type();
   summary.input_labels =
       CountLabels(volume->bytes().data(), volume->type(), volume->geometry().voxel_count());
-  const Clock::time_point read_done = Clock::now();
+  const StageClock::time_point read_done = StageClock::now();
 
   absl::StatusOr<MeshJobOptions> job = JobOptionsFromFlags(o, volume->geometry());
   if (!job.ok()) return job.status();
@@ -479,7 +474,7 @@ absl::Status Run(const MeshCommandOptions& o) {
   absl::StatusOr<RefinedMeshes> refined;
   std::optional<SurfaceStatistics> remote_surface;  // the extracted surface, when not sent
   std::string remote_preview;  // the server's picture (empty: draw it here)
-  Clock::time_point extract_done;
+  StageClock::time_point extract_done;
   std::optional<std::vector<FeLevelMesh>> remote_fe;  // the server's FE meshes
   if (o.server.empty()) {
     ExecutionContext context;
@@ -487,7 +482,7 @@ absl::Status Run(const MeshCommandOptions& o) {
         [&progress](std::string_view phase, double f) { progress.Update(phase, f); });
     result = MeshVolume(*volume, job->mesh, context);
     if (!result.ok()) return result.status();
-    extract_done = Clock::now();
+    extract_done = StageClock::now();
     refined = RefineMeshes(*job, context, &*result);
     if (!refined.ok()) return refined.status();
   } else {
@@ -523,7 +518,7 @@ absl::Status Run(const MeshCommandOptions& o) {
     if (!meshes.ok()) return meshes.status();
     remote_preview = std::move(meshes->preview_png);
     if (job->fe.has_value() && !meshes->fe.empty()) remote_fe = std::move(meshes->fe);
-    extract_done = Clock::now();
+    extract_done = StageClock::now();
     if (job->simplify.has_value() && summary.has_surface && !split) {
       absl::StatusOr<SurfaceStatistics> s = SurfaceStatisticsFromJson(meshes->server_report);
       if (!s.ok()) return s.status();
@@ -539,16 +534,16 @@ absl::Status Run(const MeshCommandOptions& o) {
   summary.mesh_geometry = result->mesh_geometry;
   summary.smoothing_limited_moves = refined->smoothing_limited_moves;
   const double smooth_s = refined->smooth_s, simplify_s = refined->simplify_s;
-  const Clock::time_point smooth_done = Clock::now();
+  const StageClock::time_point smooth_done = StageClock::now();
 
   progress.Update("measuring", -1);
   if (summary.has_surface) {
     summary.surface = remote_surface.has_value() ? *remote_surface
                                                  : ComputeSurfaceStatistics(result->surface, summary.threads);
   }
-  const Clock::time_point stats_done = Clock::now();
+  const StageClock::time_point stats_done = StageClock::now();
   if (summary.has_volume) summary.volume = ComputeVolumeStatistics(result->volume, summary.threads);
-  const Clock::time_point volume_done = Clock::now();
+  const StageClock::time_point volume_done = StageClock::now();
   const std::vector<SimplifyLevel>& levels = refined->levels;
   for (const SimplifyLevel& level : levels) {
     SimplifiedSummary s;
@@ -569,7 +564,7 @@ absl::Status Run(const MeshCommandOptions& o) {
     VolumeMesh mesh;
   };
   std::vector<FeMesh> fe_meshes;
-  const Clock::time_point fe_start = Clock::now();
+  const StageClock::time_point fe_start = StageClock::now();
   if (job->fe.has_value()) {
     std::vector<FeLevelMesh> made;
     if (remote_fe.has_value()) {
@@ -592,8 +587,8 @@ absl::Status Run(const MeshCommandOptions& o) {
     }
   }
   // The whole FE stage: the levels' shaping (in RefineMeshes) and their tetrahedralization.
-  const double fe_s = refined->shape_s + Seconds(fe_start, Clock::now());
-  const Clock::time_point simplified_done = Clock::now();
+  const double fe_s = refined->shape_s + Seconds(fe_start, StageClock::now());
+  const StageClock::time_point simplified_done = StageClock::now();
 
   WrittenFiles written;
   progress.Update("writing", -1);
@@ -638,7 +633,7 @@ absl::Status Run(const MeshCommandOptions& o) {
   double preview_s = 0;
   if (!o.preview.empty()) {
     progress.Update("drawing", -1);
-    const Clock::time_point preview_start = Clock::now();
+    const StageClock::time_point preview_start = StageClock::now();
     // The server's, or drawn here from the same meshes (the same bytes either way).
     absl::StatusOr<std::string> png = std::move(remote_preview);
     if (png->empty()) {
@@ -651,9 +646,9 @@ absl::Status Run(const MeshCommandOptions& o) {
     if (!png.ok()) return png.status();
     if (absl::Status s = WritePictureBytes(o.preview, *png); !s.ok()) return s;
     written.Add(o.preview);
-    preview_s = Seconds(preview_start, Clock::now());
+    preview_s = Seconds(preview_start, StageClock::now());
   }
-  const Clock::time_point write_done = Clock::now();
+  const StageClock::time_point write_done = StageClock::now();
   progress.Clear();
 
   // Remote: the whole call (upload, meshing, download) as remote_s; the server's own phases
@@ -670,7 +665,7 @@ absl::Status Run(const MeshCommandOptions& o) {
   }
   summary.timings.push_back({"write_s", Seconds(simplified_done, write_done) - preview_s});
   if (!o.preview.empty()) summary.timings.push_back({"preview_s", preview_s});
-  summary.timings.push_back({"total_s", Seconds(start, Clock::now())});
+  summary.timings.push_back({"total_s", Seconds(start, StageClock::now())});
   if (!o.report.empty()) {
     if (absl::Status s = WriteSummaryJson(o.report, summary); !s.ok()) return s;
   }

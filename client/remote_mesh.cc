@@ -20,7 +20,7 @@
 namespace mmt {
 namespace {
 
-using Clock = std::chrono::system_clock;
+using DeadlineClock = std::chrono::system_clock;
 
 struct Attempt {
   absl::Status status;
@@ -32,7 +32,7 @@ struct Attempt {
 // One call: upload while a second thread reads.
 Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const VolumeRequest& request,
              const VolumeGeometry& meshed, const RemoteOptions& o,
-             std::optional<Clock::time_point> deadline,
+             std::optional<DeadlineClock::time_point> deadline,
              const std::function<void(std::string_view, double)>& progress) {
   Attempt a;
   grpc::ClientContext context;
@@ -291,9 +291,9 @@ absl::StatusOr<RemoteMeshes> MeshRemotely(
 
   if (channel == nullptr) channel = MakeChannel(o);
   std::unique_ptr<v1::MeshService::Stub> stub = v1::MeshService::NewStub(channel);
-  std::optional<Clock::time_point> deadline;
+  std::optional<DeadlineClock::time_point> deadline;
   if (o.deadline_s > 0) {
-    deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+    deadline = DeadlineClock::now() + std::chrono::duration_cast<DeadlineClock::duration>(
                                   std::chrono::duration<double>(o.deadline_s));
   }
   for (int attempt = 0;; ++attempt) {
@@ -303,7 +303,7 @@ absl::StatusOr<RemoteMeshes> MeshRemotely(
       a.meshes.attempts = attempt + 1;
       return std::move(a.meshes);
     }
-    const bool time_left = !deadline.has_value() || Clock::now() < *deadline;
+    const bool time_left = !deadline.has_value() || DeadlineClock::now() < *deadline;
     const bool stopped = o.group != nullptr && o.group->cancelled();
     if (!a.retryable || attempt >= o.retries || !time_left || stopped) {
       return absl::Status(a.status.code(), absl::StrCat("server ", o.server, ": ",
@@ -313,7 +313,7 @@ absl::StatusOr<RemoteMeshes> MeshRemotely(
     // Exponential backoff from 0.25 s, at most 10 s, no sooner than the server suggests.
     double wait = std::max(a.retry_after_s, std::min(10.0, 0.25 * std::pow(2.0, attempt)));
     if (deadline.has_value()) {
-      wait = std::min(wait, std::chrono::duration<double>(*deadline - Clock::now()).count());
+      wait = std::min(wait, std::chrono::duration<double>(*deadline - DeadlineClock::now()).count());
     }
     if (note) {
       note(absl::StrFormat("server %s: %s (%s); retrying in %.2f s", o.server,

@@ -7,6 +7,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "client/elapsed.h"
 #include "core/io/image_io.h"
 #include "core/io/vtk_reader.h"
 #include "core/render/picture.h"
@@ -16,14 +17,8 @@
 namespace mmt {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-double Seconds(Clock::time_point a, Clock::time_point b) {
-  return std::chrono::duration<double>(b - a).count();
-}
-
 absl::Status Run(const RenderCommandOptions& o) {
-  const Clock::time_point start = Clock::now();
+  const StageClock::time_point start = StageClock::now();
   PictureOptions p;
   if (o.view == "3d") {
     p.view = PictureView::k3d;
@@ -67,7 +62,7 @@ absl::Status Run(const RenderCommandOptions& o) {
     if (!v.ok()) return v.status();
     volume = *std::move(v);
   }
-  const Clock::time_point read_done = Clock::now();
+  const StageClock::time_point read_done = StageClock::now();
   const RenderMesh mesh = file->surface.has_value() ? RenderMeshOfSurface(*file->surface)
                                                     : RenderMeshOfVolume(*file->volume);
   p.title = absl::StrFormat(
@@ -77,7 +72,7 @@ absl::Status Run(const RenderCommandOptions& o) {
   absl::StatusOr<Picture> picture = ComposePicture(mesh, volume ? &*volume : nullptr, p);
   if (!picture.ok()) return picture.status();
   if (absl::Status s = WritePicture(o.output, *picture); !s.ok()) return s;
-  const Clock::time_point done = Clock::now();
+  const StageClock::time_point done = StageClock::now();
   if (!o.quiet) {
     std::printf("rendered %zu faces (%zu regions) in %.3f s (reading %.3f s)\nwrote    %s\n",
                 mesh.triangles.size(), mesh.regions.size(), Seconds(read_done, done),
