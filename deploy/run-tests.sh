@@ -23,12 +23,16 @@ stage "Release tests"
 ctest --test-dir build --output-on-failure --parallel "$jobs"
 $quick && exit 0
 
-# Sanitized builds: -O1, assertions on, any report fails its test.
+# Sanitized builds: -O1, assertions on, any report fails its test. Each library compiles as
+# unity sources (a third less compiler time: the gRPC, Protobuf and Abseil headers are
+# instantiated once per library, not once per file); the Release build above stays one object
+# per file, so a file that misses an include still fails there.
 sanitized() {  # DIR SANITIZERS [cmake args]
   dir=$1 sanitizers=$2
   shift 2
   cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=Sanitize -DCMAKE_CXX_FLAGS_SANITIZE=-O1 \
-    -DCMAKE_C_FLAGS_SANITIZE=-O1 -DMMT_SANITIZE="$sanitizers" -DMMT_BUILD_BENCH=OFF "$@"
+    -DCMAKE_C_FLAGS_SANITIZE=-O1 -DMMT_SANITIZE="$sanitizers" -DMMT_BUILD_BENCH=OFF \
+    -DCMAKE_UNITY_BUILD=ON "$@"
 }
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0
 export LSAN_OPTIONS="suppressions=$here/tests/sanitizers/lsan.supp:print_suppressions=0"

@@ -18,6 +18,8 @@ protobuf_generate(TARGET mmt_proto LANGUAGE grpc
 target_include_directories(mmt_proto SYSTEM PUBLIC ${MMT_PROTO_OUT})
 target_link_libraries(mmt_proto PUBLIC protobuf::libprotobuf PkgConfig::GRPCPP)
 target_compile_options(mmt_proto PRIVATE -w)
+# protoc's files each define the same file-local tables: never one unity source.
+set_target_properties(mmt_proto PROPERTIES UNITY_BUILD OFF)
 
 pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 find_package(ZLIB REQUIRED)
