@@ -198,6 +198,7 @@ class MeshAssembler {
     size_t at = 0, vertices = 0;
     std::array<void*, 2> to{};
     std::array<size_t, 2> bytes{};
+    uint64_t sequence = 0;  // queued blocks: the order they came in
   };
   // f(array, second array or null) for the mesh arrays block `r` fills.
   template <typename F>
@@ -221,7 +222,11 @@ class MeshAssembler {
   std::condition_variable queue_cv_;
   std::deque<Pending> queue_;
   bool closing_ = false;
-  absl::Status queued_error_;  // the decoders' first error (under queue_mu_)
+  uint64_t queued_ = 0;        // blocks queued so far (under queue_mu_)
+  // The decoders' error of the earliest block in stream order, whichever decoder met it first
+  // (under queue_mu_), so that the same stream ends with the same message.
+  absl::Status queued_error_;
+  uint64_t queued_error_sequence_ = 0;
   std::map<int32_t, InterfaceMesh> surfaces_;
   std::map<int32_t, VolumeMesh> volumes_;
 };
