@@ -69,8 +69,9 @@ class Flipper {
     bool changed = false;
     for (size_t i = 0; i < t_.size(); ++i) {
       if (!alive_[i] || q_[i] >= target) continue;
-      // A try reads only the tetrahedra on i's vertices: when none of them changed since i's
-      // last failed try, this one would fail the same way.
+      // A flip or smoothing try reads only the tetrahedra on i's vertices: when none of them
+      // changed since i's last failed try, this one would fail the same way. A grown cavity
+      // reaches further, so there the skip only forgoes a chance (never validity).
       if (failed_at_[i] > 0) {
         const Tetrahedron& t = t_[i];
         if (std::max({touched_[t[0]], touched_[t[1]], touched_[t[2]], touched_[t[3]]}) <
