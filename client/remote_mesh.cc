@@ -64,7 +64,9 @@ Attempt Call(v1::MeshService::Stub* stub, const LabelVolume& volume, const Volum
     assembler.ReserveFor(meshed.dims[0] * meshed.dims[1] * slices,
                          request.job.mesh.surface && !request.job.simplify.has_value(),
                          request.job.mesh.volume,
-                         static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
+                         o.decoders > 0
+                             ? o.decoders
+                             : static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
   }
   v1::Summary summary;
   bool have_summary = false;

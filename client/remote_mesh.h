@@ -62,6 +62,9 @@ struct RemoteOptions {
   std::shared_ptr<CallGroup> group;  // null: the call stands alone
   // Of the response's mesh blocks (the files are the same either way).
   v1::MeshEncoding mesh_encoding = v1::MESH_ENCODING_COMPACT;
+  // Threads decoding compact blocks as they come; 0: one per core (scale-out shares the cores
+  // among its concurrent calls).
+  int decoders = 0;
 };
 
 struct RemoteMeshes {

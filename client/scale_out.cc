@@ -136,6 +136,9 @@ absl::StatusOr<RemoteMeshes> MeshAcrossServers(
       RemoteOptions o = options;
       o.server = servers[i];
       o.group = group;
+      // The calls run at once: the cores shared among them, not a decoder per core each.
+      o.decoders = std::max<int>(
+          1, static_cast<int>(std::max(1u, std::thread::hardware_concurrency()) / layout.size()));
       results[i] = MeshRemotely(meshed, j, o, piece_progress.For(i), piece_note,
                                 channels.empty() ? nullptr : channels[i]);
       if (!results[i].ok()) {
