@@ -414,24 +414,17 @@ void MeshEncoder::AddParts(int kind, size_t n, size_t item_bytes) {
 
 absl::Status MeshEncoder::SendParts(const PartFill& fill,
                                     const std::function<absl::Status(const Part&)>& serial) {
-  // In waves of two parts per thread: a slab's packed messages are never all held at once (the
-  // one-thread path holds one at a time).
-  const size_t wave = 2 * static_cast<size_t>(team_->size());
   packed_parts_.clear();
-  packed_parts_.resize(std::min(wave, parts_.size()));
-  for (size_t first = 0; first < parts_.size(); first += wave) {
-    const size_t count = std::min(wave, parts_.size() - first);
-    team_->Run(count, [&](int worker, size_t k) {
-      fill(part_scratch_[static_cast<size_t>(worker)], parts_[first + k], &packed_parts_[k]);
-    });
-    for (size_t k = 0; k < count; ++k) {
-      v1::MeshResponse& r = packed_parts_[k];
-      const Part& part = parts_[first + k];
-      absl::Status s = r.ByteSizeLong() > max_bytes_ && part.count > 1 ? serial(part)
-                                                                      : out_->Send(std::move(r));
-      r.Clear();
-      if (!s.ok()) return s;
-    }
+  packed_parts_.resize(parts_.size());
+  team_->Run(parts_.size(), [&](int worker, size_t k) {
+    fill(part_scratch_[static_cast<size_t>(worker)], parts_[k], &packed_parts_[k]);
+  });
+  for (size_t k = 0; k < parts_.size(); ++k) {
+    v1::MeshResponse& r = packed_parts_[k];
+    absl::Status s = r.ByteSizeLong() > max_bytes_ && parts_[k].count > 1 ? serial(parts_[k])
+                                                                          : out_->Send(std::move(r));
+    r.Clear();
+    if (!s.ok()) return s;
   }
   return absl::OkStatus();
 }
