@@ -414,6 +414,8 @@ void MeshEncoder::AddParts(int kind, size_t n, size_t item_bytes) {
 
 absl::Status MeshEncoder::SendParts(const PartFill& fill,
                                     const std::function<absl::Status(const Part&)>& serial) {
+  // All of a slab's parts packed, then sent: its packed messages (about a quarter of its
+  // arrays) are held at once; packing in waves of a few parts cost more waiting than it saved.
   packed_parts_.clear();
   packed_parts_.resize(parts_.size());
   team_->Run(parts_.size(), [&](int worker, size_t k) {
