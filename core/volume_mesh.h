@@ -21,6 +21,12 @@ using Pyramid = std::array<int32_t, 5>;
 using Prism = std::array<int32_t, 6>;
 using Quad = std::array<int32_t, 4>;
 
+// A tetrahedron's faces, face k opposite corner k, each ordered so that its right-hand normal
+// points out of the tetrahedron (positively oriented, as above).
+inline std::array<std::array<int32_t, 3>, 4> OutwardFaces(const Tetrahedron& t) {
+  return {{{t[1], t[2], t[3]}, {t[0], t[3], t[2]}, {t[0], t[1], t[3]}, {t[0], t[2], t[1]}}};
+}
+
 struct VolumeMesh {
   Buffer<GridPoint> grid;       // per vertex (see GridPoint)
   Buffer<Vec3> positions;       // per vertex, mm

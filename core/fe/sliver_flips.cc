@@ -258,6 +258,26 @@ class Flipper {
     return true;
   }
 
+  // The mean position of points `ids`.
+  Vec3 Centroid(const std::vector<int32_t>& ids) const {
+    Vec3 m{0, 0, 0};
+    for (int32_t id : ids) {
+      for (int k = 0; k < 3; ++k) m[k] += p_[id][k];
+    }
+    for (int k = 0; k < 3; ++k) m[k] /= static_cast<double>(ids.size());
+    return m;
+  }
+  // The tetrahedra joining the next point to be added (id p_.size()) to each of a cavity's
+  // outward boundary faces.
+  std::vector<Tetrahedron> ConeFromNewPoint(
+      const std::vector<std::array<int32_t, 3>>& boundary) const {
+    const int32_t id = static_cast<int32_t>(p_.size());
+    std::vector<Tetrahedron> cone;
+    cone.reserve(boundary.size());
+    for (const auto& f : boundary) cone.push_back({id, f[0], f[1], f[2]});
+    return cone;
+  }
+
   // The cavity of point x grown from tetrahedron i: i, the neighbours across interior faces
   // whose circumsphere holds x (breadth first, at most kGrowMaxTets), then the neighbours
   // across every face x does not see from inside (exact orient3d) until it sees them all.
@@ -285,9 +305,7 @@ class Flipper {
       int32_t grow = -1;
       for (int32_t y : c) {
         const Tetrahedron& v = t_[y];
-        const std::array<std::array<int32_t, 3>, 4> outward = {
-            {{v[1], v[2], v[3]}, {v[0], v[3], v[2]}, {v[0], v[1], v[3]}, {v[0], v[2], v[1]}}};
-        for (const auto& f : outward) {
+        for (const auto& f : OutwardFaces(v)) {
           const int32_t j = Across(Key(f[0], f[1], f[2]), y);
           if (j >= 0 && in_cavity(j)) continue;
           if (Orientation(x, p_[f[0]], p_[f[1]], p_[f[2]]) != 1) {
@@ -319,9 +337,7 @@ class Flipper {
   // Whether x is on the inner side of every boundary face of tetrahedron j (exact).
   bool SeesBoundaryFaces(int32_t j, const Vec3& x) const {
     const Tetrahedron& v = t_[j];
-    const std::array<std::array<int32_t, 3>, 4> outward = {
-        {{v[1], v[2], v[3]}, {v[0], v[3], v[2]}, {v[0], v[1], v[3]}, {v[0], v[2], v[1]}}};
-    for (const auto& f : outward) {
+    for (const auto& f : OutwardFaces(v)) {
       if (Across(Key(f[0], f[1], f[2]), j) < 0 &&
           Orientation(x, p_[f[0]], p_[f[1]], p_[f[2]]) != 1) {
         return false;
@@ -415,14 +431,6 @@ class Flipper {
     // faces (which stay), when that beats every flip.
     Vec3 best_point{};
     bool best_is_insert = false;
-    auto centroid = [&](const std::vector<int32_t>& ids) {
-      Vec3 m{0, 0, 0};
-      for (int32_t id : ids) {
-        for (int k = 0; k < 3; ++k) m[k] += p_[id][k];
-      }
-      for (int k = 0; k < 3; ++k) m[k] /= static_cast<double>(ids.size());
-      return m;
-    };
     // Tries the candidate points in `cavity` (which holds i).
     auto try_cavity = [&](const std::vector<int32_t>& cavity, std::vector<Vec3> points) {
       auto in_cavity = [&](int32_t x) {
@@ -432,9 +440,7 @@ class Flipper {
       std::vector<int32_t> vertices;
       for (int32_t c : cavity) {
         const Tetrahedron& v = t_[c];
-        const std::array<std::array<int32_t, 3>, 4> outward = {
-            {{v[1], v[2], v[3]}, {v[0], v[3], v[2]}, {v[0], v[1], v[3]}, {v[0], v[2], v[1]}}};
-        for (const auto& f : outward) {
+        for (const auto& f : OutwardFaces(v)) {
           if (in_cavity(Across(Key(f[0], f[1], f[2]), c))) continue;
           boundary.push_back(f);
           vertices.insert(vertices.end(), f.begin(), f.end());
@@ -448,7 +454,7 @@ class Flipper {
           if (!std::binary_search(vertices.begin(), vertices.end(), v)) return;
         }
       }
-      points.push_back(centroid(vertices));
+      points.push_back(Centroid(vertices));
       double now = 180;
       for (int32_t c : cavity) now = std::min(now, q_[c]);
       for (const Vec3& x : points) {
@@ -466,9 +472,7 @@ class Flipper {
         best = after;
         best_old = cavity;
         best_point = x;
-        best_new.clear();
-        const int32_t id = static_cast<int32_t>(p_.size());
-        for (const auto& f : boundary) best_new.push_back({id, f[0], f[1], f[2]});
+        best_new = ConeFromNewPoint(boundary);
         best_is_insert = true;
       }
     };
@@ -478,11 +482,9 @@ class Flipper {
         const int32_t j = Across(k, i);
         if (j >= 0) cavity.push_back(j);
       }
-      std::vector<Vec3> points = {centroid({t[0], t[1], t[2], t[3]})};
+      std::vector<Vec3> points = {Centroid({t[0], t[1], t[2], t[3]})};
       // Above each of i's boundary faces, the apex of a regular tetrahedron on it (and half).
-      const std::array<std::array<int32_t, 3>, 4> outward = {
-          {{t[1], t[2], t[3]}, {t[0], t[3], t[2]}, {t[0], t[1], t[3]}, {t[0], t[2], t[1]}}};
-      for (const auto& f : outward) {
+      for (const auto& f : OutwardFaces(t)) {
         if (Across(Key(f[0], f[1], f[2]), i) >= 0) continue;
         const Vec3 a = p_[f[0]], b = p_[f[1]], c = p_[f[2]];
         const Vec3 e1 = Sub(b, a), e2 = Sub(c, a);
@@ -523,7 +525,7 @@ class Flipper {
         if (!closed || ring.size() < 3) continue;
         const Vec3 mid = {(p_[u][0] + p_[v][0]) / 2, (p_[u][1] + p_[v][1]) / 2,
                           (p_[u][2] + p_[v][2]) / 2};
-        const Vec3 l = centroid(link);
+        const Vec3 l = Centroid(link);
         const std::vector<Vec3> ring_points = {
             l, {(l[0] + mid[0]) / 2, (l[1] + mid[1]) / 2, (l[2] + mid[2]) / 2}, mid};
         try_cavity(ring, ring_points);
@@ -579,14 +581,6 @@ class Flipper {
   // tetrahedra below kGrowBelowDeg there. Whether a point was inserted.
   bool TryGrow(int32_t i, FlipCounts* counts) {
     const Tetrahedron t = t_[i];
-    auto centroid = [&](const std::vector<int32_t>& ids) {
-      Vec3 m{0, 0, 0};
-      for (int32_t id : ids) {
-        for (int k = 0; k < 3; ++k) m[k] += p_[id][k];
-      }
-      for (int k = 0; k < 3; ++k) m[k] /= static_cast<double>(ids.size());
-      return m;
-    };
     double best = -1;
     std::vector<int32_t> best_old;
     std::vector<Tetrahedron> best_new;
@@ -594,9 +588,8 @@ class Flipper {
 
     // Points above i's edges that lie on two of its boundary faces (a cap over two surface
     // triangles), along their mean inward normal, at half and a quarter of the edge.
-    std::vector<Vec3> points = {centroid({t[0], t[1], t[2], t[3]})};
-    const std::array<std::array<int32_t, 3>, 4> outward = {
-        {{t[1], t[2], t[3]}, {t[0], t[3], t[2]}, {t[0], t[1], t[3]}, {t[0], t[2], t[1]}}};
+    std::vector<Vec3> points = {Centroid({t[0], t[1], t[2], t[3]})};
+    const std::array<std::array<int32_t, 3>, 4> outward = OutwardFaces(t);
     std::array<Vec3, 4> normal{};
     std::array<bool, 4> on_boundary{};
     for (int f = 0; f < 4; ++f) {
@@ -659,9 +652,7 @@ class Flipper {
       best = after;
       best_old = cavity;
       best_point = x;
-      best_new.clear();
-      const int32_t id = static_cast<int32_t>(p_.size());
-      for (const auto& f : boundary) best_new.push_back({id, f[0], f[1], f[2]});
+      best_new = ConeFromNewPoint(boundary);
     }
     if (best < 0) return false;
     ++counts->inserted;

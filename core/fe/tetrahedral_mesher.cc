@@ -256,11 +256,7 @@ struct Attempt {
 // that are not surface triangles. Unused interior points go too, the rest keep their order.
 void DropOutsideTets(const RegionSurface& r, int n_points, RegionTets* m) {
   const int64_t n = static_cast<int64_t>(m->tets.size());
-  auto outward = [&](int64_t t) {
-    const Tetrahedron& v = m->tets[t];
-    return std::array<std::array<int32_t, 3>, 4>{
-        {{v[1], v[2], v[3]}, {v[0], v[3], v[2]}, {v[0], v[1], v[3]}, {v[0], v[2], v[1]}}};
-  };
+  auto outward = [&](int64_t t) { return OutwardFaces(m->tets[t]); };
   absl::flat_hash_map<FaceKey, std::array<int32_t, 2>> on_face;
   on_face.reserve(static_cast<size_t>(2 * n));
   for (int64_t t = 0; t < n; ++t) {
@@ -505,9 +501,7 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
     return out;
   }
   for (const Tetrahedron& t : out.tets) {
-    const std::array<std::array<int32_t, 3>, 4> faces = {
-        {{t[1], t[2], t[3]}, {t[0], t[3], t[2]}, {t[0], t[1], t[3]}, {t[0], t[2], t[1]}}};
-    for (const auto& f : faces) {
+    for (const auto& f : OutwardFaces(t)) {
       auto it = surface_face.find(SortedKey(f[0], f[1], f[2]));
       if (it == surface_face.end() || face_count[it->first] != 1) continue;
       if (!SameOrientation(r.triangles[it->second], f[0], f[1], f[2])) {
@@ -722,9 +716,7 @@ absl::Status CheckRegionsMeet(const VolumeMesh& mesh, int32_t n_surface_vertices
   absl::flat_hash_map<FaceKey, Side> faces;
   for (size_t t = 0; t < mesh.tets.size(); ++t) {
     const Tetrahedron& v = mesh.tets[t];
-    const std::array<std::array<int32_t, 3>, 4> outward = {
-        {{v[1], v[2], v[3]}, {v[0], v[3], v[2]}, {v[0], v[1], v[3]}, {v[0], v[2], v[1]}}};
-    for (const auto& f : outward) {
+    for (const auto& f : OutwardFaces(v)) {
       if (f[0] >= n_surface_vertices || f[1] >= n_surface_vertices || f[2] >= n_surface_vertices) {
         continue;
       }
