@@ -392,14 +392,14 @@ absl::Status MeshEncoder::ChunkVertices(bool surface, const SlabVertices& v,
       PerMessage(compact_ ? sizeof(GridPoint) : sizeof(Vec3) + (grid_points_ ? sizeof(GridPoint) : 0));
   for (size_t n = 0; n < v.num_new(); n += per_vertex) {
     const size_t m = std::min(per_vertex, v.num_new() - n);
-    ResizeScratch(&grid_, m);
-    for (size_t i = 0; i < m; ++i) grid_[i] = v.New(n + i);
+    ResizeScratch(&scratch_.grid, m);
+    for (size_t i = 0; i < m; ++i) scratch_.grid[i] = v.New(n + i);
     if (!compact_) {
       ResizeScratch(&positions_, m);
-      for (size_t i = 0; i < m; ++i) positions_[i] = transform(grid_[i]);
+      for (size_t i = 0; i < m; ++i) positions_[i] = transform(scratch_.grid[i]);
     }
     if (absl::Status s = Vertices(surface, 0, v.first_new() + static_cast<int64_t>(n), positions_.data(),
-                                  grid_.data(), m, /*from_grid=*/true);
+                                  scratch_.grid.data(), m, /*from_grid=*/true);
         !s.ok()) {
       return s;
     }
@@ -537,7 +537,7 @@ absl::Status MeshEncoder::SurfaceChunk(const mmt::SurfaceChunk& c, const GridTra
   if (team_ != nullptr) return SurfaceChunkParts(c);
   if (absl::Status s = ChunkVertices(true, c.vertices, transform); !s.ok()) return s;
   const size_t per_triangle = PerMessage(sizeof(Triangle) + sizeof(LabelPair));
-  Buffer<Triangle>& global = Scratch<3>();
+  Buffer<Triangle>& global = scratch_.Ids<3>();
   for (size_t n = 0; n < c.triangles.size(); n += per_triangle) {
     const size_t m = std::min(per_triangle, c.triangles.size() - n);
     ResizeScratch(&global, m);
@@ -559,7 +559,7 @@ absl::Status MeshEncoder::VolumeChunk(const mmt::VolumeChunk& c, const GridTrans
   auto batches = [&](const auto& refs, int64_t first, size_t item_bytes, auto&& send) -> absl::Status {
     using Array = typename std::decay_t<decltype(refs)>::value_type;
     const size_t per = PerMessage(item_bytes);
-    Buffer<Array>& global = Scratch<std::tuple_size_v<Array>>();
+    Buffer<Array>& global = scratch_.Ids<std::tuple_size_v<Array>>();
     for (size_t n = 0; n < refs.size(); n += per) {
       const size_t m = std::min(per, refs.size() - n);
       ResizeScratch(&global, m);

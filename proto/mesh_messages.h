@@ -97,7 +97,8 @@ class MeshEncoder {
     int kind;
     size_t begin, count;
   };
-  // Per packing thread: the globalised ids of the part it packs.
+  // The grid points and globalised ids of the part being packed: one per packing thread, and
+  // the one-thread path's (kept from slab to slab: no allocation, no zero fill per slab).
   struct PartScratch {
     Buffer<GridPoint> grid;
     Buffer<Triangle> triangles;
@@ -128,20 +129,9 @@ class MeshEncoder {
   bool compact_;
   std::optional<GridTransform> transform_;
   int32_t volume_level_ = 0;  // of the volume blocks being sent
-  // Scratch for chunks, kept from slab to slab (no allocation, no zero fill per slab).
-  template <size_t N>
-  Buffer<std::array<int32_t, N>>& Scratch() {
-    if constexpr (N == 3) return triangles_;
-    if constexpr (N == 4) return quads_;
-    if constexpr (N == 5) return pyramids_;
-    if constexpr (N == 6) return prisms_;
-  }
+  // The one-thread path's scratch for chunks, kept from slab to slab.
   Buffer<Vec3> positions_;
-  Buffer<GridPoint> grid_;
-  Buffer<Triangle> triangles_;
-  Buffer<std::array<int32_t, 4>> quads_;
-  Buffer<std::array<int32_t, 5>> pyramids_;
-  Buffer<std::array<int32_t, 6>> prisms_;
+  PartScratch scratch_;
   // Packing on several threads (pack_threads > 1, compact chunks).
   std::unique_ptr<PackingHelpers> team_;
   std::vector<PartScratch> part_scratch_;  // one per team member
