@@ -155,7 +155,8 @@ def main():
 
     def run(section):
         return only is None or section in only
-    tmp = tempfile.mkdtemp(prefix="mmt_service_bench_")
+    tmp_dir = tempfile.TemporaryDirectory(prefix="mmt_service_bench_")  # removed at exit (~1 GB)
+    tmp = tmp_dir.name
     mouse256, mouse128, spheres = (os.path.join(tmp, n) for n in ("m256.nii.gz", "m128.nii.gz", "s512.nii.gz"))
     mmt(build, "phantom", "mouse", mouse256, "--size", "256", "-q")
     mmt(build, "phantom", "mouse", mouse128, "--size", "128", "-q")

@@ -46,11 +46,13 @@ cmake --build build-asan --parallel "$jobs"
 # size that takes minutes under ASan; they run in the Release suite above, as do the largest
 # cases of some tests (tests/test_support.h, kSanitizedBuild). The client subprocess's FE run
 # through a server adds no code path that Service.FeMeshesFromTheServerEqualLocalOnes and
-# Cli.FeMeshPerLevel do not run. (The FE tests run: TetGen's children are forked from one
-# thread, see core/fe/tetrahedral_mesher.cc.)
+# Cli.FeMeshPerLevel do not run. The Python checks (independent readers of the files, the
+# Python client, the picture readers) drive the same CLI writers and server paths as the C++
+# Cli, Io, Render and Service tests here; under ASan they took a minute of test time. (The FE
+# tests run: TetGen's children are forked from one thread, see core/fe/tetrahedral_mesher.cc.)
 stage "AddressSanitizer tests"
 ctest --test-dir build-asan --output-on-failure --parallel "$jobs" -LE image --timeout 1200 \
-  -E '^LoadTest\.|SharedData\.RealVolumeIsMeshedSeamlessly/.*colin27|HausdorffDistanceAtMostOneVoxelOnTheMouse|^Service\.CommandLineRemoteFeRun'
+  -E '^LoadTest\.|SharedData\.RealVolumeIsMeshedSeamlessly/.*colin27|HausdorffDistanceAtMostOneVoxelOnTheMouse|^Service\.CommandLineRemoteFeRun|^(python_client|independent_readers|render_readers)$'
 
 stage "ThreadSanitizer, service, security and scale-out tests"
 sanitized build-tsan thread
