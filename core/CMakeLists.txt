@@ -4,6 +4,7 @@ add_library(mmt_core
   fe/sliver_flips.cc
   fe/surface_shaping.cc
   fe/tetrahedral_mesher.cc
+  fe/wedge_opening.cc
   grid/label_volume.cc
   grid/mode_downsample.cc
   grid/phantom.cc

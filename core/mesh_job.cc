@@ -173,8 +173,8 @@ absl::StatusOr<RefinedMeshes> RefineMeshes(const MeshJobOptions& options,
   if (options.fe.has_value()) {
     t0 = std::chrono::steady_clock::now();
     absl::StatusOr<int64_t> flips = ShapeLevelsForFe(
-        result->surface, result->mesh_geometry, options.simplify->max_distance_mm, context,
-        &out.levels);
+        result->surface, result->mesh_geometry, options.simplify->max_distance_mm,
+        options.fe->exclude, context, &out.levels);
     if (!flips.ok()) return flips.status();
     out.shape_flips = *flips;
     out.shape_s = SecondsSince(t0);

@@ -372,7 +372,7 @@ void CheckShaping(const std::string& name, const LabelVolume& volume, double fra
   const double far = std::max(
       bound, SampledDistance(r.surface.positions, none, before.positions, before.triangles, 0));
   const int64_t flips =
-      ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, context, &levels).value();
+      ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, {0}, context, &levels).value();
   const InterfaceMesh& after = levels[0].mesh;
   EXPECT_GT(flips, 0);
   EXPECT_TRUE(after.positions == before.positions);
@@ -389,7 +389,7 @@ void CheckShaping(const std::string& name, const LabelVolume& volume, double fra
   EXPECT_LE(SampledDistance(r.surface.positions, none, after.positions, after.triangles, 0), far);
   // The same flips again.
   std::vector<SimplifyLevel> again = {{fraction, 0, before, 0.0}};
-  ASSERT_TRUE(ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, context, &again).ok());
+  ASSERT_TRUE(ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, {0}, context, &again).ok());
   EXPECT_TRUE(again[0].mesh.triangles == after.triangles);
   FeMeshOptions o;
   o.threads = 2;
@@ -418,7 +418,7 @@ TEST(FeMesh, RandomLevelWhereTetGenLeavesASteinerPointOnTheSurface) {
   so.fractions = {0.1};
   std::vector<SimplifyLevel> levels =
       SimplifyInterfaceMesh(r.surface, r.mesh_geometry, so, context, 2).value();
-  ASSERT_TRUE(ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, context, &levels).ok());
+  ASSERT_TRUE(ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, {0}, context, &levels).ok());
   FeMeshOptions o;
   o.threads = 2;
   CheckLevel({"random phantom 16 seed 5 at 0.1, shaped", levels[0].mesh}, o);
@@ -437,7 +437,7 @@ TEST(FeMesh, ShapingWithoutADistanceBound) {
       SimplifyInterfaceMesh(r.surface, r.mesh_geometry, so, context, 2).value();
   const InterfaceMesh before = levels[0].mesh;
   EXPECT_GT(
-      ShapeLevelsForFe(r.surface, r.mesh_geometry, so.max_distance_mm, context, &levels).value(),
+      ShapeLevelsForFe(r.surface, r.mesh_geometry, so.max_distance_mm, {0}, context, &levels).value(),
       0);
   const InterfaceMesh& after = levels[0].mesh;
   EXPECT_TRUE(after.positions == before.positions);
@@ -449,7 +449,7 @@ TEST(FeMesh, ShapingWithoutADistanceBound) {
   cancelled.Cancel();
   std::vector<SimplifyLevel> untouched = {{0.1, 0, before, 0.0}};
   EXPECT_EQ(
-      ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, cancelled, &untouched).status().code(),
+      ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, {0}, cancelled, &untouched).status().code(),
       absl::StatusCode::kCancelled);
   EXPECT_TRUE(untouched[0].mesh.triangles == before.triangles);
 }

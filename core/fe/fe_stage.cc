@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/fe/surface_shaping.h"
+#include "core/fe/wedge_opening.h"
 #include "core/measure/volume_statistics.h"
 
 namespace mmt {
@@ -46,6 +47,7 @@ absl::StatusOr<std::vector<FeLevelMesh>> TetrahedralizeLevels(
 
 absl::StatusOr<int64_t> ShapeLevelsForFe(const InterfaceMesh& reference,
                                          const VolumeGeometry& geometry, double max_distance_mm,
+                                         const std::vector<int32_t>& exclude,
                                          const ExecutionContext& context,
                                          std::vector<SimplifyLevel>* levels) {
   SurfaceShapingOptions o;
@@ -57,6 +59,10 @@ absl::StatusOr<int64_t> ShapeLevelsForFe(const InterfaceMesh& reference,
   for (SimplifyLevel& level : *levels) {
     if (absl::Status s = context.CheckContinue(); !s.ok()) return s;
     flips += ShapeSurfaceForFe(&level.mesh, &reference, o).flips;
+    WedgeOpeningOptions w;
+    w.max_distance_mm = o.max_distance_mm;
+    w.exclude = exclude;
+    OpenWedges(&level.mesh, &reference, w);
   }
   return flips;
 }

@@ -35,8 +35,9 @@ absl::StatusOr<std::vector<FeLevelMesh>> TetrahedralizeLevels(
     const FeMeshOptions& options, const ExecutionContext& context);
 
 // Shapes each level for its FE mesh in place (core/fe/surface_shaping.h: edge flips between
-// nearly coplanar triangles of one label pair), so that the levels written are the ones the FE
-// meshes fill. `reference`: the extracted surface the levels were simplified from, whose
+// nearly coplanar triangles of one label pair; then core/fe/wedge_opening.h: vertex moves that
+// open the narrow wedges of regions not in `exclude`), so that the levels written are the ones
+// the FE meshes fill. `reference`: the extracted surface the levels were simplified from, whose
 // vertices stay within `max_distance_mm` of each level as far as they were (mm; negative: the
 // simplifier's default, half the smallest voxel spacing of `geometry`). Without levels nothing
 // changes (the extracted surface is also the lattice volume mesh's). Returns the flips made,
@@ -44,6 +45,7 @@ absl::StatusOr<std::vector<FeLevelMesh>> TetrahedralizeLevels(
 // level; the levels shaped so far stay shaped).
 absl::StatusOr<int64_t> ShapeLevelsForFe(const InterfaceMesh& reference,
                                          const VolumeGeometry& geometry, double max_distance_mm,
+                                         const std::vector<int32_t>& exclude,
                                          const ExecutionContext& context,
                                          std::vector<SimplifyLevel>* levels);
 

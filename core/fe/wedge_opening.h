@@ -1,0 +1,73 @@
+// Wedge opening for the FE mesh: a region's wedge at a surface edge (the angle, inside the
+// region, between two consecutive triangles around the edge) bounds the smallest dihedral
+// angle of any tetrahedralization that keeps the surface (the region's tetrahedra at the edge
+// fill exactly that angle). This measures the wedges and moves surface vertices so that none
+// of a meshed region is below a bound.
+#ifndef MMT_CORE_FE_WEDGE_OPENING_H_
+#define MMT_CORE_FE_WEDGE_OPENING_H_
+
+#include <cstdint>
+#include <vector>
+
+#include "core/grid/label_volume.h"
+#include "core/interface_mesh.h"
+
+namespace mmt {
+
+// One region's sector around one edge: from triangle `from` counter-clockwise about the
+// directed axis a -> b (a < b) to triangle `to`, the next triangle around the edge.
+struct Wedge {
+  int32_t a = 0, b = 0;
+  int32_t region = 0;
+  int32_t from = 0, to = 0;
+  double angle_deg = 0;  // in [0, 360]
+};
+
+// Every sector of a region not in `exclude` (nor kOutsideLabel) narrower than `below_deg`
+// (degrees), edges in the order of their first triangle then corner, sectors counter-clockwise
+// about a -> b from the triangle of the smallest angle. An edge on a junction curve has three
+// triangles or more, sorted around it; an edge of a fold (two triangles of one label pair
+// folded onto each other) has one sector near 0 and one near 360. The side a triangle's normal
+// points to is labels[1]'s (interface_mesh.h). Edges whose triangles' label sides disagree
+// around the edge (never in a valid mesh) are skipped.
+std::vector<Wedge> MeasureWedges(const InterfaceMesh& mesh, const std::vector<int32_t>& exclude,
+                                 double below_deg);
+
+struct WedgeOpeningOptions {
+  // Every meshed region's wedge is raised towards this (degrees).
+  double min_wedge_deg = 10.0;
+  // A move makes no triangle of the moved vertex with an angle below the smaller of what that
+  // vertex's triangles had and the larger of this and the level's smallest angle (degrees).
+  double min_triangle_angle_deg = 5.0;
+  // No vertex of `reference` gets further than this from the surface (mm) and than it was,
+  // and no vertex moves further than this from where it was. Negative or infinite: no bound.
+  double max_distance_mm = -1.0;
+  std::vector<int32_t> exclude = {0};  // regions whose wedges do not count (not meshed)
+};
+
+struct WedgeCounts {
+  int64_t moves = 0;
+  int64_t below_bound_before = 0, below_bound_after = 0;  // sectors below min_wedge_deg
+  double min_before_deg = 360, min_after_deg = 360;        // the smallest meshed sector
+};
+
+// Moves, in a deterministic order (sweeps over the sectors below the bound, narrowest first,
+// at most 8), one vertex at a time: the apex of either triangle of a narrow sector turned about
+// the edge away from the other, or an edge end moved into the sector. A move is taken when it
+// raises, lexicographically, the sorted sectors (each capped at the bound) of every edge of
+// the moved vertex's triangles (so the whole level's sorted sectors rise: this ends), and
+//  - no triangle then meets another (the exact tolerance tests over a grid of surface_shaping)
+//    and no other vertex lies in the volume the vertex's triangles sweep (tetrahedra of its
+//    old and new positions and each edge opposite it), so no region gains or loses a piece;
+//  - no triangle of the vertex is degenerate, turns its normal by 90° or more, or gets a
+//    smaller angle than the bound above;
+//  - the vertex is not on the box (on a triangle with kOutsideLabel): box vertices stay put;
+//  - the distance bounds hold (options; exact point-triangle distances).
+// Connectivity never changes: every region stays closed and 2-manifold, curves whole, labels
+// on their sides. `reference`: may be null (no distance bound on reference vertices).
+WedgeCounts OpenWedges(InterfaceMesh* mesh, const InterfaceMesh* reference,
+                       const WedgeOpeningOptions& options);
+
+}  // namespace mmt
+
+#endif  // MMT_CORE_FE_WEDGE_OPENING_H_
