@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <limits>
 #include <map>
+#include <numbers>
 #include <numeric>
 #include <set>
 #include <string>
@@ -18,6 +19,7 @@
 #include "core/fe/fe_stage.h"
 #include "core/fe/surface_shaping.h"
 #include "core/fe/tetrahedral_mesher.h"
+#include "core/fe/wedge_opening.h"
 #include "core/grid/label_set.h"
 #include "core/grid/phantom.h"
 #include "core/io/image_io.h"
@@ -26,6 +28,7 @@
 #include "core/measure/triangle_shape.h"
 #include "core/refine/mesh_distance.h"
 #include "core/refine/surface_simplification.h"
+#include "core/vec3.h"
 #include "gtest/gtest.h"
 #include "tests/cgal_checks.h"
 #include "tests/test_support.h"
@@ -346,12 +349,32 @@ std::set<std::pair<std::array<int32_t, 2>, std::vector<LabelPair>>> FeatureEdges
   return out;
 }
 
-// The shaping of a level (edge flips inside patches, core/fe/surface_shaping.h) keeps every
-// surface guarantee: vertices where they were (box vertices on the box), every region closed,
+// Whether no vertex on the box (on a triangle with kOutsideLabel) moved and every vertex is
+// within `bound` of where it was.
+std::string CheckMoves(const InterfaceMesh& before, const InterfaceMesh& after, double bound) {
+  if (after.positions.size() != before.positions.size()) return "vertex count changed";
+  std::vector<char> box(before.num_vertices(), 0);
+  for (size_t t = 0; t < before.triangles.size(); ++t) {
+    if (before.labels[t][1] == kOutsideLabel) {
+      for (int32_t v : before.triangles[t]) box[v] = 1;
+    }
+  }
+  for (size_t v = 0; v < box.size(); ++v) {
+    const double d = Norm(Sub(after.positions[v], before.positions[v]));
+    if (box[v] && d != 0) return absl::StrFormat("box vertex %d moved", v);
+    if (d > bound) return absl::StrFormat("vertex %d moved %g mm > %g", v, d, bound);
+  }
+  return "";
+}
+
+// The shaping of a level (edge flips inside patches, core/fe/surface_shaping.h, then wedge
+// opening, core/fe/wedge_opening.h) keeps every surface guarantee: box vertices where they
+// were, every vertex within the distance bound of where it was, every region closed,
 // oriented, 2-manifold and intersection-free (CGAL, and over the whole mesh), no copy of a
 // triangle, none degenerate, the junction curves' edges and their label pairs the same, the
 // smallest triangle angle no smaller, every extracted vertex within the distance bound; and the
-// shaped level meshes with every FE property. It flips something and is deterministic.
+// shaped level meshes with every FE property. It flips something, leaves no meshed region's
+// wedge below 10° (there were some) and is deterministic.
 void CheckShaping(const std::string& name, const LabelVolume& volume, double fraction) {
   SCOPED_TRACE(name);
   MeshOptions mo;
@@ -375,7 +398,12 @@ void CheckShaping(const std::string& name, const LabelVolume& volume, double fra
       ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, {0}, context, &levels).value();
   const InterfaceMesh& after = levels[0].mesh;
   EXPECT_GT(flips, 0);
-  EXPECT_TRUE(after.positions == before.positions);
+  EXPECT_FALSE(MeasureWedges(before, {0}, 10.0).empty());
+  const std::vector<Wedge> narrow = MeasureWedges(after, {0}, 10.0);
+  EXPECT_TRUE(narrow.empty()) << narrow.size() << " wedges below 10°, the first "
+                              << narrow[0].angle_deg << "° of region " << narrow[0].region;
+  EXPECT_EQ(CheckMoves(before, after, bound), "");
+  EXPECT_TRUE(after.positions != before.positions);
   EXPECT_TRUE(after.grid == before.grid);
   EXPECT_TRUE(after.labels == before.labels);
   EXPECT_NE(after.triangles, before.triangles);
@@ -391,6 +419,7 @@ void CheckShaping(const std::string& name, const LabelVolume& volume, double fra
   std::vector<SimplifyLevel> again = {{fraction, 0, before, 0.0}};
   ASSERT_TRUE(ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, {0}, context, &again).ok());
   EXPECT_TRUE(again[0].mesh.triangles == after.triangles);
+  EXPECT_TRUE(again[0].mesh.positions == after.positions);
   FeMeshOptions o;
   o.threads = 2;
   CheckLevel({name + ", shaped", after}, o, /*may_fail=*/false, /*check_threads=*/false);
@@ -403,6 +432,52 @@ TEST(FeMesh, ShapingKeepsTheSurfaceGuaranteesOnTheMouse) {
 TEST(FeMesh, ShapingKeepsTheSurfaceGuaranteesOnRandomLabels) {
   CheckShaping("iid random 12 at 0.1",
                testing::RandomVolume({12, 12, 12}, {0, 1, 2, 3}, LabelType::kUint8, 1), 0.1);
+}
+
+// A region's wedges at an edge: the triangles sorted around it, the region between two
+// neighbours the one their label sides name. A fold (two triangles of one label pair, 3° apart)
+// and a junction-curve edge (three label pairs, sectors of 4°, 176° and 180°).
+TEST(FeMesh, WedgesAroundAnEdge) {
+  const double pi = std::numbers::pi, fold = 3.0 * pi / 180;
+  InterfaceMesh m;
+  m.positions = {{0, 0, 0}, {1, 0, 0}, {0.5, 1, 0}, {0.5, std::cos(fold), std::sin(fold)}};
+  m.grid.resize(4, GridPoint{0, 0, 0});
+  // (0, 1, 2): normal +z, into region 2; (1, 0, 3) turned 3° from it about +x, into region 2.
+  m.triangles = {{0, 1, 2}, {1, 0, 3}};
+  m.labels = {{1, 2}, {1, 2}};
+  std::vector<Wedge> w = MeasureWedges(m, {}, 10.0);
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_EQ(w[0].region, 2);
+  EXPECT_EQ(w[0].from, 0);
+  EXPECT_EQ(w[0].to, 1);
+  EXPECT_NEAR(w[0].angle_deg, 3.0, 1e-9);
+  w = MeasureWedges(m, {}, 361.0);
+  ASSERT_EQ(w.size(), 2u);
+  EXPECT_EQ(w[1].region, 1);
+  EXPECT_NEAR(w[1].angle_deg, 357.0, 1e-9);
+  EXPECT_TRUE(MeasureWedges(m, {2}, 10.0).empty());
+  // Flipped labels: the narrow side is region 1's.
+  m.labels = {{2, 1}, {2, 1}};
+  w = MeasureWedges(m, {}, 10.0);
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_EQ(w[0].region, 1);
+  // A junction edge: apices at 0°, 4° and 180° about +x.
+  const double four = 4.0 * pi / 180;
+  m.positions = {{0, 0, 0}, {1, 0, 0}, {0.5, 1, 0}, {0.5, std::cos(four), std::sin(four)},
+                 {0.5, -1, 0}};
+  m.grid.resize(5, GridPoint{0, 0, 0});
+  m.triangles = {{1, 0, 2}, {0, 1, 3}, {0, 1, 4}};
+  m.labels = {{1, 3}, {1, 2}, {2, 3}};
+  w = MeasureWedges(m, {}, 361.0);
+  ASSERT_EQ(w.size(), 3u);
+  std::map<int32_t, double> by_region;
+  for (const Wedge& x : w) by_region[x.region] = x.angle_deg;
+  EXPECT_NEAR(by_region[1], 4.0, 1e-9);
+  EXPECT_NEAR(by_region[2], 176.0, 1e-9);
+  EXPECT_NEAR(by_region[3], 180.0, 1e-9);
+  // Label sides that disagree around the edge: not measured.
+  m.labels = {{1, 3}, {1, 2}, {1, 3}};
+  EXPECT_TRUE(MeasureWedges(m, {}, 361.0).empty());
 }
 
 // TetGen's boundary recovery under -Y (its first interior Steiner point algorithm) leaves a
@@ -440,7 +515,7 @@ TEST(FeMesh, ShapingWithoutADistanceBound) {
       ShapeLevelsForFe(r.surface, r.mesh_geometry, so.max_distance_mm, {0}, context, &levels).value(),
       0);
   const InterfaceMesh& after = levels[0].mesh;
-  EXPECT_TRUE(after.positions == before.positions);
+  EXPECT_EQ(CheckMoves(before, after, std::numeric_limits<double>::infinity()), "");
   EXPECT_EQ(testing::CheckRegionsClosed(after), "");
   EXPECT_EQ(CheckIntersectionFree(after), "");
   EXPECT_TRUE(FeatureEdges(after) == FeatureEdges(before));
