@@ -398,7 +398,12 @@ void CheckShaping(const std::string& name, const LabelVolume& volume, double fra
       ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, {0}, context, &levels).value();
   const InterfaceMesh& after = levels[0].mesh;
   EXPECT_GT(flips, 0);
+  // Some wedges narrower than 10° before (29 on the 64 mouse, 18 on the random volume), none
+  // after; fewer below the bound (20°; the moves' checks may leave some).
+  const double wedge_bound = WedgeOpeningOptions().min_wedge_deg;
   EXPECT_FALSE(MeasureWedges(before, {0}, 10.0).empty());
+  EXPECT_LT(MeasureWedges(after, {0}, wedge_bound).size(),
+            MeasureWedges(before, {0}, wedge_bound).size());
   const std::vector<Wedge> narrow = MeasureWedges(after, {0}, 10.0);
   EXPECT_TRUE(narrow.empty()) << narrow.size() << " wedges below 10°, the first "
                               << narrow[0].angle_deg << "° of region " << narrow[0].region;

@@ -34,8 +34,9 @@ std::vector<Wedge> MeasureWedges(const InterfaceMesh& mesh, const std::vector<in
                                  double below_deg);
 
 struct WedgeOpeningOptions {
-  // Every meshed region's wedge is raised towards this (degrees).
-  double min_wedge_deg = 10.0;
+  // Every meshed region's wedge is raised towards this (degrees). The 128 mouse at 10 %
+  // (README): 82, 44 and 43 tetrahedra below 5° with 10°, 20° and 30°.
+  double min_wedge_deg = 20.0;
   // A move makes no triangle of the moved vertex with an angle below the smaller of what that
   // vertex's triangles had and the larger of this and the level's smallest angle (degrees).
   double min_triangle_angle_deg = 5.0;
