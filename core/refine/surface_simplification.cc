@@ -1019,6 +1019,38 @@ class Simplifier {
         // triangles are refused as the exact test refuses them.
         if (!star[i].tri.degenerate && !other_degenerate) {
           const Triangle& ids = star[i].ids;
+          // Projections on that plane that lie on either side of a line, each corner but the
+          // common ones further than `apart` from it, prove the triangles apart but where they
+          // are joined (a projection does not increase distances): with no common vertex, a
+          // side's line of one of them (ProjectionsApart); with one, a line through it along
+          // a side (ApartAtCorner); with an edge, the edge's line (ApartAcrossEdge). These
+          // need neither the fans around the common vertices nor the exact test.
+          if (has_plane) {
+            int shared = 0, ka[3] = {0, 0, 0}, kb[3] = {0, 0, 0};
+            for (int k = 0; k < 3; ++k) {
+              for (int j = 0; j < 3; ++j) {
+                if (ids[k] == tri[j]) {
+                  ka[shared] = k;
+                  kb[shared] = j;
+                  ++shared;
+                }
+              }
+            }
+            if (shared < 3) {
+              if (!projected) {
+                for (int k = 0; k < 3; ++k) flat_other[k] = project(pos_[tri[k]]);
+                projected = true;
+              }
+              if (shared == 0 ? ProjectionsApart(flat[i], flat_other, apart)
+                  : shared == 1
+                      ? ApartAtCorner(flat[i], ka[0], flat_other, kb[0], apart)
+                      : ApartAcrossEdge(flat[i], ka[0], ka[1], 3 - ka[0] - ka[1], flat_other,
+                                        3 - kb[0] - kb[1], apart)) {
+                continue;
+              }
+              if (shared == 0) goto exact;  // no fan holds both
+            }
+          }
           bool proven = false;
           for (int k = 0; k < 3; ++k) {
             const int32_t a = ids[k];
@@ -1029,19 +1061,8 @@ class Simplifier {
             }
           }
           if (proven) continue;
-          // No common vertex: projections (a projection does not increase distances) apart
-          // along a side of one of them prove the triangles apart.
-          const bool common = ids[0] == tri[0] || ids[0] == tri[1] || ids[0] == tri[2] ||
-                              ids[1] == tri[0] || ids[1] == tri[1] || ids[1] == tri[2] ||
-                              ids[2] == tri[0] || ids[2] == tri[1] || ids[2] == tri[2];
-          if (!common && has_plane) {
-            if (!projected) {
-              for (int k = 0; k < 3; ++k) flat_other[k] = project(pos_[tri[k]]);
-              projected = true;
-            }
-            if (ProjectionsApart(flat[i], flat_other, apart)) continue;
-          }
         }
+      exact:
         if (!planar) {
           other = MakePlanarTriangle({pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]}, tolerance_);
           planar = true;
@@ -1080,6 +1101,49 @@ class Simplifier {
       return false;
     };
     return beyond(a, b) || beyond(b, a);
+  }
+
+  // Whether two triangles in a plane whose only common corner is a[ka] = b[kb] lie on either
+  // side of a line through it along a side of one of them, every other corner further than
+  // `apart` from that line (but the side's own far end): then they meet only at that corner.
+  // Two sectors of less than half a turn about a point that meet only there are split so by
+  // the line of one of their four sides, but when two sides are opposite.
+  static bool ApartAtCorner(const std::array<std::array<double, 2>, 3>& a, int ka,
+                            const std::array<std::array<double, 2>, 3>& b, int kb,
+                            double apart) {
+    static constexpr int kNext[3] = {1, 2, 0}, kPrev[3] = {2, 0, 1};
+    const double ox = a[ka][0], oy = a[ka][1];
+    // a's other corners, then b's, from the common one.
+    const auto &a1 = a[kNext[ka]], &a2 = a[kPrev[ka]], &b1 = b[kNext[kb]], &b2 = b[kPrev[kb]];
+    const double x[4] = {a1[0] - ox, a2[0] - ox, b1[0] - ox, b2[0] - ox};
+    const double y[4] = {a1[1] - oy, a2[1] - oy, b1[1] - oy, b2[1] - oy};
+    for (int d = 0; d < 4; ++d) {
+      // |side d| times the signed distance of corner j from its line.
+      auto side = [&](int j) { return x[d] * y[j] - y[d] * x[j]; };
+      const double limit2 = apart * apart * (x[d] * x[d] + y[d] * y[d]);
+      const double mate = side(d ^ 1);  // the other corner of the side's triangle
+      if (!(mate * mate > limit2)) continue;
+      const int first = d < 2 ? 2 : 0;  // the other triangle's corners
+      const double s0 = side(first), s1 = side(first + 1);
+      if ((mate > 0 ? (s0 < 0 && s1 < 0) : (s0 > 0 && s1 > 0)) && s0 * s0 > limit2 &&
+          s1 * s1 > limit2) {
+        return true;
+      }
+    }
+    return false;
+  }
+  // Whether two triangles in a plane whose common corners are a[a0], a[a1] (the same points
+  // in b) have their third corners a[ac], b[bc] on either side of that edge's line, each
+  // further than `apart` from it: then they meet only on the edge.
+  static bool ApartAcrossEdge(const std::array<std::array<double, 2>, 3>& a, int a0, int a1,
+                              int ac, const std::array<std::array<double, 2>, 3>& b, int bc,
+                              double apart) {
+    const double ox = a[a0][0], oy = a[a0][1];
+    const double dx = a[a1][0] - ox, dy = a[a1][1] - oy;
+    const double sa = dx * (a[ac][1] - oy) - dy * (a[ac][0] - ox);
+    const double sb = dx * (b[bc][1] - oy) - dy * (b[bc][0] - ox);
+    const double limit2 = apart * apart * (dx * dx + dy * dy);
+    return ((sa > 0 && sb < 0) || (sa < 0 && sb > 0)) && sa * sa > limit2 && sb * sb > limit2;
   }
 
   // Whether the triangles around vertex a (not u or v) after u merges into v at p, projected
