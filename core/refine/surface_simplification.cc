@@ -1288,18 +1288,25 @@ class Simplifier {
       for (int32_t t : tris_of_[a]) {
         for (int32_t b : tris_[t]) {
           if (b <= static_cast<int32_t>(a)) continue;
-          // The triangles on edge a-b: sides with one label are one surface there.
+          // The triangles on edge a-b: sides with one label are one surface there. Each edge
+          // once, from its first triangle t; each pair of its triangles once (the union is
+          // symmetric, and a triangle's two sides have two labels).
           around.clear();
           for (int32_t s : tris_of_[a]) {
             const Triangle& o = tris_[s];
             if (o[0] == b || o[1] == b || o[2] == b) around.push_back(s);
           }
-          for (int32_t s : around) {
-            for (int ss = 0; ss < 2; ++ss) {
-              for (int ts = 0; ts < 2; ++ts) {
-                if (in_.labels[s][ss] != in_.labels[t][ts]) continue;
-                const int32_t x = find(2 * s + ss), y = find(2 * t + ts);
-                if (x != y) parent[std::max(x, y)] = std::min(x, y);
+          if (around.front() != t) continue;
+          for (size_t i = 0; i < around.size(); ++i) {
+            const int32_t r = around[i];
+            for (size_t j = i + 1; j < around.size(); ++j) {
+              const int32_t s = around[j];
+              for (int ss = 0; ss < 2; ++ss) {
+                for (int rs = 0; rs < 2; ++rs) {
+                  if (in_.labels[s][ss] != in_.labels[r][rs]) continue;
+                  const int32_t x = find(2 * s + ss), y = find(2 * r + rs);
+                  if (x != y) parent[std::max(x, y)] = std::min(x, y);
+                }
               }
             }
           }
