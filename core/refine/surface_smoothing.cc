@@ -36,13 +36,6 @@ inline Xy XyMul(Xy a, Xy b) { return _mm_mul_pd(a, b); }
 inline Xy XySplat(double a) { return _mm_set1_pd(a); }
 inline Xy XyLoad(const double* p) { return _mm_loadu_pd(p); }
 inline void XyStore(Xy a, double* p) { _mm_storeu_pd(p, a); }
-// p[0], p[1] through __m128i (a may-alias type; no float read as a double), widened.
-inline Xy XyLoadFloats(const float* p) {
-  return _mm_cvtps_pd(_mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p))));
-}
-inline void XyStoreFloats(Xy a, float* p) {
-  _mm_storel_epi64(reinterpret_cast<__m128i*>(p), _mm_castps_si128(_mm_cvtpd_ps(a)));
-}
 #else
 struct Xy {
   double x, y;
@@ -55,11 +48,6 @@ inline Xy XyLoad(const double* p) { return {p[0], p[1]}; }
 inline void XyStore(Xy a, double* p) {
   p[0] = a.x;
   p[1] = a.y;
-}
-inline Xy XyLoadFloats(const float* p) { return {p[0], p[1]}; }
-inline void XyStoreFloats(Xy a, float* p) {
-  p[0] = static_cast<float>(a.x);
-  p[1] = static_cast<float>(a.y);
 }
 #endif
 
@@ -76,28 +64,84 @@ inline Vec3 ProjectOnBox(const BoxPlanes& planes, const Vec3& m, uint8_t mask) {
   return {m[0] - k * u[0], m[1] - k * u[1], m[2] - k * u[2]};
 }
 
-// The sums of p[ids[k]] over k < n, per coordinate, in double, in order of k (x and y
-// together; two neighbours a loop step, in order).
-inline void SumInDouble(const std::array<float, 3>* p, const int32_t* ids, int n, Xy* xy,
-                        double* z) {
-  Xy sxy = XySplat(0);
-  double sz = 0;
+// Four float lanes of which x, y and z count, for the sinc recursion's float deltas (12 bytes a
+// vertex). Lane-wise IEEE float operations: the same bits with SSE2 and without.
+#if defined(__SSE2__)
+using F4 = __m128;
+inline F4 F4Add(F4 a, F4 b) { return _mm_add_ps(a, b); }
+inline F4 F4Sub(F4 a, F4 b) { return _mm_sub_ps(a, b); }
+inline F4 F4Mul(F4 a, F4 b) { return _mm_mul_ps(a, b); }
+inline F4 F4Splat(float a) { return _mm_set1_ps(a); }
+// p[0..2] in lanes 0..2; lane 3 is p[3], the next element's x (the arrays hold one spare
+// element at the end), never stored nor read back.
+inline F4 F4Load3(const float* p) { return _mm_loadu_ps(p); }
+inline void F4Store3(F4 a, float* p) {
+  _mm_storel_pi(reinterpret_cast<__m64*>(p), a);
+  _mm_store_ss(p + 2, _mm_movehl_ps(a, a));
+}
+inline float F4Z(F4 a) { return _mm_cvtss_f32(_mm_movehl_ps(a, a)); }
+inline Xy F4XyToDouble(F4 a) { return _mm_cvtps_pd(a); }
+#else
+struct F4 {
+  float v[4];
+};
+inline F4 F4Add(F4 a, F4 b) { return {a.v[0] + b.v[0], a.v[1] + b.v[1], a.v[2] + b.v[2], 0}; }
+inline F4 F4Sub(F4 a, F4 b) { return {a.v[0] - b.v[0], a.v[1] - b.v[1], a.v[2] - b.v[2], 0}; }
+inline F4 F4Mul(F4 a, F4 b) { return {a.v[0] * b.v[0], a.v[1] * b.v[1], a.v[2] * b.v[2], 0}; }
+inline F4 F4Splat(float a) { return {a, a, a, a}; }
+inline F4 F4Load3(const float* p) { return {p[0], p[1], p[2], 0}; }
+inline void F4Store3(F4 a, float* p) {
+  p[0] = a.v[0];
+  p[1] = a.v[1];
+  p[2] = a.v[2];
+}
+inline float F4Z(F4 a) { return a.v[2]; }
+inline Xy F4XyToDouble(F4 a) { return {a.v[0], a.v[1]}; }
+#endif
+inline Vec3 F4ToVec3(F4 a) {
+  alignas(16) float f[4];
+#if defined(__SSE2__)
+  _mm_store_ps(f, a);
+#else
+  std::memcpy(f, a.v, sizeof(f));
+#endif
+  return {f[0], f[1], f[2]};
+}
+inline F4 Vec3ToF4(const Vec3& a) {
+  const float f[4] = {static_cast<float>(a[0]), static_cast<float>(a[1]),
+                      static_cast<float>(a[2]), 0.0f};
+#if defined(__SSE2__)
+  return _mm_loadu_ps(f);
+#else
+  return {f[0], f[1], f[2], 0};
+#endif
+}
+
+// m - (m . u) u, u's fourth lane 0 (m's fourth lane finite): the dot product as (m0 u0 + m2
+// u2) + (m1 u1 + m3 u3).
+inline F4 F4RemoveAlong(F4 m, F4 u) {
+#if defined(__SSE2__)
+  const F4 p = _mm_mul_ps(m, u);
+  const F4 t = _mm_add_ps(p, _mm_movehl_ps(p, p));
+  const F4 k = _mm_add_ss(t, _mm_shuffle_ps(t, t, _MM_SHUFFLE(1, 1, 1, 1)));
+  return _mm_sub_ps(m, _mm_mul_ps(_mm_shuffle_ps(k, k, 0), u));
+#else
+  const float k = (m.v[0] * u.v[0] + m.v[2] * u.v[2]) + (m.v[1] * u.v[1] + m.v[3] * u.v[3]);
+  return {m.v[0] - k * u.v[0], m.v[1] - k * u.v[1], m.v[2] - k * u.v[2], 0};
+#endif
+}
+
+// The sum of p[3 ids[k]..] over k < n in float, lanes as F4Load3's: even k and odd k in two
+// chains, each in order of k, then added (a fixed order per vertex).
+inline F4 SumOfNeighbours(const float* p, const int32_t* ids, int n) {
+  F4 even = F4Splat(0), odd = F4Splat(0);
   int k = 0;
   for (; k + 1 < n; k += 2) {
-    const float* q0 = p[ids[k]].data();
-    const float* q1 = p[ids[k + 1]].data();
-    sxy = XyAdd(sxy, XyLoadFloats(q0));
-    sz += q0[2];
-    sxy = XyAdd(sxy, XyLoadFloats(q1));
-    sz += q1[2];
+    even = F4Add(even, F4Load3(p + 3 * static_cast<int64_t>(ids[k])));
+    odd = F4Add(odd, F4Load3(p + 3 * static_cast<int64_t>(ids[k + 1])));
   }
-  if (k < n) {
-    const float* q = p[ids[k]].data();
-    sxy = XyAdd(sxy, XyLoadFloats(q));
-    sz += q[2];
-  }
-  *xy = sxy;
-  *z = sz;
+  if (k < n) even = F4Add(even, F4Load3(p + 3 * static_cast<int64_t>(ids[k])));
+  return F4Add(even, odd);
 }
 
 // Whether triangles p and q, with no common vertex and area vectors (p1 - p0) x (p2 - p0) np
@@ -980,17 +1024,20 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
                                                       ? options.pass_band
                                                       : DefaultPassBand(options.iterations)));
     // The Chebyshev recursion P_i = 2 M P_{i-1} - P_{i-2} (P_1 = M P_0), M p = p + half_step,
-    // kept as D_i = P_i - P_0 in float (moves of a few voxels at most: about 1e-7 of a voxel
-    // lost), D_i = 2 (D_{i-1} + h(P_0 + D_{i-1})) - D_{i-2}, h the half step (linear:
+    // kept and computed as D_i = P_i - P_0 in float (moves of a few voxels at most: about 1e-7
+    // of a voxel lost an operation; the recursion's error grows at most linearly in i, as
+    // the Chebyshev polynomials of the second kind on [-1, 1]), D_i = 2 (D_{i-1} + h(P_0 + D_{i-1})) - D_{i-2}, h the half step (linear:
     // h(P_0) + h(D_{i-1})); D_{i-2} is overwritten by D_i in place (only vertex u reads
     // D_{i-2}[u]). The filtered move sum_{i>=1} c_i D_i accumulates in d (sum c_i = 1: see
     // windowed_sinc.h). Both arrays are freed before the checks.
     const std::vector<Vec3>& p0 = vx.position;
     using Delta = std::array<float, 3>;
+    static_assert(sizeof(Delta) == 3 * sizeof(float), "the pass reads Deltas as floats");
     cells_around = CompactLists();
-    std::vector<Delta> older(nu, Delta{0, 0, 0}), cur(nu, Delta{0, 0, 0});
+    // One spare element each, for F4Load3's fourth lane at the last vertex.
+    std::vector<Delta> older(nu + 1, Delta{0, 0, 0}), cur(nu + 1, Delta{0, 0, 0});
     // h(P_0) before the box projection, once (float, as the D_i).
-    std::vector<Delta> h0(nu, Delta{0, 0, 0});
+    std::vector<Delta> h0(nu + 1, Delta{0, 0, 0});
     team.Run(vblocks, [&](int, int64_t b) {
       for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
         const int32_t s = vx.start[u], e = vx.start[u + 1];
@@ -1008,6 +1055,9 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
                  static_cast<float>(half * mz)};
       }
     });
+    // The box faces' unit normals in float (fourth lane 0), for the recursion's projections.
+    F4 face_normal[3];
+    for (int a = 0; a < 3; ++a) face_normal[a] = Vec3ToF4(planes.normal[a]);
     for (int i = 1; i <= options.iterations; ++i) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       const double ci = c[i];
@@ -1015,14 +1065,16 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       auto pass = [&](int64_t b, auto first_constant) {
         constexpr bool first = decltype(first_constant)::value;
         // Raw pointers, read once: the compiler cannot tell that the stores below leave the
-        // vectors themselves alone.
+        // vectors themselves alone. The deltas as floats, three a vertex.
         const int32_t* start = vx.start.data();
         const int32_t* neighbours = vx.neighbours.data();
         const uint8_t* box = vx.box.data();
-        const Delta* now = cur.data();
-        const Delta* h = h0.data();
-        Delta* out = older.data();  // D_{i-2} in, D_i out
+        const float* now = cur.data()->data();
+        const float* h = h0.data()->data();
+        float* out = older.data()->data();  // D_{i-2} in, D_i out
         Vec3* sum = d.data();
+        const double c_i = ci;  // a local copy: the stores below cannot change it
+        const Xy c_xy = XySplat(c_i);
         const int64_t end = std::min<int64_t>(nu, (b + 1) * kBlock);
         for (int64_t u = b * kBlock; u < end; ++u) {
           const int32_t s = start[u], e = start[u + 1];
@@ -1030,44 +1082,45 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
             if constexpr (first) sum[u] = {0, 0, 0};
             continue;  // fixed: D_i = 0
           }
-          // Half the umbrella step at P_0 + D_{i-1}: h(P_0) + h(D_{i-1}), m = h(P_0) + half
-          // (sum of the neighbours' D - n D), x and y as a pair (Xy), z alone.
-          const float* q = now[u].data();
-          Xy sum_xy;
-          double sum_z;
-          SumInDouble(now, neighbours + s, e - s, &sum_xy, &sum_z);
-          const double half = 0.5 / (e - s);
-          const double n = e - s;
-          const Xy q_xy = XyLoadFloats(q);
-          Xy m_xy = XyAdd(XyLoadFloats(h[u].data()),
-                          XyMul(XySplat(half), XySub(sum_xy, XyMul(XySplat(n), q_xy))));
-          double m_z = h[u][2] + half * (sum_z - n * q[2]);
+          // m: half the umbrella step at P_0 + D_{i-1}, h(P_0) + h(D_{i-1}) = h(P_0) + half
+          // (sum of the neighbours' D - n D) (D_0 = 0: m = h(P_0) in the first pass); then
+          // projected onto u's box planes.
+          F4 m = F4Load3(h + 3 * u);
+          F4 q;
+          if constexpr (!first) {
+            const int n = e - s;
+            q = F4Load3(now + 3 * u);
+            const F4 around = SumOfNeighbours(now, neighbours + s, n);
+            m = F4Add(m, F4Mul(F4Splat(0.5f / static_cast<float>(n)),
+                               F4Sub(around, F4Mul(F4Splat(static_cast<float>(n)), q))));
+          }
           if (box[u] != 0) {
-            Vec3 m;
-            XyStore(m_xy, m.data());
-            m[2] = m_z;
-            m = ProjectOnBox(planes, m, box[u]);
-            m_xy = XyLoad(m.data());
-            m_z = m[2];
+            // A box face (the commonest) in float, edges and corners as ProjectOnBox.
+            const uint8_t mask = box[u];
+            const int axis = (mask & 0x3) == mask    ? 0
+                             : (mask & 0xc) == mask  ? 1
+                             : (mask & 0x30) == mask ? 2
+                                                     : -1;
+            m = axis >= 0 ? F4RemoveAlong(m, face_normal[axis])
+                          : Vec3ToF4(ProjectOnBox(planes, F4ToVec3(m), mask));
           }
-          // D_i = 2 (D_{i-1} + m) - D_{i-2} (D_1 = m); the sum gains c_i D_i.
-          Xy di_xy;
-          double di_z;
+          // D_i = 2 (D_{i-1} + m) - D_{i-2} (D_1 = m); the sum (double) gains c_i D_i.
+          F4 di;
           if constexpr (first) {
-            di_xy = m_xy;
-            di_z = m_z;
-            // 0 + c_1 D_1, as before (-0 becomes +0).
-            XyStore(XyAdd(XySplat(0), XyMul(XySplat(ci), di_xy)), sum[u].data());
-            sum[u][2] = 0 + ci * di_z;
+            di = m;
           } else {
-            const float* r = out[u].data();
-            di_xy = XySub(XyMul(XySplat(2.0), XyAdd(q_xy, m_xy)), XyLoadFloats(r));
-            di_z = 2 * (q[2] + m_z) - r[2];
-            XyStore(XyAdd(XyLoad(sum[u].data()), XyMul(XySplat(ci), di_xy)), sum[u].data());
-            sum[u][2] = sum[u][2] + ci * di_z;
+            di = F4Sub(F4Mul(F4Splat(2.0f), F4Add(q, m)), F4Load3(out + 3 * u));
           }
-          XyStoreFloats(di_xy, out[u].data());
-          out[u][2] = static_cast<float>(di_z);
+          const Xy add_xy = XyMul(c_xy, F4XyToDouble(di));
+          const double add_z = c_i * static_cast<double>(F4Z(di));
+          if constexpr (first) {
+            XyStore(add_xy, sum[u].data());
+            sum[u][2] = add_z;
+          } else {
+            XyStore(XyAdd(XyLoad(sum[u].data()), add_xy), sum[u].data());
+            sum[u][2] = sum[u][2] + add_z;
+          }
+          F4Store3(di, out + 3 * u);
         }
       };
       if (i == 1) {
