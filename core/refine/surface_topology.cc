@@ -60,59 +60,81 @@ SurfaceTopology AnalyseTopology(const InterfaceMesh& mesh, const std::array<int6
   t.triangles_around = IncidentTriangles(mesh);
   const std::vector<int32_t>& start = t.triangles_around.start;
   const std::vector<int32_t>& incident = t.triangles_around.triangles;
-  // Per vertex: its edges (v, w) with the triangles using them; feature edges decide the role.
-  // In blocks of vertices, each with its own list of neighbours, joined in block order.
+  // Per vertex: its edges (v, w) and how many triangles of which label pairs use them;
+  // feature edges decide the role. In blocks of vertices, each with its own list of
+  // neighbours, joined in block order.
   constexpr int64_t kBlock = 16384;
   const int64_t blocks = (nv + kBlock - 1) / kBlock;
   std::vector<std::vector<int32_t>> neighbours(blocks);
   std::vector<int64_t> feature_edges(blocks, 0);
   t.neighbour_start.assign(nv + 1, 0);
   ParallelFor(threads, blocks, [&](int, int64_t b) {
-    struct End {
+    // Vertex v's distinct neighbours w, each with the number of its triangles using the edge
+    // (v, w) and whether the first two of them have the same label pair: found by a linear
+    // scan of the (few) neighbours so far, then sorted by w. Exactly two triangles of one
+    // label pair make (v, w) a patch edge; any other count or pair, a feature edge.
+    struct Neighbour {
       int32_t w;
-      int32_t triangle;
+      int32_t count;
+      int32_t triangle;  // the first triangle using (v, w)
+      bool same;         // count == 2: the two triangles have the same label pair
     };
-    std::vector<End> ends;
-    std::vector<int32_t> features;
+    constexpr int kLocal = 64;  // the neighbours of nearly every vertex fit
+    Neighbour local[kLocal];
+    std::vector<Neighbour> large;
     std::vector<int32_t>& out = neighbours[b];
     for (int64_t v = b * kBlock; v < std::min(nv, (b + 1) * kBlock); ++v) {
       t.box[v] = BoxMask(mesh.grid[v], dims);
-      ends.clear();
-      for (int32_t k = start[v]; k < start[v + 1]; ++k) {
-        const Triangle& tri = mesh.triangles[incident[k]];
-        for (int32_t w : tri) {
-          if (w != v) ends.push_back({w, incident[k]});
+      const int32_t first = start[v], last = start[v + 1];
+      // At most two new neighbours a triangle.
+      Neighbour* around = local;
+      if (2 * (last - first) > kLocal) {
+        large.resize(2 * (last - first));
+        around = large.data();
+      }
+      int n = 0;
+      auto add = [&](int32_t w, int32_t tri_id) {
+        int j = 0;
+        while (j < n && around[j].w != w) ++j;
+        if (j == n) {
+          around[n++] = {w, 1, tri_id, false};
+        } else if (++around[j].count == 2) {
+          const LabelPair& x = mesh.labels[around[j].triangle];
+          const LabelPair& y = mesh.labels[tri_id];
+          around[j].same = x[0] == y[0] && x[1] == y[1];  // by element: no memcmp call
         }
+      };
+      for (int32_t k = first; k < last; ++k) {
+        const int32_t tri_id = incident[k];
+        const Triangle& tri = mesh.triangles[tri_id];
+        const int r = tri[0] == v ? 0 : tri[1] == v ? 1 : 2;  // corners are distinct
+        add(tri[r == 2 ? 0 : r + 1], tri_id);
+        add(tri[r == 0 ? 2 : r - 1], tri_id);
       }
-      // A dozen or so: insertion sort.
-      for (size_t i = 1; i < ends.size(); ++i) {
-        const End x = ends[i];
-        size_t j = i;
-        for (; j > 0 && (ends[j - 1].w > x.w || (ends[j - 1].w == x.w && ends[j - 1].triangle > x.triangle)); --j) {
-          ends[j] = ends[j - 1];
-        }
-        ends[j] = x;
+      // A handful: insertion sort (the ws are distinct).
+      for (int i = 1; i < n; ++i) {
+        const Neighbour x = around[i];
+        int j = i;
+        for (; j > 0 && around[j - 1].w > x.w; --j) around[j] = around[j - 1];
+        around[j] = x;
       }
-      features.clear();
-      int32_t count = 0;
-      for (size_t e = 0; e < ends.size();) {
-        size_t f = e;
-        while (f < ends.size() && ends[f].w == ends[e].w) ++f;
-        const bool patch =
-            f - e == 2 && mesh.labels[ends[e].triangle] == mesh.labels[ends[e + 1].triangle];
-        if (!patch) features.push_back(ends[e].w);
-        out.push_back(ends[e].w);
-        ++count;
-        e = f;
+      int32_t features = 0, first_feature = -1, second_feature = -1;
+      for (int i = 0; i < n; ++i) {
+        const Neighbour& a = around[i];
+        out.push_back(a.w);
+        if (a.count == 2 && a.same) continue;
+        if (features == 0) first_feature = a.w;
+        if (features == 1) second_feature = a.w;
+        ++features;
+        feature_edges[b] += a.w > v;
       }
-      t.neighbour_start[v + 1] = count;
-      if (features.size() == 2) {
+      t.neighbour_start[v + 1] = n;
+      if (features == 2) {
         t.role[v] = VertexRole::kCurve;
-        t.curve_neighbours[v] = {features[0], features[1]};
-      } else if (!features.empty()) {
+        t.curve_neighbours[v] = {first_feature, second_feature};
+      } else if (features > 0) {
         t.role[v] = VertexRole::kCorner;
       }
-      for (int32_t w : features) feature_edges[b] += w > v;
     }
     return absl::OkStatus();
   }).IgnoreError();
