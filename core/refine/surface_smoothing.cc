@@ -26,31 +26,6 @@
 namespace mmt {
 namespace {
 
-// The x and y of a vertex's double quantities in one SSE2 register, z apart: lane-wise IEEE
-// operations, so the same bits as the scalar ones (which stand in without SSE2).
-#if defined(__SSE2__)
-using Xy = __m128d;
-inline Xy XyAdd(Xy a, Xy b) { return _mm_add_pd(a, b); }
-inline Xy XySub(Xy a, Xy b) { return _mm_sub_pd(a, b); }
-inline Xy XyMul(Xy a, Xy b) { return _mm_mul_pd(a, b); }
-inline Xy XySplat(double a) { return _mm_set1_pd(a); }
-inline Xy XyLoad(const double* p) { return _mm_loadu_pd(p); }
-inline void XyStore(Xy a, double* p) { _mm_storeu_pd(p, a); }
-#else
-struct Xy {
-  double x, y;
-};
-inline Xy XyAdd(Xy a, Xy b) { return {a.x + b.x, a.y + b.y}; }
-inline Xy XySub(Xy a, Xy b) { return {a.x - b.x, a.y - b.y}; }
-inline Xy XyMul(Xy a, Xy b) { return {a.x * b.x, a.y * b.y}; }
-inline Xy XySplat(double a) { return {a, a}; }
-inline Xy XyLoad(const double* p) { return {p[0], p[1]}; }
-inline void XyStore(Xy a, double* p) {
-  p[0] = a.x;
-  p[1] = a.y;
-}
-#endif
-
 // planes.Project(m, mask) for a nonzero mask, with the commonest case inline: the planes of
 // one axis (a box face), m - (m . u) u, the same operations as BoxPlanes::Project's.
 inline Vec3 ProjectOnBox(const BoxPlanes& planes, const Vec3& m, uint8_t mask) {
@@ -80,7 +55,6 @@ inline void F4Store3(F4 a, float* p) {
   _mm_store_ss(p + 2, _mm_movehl_ps(a, a));
 }
 inline float F4Z(F4 a) { return _mm_cvtss_f32(_mm_movehl_ps(a, a)); }
-inline Xy F4XyToDouble(F4 a) { return _mm_cvtps_pd(a); }
 #else
 struct F4 {
   float v[4];
@@ -96,7 +70,6 @@ inline void F4Store3(F4 a, float* p) {
   p[2] = a.v[2];
 }
 inline float F4Z(F4 a) { return a.v[2]; }
-inline Xy F4XyToDouble(F4 a) { return {a.v[0], a.v[1]}; }
 #endif
 inline Vec3 F4ToVec3(F4 a) {
   alignas(16) float f[4];
@@ -131,16 +104,16 @@ inline F4 F4RemoveAlong(F4 m, F4 u) {
 #endif
 }
 
-// The sum of p[3 ids[k]..] over k < n in float, lanes as F4Load3's: even k and odd k in two
-// chains, each in order of k, then added (a fixed order per vertex).
-inline F4 SumOfNeighbours(const float* p, const int32_t* ids, int n) {
+// The sum of p[offsets[k]..] over k < n in float, lanes as F4Load3's: even k and odd k in
+// two chains, each in order of k, then added (a fixed order per vertex).
+inline F4 SumOfNeighbours(const float* p, const int32_t* offsets, int n) {
   F4 even = F4Splat(0), odd = F4Splat(0);
   int k = 0;
   for (; k + 1 < n; k += 2) {
-    even = F4Add(even, F4Load3(p + 3 * static_cast<int64_t>(ids[k])));
-    odd = F4Add(odd, F4Load3(p + 3 * static_cast<int64_t>(ids[k + 1])));
+    even = F4Add(even, F4Load3(p + offsets[k]));
+    odd = F4Add(odd, F4Load3(p + offsets[k + 1]));
   }
-  if (k < n) even = F4Add(even, F4Load3(p + 3 * static_cast<int64_t>(ids[k])));
+  if (k < n) even = F4Add(even, F4Load3(p + offsets[k]));
   return F4Add(even, odd);
 }
 
@@ -660,9 +633,9 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     }
   };
 
-  // A step's move, and the share of it kept; scale is sized once the checks begin (after
+  // A step's move, and the share of it kept; both are sized once the checks begin (after
   // sinc's recursion, whose arrays are gone by then).
-  std::vector<Vec3> d(nu);
+  std::vector<Vec3> d;
   std::vector<float> scale;
   // Where the step takes vertex u: position + scale x move, computed where read (no array).
   struct NextPositions {
@@ -1025,11 +998,12 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
                                                       : DefaultPassBand(options.iterations)));
     // The Chebyshev recursion P_i = 2 M P_{i-1} - P_{i-2} (P_1 = M P_0), M p = p + half_step,
     // kept and computed as D_i = P_i - P_0 in float (moves of a few voxels at most: about 1e-7
-    // of a voxel lost an operation; the recursion's error grows at most linearly in i, as
-    // the Chebyshev polynomials of the second kind on [-1, 1]), D_i = 2 (D_{i-1} + h(P_0 + D_{i-1})) - D_{i-2}, h the half step (linear:
-    // h(P_0) + h(D_{i-1})); D_{i-2} is overwritten by D_i in place (only vertex u reads
-    // D_{i-2}[u]). The filtered move sum_{i>=1} c_i D_i accumulates in d (sum c_i = 1: see
-    // windowed_sinc.h). Both arrays are freed before the checks.
+    // of a voxel lost an operation; the recursion's error grows at most linearly in i, as the
+    // Chebyshev polynomials of the second kind on [-1, 1]), D_i = 2 (D_{i-1} + h(P_0 +
+    // D_{i-1})) - D_{i-2}, h the half step (linear: h(P_0) + h(D_{i-1})); D_{i-2} is
+    // overwritten by D_i in place (only vertex u reads D_{i-2}[u]). The filtered move
+    // sum_{i>=1} c_i D_i accumulates in `filtered` (float), then d (sum c_i = 1: see
+    // windowed_sinc.h). The arrays are freed before the checks.
     const std::vector<Vec3>& p0 = vx.position;
     using Delta = std::array<float, 3>;
     static_assert(sizeof(Delta) == 3 * sizeof(float), "the pass reads Deltas as floats");
@@ -1038,6 +1012,8 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     std::vector<Delta> older(nu + 1, Delta{0, 0, 0}), cur(nu + 1, Delta{0, 0, 0});
     // h(P_0) before the box projection, once (float, as the D_i).
     std::vector<Delta> h0(nu + 1, Delta{0, 0, 0});
+    // The filtered move sum_{i>=1} c_i D_i (float, as the D_i), into d after the recursion.
+    std::vector<Delta> filtered(nu + 1, Delta{0, 0, 0});
     team.Run(vblocks, [&](int, int64_t b) {
       for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
         const int32_t s = vx.start[u], e = vx.start[u + 1];
@@ -1058,6 +1034,17 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     // The box faces' unit normals in float (fourth lane 0), for the recursion's projections.
     F4 face_normal[3];
     for (int a = 0; a < 3; ++a) face_normal[a] = Vec3ToF4(planes.normal[a]);
+    // The neighbours as offsets 3 w into the float arrays (their last use).
+    if (nu > static_cast<size_t>(std::numeric_limits<int32_t>::max() / 3)) {
+      return absl::ResourceExhaustedError("smoothing: too many vertices");
+    }
+    team.Run((static_cast<int64_t>(vx.neighbours.size()) + kBlock - 1) / kBlock,
+             [&](int, int64_t b) {
+               const int64_t n = static_cast<int64_t>(vx.neighbours.size());
+               for (int64_t k = b * kBlock; k < std::min(n, (b + 1) * kBlock); ++k) {
+                 vx.neighbours[k] *= 3;
+               }
+             });
     for (int i = 1; i <= options.iterations; ++i) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
       const double ci = c[i];
@@ -1072,16 +1059,12 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
         const float* now = cur.data()->data();
         const float* h = h0.data()->data();
         float* out = older.data()->data();  // D_{i-2} in, D_i out
-        Vec3* sum = d.data();
-        const double c_i = ci;  // a local copy: the stores below cannot change it
-        const Xy c_xy = XySplat(c_i);
+        float* sum = filtered.data()->data();
+        const F4 c_i = F4Splat(static_cast<float>(ci));
         const int64_t end = std::min<int64_t>(nu, (b + 1) * kBlock);
         for (int64_t u = b * kBlock; u < end; ++u) {
           const int32_t s = start[u], e = start[u + 1];
-          if (s == e) {
-            if constexpr (first) sum[u] = {0, 0, 0};
-            continue;  // fixed: D_i = 0
-          }
+          if (s == e) continue;  // fixed: D_i = 0, the sum stays 0
           // m: half the umbrella step at P_0 + D_{i-1}, h(P_0) + h(D_{i-1}) = h(P_0) + half
           // (sum of the neighbours' D - n D) (D_0 = 0: m = h(P_0) in the first pass); then
           // projected onto u's box planes.
@@ -1090,7 +1073,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
           if constexpr (!first) {
             const int n = e - s;
             q = F4Load3(now + 3 * u);
-            const F4 around = SumOfNeighbours(now, neighbours + s, n);
+            const F4 around = SumOfNeighbours(now, neighbours + s, n);  // offsets 3 w
             m = F4Add(m, F4Mul(F4Splat(0.5f / static_cast<float>(n)),
                                F4Sub(around, F4Mul(F4Splat(static_cast<float>(n)), q))));
           }
@@ -1104,21 +1087,17 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
             m = axis >= 0 ? F4RemoveAlong(m, face_normal[axis])
                           : Vec3ToF4(ProjectOnBox(planes, F4ToVec3(m), mask));
           }
-          // D_i = 2 (D_{i-1} + m) - D_{i-2} (D_1 = m); the sum (double) gains c_i D_i.
+          // D_i = 2 (D_{i-1} + m) - D_{i-2} (D_1 = m); the sum gains c_i D_i.
           F4 di;
           if constexpr (first) {
             di = m;
           } else {
             di = F4Sub(F4Mul(F4Splat(2.0f), F4Add(q, m)), F4Load3(out + 3 * u));
           }
-          const Xy add_xy = XyMul(c_xy, F4XyToDouble(di));
-          const double add_z = c_i * static_cast<double>(F4Z(di));
           if constexpr (first) {
-            XyStore(add_xy, sum[u].data());
-            sum[u][2] = add_z;
+            F4Store3(F4Mul(c_i, di), sum + 3 * u);
           } else {
-            XyStore(XyAdd(XyLoad(sum[u].data()), add_xy), sum[u].data());
-            sum[u][2] = sum[u][2] + add_z;
+            F4Store3(F4Add(F4Load3(sum + 3 * u), F4Mul(c_i, di)), sum + 3 * u);
           }
           F4Store3(di, out + 3 * u);
         }
@@ -1136,6 +1115,13 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     std::vector<Delta>().swap(h0);
     std::vector<Delta>().swap(cur);
     std::vector<int32_t>().swap(vx.neighbours);  // the recursion was their last use
+    d.resize(nu);
+    team.Run(vblocks, [&](int, int64_t b) {
+      for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
+        d[u] = {filtered[u][0], filtered[u][1], filtered[u][2]};
+      }
+    });
+    std::vector<Delta>().swap(filtered);
     build_cells_around();
     measure_start();  // vx.position is still the start
     scale.resize(nu);
@@ -1211,6 +1197,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       if (options.method == SmoothingMethod::kTaubin) weights.push_back(options.mu);
     }
     measure_start();
+    d.resize(nu);
     scale.resize(nu);
     for (size_t step = 0; step < weights.size(); ++step) {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
