@@ -663,6 +663,79 @@ TEST(WindowedSinc, DefaultFilterStopsTheStaircase) {
   EXPECT_FALSE(WindowedSincCoefficients(0, 0.01).ok());
 }
 
+// AnalyseTopology against an edge map built from scratch: every vertex's distinct neighbours in
+// increasing order, its role from its feature edges (not exactly two triangles of one label
+// pair), a curve vertex's two feature neighbours in increasing order, the feature edge count and
+// the box masks, for any thread count (on phantoms, random labels and a simplified mesh, whose
+// non-manifold junctions and long fans the sinc filter and the simplifier both rely on).
+TEST(SurfaceTopology, MatchesAnEdgeMap) {
+  std::vector<std::pair<std::string, InterfaceMesh>> meshes;
+  std::vector<VolumeGeometry> geometries;
+  for (const Case& c : Cases()) {
+    if (c.name == "mouse") continue;  // the others suffice, and quickly
+    MeshResult r = Mesh(c.volume);
+    geometries.push_back(r.mesh_geometry);
+    meshes.push_back({c.name, r.surface});
+  }
+  if (!testing::kSanitizedBuild) {  // seconds in Release; the sanitized suites have the rest
+    MeshResult r = Mesh(MousePhantom(40).value());
+    SimplifyOptions o;
+    o.fractions = {0.2};
+    ExecutionContext context;
+    const auto levels = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 2).value();
+    ASSERT_EQ(levels.size(), 1u);
+    geometries.push_back(r.mesh_geometry);
+    meshes.push_back({"mouse 40 simplified", levels[0].mesh});
+    geometries.push_back(r.mesh_geometry);
+    meshes.push_back({"mouse 40", r.surface});
+  }
+  for (size_t i = 0; i < meshes.size(); ++i) {
+    const auto& [name, m] = meshes[i];
+    const std::array<int64_t, 3>& dims = geometries[i].dims;
+    std::map<std::pair<int32_t, int32_t>, std::pair<int, std::set<LabelPair>>> uses;
+    for (size_t t = 0; t < m.num_triangles(); ++t) {
+      for (int e = 0; e < 3; ++e) {
+        const int32_t a = m.triangles[t][e], b = m.triangles[t][(e + 1) % 3];
+        auto& u = uses[{std::min(a, b), std::max(a, b)}];
+        ++u.first;
+        u.second.insert(m.labels[t]);
+      }
+    }
+    std::vector<std::set<int32_t>> neighbours(m.num_vertices()), features(m.num_vertices());
+    int64_t feature_edges = 0;
+    for (const auto& [edge, u] : uses) {
+      neighbours[edge.first].insert(edge.second);
+      neighbours[edge.second].insert(edge.first);
+      if (!(u.first == 2 && u.second.size() == 1)) {
+        features[edge.first].insert(edge.second);
+        features[edge.second].insert(edge.first);
+        ++feature_edges;
+      }
+    }
+    for (int threads : {1, 3}) {
+      const SurfaceTopology t = AnalyseTopology(m, dims, threads);
+      EXPECT_EQ(t.feature_edges, feature_edges) << name;
+      ASSERT_EQ(t.neighbour_start.size(), m.num_vertices() + 1) << name;
+      int64_t wrong = 0;
+      for (size_t v = 0; v < m.num_vertices(); ++v) {
+        const std::vector<int32_t> got(t.neighbours.begin() + t.neighbour_start[v],
+                                       t.neighbours.begin() + t.neighbour_start[v + 1]);
+        const std::vector<int32_t> want(neighbours[v].begin(), neighbours[v].end());
+        const size_t f = features[v].size();
+        const VertexRole role =
+            f == 0 ? VertexRole::kPatch : f == 2 ? VertexRole::kCurve : VertexRole::kCorner;
+        bool ok = got == want && t.role[v] == role && t.box[v] == BoxMask(m.grid[v], dims);
+        if (role == VertexRole::kCurve) {
+          ok = ok && t.curve_neighbours[v][0] == *features[v].begin() &&
+               t.curve_neighbours[v][1] == *features[v].rbegin();
+        }
+        wrong += !ok;
+      }
+      EXPECT_EQ(wrong, 0) << name << ", " << threads << " threads";
+    }
+  }
+}
+
 
 // The grid behind the simplifier's intersection test reports every entry whose (float) box
 // overlaps a query exactly once, built or added, also when entries and queries start exactly on,
