@@ -48,8 +48,13 @@ inline F4 F4Sub(F4 a, F4 b) { return _mm_sub_ps(a, b); }
 inline F4 F4Mul(F4 a, F4 b) { return _mm_mul_ps(a, b); }
 inline F4 F4Splat(float a) { return _mm_set1_ps(a); }
 // p[0..2] in lanes 0..2; lane 3 is p[3], the next element's x (the arrays hold one spare
-// element at the end), never stored nor read back.
+// element at the end), never stored nor read back. Only for arrays no thread writes meanwhile
+// (the next element may be another thread's); F4LoadExact3 reads the 12 bytes alone.
 inline F4 F4Load3(const float* p) { return _mm_loadu_ps(p); }
+inline F4 F4LoadExact3(const float* p) {
+  return _mm_movelh_ps(_mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(p)),
+                       _mm_load_ss(p + 2));
+}
 inline void F4Store3(F4 a, float* p) {
   _mm_storel_pi(reinterpret_cast<__m64*>(p), a);
   _mm_store_ss(p + 2, _mm_movehl_ps(a, a));
@@ -64,6 +69,7 @@ inline F4 F4Sub(F4 a, F4 b) { return {a.v[0] - b.v[0], a.v[1] - b.v[1], a.v[2] -
 inline F4 F4Mul(F4 a, F4 b) { return {a.v[0] * b.v[0], a.v[1] * b.v[1], a.v[2] * b.v[2], 0}; }
 inline F4 F4Splat(float a) { return {a, a, a, a}; }
 inline F4 F4Load3(const float* p) { return {p[0], p[1], p[2], 0}; }
+inline F4 F4LoadExact3(const float* p) { return {p[0], p[1], p[2], 0}; }
 inline void F4Store3(F4 a, float* p) {
   p[0] = a.v[0];
   p[1] = a.v[1];
@@ -1092,12 +1098,12 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
           if constexpr (first) {
             di = m;
           } else {
-            di = F4Sub(F4Mul(F4Splat(2.0f), F4Add(q, m)), F4Load3(out + 3 * u));
+            di = F4Sub(F4Mul(F4Splat(2.0f), F4Add(q, m)), F4LoadExact3(out + 3 * u));
           }
           if constexpr (first) {
             F4Store3(F4Mul(c_i, di), sum + 3 * u);
           } else {
-            F4Store3(F4Add(F4Load3(sum + 3 * u), F4Mul(c_i, di)), sum + 3 * u);
+            F4Store3(F4Add(F4LoadExact3(sum + 3 * u), F4Mul(c_i, di)), sum + 3 * u);
           }
           F4Store3(di, out + 3 * u);
         }
