@@ -57,6 +57,13 @@ class Flipper {
     failed_at_.assign(t_.size(), 0);
     touched_.assign(p_.size(), 0);
     q_.resize(t_.size());
+    for (int k = 0; k < 3; ++k) {
+      lo_[k] = hi_[k] = fixed_ > 0 ? p_[0][k] : 0.0;
+      for (int32_t v = 1; v < fixed_; ++v) {
+        lo_[k] = std::min(lo_[k], p_[v][k]);
+        hi_[k] = std::max(hi_[k], p_[v][k]);
+      }
+    }
     faces_.reserve(t_.size() * 2 + 16);
     for (size_t i = 0; i < t_.size(); ++i) {
       q_[i] = Quality(t_[i]);
@@ -109,6 +116,13 @@ class Flipper {
   }
 
  private:
+  // Whether x lies in the box of the surface points: every point a move or an insertion may
+  // take is inside the region (all its new tetrahedra positive), so in that box; one outside
+  // is refused before any predicate sees it (the caller's static filter holds in the box only).
+  bool InBox(const Vec3& x) const {
+    return x[0] >= lo_[0] && x[0] <= hi_[0] && x[1] >= lo_[1] && x[1] <= hi_[1] &&
+           x[2] >= lo_[2] && x[2] <= hi_[2];
+  }
   double Quality(const Tetrahedron& t) const {
     return MinDihedralDeg(p_[t[0]], p_[t[1]], p_[t[2]], p_[t[3]]);
   }
@@ -229,6 +243,7 @@ class Flipper {
         }
       }
       for (const Vec3& x : candidates) {
+        if (!InBox(x)) continue;
         double after = 180;
         for (int32_t s : star) {
           std::array<Vec3, 4> c;
@@ -458,6 +473,7 @@ class Flipper {
       double now = 180;
       for (int32_t c : cavity) now = std::min(now, q_[c]);
       for (const Vec3& x : points) {
+        if (!InBox(x)) continue;
         double after = 180;
         bool valid = true;
         for (const auto& f : boundary) {
@@ -631,6 +647,7 @@ class Flipper {
       }
     }
     for (const Vec3& x : points) {
+      if (!InBox(x)) continue;
       std::vector<int32_t> cavity;
       std::vector<std::array<int32_t, 3>> boundary;
       if (!GrowCavity(i, x, &cavity, &boundary)) continue;
@@ -664,6 +681,7 @@ class Flipper {
   std::vector<Tetrahedron>& t_;
   const int32_t fixed_;        // points [0, fixed_) never move
   const double insert_below_;  // degrees: insertion for tetrahedra below this only
+  Vec3 lo_{}, hi_{};           // the box of points [0, fixed_), mm
   bool grow_ = false;
   std::vector<uint8_t> alive_;
   // A counter of events (flips, failed tries); per tetrahedron, when its last try failed (0:

@@ -33,6 +33,9 @@ struct FlipCounts {
 // cavity grown around it until the point sees every one of its boundary faces (at most 48
 // tetrahedra; never across a boundary face, and no surface point inside it), taken when that
 // raises the cavity's smallest angle and leaves fewer tetrahedra below 5 degrees there.
+// The predicates' static filter (exactinit), when on, must hold for the box of points
+// [0, fixed_points) (as TetGen sets it for its input, the region's surface points): every
+// point a move or an insertion tries is first checked to lie in that box.
 FlipCounts ImproveByFlips(std::vector<Vec3>* points, std::vector<Tetrahedron>* tets,
                           int32_t fixed_points, double target_deg, int passes,
                           double insert_below_deg);

@@ -15,7 +15,6 @@
 #include <cstring>
 #include <ctime>
 #include <deque>
-#include <mutex>
 #include <numeric>
 #include <string>
 #include <utility>
@@ -107,21 +106,20 @@ std::string TetgenError(int code) {
   }
 }
 
-// TetGen's predicates keep their constants in globals that its tetrahedralize() recomputes
-// step by step on every call, which regions meshed at the same time would race on: they are
-// set here once, with the static filter (which depends on each input's box) off, and the steps
-// of a -p run are driven from here in TetGen's order (-Y: boundary recovery without points on
-// the surface, holes, Steiner point suppression, Delaunay recovery, -q refinement, -O
-// optimisation), none of which prints with -Q.
-void InitTetgenOnce() {
-  static std::once_flag once;
-  std::call_once(once, [] { exactinit(0, 0, /*nofilter=*/1, 1.0, 1.0, 1.0); });
-}
+// TetGen's predicates keep their constants in globals that its tetrahedralize() sets on every
+// call from the input's box (exactinit: the error bounds and the static filter, which answers
+// orient3d and insphere without their error bounds when the determinant is far from 0 for any
+// points in a box of those extents). Each region runs in a child process of its own (below), so
+// those globals are the child's alone: they are set after TetGen reads the points, as
+// tetrahedralize() does, and the steps of a -p run are driven from here in TetGen's order (-Y:
+// boundary recovery without points on the surface, holes, Steiner point suppression, Delaunay
+// recovery, -q refinement, -O optimisation), none of which prints with -Q. The filter only skips
+// the error bound of a determinant it leaves as it is, so every sign and value is the same as
+// without it.
 
 // On an error TetGen frees the mesh's memory and throws an int, and its mesh's destructor would
 // free it again: the mesh object is then left undeleted (its memory is already freed).
 absl::Status RunTetgen(tetgenbehavior* b, tetgenio* in, tetgenio* out) {
-  InitTetgenOnce();
   auto* m = new tetgenmesh();
   try {
     m->b = b;
@@ -129,6 +127,7 @@ absl::Status RunTetgen(tetgenbehavior* b, tetgenio* in, tetgenio* out) {
     m->addin = nullptr;
     m->initializepools();
     m->transfernodes();
+    exactinit(0, 0, /*nofilter=*/0, m->xmax - m->xmin, m->ymax - m->ymin, m->zmax - m->zmin);
     clock_t timer = 0;
     m->incrementaldelaunay(timer);
     m->meshsurface();
@@ -362,10 +361,10 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
   }
   // p: a piecewise linear complex; Y: no point added on the surface (/2: the other interior
   // Steiner point algorithm); q: quality bound; J: keep
-  // the point numbering; X: no static filter (see InitTetgenOnce); Q: quiet.
+  // the point numbering; Q: quiet.
   std::string switches = attempt.steiner_algorithm == 1
-                             ? std::string("pYJXQT1e-16")
-                             : absl::StrFormat("pY/%dJXQT1e-16", attempt.steiner_algorithm);
+                             ? std::string("pYJQT1e-16")
+                             : absl::StrFormat("pY/%dJQT1e-16", attempt.steiner_algorithm);
   if (attempt.quality) {
     switches += absl::StrFormat("q%.6g/%.6g", attempt.radius_edge_ratio, attempt.min_dihedral_deg);
   }
