@@ -26,9 +26,11 @@ struct FaceKeyEq {
 };
 
 FaceKey Key(int32_t a, int32_t b, int32_t c) {
-  FaceKey k = {a, b, c};
-  std::sort(k.begin(), k.end());
-  return k;
+  // Three compare-exchanges (std::sort is a call and a loop per key).
+  if (a > b) std::swap(a, b);
+  if (b > c) std::swap(b, c);
+  if (a > b) std::swap(a, b);
+  return {a, b, c};
 }
 
 // +1 when abcd is positive in this library's convention, -1 negative, 0 flat (exact).
@@ -172,9 +174,14 @@ class Flipper {
     }
     return true;
   }
-  double MinQuality(const std::vector<Tetrahedron>& c) const {
+  // The smallest angle of c's tetrahedra, or, once one is at or below `bound`, that one's
+  // (the caller takes only results above `bound`: the rest need not be computed).
+  double MinQuality(const std::vector<Tetrahedron>& c, double bound) const {
     double m = 180;
-    for (const Tetrahedron& t : c) m = std::min(m, Quality(t));
+    for (const Tetrahedron& t : c) {
+      m = std::min(m, Quality(t));
+      if (!(m > bound)) break;
+    }
     return m;
   }
 
@@ -253,7 +260,8 @@ class Flipper {
             break;
           }
           after = std::min(after, MinDihedralDeg(c[0], c[1], c[2], c[3]));
-          if (!(after > best)) break;
+          // (taken only above both: the rest of the star cannot raise it)
+          if (!(after > best) || !(after > now + 1e-9)) break;
         }
         if (!(after > now + 1e-9) || !(after > best)) continue;
         best = after;
@@ -391,7 +399,8 @@ class Flipper {
       const int32_t a = k[0], b = k[1], c = k[2], p = Apex(t, k), q = Apex(t_[j], k);
       candidate = {{a, b, p, q}, {b, c, p, q}, {c, a, p, q}};
       if (!Orient(&candidate)) continue;
-      const double now = std::min(q_[i], q_[j]), after = MinQuality(candidate);
+      const double now = std::min(q_[i], q_[j]);
+      const double after = MinQuality(candidate, std::max(now + 1e-9, best));
       if (after > now + 1e-9 && after > best) {
         best = after;
         best_old = {i, j};
@@ -433,7 +442,7 @@ class Flipper {
       if (su < 0) std::swap(candidate[0][2], candidate[0][3]);
       if (sv < 0) std::swap(candidate[1][2], candidate[1][3]);
       const double now = std::min({q_[ring[0]], q_[ring[1]], q_[ring[2]]});
-      const double after = MinQuality(candidate);
+      const double after = MinQuality(candidate, std::max(now + 1e-9, best));
       if (after > now + 1e-9 && after > best) {
         best = after;
         best_old = {ring[0], ring[1], ring[2]};
@@ -482,7 +491,7 @@ class Flipper {
             break;
           }
           after = std::min(after, MinDihedralDeg(x, p_[f[0]], p_[f[1]], p_[f[2]]));
-          if (!(after > best)) break;
+          if (!(after > best) || !(after > now + 1e-9)) break;
         }
         if (!valid || !(after > now + 1e-9) || !(after > best)) continue;
         best = after;
@@ -662,7 +671,7 @@ class Flipper {
         const double q = MinDihedralDeg(x, p_[f[0]], p_[f[1]], p_[f[2]]);
         after = std::min(after, q);
         below_after += q < kGrowBelowDeg;
-        if (!(after > best) || below_after >= below_before) break;
+        if (!(after > best) || !(after > now + 1e-9) || below_after >= below_before) break;
       }
       if (below_after >= below_before) continue;
       if (!(after > now + 1e-9) || !(after > best)) continue;

@@ -38,10 +38,20 @@ double Norm(const Vec3& a) { return std::sqrt(Dot(a, a)); }
 
 using FaceKey = std::array<int32_t, 3>;  // vertex indices, sorted
 FaceKey SortedKey(int32_t a, int32_t b, int32_t c) {
-  FaceKey k = {a, b, c};
-  std::sort(k.begin(), k.end());
-  return k;
+  // Three compare-exchanges (std::sort is a call and a loop per key).
+  if (a > b) std::swap(a, b);
+  if (b > c) std::swap(b, c);
+  if (a > b) std::swap(a, b);
+  return {a, b, c};
 }
+// (std::array's == compares through memcmp, a call per probe.)
+struct FaceKeyEq {
+  bool operator()(const FaceKey& x, const FaceKey& y) const {
+    return x[0] == y[0] && x[1] == y[1] && x[2] == y[2];
+  }
+};
+template <typename V>
+using FaceMap = absl::flat_hash_map<FaceKey, V, absl::Hash<FaceKey>, FaceKeyEq>;
 // The same triangle up to a cyclic rotation (the same orientation).
 bool SameOrientation(const Triangle& t, int32_t a, int32_t b, int32_t c) {
   return (t[0] == a && t[1] == b && t[2] == c) || (t[0] == b && t[1] == c && t[2] == a) ||
@@ -256,7 +266,7 @@ struct Attempt {
 void DropOutsideTets(const RegionSurface& r, int n_points, RegionTets* m) {
   const int64_t n = static_cast<int64_t>(m->tets.size());
   auto outward = [&](int64_t t) { return OutwardFaces(m->tets[t]); };
-  absl::flat_hash_map<FaceKey, std::array<int32_t, 2>> on_face;
+  FaceMap<std::array<int32_t, 2>> on_face;
   on_face.reserve(static_cast<size_t>(2 * n));
   for (int64_t t = 0; t < n; ++t) {
     for (const auto& f : outward(t)) {
@@ -265,7 +275,7 @@ void DropOutsideTets(const RegionSurface& r, int n_points, RegionTets* m) {
       it->second[it->second[0] < 0 ? 0 : 1] = static_cast<int32_t>(t);
     }
   }
-  absl::flat_hash_map<FaceKey, int32_t> surface_face;
+  FaceMap<int32_t> surface_face;
   for (size_t f = 0; f < r.triangles.size(); ++f) {
     const Triangle& t = r.triangles[f];
     surface_face[SortedKey(t[0], t[1], t[2])] = static_cast<int32_t>(f);
@@ -447,14 +457,14 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
   }
   // The faces on no other tetrahedron must be exactly the surface's triangles, each once, each
   // with the tetrahedron on its inner side: else TetGen meshed a cavity or missed a part.
-  absl::flat_hash_map<FaceKey, int32_t> face_count;
+  FaceMap<int32_t> face_count;
   face_count.reserve(out.tets.size() * 2);
   for (const Tetrahedron& t : out.tets) {
     const std::array<FaceKey, 4> faces = {SortedKey(t[1], t[2], t[3]), SortedKey(t[0], t[3], t[2]),
                                           SortedKey(t[0], t[1], t[3]), SortedKey(t[0], t[2], t[1])};
     for (const FaceKey& k : faces) ++face_count[k];
   }
-  absl::flat_hash_map<FaceKey, int32_t> surface_face;
+  FaceMap<int32_t> surface_face;
   surface_face.reserve(r.triangles.size());
   for (int32_t f = 0; f < n_facets; ++f) {
     const Triangle& t = r.triangles[f];
@@ -712,7 +722,7 @@ absl::Status CheckRegionsMeet(const VolumeMesh& mesh, int32_t n_surface_vertices
     int32_t region[3] = {0, 0, 0};
     bool outward[3] = {false, false, false};  // the tetrahedron's outward face has key order
   };
-  absl::flat_hash_map<FaceKey, Side> faces;
+  FaceMap<Side> faces;
   for (size_t t = 0; t < mesh.tets.size(); ++t) {
     const Tetrahedron& v = mesh.tets[t];
     for (const auto& f : OutwardFaces(v)) {
