@@ -3,7 +3,9 @@
 // The library is built with TETLIBRARY: errors throw an int instead of exiting.
 #define TETLIBRARY
 #include <fcntl.h>
+#include <malloc.h>
 #include <poll.h>
+#include <sys/mman.h>
 #include <sys/wait.h>
 #include <tetgen.h>
 #include <unistd.h>
@@ -583,6 +585,31 @@ struct Child {
   std::string bytes;  // what it has sent so far
 };
 
+// In a child, before TetGen: the heap it allocates from on transparent huge pages (2 MiB; the
+// system's setting is usually "madvise", so only memory asked for gets them). A region's
+// TetGen and sliver pass touch a few hundred MiB of fresh memory in small pieces: on 4 KiB
+// pages that is one page fault per page and many TLB misses (measured on the 128 mouse's
+// regions: 92 k faults, a sixth of the CPU time). glibc's malloc (the child has one thread) is
+// told to keep blocks up to 32 MiB in its heap, to grow it 256 MiB at a time and never to give
+// it back; one block makes it grow, and the range it grew is marked MADV_HUGEPAGE (advice
+// only: where the kernel has no huge page it uses small ones). Where the memory comes from
+// does not change what is computed. Not under the sanitizers, whose allocators are their own.
+void HeapOnHugePages() {
+#if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
+  constexpr size_t kMiB = size_t{1} << 20;
+  constexpr size_t kBlock = 30 * kMiB, kPad = 256 * kMiB, kHuge = 2 * kMiB;
+  mallopt(M_MMAP_THRESHOLD, 32 * kMiB);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  mallopt(M_TOP_PAD, kPad);
+  void* block = malloc(kBlock);
+  if (block == nullptr) return;
+  const uintptr_t start = reinterpret_cast<uintptr_t>(block) & ~(kHuge - 1);
+  free(block);
+  // (parts of the range that are not mapped are skipped, with ENOMEM)
+  madvise(reinterpret_cast<void*>(start), kBlock + kPad, MADV_HUGEPAGE);
+#endif
+}
+
 // Forks the child for `attempt` on `r`; an error status when it cannot start.
 absl::Status StartTry(const RegionSurface& r, const FeMeshOptions& options, const Attempt& attempt,
                       Child* child) {
@@ -604,6 +631,7 @@ absl::Status StartTry(const RegionSurface& r, const FeMeshOptions& options, cons
       dup2(null, STDOUT_FILENO);
       dup2(null, STDERR_FILENO);
     }
+    HeapOnHugePages();
     SendRegionTets(fds[1], TetrahedralizeRegion(r, options, attempt));
     close(fds[1]);
     _exit(0);
