@@ -200,7 +200,6 @@ std::vector<double> TetMinDihedralQuantiles(const VolumeMesh& mesh, std::span<co
                        mesh.positions[mesh.tets[t][2]], mesh.positions[mesh.tets[t][3]]};
     angles[t] = DihedralRange(CellKind::kTet, std::span<const Vec3>(v, 4))[0];
   }
-  std::sort(angles.begin(), angles.end());
   std::vector<double> out;
   for (double f : q) {
     if (angles.empty()) {
@@ -208,6 +207,8 @@ std::vector<double> TetMinDihedralQuantiles(const VolumeMesh& mesh, std::span<co
       continue;
     }
     const size_t i = std::min(angles.size() - 1, static_cast<size_t>(f * (angles.size() - 1)));
+    // The i-th smallest, as after a sort (a selection is linear, the sort is not).
+    std::nth_element(angles.begin(), angles.begin() + static_cast<std::ptrdiff_t>(i), angles.end());
     out.push_back(angles[i]);
   }
   return out;
