@@ -585,6 +585,20 @@ struct Child {
   std::string bytes;  // what it has sent so far
 };
 
+// Sanitizers replace malloc with their own allocators.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr bool kSanitizedAllocator = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || \
+    __has_feature(memory_sanitizer)
+constexpr bool kSanitizedAllocator = true;
+#else
+constexpr bool kSanitizedAllocator = false;
+#endif
+#else
+constexpr bool kSanitizedAllocator = false;
+#endif
+
 // In a child, before TetGen: the heap it allocates from on transparent huge pages (2 MiB; the
 // system's setting is usually "madvise", so only memory asked for gets them). A region's
 // TetGen and sliver pass touch a few hundred MiB of fresh memory in small pieces: on 4 KiB
@@ -595,7 +609,8 @@ struct Child {
 // only: where the kernel has no huge page it uses small ones). Where the memory comes from
 // does not change what is computed. Not under the sanitizers, whose allocators are their own.
 void HeapOnHugePages() {
-#if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
+#if defined(__GLIBC__)
+  if (kSanitizedAllocator) return;
   constexpr size_t kMiB = size_t{1} << 20;
   constexpr size_t kBlock = 30 * kMiB, kPad = 256 * kMiB, kHuge = 2 * kMiB;
   mallopt(M_MMAP_THRESHOLD, 32 * kMiB);
