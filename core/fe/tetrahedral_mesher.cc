@@ -14,6 +14,9 @@
 #include <array>
 #include <cerrno>
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <deque>
@@ -601,27 +604,55 @@ constexpr bool kSanitizedAllocator = false;
 
 // In a child, before TetGen: the heap it allocates from on transparent huge pages (2 MiB; the
 // system's setting is usually "madvise", so only memory asked for gets them). A region's
-// TetGen and sliver pass touch a few hundred MiB of fresh memory in small pieces: on 4 KiB
-// pages that is one page fault per page and many TLB misses (measured on the 128 mouse's
-// regions: 92 k faults, a sixth of the CPU time). glibc's malloc (the child has one thread) is
-// told to keep blocks up to 32 MiB in its heap, to grow it 256 MiB at a time and never to give
-// it back; one block makes it grow, and the range it grew is marked MADV_HUGEPAGE (advice
-// only: where the kernel has no huge page it uses small ones). Where the memory comes from
-// does not change what is computed. Not under the sanitizers, whose allocators are their own.
+// TetGen and sliver pass touch a few hundred MiB of memory in small pieces: on 4 KiB pages
+// that is a page fault per page (a copy of the parent's page where its free memory is reused)
+// and many TLB misses (measured on the 128 mouse's regions through the mesher: 92 k faults,
+// about a sixth of the CPU time). In glibc's main heap (the child has one thread): the free
+// memory the parent left there is given back (malloc_trim: then it comes back as fresh
+// pages), malloc keeps blocks up to 32 MiB in the heap, grows it 256 MiB at a time and never
+// shrinks it; it is made to grow once, and the whole heap is marked MADV_HUGEPAGE (advice
+// only: where the kernel has no huge page, or a 2 MiB range still holds the parent's data, it
+// uses small ones). A thread's own arena (the server's workers) is left as it is. Where the
+// memory comes from does not change what is computed.
 void HeapOnHugePages() {
 #if defined(__GLIBC__)
   if (kSanitizedAllocator) return;
   constexpr size_t kMiB = size_t{1} << 20;
   constexpr size_t kBlock = 30 * kMiB, kPad = 256 * kMiB, kHuge = 2 * kMiB;
+  constexpr int kMaxBlocks = 16;
+  // The main heap's start, from the process's map.
+  uintptr_t heap = 0;
+  if (FILE* maps = fopen("/proc/self/maps", "r")) {
+    char line[512];
+    while (fgets(line, sizeof line, maps) != nullptr) {
+      if (strstr(line, "[heap]") != nullptr) {
+        heap = static_cast<uintptr_t>(strtoull(line, nullptr, 16));
+        break;
+      }
+    }
+    fclose(maps);
+  }
+  if (heap == 0) return;
   mallopt(M_MMAP_THRESHOLD, 32 * kMiB);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   mallopt(M_TOP_PAD, kPad);
-  void* block = malloc(kBlock);
-  if (block == nullptr) return;
-  const uintptr_t start = reinterpret_cast<uintptr_t>(block) & ~(kHuge - 1);
-  free(block);
-  // (parts of the range that are not mapped are skipped, with ENOMEM)
-  madvise(reinterpret_cast<void*>(start), kBlock + kPad, MADV_HUGEPAGE);
+  malloc_trim(0);
+  const uintptr_t brk_before = reinterpret_cast<uintptr_t>(sbrk(0));
+  void* blocks[kMaxBlocks];
+  int n = 0;
+  bool in_heap = true;
+  while (n < kMaxBlocks && in_heap) {
+    blocks[n] = malloc(kBlock);
+    if (blocks[n] == nullptr) break;
+    const uintptr_t b = reinterpret_cast<uintptr_t>(blocks[n++]);
+    in_heap = b >= heap && b < reinterpret_cast<uintptr_t>(sbrk(0));
+    if (reinterpret_cast<uintptr_t>(sbrk(0)) != brk_before) break;
+  }
+  const uintptr_t brk_after = reinterpret_cast<uintptr_t>(sbrk(0));
+  while (n > 0) free(blocks[--n]);
+  if (!in_heap || brk_after == brk_before) return;  // not the main heap, or it did not grow
+  const uintptr_t start = (heap + kHuge - 1) & ~(kHuge - 1);
+  if (brk_after > start) madvise(reinterpret_cast<void*>(start), brk_after - start, MADV_HUGEPAGE);
 #endif
 }
 
