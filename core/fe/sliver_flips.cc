@@ -26,9 +26,11 @@ struct FaceKeyEq {
 };
 
 FaceKey Key(int32_t a, int32_t b, int32_t c) {
-  FaceKey k = {a, b, c};
-  std::sort(k.begin(), k.end());
-  return k;
+  // Three compare-exchanges (std::sort is a call and a loop per key).
+  if (a > b) std::swap(a, b);
+  if (b > c) std::swap(b, c);
+  if (a > b) std::swap(a, b);
+  return {a, b, c};
 }
 
 // +1 when abcd is positive in this library's convention, -1 negative, 0 flat (exact).
@@ -57,6 +59,13 @@ class Flipper {
     failed_at_.assign(t_.size(), 0);
     touched_.assign(p_.size(), 0);
     q_.resize(t_.size());
+    for (int k = 0; k < 3; ++k) {
+      lo_[k] = hi_[k] = fixed_ > 0 ? p_[0][k] : 0.0;
+      for (int32_t v = 1; v < fixed_; ++v) {
+        lo_[k] = std::min(lo_[k], p_[v][k]);
+        hi_[k] = std::max(hi_[k], p_[v][k]);
+      }
+    }
     faces_.reserve(t_.size() * 2 + 16);
     for (size_t i = 0; i < t_.size(); ++i) {
       q_[i] = Quality(t_[i]);
@@ -109,6 +118,13 @@ class Flipper {
   }
 
  private:
+  // Whether x lies in the box of the surface points: every point a move or an insertion may
+  // take is inside the region (all its new tetrahedra positive), so in that box; one outside
+  // is refused before any predicate sees it (the caller's static filter holds in the box only).
+  bool InBox(const Vec3& x) const {
+    return x[0] >= lo_[0] && x[0] <= hi_[0] && x[1] >= lo_[1] && x[1] <= hi_[1] &&
+           x[2] >= lo_[2] && x[2] <= hi_[2];
+  }
   double Quality(const Tetrahedron& t) const {
     return MinDihedralDeg(p_[t[0]], p_[t[1]], p_[t[2]], p_[t[3]]);
   }
@@ -158,9 +174,14 @@ class Flipper {
     }
     return true;
   }
-  double MinQuality(const std::vector<Tetrahedron>& c) const {
+  // The smallest angle of c's tetrahedra, or, once one is at or below `bound`, that one's
+  // (the caller takes only results above `bound`: the rest need not be computed).
+  double MinQuality(const std::vector<Tetrahedron>& c, double bound) const {
     double m = 180;
-    for (const Tetrahedron& t : c) m = std::min(m, Quality(t));
+    for (const Tetrahedron& t : c) {
+      m = std::min(m, Quality(t));
+      if (!(m > bound)) break;
+    }
     return m;
   }
 
@@ -229,6 +250,7 @@ class Flipper {
         }
       }
       for (const Vec3& x : candidates) {
+        if (!InBox(x)) continue;
         double after = 180;
         for (int32_t s : star) {
           std::array<Vec3, 4> c;
@@ -238,7 +260,8 @@ class Flipper {
             break;
           }
           after = std::min(after, MinDihedralDeg(c[0], c[1], c[2], c[3]));
-          if (!(after > best)) break;
+          // (taken only above both: the rest of the star cannot raise it)
+          if (!(after > best) || !(after > now + 1e-9)) break;
         }
         if (!(after > now + 1e-9) || !(after > best)) continue;
         best = after;
@@ -376,7 +399,8 @@ class Flipper {
       const int32_t a = k[0], b = k[1], c = k[2], p = Apex(t, k), q = Apex(t_[j], k);
       candidate = {{a, b, p, q}, {b, c, p, q}, {c, a, p, q}};
       if (!Orient(&candidate)) continue;
-      const double now = std::min(q_[i], q_[j]), after = MinQuality(candidate);
+      const double now = std::min(q_[i], q_[j]);
+      const double after = MinQuality(candidate, std::max(now + 1e-9, best));
       if (after > now + 1e-9 && after > best) {
         best = after;
         best_old = {i, j};
@@ -418,7 +442,7 @@ class Flipper {
       if (su < 0) std::swap(candidate[0][2], candidate[0][3]);
       if (sv < 0) std::swap(candidate[1][2], candidate[1][3]);
       const double now = std::min({q_[ring[0]], q_[ring[1]], q_[ring[2]]});
-      const double after = MinQuality(candidate);
+      const double after = MinQuality(candidate, std::max(now + 1e-9, best));
       if (after > now + 1e-9 && after > best) {
         best = after;
         best_old = {ring[0], ring[1], ring[2]};
@@ -458,6 +482,7 @@ class Flipper {
       double now = 180;
       for (int32_t c : cavity) now = std::min(now, q_[c]);
       for (const Vec3& x : points) {
+        if (!InBox(x)) continue;
         double after = 180;
         bool valid = true;
         for (const auto& f : boundary) {
@@ -466,7 +491,7 @@ class Flipper {
             break;
           }
           after = std::min(after, MinDihedralDeg(x, p_[f[0]], p_[f[1]], p_[f[2]]));
-          if (!(after > best)) break;
+          if (!(after > best) || !(after > now + 1e-9)) break;
         }
         if (!valid || !(after > now + 1e-9) || !(after > best)) continue;
         best = after;
@@ -631,6 +656,7 @@ class Flipper {
       }
     }
     for (const Vec3& x : points) {
+      if (!InBox(x)) continue;
       std::vector<int32_t> cavity;
       std::vector<std::array<int32_t, 3>> boundary;
       if (!GrowCavity(i, x, &cavity, &boundary)) continue;
@@ -645,7 +671,7 @@ class Flipper {
         const double q = MinDihedralDeg(x, p_[f[0]], p_[f[1]], p_[f[2]]);
         after = std::min(after, q);
         below_after += q < kGrowBelowDeg;
-        if (!(after > best) || below_after >= below_before) break;
+        if (!(after > best) || !(after > now + 1e-9) || below_after >= below_before) break;
       }
       if (below_after >= below_before) continue;
       if (!(after > now + 1e-9) || !(after > best)) continue;
@@ -664,6 +690,7 @@ class Flipper {
   std::vector<Tetrahedron>& t_;
   const int32_t fixed_;        // points [0, fixed_) never move
   const double insert_below_;  // degrees: insertion for tetrahedra below this only
+  Vec3 lo_{}, hi_{};           // the box of points [0, fixed_), mm
   bool grow_ = false;
   std::vector<uint8_t> alive_;
   // A counter of events (flips, failed tries); per tetrahedron, when its last try failed (0:

@@ -3,7 +3,9 @@
 // The library is built with TETLIBRARY: errors throw an int instead of exiting.
 #define TETLIBRARY
 #include <fcntl.h>
+#include <malloc.h>
 #include <poll.h>
+#include <sys/mman.h>
 #include <sys/wait.h>
 #include <tetgen.h>
 #include <unistd.h>
@@ -12,10 +14,12 @@
 #include <array>
 #include <cerrno>
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <deque>
-#include <mutex>
 #include <numeric>
 #include <string>
 #include <utility>
@@ -39,10 +43,20 @@ double Norm(const Vec3& a) { return std::sqrt(Dot(a, a)); }
 
 using FaceKey = std::array<int32_t, 3>;  // vertex indices, sorted
 FaceKey SortedKey(int32_t a, int32_t b, int32_t c) {
-  FaceKey k = {a, b, c};
-  std::sort(k.begin(), k.end());
-  return k;
+  // Three compare-exchanges (std::sort is a call and a loop per key).
+  if (a > b) std::swap(a, b);
+  if (b > c) std::swap(b, c);
+  if (a > b) std::swap(a, b);
+  return {a, b, c};
 }
+// (std::array's == compares through memcmp, a call per probe.)
+struct FaceKeyEq {
+  bool operator()(const FaceKey& x, const FaceKey& y) const {
+    return x[0] == y[0] && x[1] == y[1] && x[2] == y[2];
+  }
+};
+template <typename V>
+using FaceMap = absl::flat_hash_map<FaceKey, V, absl::Hash<FaceKey>, FaceKeyEq>;
 // The same triangle up to a cyclic rotation (the same orientation).
 bool SameOrientation(const Triangle& t, int32_t a, int32_t b, int32_t c) {
   return (t[0] == a && t[1] == b && t[2] == c) || (t[0] == b && t[1] == c && t[2] == a) ||
@@ -107,21 +121,20 @@ std::string TetgenError(int code) {
   }
 }
 
-// TetGen's predicates keep their constants in globals that its tetrahedralize() recomputes
-// step by step on every call, which regions meshed at the same time would race on: they are
-// set here once, with the static filter (which depends on each input's box) off, and the steps
-// of a -p run are driven from here in TetGen's order (-Y: boundary recovery without points on
-// the surface, holes, Steiner point suppression, Delaunay recovery, -q refinement, -O
-// optimisation), none of which prints with -Q.
-void InitTetgenOnce() {
-  static std::once_flag once;
-  std::call_once(once, [] { exactinit(0, 0, /*nofilter=*/1, 1.0, 1.0, 1.0); });
-}
+// TetGen's predicates keep their constants in globals that its tetrahedralize() sets on every
+// call from the input's box (exactinit: the error bounds and the static filter, which answers
+// orient3d and insphere without their error bounds when the determinant is far from 0 for any
+// points in a box of those extents). Each region runs in a child process of its own (below), so
+// those globals are the child's alone: they are set after TetGen reads the points, as
+// tetrahedralize() does, and the steps of a -p run are driven from here in TetGen's order (-Y:
+// boundary recovery without points on the surface, holes, Steiner point suppression, Delaunay
+// recovery, -q refinement, -O optimisation), none of which prints with -Q. The filter only skips
+// the error bound of a determinant it leaves as it is, so every sign and value is the same as
+// without it.
 
 // On an error TetGen frees the mesh's memory and throws an int, and its mesh's destructor would
 // free it again: the mesh object is then left undeleted (its memory is already freed).
 absl::Status RunTetgen(tetgenbehavior* b, tetgenio* in, tetgenio* out) {
-  InitTetgenOnce();
   auto* m = new tetgenmesh();
   try {
     m->b = b;
@@ -129,6 +142,7 @@ absl::Status RunTetgen(tetgenbehavior* b, tetgenio* in, tetgenio* out) {
     m->addin = nullptr;
     m->initializepools();
     m->transfernodes();
+    exactinit(0, 0, /*nofilter=*/0, m->xmax - m->xmin, m->ymax - m->ymin, m->zmax - m->zmin);
     clock_t timer = 0;
     m->incrementaldelaunay(timer);
     m->meshsurface();
@@ -257,7 +271,7 @@ struct Attempt {
 void DropOutsideTets(const RegionSurface& r, int n_points, RegionTets* m) {
   const int64_t n = static_cast<int64_t>(m->tets.size());
   auto outward = [&](int64_t t) { return OutwardFaces(m->tets[t]); };
-  absl::flat_hash_map<FaceKey, std::array<int32_t, 2>> on_face;
+  FaceMap<std::array<int32_t, 2>> on_face;
   on_face.reserve(static_cast<size_t>(2 * n));
   for (int64_t t = 0; t < n; ++t) {
     for (const auto& f : outward(t)) {
@@ -266,7 +280,7 @@ void DropOutsideTets(const RegionSurface& r, int n_points, RegionTets* m) {
       it->second[it->second[0] < 0 ? 0 : 1] = static_cast<int32_t>(t);
     }
   }
-  absl::flat_hash_map<FaceKey, int32_t> surface_face;
+  FaceMap<int32_t> surface_face;
   for (size_t f = 0; f < r.triangles.size(); ++f) {
     const Triangle& t = r.triangles[f];
     surface_face[SortedKey(t[0], t[1], t[2])] = static_cast<int32_t>(f);
@@ -362,10 +376,10 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
   }
   // p: a piecewise linear complex; Y: no point added on the surface (/2: the other interior
   // Steiner point algorithm); q: quality bound; J: keep
-  // the point numbering; X: no static filter (see InitTetgenOnce); Q: quiet.
+  // the point numbering; Q: quiet.
   std::string switches = attempt.steiner_algorithm == 1
-                             ? std::string("pYJXQT1e-16")
-                             : absl::StrFormat("pY/%dJXQT1e-16", attempt.steiner_algorithm);
+                             ? std::string("pYJQT1e-16")
+                             : absl::StrFormat("pY/%dJQT1e-16", attempt.steiner_algorithm);
   if (attempt.quality) {
     switches += absl::StrFormat("q%.6g/%.6g", attempt.radius_edge_ratio, attempt.min_dihedral_deg);
   }
@@ -448,14 +462,14 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
   }
   // The faces on no other tetrahedron must be exactly the surface's triangles, each once, each
   // with the tetrahedron on its inner side: else TetGen meshed a cavity or missed a part.
-  absl::flat_hash_map<FaceKey, int32_t> face_count;
+  FaceMap<int32_t> face_count;
   face_count.reserve(out.tets.size() * 2);
   for (const Tetrahedron& t : out.tets) {
     const std::array<FaceKey, 4> faces = {SortedKey(t[1], t[2], t[3]), SortedKey(t[0], t[3], t[2]),
                                           SortedKey(t[0], t[1], t[3]), SortedKey(t[0], t[2], t[1])};
     for (const FaceKey& k : faces) ++face_count[k];
   }
-  absl::flat_hash_map<FaceKey, int32_t> surface_face;
+  FaceMap<int32_t> surface_face;
   surface_face.reserve(r.triangles.size());
   for (int32_t f = 0; f < n_facets; ++f) {
     const Triangle& t = r.triangles[f];
@@ -574,6 +588,74 @@ struct Child {
   std::string bytes;  // what it has sent so far
 };
 
+// Sanitizers replace malloc with their own allocators.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr bool kSanitizedAllocator = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || \
+    __has_feature(memory_sanitizer)
+constexpr bool kSanitizedAllocator = true;
+#else
+constexpr bool kSanitizedAllocator = false;
+#endif
+#else
+constexpr bool kSanitizedAllocator = false;
+#endif
+
+// In a child, before TetGen: the heap it allocates from on transparent huge pages (2 MiB; the
+// system's setting is usually "madvise", so only memory asked for gets them). A region's
+// TetGen and sliver pass touch a few hundred MiB of memory in small pieces: on 4 KiB pages
+// that is a page fault per page (a copy of the parent's page where its free memory is reused)
+// and many TLB misses (measured on the 128 mouse's regions through the mesher: 92 k faults,
+// about a sixth of the CPU time). In glibc's main heap (the child has one thread): the free
+// memory the parent left there is given back (malloc_trim: then it comes back as fresh
+// pages), malloc keeps blocks up to 32 MiB in the heap, grows it 256 MiB at a time and never
+// shrinks it; it is made to grow once, and the whole heap is marked MADV_HUGEPAGE (advice
+// only: where the kernel has no huge page, or a 2 MiB range still holds the parent's data, it
+// uses small ones). A thread's own arena (the server's workers) is left as it is. Where the
+// memory comes from does not change what is computed.
+void HeapOnHugePages() {
+#if defined(__GLIBC__)
+  if (kSanitizedAllocator) return;
+  constexpr size_t kMiB = size_t{1} << 20;
+  constexpr size_t kBlock = 30 * kMiB, kPad = 256 * kMiB, kHuge = 2 * kMiB;
+  constexpr int kMaxBlocks = 16;
+  // The main heap's start, from the process's map.
+  uintptr_t heap = 0;
+  if (FILE* maps = fopen("/proc/self/maps", "r")) {
+    char line[512];
+    while (fgets(line, sizeof line, maps) != nullptr) {
+      if (strstr(line, "[heap]") != nullptr) {
+        heap = static_cast<uintptr_t>(strtoull(line, nullptr, 16));
+        break;
+      }
+    }
+    fclose(maps);
+  }
+  if (heap == 0) return;
+  mallopt(M_MMAP_THRESHOLD, 32 * kMiB);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  mallopt(M_TOP_PAD, kPad);
+  malloc_trim(0);
+  const uintptr_t brk_before = reinterpret_cast<uintptr_t>(sbrk(0));
+  void* blocks[kMaxBlocks];
+  int n = 0;
+  bool in_heap = true;
+  while (n < kMaxBlocks && in_heap) {
+    blocks[n] = malloc(kBlock);
+    if (blocks[n] == nullptr) break;
+    const uintptr_t b = reinterpret_cast<uintptr_t>(blocks[n++]);
+    in_heap = b >= heap && b < reinterpret_cast<uintptr_t>(sbrk(0));
+    if (reinterpret_cast<uintptr_t>(sbrk(0)) != brk_before) break;
+  }
+  const uintptr_t brk_after = reinterpret_cast<uintptr_t>(sbrk(0));
+  while (n > 0) free(blocks[--n]);
+  if (!in_heap || brk_after == brk_before) return;  // not the main heap, or it did not grow
+  const uintptr_t start = (heap + kHuge - 1) & ~(kHuge - 1);
+  if (brk_after > start) madvise(reinterpret_cast<void*>(start), brk_after - start, MADV_HUGEPAGE);
+#endif
+}
+
 // Forks the child for `attempt` on `r`; an error status when it cannot start.
 absl::Status StartTry(const RegionSurface& r, const FeMeshOptions& options, const Attempt& attempt,
                       Child* child) {
@@ -595,6 +677,7 @@ absl::Status StartTry(const RegionSurface& r, const FeMeshOptions& options, cons
       dup2(null, STDOUT_FILENO);
       dup2(null, STDERR_FILENO);
     }
+    HeapOnHugePages();
     SendRegionTets(fds[1], TetrahedralizeRegion(r, options, attempt));
     close(fds[1]);
     _exit(0);
@@ -713,7 +796,7 @@ absl::Status CheckRegionsMeet(const VolumeMesh& mesh, int32_t n_surface_vertices
     int32_t region[3] = {0, 0, 0};
     bool outward[3] = {false, false, false};  // the tetrahedron's outward face has key order
   };
-  absl::flat_hash_map<FaceKey, Side> faces;
+  FaceMap<Side> faces;
   for (size_t t = 0; t < mesh.tets.size(); ++t) {
     const Tetrahedron& v = mesh.tets[t];
     for (const auto& f : OutwardFaces(v)) {
