@@ -485,6 +485,69 @@ TEST(FeMesh, WedgesAroundAnEdge) {
   EXPECT_TRUE(MeasureWedges(m, {}, 361.0).empty());
 }
 
+// A closed flat tetrahedron (region 1 inside, 0 outside and not meshed) has wedges near 0° at
+// its rim; opening them must never move an apex through the opposite face, which turns the
+// region inside out while both surfaces stay embedded. The three configurations were found by
+// a random search that turned them over before the sweep's faces were checked; then random
+// ones, each keeping a positive enclosed volume.
+TEST(FeMesh, WedgeOpeningNeverTurnsARegionInsideOut) {
+  const auto volume = [](const InterfaceMesh& m) {
+    double s = 0;
+    for (const Triangle& t : m.triangles) {
+      s += Dot(m.positions[t[0]], Cross(m.positions[t[1]], m.positions[t[2]]));
+    }
+    return s / 6;
+  };
+  const auto open = [&](const std::array<Vec3, 4>& corners, double bound, const std::string& name) {
+    InterfaceMesh m;
+    m.positions.assign(corners.begin(), corners.end());
+    m.grid.resize(4, GridPoint{0, 0, 0});
+    m.triangles = {{0, 1, 2}, {0, 3, 1}, {0, 2, 3}, {1, 3, 2}};
+    m.labels.assign(4, {1, 0});  // normals towards label 0: region 1 inside
+    if (volume(m) < 0) {
+      for (Triangle& t : m.triangles) std::swap(t[1], t[2]);
+    }
+    WedgeOpeningOptions o;
+    o.max_distance_mm = bound;
+    const WedgeCounts c = OpenWedges(&m, nullptr, o);
+    EXPECT_GT(volume(m), 0) << name << ", " << c.moves << " moves";
+    return c.moves;
+  };
+  const std::array<Vec3, 4> found[3] = {
+      {{{0.82932155696322407, 0.43971651543903728, 0.00085681736682062862},
+        {0.72284249191033156, 0.16073773086377321, -0.017085108928643788},
+        {-0.39154776253059637, -0.18677355898739598, 0.020366183317715548},
+        {-0.57347230285011352, -0.3610652490511238, -0.0028811644456997348}}},
+      {{{-0.31489015180833962, 0.70357325823795114, 0.014487221419276799},
+        {0.19971560899447383, -0.093147678896037561, -0.01553418673666569},
+        {-0.10538332025767733, 0.62043119868600194, -0.0083531478402622053},
+        {0.28494754613543233, -0.21807206166396789, 0.02190847808942847}}},
+      {{{-0.13945827257509572, -0.99518582444382231, -0.0017641534033987624},
+        {-0.19934527577107167, 0.68509504666696308, -0.0015631359688052166},
+        {0.019844422196236049, 0.35247254156723595, 0.0020743123957327604},
+        {-0.19975884734096638, -0.81647184059950562, -0.0015892481228717734}}}};
+  for (int i = 0; i < 3; ++i) open(found[i], 0.5, absl::StrFormat("found %d", i));
+  uint64_t state = 7;
+  const auto uniform = [&state] {  // in [-1, 1), splitmix64
+    state += 0x9E3779B97F4A7C15ull;
+    uint64_t z = state;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return static_cast<double>((z ^ (z >> 31)) >> 11) * 0x1.0p-52 - 1.0;
+  };
+  int64_t moved = 0;
+  const int runs = testing::kSanitizedBuild ? 500 : 5000;
+  for (int i = 0; i < runs; ++i) {
+    const double sx = 1 + 9 * std::abs(uniform()), sy = 1 + 9 * std::abs(uniform());
+    const double sz = 0.002 + 0.05 * std::abs(uniform());
+    std::array<Vec3, 4> c;
+    for (Vec3& p : c) p = {0.15 * sx * uniform(), 0.15 * sy * uniform(), sz * uniform()};
+    moved += open(c, 0.5, absl::StrFormat("random %d", i)) > 0;
+    if (HasFailure()) return;
+  }
+  EXPECT_GT(moved, runs / 2);  // the flat rims are opened: the test exercises moves
+}
+
 // TetGen's boundary recovery under -Y (its first interior Steiner point algorithm) leaves a
 // Steiner point on a surface segment of region 1 of this shaped level (two of its triangles
 // missing from the output); the retry with -Y/2 meshes it.

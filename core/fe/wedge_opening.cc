@@ -369,6 +369,48 @@ class Opener {
     return false;
   }
 
+  // Whether a triangle not on v meets a face the sweep of v from `old` to its new place
+  // passes through inside: (old, new, a) for each neighbour a of v. With the old and the new
+  // surface intersection-free (StarIntersects) and no vertex inside the swept tetrahedra
+  // (SweepHoldsVertex), a triangle that enters the swept volume crosses one of these faces:
+  // the volume's boundary is v's old and new triangles, its inner faces these, so a triangle
+  // inside one swept tetrahedron without crossing them would have its corners inside it or at
+  // two of its corners with the third inside. Without this a vertex could pass through a
+  // triangle spanning its neighbours (a flat tetrahedron's apex through its base), turning a
+  // region inside out with both surfaces embedded.
+  bool SweepFacesMeet(int32_t v, const Vec3& old) const {
+    const Vec3* p = m_.positions.data();
+    std::vector<int32_t> ring;
+    for (int32_t t : around_[v]) {
+      for (int32_t w : m_.triangles[t]) {
+        if (w != v) ring.push_back(w);
+      }
+    }
+    std::sort(ring.begin(), ring.end());
+    ring.erase(std::unique(ring.begin(), ring.end()), ring.end());
+    for (int32_t a : ring) {
+      const std::array<Vec3, 3> face = {p[a], old, p[v]};  // corner a first: it may be shared
+      Box3 box = BoxOf({face[0], face[1], face[2]});
+      box.Grow(2 * tolerance_);
+      const bool clear = grid_.ForEachUntil(TriangleGrid::FloatBounds(box),
+                                            [&](const TriangleGrid::Entry& e) {
+        const int32_t t = e.id;
+        if (stamp_[t] == stamp_now_ || e.version != version_[t]) return true;
+        const Triangle& u = m_.triangles[t];
+        int k = 0;
+        while (k < 3 && u[k] != a) ++k;
+        if (k == 3) {
+          const std::array<Vec3, 3> q = {p[u[0]], p[u[1]], p[u[2]]};
+          return !TrianglesIntersect(face, q, 0, tolerance_);
+        }
+        const std::array<Vec3, 3> q = {p[u[k]], p[u[(k + 1) % 3]], p[u[(k + 2) % 3]]};
+        return !TrianglesIntersect(face, q, 1, tolerance_);
+      });
+      if (!clear) return true;
+    }
+    return false;
+  }
+
   double RestDistance2(const Vec3& v, double limit2) const {
     const Vec3* p = m_.positions.data();
     Box3 query{v, v};
@@ -502,7 +544,8 @@ class Opener {
       ++stamp_now_;
       for (int32_t t : around_[v]) stamp_[t] = stamp_now_;
       m_.positions[v] = cand.to;
-      if (!StarIntersects(v) && !SweepHoldsVertex(v, old) && DistanceKept(v, old)) {
+      if (!StarIntersects(v) && !SweepHoldsVertex(v, old) && !SweepFacesMeet(v, old) &&
+          DistanceKept(v, old)) {
         for (int32_t t : around_[v]) {
           ++version_[t];
           grid_.Add(t, TriangleBox(t), version_[t]);

@@ -58,8 +58,9 @@ struct WedgeCounts {
 // raises, lexicographically, the sorted sectors (each capped at the bound) of every edge of
 // the moved vertex's triangles (so the whole level's sorted sectors rise: this ends), and
 //  - no triangle then meets another (the exact tolerance tests over a grid of surface_shaping)
-//    and no other vertex lies in the volume the vertex's triangles sweep (tetrahedra of its
-//    old and new positions and each edge opposite it), so no region gains or loses a piece;
+//    and nothing enters the volume the vertex's triangles sweep (tetrahedra of its old and new
+//    positions and each edge opposite it): no other vertex inside it, no triangle across its
+//    inner faces (old, new, neighbour), so no region gains or loses a piece or turns over;
 //  - no triangle of the vertex is degenerate, turns its normal by 90° or more, or gets a
 //    smaller angle than the bound above;
 //  - the vertex is not on the box (on a triangle with kOutsideLabel): box vertices stay put;
