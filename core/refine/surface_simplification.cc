@@ -1105,7 +1105,9 @@ class Simplifier {
 
   // Whether two triangles in a plane whose only common corner is a[ka] = b[kb] lie on either
   // side of a line through it along a side of one of them, every other corner further than
-  // `apart` from that line (but the side's own far end): then they meet only at that corner.
+  // `apart` from that line (but the side's own far end, which is further than `apart` from the
+  // other triangle): then they meet only at that corner, and every corner of either is further
+  // than `apart` from the other.
   // Two sectors of less than half a turn about a point that meet only there are split so by
   // the line of one of their four sides, but when two sides are opposite.
   static bool ApartAtCorner(const std::array<std::array<double, 2>, 3>& a, int ka,
@@ -1125,8 +1127,13 @@ class Simplifier {
       if (!(mate * mate > limit2)) continue;
       const int first = d < 2 ? 2 : 0;  // the other triangle's corners
       const double s0 = side(first), s1 = side(first + 1);
+      // side(j) / |corner j| is the distance of the side's far end from corner j's side
+      // through the common corner: that far end, on the line, is further than `apart` from
+      // the other triangle too (a short side's end may lie next to the other triangle's side).
+      const double r0 = x[first] * x[first] + y[first] * y[first];
+      const double r1 = x[first + 1] * x[first + 1] + y[first + 1] * y[first + 1];
       if ((mate > 0 ? (s0 < 0 && s1 < 0) : (s0 > 0 && s1 > 0)) && s0 * s0 > limit2 &&
-          s1 * s1 > limit2) {
+          s1 * s1 > limit2 && s0 * s0 > apart * apart * r0 && s1 * s1 > apart * apart * r1) {
         return true;
       }
     }
