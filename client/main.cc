@@ -6,6 +6,7 @@
 
 #include "CLI/CLI.hpp"
 #include "client/health_command.h"
+#include "client/huge_page_heap.h"
 #include "client/mesh_command.h"
 #include "client/phantom_command.h"
 #include "client/render_command.h"
@@ -13,6 +14,7 @@
 #include "spdlog/spdlog.h"
 
 int main(int argc, char** argv) {
+  mmt::RestartOnHugePageHeap(argv);
   auto logger = spdlog::stderr_color_st("mmt");
   logger->set_pattern("mmt: %^%l%$: %v");
   spdlog::set_default_logger(logger);
