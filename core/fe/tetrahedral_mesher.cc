@@ -29,6 +29,7 @@
 #include "absl/status/status.h"
 #include "absl/strings/str_format.h"
 #include "core/fe/sliver_flips.h"
+#include "core/sanitized_allocator.h"
 #include "core/thread_pool.h"
 
 namespace mmt {
@@ -588,19 +589,6 @@ struct Child {
   std::string bytes;  // what it has sent so far
 };
 
-// Sanitizers replace malloc with their own allocators.
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
-constexpr bool kSanitizedAllocator = true;
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || \
-    __has_feature(memory_sanitizer)
-constexpr bool kSanitizedAllocator = true;
-#else
-constexpr bool kSanitizedAllocator = false;
-#endif
-#else
-constexpr bool kSanitizedAllocator = false;
-#endif
 
 // In a child, before TetGen: the heap it allocates from on transparent huge pages (2 MiB; the
 // system's setting is usually "madvise", so only memory asked for gets them). A region's
