@@ -11,27 +11,11 @@
 #include <numbers>
 
 #include "absl/container/flat_hash_map.h"
+#include "core/fe/face_key.h"
 #include "core/vec3.h"
 
 namespace mmt {
 namespace {
-
-using FaceKey = std::array<int32_t, 3>;  // vertex ids, sorted
-
-// (std::array's == compares through memcmp, a call per probe.)
-struct FaceKeyEq {
-  bool operator()(const FaceKey& x, const FaceKey& y) const {
-    return x[0] == y[0] && x[1] == y[1] && x[2] == y[2];
-  }
-};
-
-FaceKey Key(int32_t a, int32_t b, int32_t c) {
-  // Three compare-exchanges (std::sort is a call and a loop per key).
-  if (a > b) std::swap(a, b);
-  if (b > c) std::swap(b, c);
-  if (a > b) std::swap(a, b);
-  return {a, b, c};
-}
 
 // +1 when abcd is positive in this library's convention, -1 negative, 0 flat (exact).
 int Orientation(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
@@ -129,8 +113,8 @@ class Flipper {
     return MinDihedralDeg(p_[t[0]], p_[t[1]], p_[t[2]], p_[t[3]]);
   }
   std::array<FaceKey, 4> Faces(const Tetrahedron& t) const {
-    return {Key(t[1], t[2], t[3]), Key(t[0], t[2], t[3]), Key(t[0], t[1], t[3]),
-            Key(t[0], t[1], t[2])};
+    return {SortedFaceKey(t[1], t[2], t[3]), SortedFaceKey(t[0], t[2], t[3]),
+            SortedFaceKey(t[0], t[1], t[3]), SortedFaceKey(t[0], t[1], t[2])};
   }
   void Link(int32_t i) {
     for (const FaceKey& k : Faces(t_[i])) {
@@ -329,7 +313,7 @@ class Flipper {
       for (int32_t y : c) {
         const Tetrahedron& v = t_[y];
         for (const auto& f : OutwardFaces(v)) {
-          const int32_t j = Across(Key(f[0], f[1], f[2]), y);
+          const int32_t j = Across(SortedFaceKey(f[0], f[1], f[2]), y);
           if (j >= 0 && in_cavity(j)) continue;
           if (Orientation(x, p_[f[0]], p_[f[1]], p_[f[2]]) != 1) {
             if (j < 0) return false;
@@ -361,7 +345,7 @@ class Flipper {
   bool SeesBoundaryFaces(int32_t j, const Vec3& x) const {
     const Tetrahedron& v = t_[j];
     for (const auto& f : OutwardFaces(v)) {
-      if (Across(Key(f[0], f[1], f[2]), j) < 0 &&
+      if (Across(SortedFaceKey(f[0], f[1], f[2]), j) < 0 &&
           Orientation(x, p_[f[0]], p_[f[1]], p_[f[2]]) != 1) {
         return false;
       }
@@ -418,14 +402,14 @@ class Flipper {
       int32_t cur = i, w = w2;
       bool closed = false;
       for (int step = 1; step <= 3; ++step) {
-        const int32_t n = Across(Key(u, v, w), cur);
+        const int32_t n = Across(SortedFaceKey(u, v, w), cur);
         if (n < 0) break;
         if (n == i) {
           closed = step == 3;
           break;
         }
         if (step == 3) break;  // more than three
-        const int32_t x = Apex(t_[n], Key(u, v, w));
+        const int32_t x = Apex(t_[n], SortedFaceKey(u, v, w));
         ring[step] = n;
         if (step == 1) others[2] = x;
         cur = n;
@@ -433,7 +417,7 @@ class Flipper {
       }
       if (!closed) continue;
       // The third tetrahedron's far vertex must be w1, closing the ring.
-      if (Apex(t_[ring[2]], Key(u, v, others[2])) != w1) continue;
+      if (Apex(t_[ring[2]], SortedFaceKey(u, v, others[2])) != w1) continue;
       candidate = {{others[0], others[1], others[2], u}, {others[0], others[1], others[2], v}};
       // u and v on opposite sides of the plane of the three others.
       const int su = Orientation(p_[others[0]], p_[others[1]], p_[others[2]], p_[u]);
@@ -465,7 +449,7 @@ class Flipper {
       for (int32_t c : cavity) {
         const Tetrahedron& v = t_[c];
         for (const auto& f : OutwardFaces(v)) {
-          if (in_cavity(Across(Key(f[0], f[1], f[2]), c))) continue;
+          if (in_cavity(Across(SortedFaceKey(f[0], f[1], f[2]), c))) continue;
           boundary.push_back(f);
           vertices.insert(vertices.end(), f.begin(), f.end());
         }
@@ -510,7 +494,7 @@ class Flipper {
       std::vector<Vec3> points = {Centroid({t[0], t[1], t[2], t[3]})};
       // Above each of i's boundary faces, the apex of a regular tetrahedron on it (and half).
       for (const auto& f : OutwardFaces(t)) {
-        if (Across(Key(f[0], f[1], f[2]), i) >= 0) continue;
+        if (Across(SortedFaceKey(f[0], f[1], f[2]), i) >= 0) continue;
         const Vec3 a = p_[f[0]], b = p_[f[1]], c = p_[f[2]];
         const Vec3 e1 = Sub(b, a), e2 = Sub(c, a);
         const Vec3 n = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
@@ -535,13 +519,13 @@ class Flipper {
         int32_t cur = i, w = w2;
         bool closed = false;
         for (int step = 0; step < 12; ++step) {
-          const int32_t n = Across(Key(u, v, w), cur);
+          const int32_t n = Across(SortedFaceKey(u, v, w), cur);
           if (n < 0) break;
           if (n == i) {
             closed = true;
             break;
           }
-          const int32_t x = Apex(t_[n], Key(u, v, w));
+          const int32_t x = Apex(t_[n], SortedFaceKey(u, v, w));
           ring.push_back(n);
           if (x != w1) link.push_back(x);
           cur = n;
@@ -619,7 +603,7 @@ class Flipper {
     std::array<bool, 4> on_boundary{};
     for (int f = 0; f < 4; ++f) {
       const auto& g = outward[f];
-      on_boundary[f] = Across(Key(g[0], g[1], g[2]), i) < 0;
+      on_boundary[f] = Across(SortedFaceKey(g[0], g[1], g[2]), i) < 0;
       const Vec3 n = Cross(Sub(p_[g[1]], p_[g[0]]), Sub(p_[g[2]], p_[g[0]]));
       const double nn = Norm(n);
       normal[f] = nn > 0 ? Vec3{n[0] / nn, n[1] / nn, n[2] / nn} : Vec3{0, 0, 0};

@@ -7,6 +7,7 @@
 #include <numbers>
 #include <vector>
 
+#include "core/fe/shaping_geometry.h"
 #include "core/refine/mesh_distance.h"
 #include "core/refine/triangle_grid.h"
 #include "core/refine/triangle_intersection.h"
@@ -14,31 +15,6 @@
 
 namespace mmt {
 namespace {
-
-// The smallest angle of triangle abc as its cosine (larger: smaller angle); 1 when degenerate.
-double MaxAngleCosine(const Vec3& a, const Vec3& b, const Vec3& c) {
-  const Vec3 e[3] = {Sub(b, a), Sub(c, b), Sub(a, c)};
-  const double l[3] = {Norm(e[0]), Norm(e[1]), Norm(e[2])};
-  if (!(l[0] > 0 && l[1] > 0 && l[2] > 0)) return 1.0;
-  double worst = -1.0;
-  for (int k = 0; k < 3; ++k) {
-    // The angle between edge k and edge k+2 reversed, at the vertex they share.
-    const int j = (k + 2) % 3;
-    worst = std::max(worst, -Dot(e[k], e[j]) / (l[k] * l[j]));
-  }
-  return worst;
-}
-
-Box3 BoxOf(std::initializer_list<Vec3> points) {
-  Box3 b{*points.begin(), *points.begin()};
-  for (const Vec3& p : points) {
-    for (int k = 0; k < 3; ++k) {
-      b.lo[k] = std::min(b.lo[k], p[k]);
-      b.hi[k] = std::max(b.hi[k], p[k]);
-    }
-  }
-  return b;
-}
 
 class Shaper {
  public:

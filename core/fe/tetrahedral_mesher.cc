@@ -28,6 +28,7 @@
 #include "absl/container/flat_hash_set.h"
 #include "absl/status/status.h"
 #include "absl/strings/str_format.h"
+#include "core/fe/face_key.h"
 #include "core/fe/sliver_flips.h"
 #include "core/sanitized_allocator.h"
 #include "core/thread_pool.h"
@@ -42,20 +43,6 @@ Vec3 Cross(const Vec3& a, const Vec3& b) {
 double Dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 double Norm(const Vec3& a) { return std::sqrt(Dot(a, a)); }
 
-using FaceKey = std::array<int32_t, 3>;  // vertex indices, sorted
-FaceKey SortedKey(int32_t a, int32_t b, int32_t c) {
-  // Three compare-exchanges (std::sort is a call and a loop per key).
-  if (a > b) std::swap(a, b);
-  if (b > c) std::swap(b, c);
-  if (a > b) std::swap(a, b);
-  return {a, b, c};
-}
-// (std::array's == compares through memcmp, a call per probe.)
-struct FaceKeyEq {
-  bool operator()(const FaceKey& x, const FaceKey& y) const {
-    return x[0] == y[0] && x[1] == y[1] && x[2] == y[2];
-  }
-};
 template <typename V>
 using FaceMap = absl::flat_hash_map<FaceKey, V, absl::Hash<FaceKey>, FaceKeyEq>;
 // The same triangle up to a cyclic rotation (the same orientation).
@@ -277,14 +264,14 @@ void DropOutsideTets(const RegionSurface& r, int n_points, RegionTets* m) {
   for (int64_t t = 0; t < n; ++t) {
     for (const auto& f : outward(t)) {
       auto [it, inserted] =
-          on_face.try_emplace(SortedKey(f[0], f[1], f[2]), std::array<int32_t, 2>{-1, -1});
+          on_face.try_emplace(SortedFaceKey(f[0], f[1], f[2]), std::array<int32_t, 2>{-1, -1});
       it->second[it->second[0] < 0 ? 0 : 1] = static_cast<int32_t>(t);
     }
   }
   FaceMap<int32_t> surface_face;
   for (size_t f = 0; f < r.triangles.size(); ++f) {
     const Triangle& t = r.triangles[f];
-    surface_face[SortedKey(t[0], t[1], t[2])] = static_cast<int32_t>(f);
+    surface_face[SortedFaceKey(t[0], t[1], t[2])] = static_cast<int32_t>(f);
   }
   std::vector<int8_t> side(n, 0);  // 1 inside, -1 outside, 0 not reached
   std::vector<int32_t> queue;
@@ -294,7 +281,7 @@ void DropOutsideTets(const RegionSurface& r, int n_points, RegionTets* m) {
     for (int32_t t : it->second) {
       if (t < 0) continue;
       for (const auto& g : outward(t)) {
-        if (SortedKey(g[0], g[1], g[2]) != key) continue;
+        if (SortedFaceKey(g[0], g[1], g[2]) != key) continue;
         const int8_t s = SameOrientation(r.triangles[f], g[0], g[1], g[2]) ? 1 : -1;
         if (side[t] == 0) queue.push_back(t);
         if (side[t] == 0 || s == 1) side[t] = s;  // inside wins: the check after catches a clash
@@ -305,7 +292,7 @@ void DropOutsideTets(const RegionSurface& r, int n_points, RegionTets* m) {
     const int32_t t = queue.back();
     queue.pop_back();
     for (const auto& g : outward(t)) {
-      const FaceKey key = SortedKey(g[0], g[1], g[2]);
+      const FaceKey key = SortedFaceKey(g[0], g[1], g[2]);
       if (surface_face.contains(key)) continue;
       for (int32_t u : on_face[key]) {
         if (u >= 0 && side[u] == 0) {
@@ -466,15 +453,16 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
   FaceMap<int32_t> face_count;
   face_count.reserve(out.tets.size() * 2);
   for (const Tetrahedron& t : out.tets) {
-    const std::array<FaceKey, 4> faces = {SortedKey(t[1], t[2], t[3]), SortedKey(t[0], t[3], t[2]),
-                                          SortedKey(t[0], t[1], t[3]), SortedKey(t[0], t[2], t[1])};
+    const std::array<FaceKey, 4> faces = {
+        SortedFaceKey(t[1], t[2], t[3]), SortedFaceKey(t[0], t[3], t[2]),
+        SortedFaceKey(t[0], t[1], t[3]), SortedFaceKey(t[0], t[2], t[1])};
     for (const FaceKey& k : faces) ++face_count[k];
   }
   FaceMap<int32_t> surface_face;
   surface_face.reserve(r.triangles.size());
   for (int32_t f = 0; f < n_facets; ++f) {
     const Triangle& t = r.triangles[f];
-    surface_face[SortedKey(t[0], t[1], t[2])] = f;
+    surface_face[SortedFaceKey(t[0], t[1], t[2])] = f;
   }
   int64_t boundary = 0;
   for (const auto& [key, count] : face_count) {
@@ -504,7 +492,7 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
     Vec3 at = {0, 0, 0};
     for (int32_t f = 0; f < n_facets; ++f) {
       const Triangle& t = r.triangles[f];
-      if (face_count.contains(SortedKey(t[0], t[1], t[2]))) continue;
+      if (face_count.contains(SortedFaceKey(t[0], t[1], t[2]))) continue;
       const Vec3 &a = r.positions[t[0]], &b = r.positions[t[1]], &c = r.positions[t[2]];
       volume6 += Dot(a, Cross(b, c));
       at = a;
@@ -517,7 +505,7 @@ RegionTets TetrahedralizeRegion(const RegionSurface& r, const FeMeshOptions& opt
   }
   for (const Tetrahedron& t : out.tets) {
     for (const auto& f : OutwardFaces(t)) {
-      auto it = surface_face.find(SortedKey(f[0], f[1], f[2]));
+      auto it = surface_face.find(SortedFaceKey(f[0], f[1], f[2]));
       if (it == surface_face.end() || face_count[it->first] != 1) continue;
       if (!SameOrientation(r.triangles[it->second], f[0], f[1], f[2])) {
         out.status = absl::InvalidArgumentError(absl::StrFormat(
@@ -791,7 +779,7 @@ absl::Status CheckRegionsMeet(const VolumeMesh& mesh, int32_t n_surface_vertices
       if (f[0] >= n_surface_vertices || f[1] >= n_surface_vertices || f[2] >= n_surface_vertices) {
         continue;
       }
-      const FaceKey key = SortedKey(f[0], f[1], f[2]);
+      const FaceKey key = SortedFaceKey(f[0], f[1], f[2]);
       Side& side = faces[key];
       if (side.count < 3) {
         side.region[side.count] = mesh.tet_regions[t];
@@ -809,7 +797,7 @@ absl::Status CheckRegionsMeet(const VolumeMesh& mesh, int32_t n_surface_vertices
   };
   for (size_t f = 0; f < mesh.face_triangles.size(); ++f) {
     const Triangle& t = mesh.face_triangles[f];
-    const FaceKey key = SortedKey(t[0], t[1], t[2]);
+    const FaceKey key = SortedFaceKey(t[0], t[1], t[2]);
     auto it = faces.find(key);
     if (it == faces.end()) continue;  // an internal error the per-region check rules out
     const Side& side = it->second;
