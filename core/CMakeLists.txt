@@ -2,6 +2,7 @@
 add_library(mmt_core
   fe/fe_stage.cc
   fe/sliver_flips.cc
+  fe/shaping_grid.cc
   fe/surface_shaping.cc
   fe/tetrahedral_mesher.cc
   fe/wedge_opening.cc

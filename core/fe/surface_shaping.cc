@@ -7,7 +7,7 @@
 #include <numbers>
 #include <vector>
 
-#include "core/fe/shaping_geometry.h"
+#include "core/fe/shaping_grid.h"
 #include "core/refine/mesh_distance.h"
 #include "core/refine/triangle_grid.h"
 #include "core/refine/triangle_intersection.h"
@@ -19,14 +19,12 @@ namespace {
 class Shaper {
  public:
   Shaper(InterfaceMesh* mesh, const InterfaceMesh* reference, const SurfaceShapingOptions& o)
-      : m_(*mesh), ref_(reference), o_(o) {
+      : m_(*mesh), ref_(reference), o_(o), grid_(*mesh, reference, o.max_distance_mm) {
     cos_bound_ = std::cos(o.max_normal_angle_deg * std::numbers::pi / 180.0);
     around_.resize(m_.num_vertices());
     for (size_t t = 0; t < m_.triangles.size(); ++t) {
       for (int32_t v : m_.triangles[t]) around_[v].push_back(static_cast<int32_t>(t));
     }
-    version_.assign(m_.triangles.size(), 0);
-    BuildGrids();
   }
 
   ShapingCounts Run() {
@@ -54,42 +52,6 @@ class Shaper {
   }
 
  private:
-  void BuildGrids() {
-    const size_t n = m_.triangles.size();
-    std::vector<int32_t> ids(n);
-    std::vector<Box3> boxes(n);
-    double extent = 0.0;
-    Box3 bounds{m_.positions[0], m_.positions[0]};
-    for (size_t t = 0; t < n; ++t) {
-      const Triangle& tri = m_.triangles[t];
-      boxes[t] = BoxOf({m_.positions[tri[0]], m_.positions[tri[1]], m_.positions[tri[2]]});
-      ids[t] = static_cast<int32_t>(t);
-      extent += std::max({boxes[t].hi[0] - boxes[t].lo[0], boxes[t].hi[1] - boxes[t].lo[1],
-                          boxes[t].hi[2] - boxes[t].lo[2]});
-      for (int k = 0; k < 3; ++k) {
-        bounds.lo[k] = std::min(bounds.lo[k], boxes[t].lo[k]);
-        bounds.hi[k] = std::max(bounds.hi[k], boxes[t].hi[k]);
-      }
-    }
-    cell_ = n == 0 || extent <= 0 ? 1.0 : 1.5 * extent / static_cast<double>(n);
-    double span = 0.0;
-    for (int k = 0; k < 3; ++k) span = std::max(span, bounds.hi[k] - bounds.lo[k]);
-    tolerance_ = 1e-10 * std::max(span, 1e-300);
-    grid_.Build(bounds, cell_, 2 * static_cast<int64_t>(n) + 1, ids, boxes);
-    if (ref_ != nullptr && o_.max_distance_mm >= 0 && std::isfinite(o_.max_distance_mm) &&
-        ref_->num_vertices() > 0) {
-      std::vector<int32_t> pid(ref_->num_vertices());
-      std::vector<Box3> pbox(ref_->num_vertices());
-      for (size_t v = 0; v < pid.size(); ++v) {
-        pid[v] = static_cast<int32_t>(v);
-        pbox[v] = {ref_->positions[v], ref_->positions[v]};
-      }
-      points_.Build(bounds, std::max(cell_, o_.max_distance_mm), 2 * static_cast<int64_t>(pid.size()) + 1,
-                    pid, pbox);
-      use_points_ = true;
-    }
-  }
-
   // The triangles on edge ab.
   int EdgeTriangles(int32_t a, int32_t b, int32_t out[3]) const {
     int n = 0;
@@ -103,20 +65,10 @@ class Shaper {
     return n;
   }
 
-  bool Intersects(const std::array<int32_t, 3>& fresh, int32_t skip0, int32_t skip1) const {
+  bool Intersects(const Triangle& fresh, int32_t skip0, int32_t skip1) const {
     const Vec3* p = m_.positions.data();
-    const std::array<Vec3, 3> f = {p[fresh[0]], p[fresh[1]], p[fresh[2]]};
-    const Box3 query = TriangleGrid::FloatBounds(BoxOf({f[0], f[1], f[2]}));
-    return !grid_.ForEachUntil(query, [&](const TriangleGrid::Entry& e) {
-      const int32_t t = e.id;
-      if (t == skip0 || t == skip1 || e.version != version_[t]) return true;
-      const Triangle& u = m_.triangles[t];
-      const CommonCornersFirst o = OrderCommonCornersFirst(fresh, u);
-      if (o.shared == 3) return false;  // a copy of a triangle
-      const std::array<Vec3, 3> qa = {f[o.ia[0]], f[o.ia[1]], f[o.ia[2]]};
-      const std::array<Vec3, 3> qb = {p[u[o.ib[0]]], p[u[o.ib[1]]], p[u[o.ib[2]]]};
-      return !TrianglesIntersect(qa, qb, o.shared, tolerance_);
-    });
+    return grid_.Meets(fresh, {p[fresh[0]], p[fresh[1]], p[fresh[2]]}, 0.0,
+                       [&](int32_t t) { return t == skip0 || t == skip1; });
   }
 
   // Whether a vertex of a triangle other than the four corners lies in tetrahedron abcd
@@ -124,43 +76,7 @@ class Shaper {
   bool VertexInside(int32_t a, int32_t b, int32_t c, int32_t d) const {
     const Vec3* p = m_.positions.data();
     const Vec3 q[4] = {p[a], p[b], p[c], p[d]};
-    const Box3 query = TriangleGrid::FloatBounds(BoxOf({q[0], q[1], q[2], q[3]}));
-    const Vec3 centre = Scale(Add(Add(q[0], q[1]), Add(q[2], q[3])), 0.25);
-    static constexpr int kFace[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
-    return !grid_.ForEachUntil(query, [&](const TriangleGrid::Entry& e) {
-      if (e.version != version_[e.id]) return true;
-      for (int32_t v : m_.triangles[e.id]) {
-        if (v == a || v == b || v == c || v == d) continue;
-        bool inside = true;
-        for (const auto& f : kFace) {
-          // Same side of face f's plane as the centre, or within the tolerance of it.
-          const Vec3 n = Cross(Sub(q[f[1]], q[f[0]]), Sub(q[f[2]], q[f[0]]));
-          const double len = Norm(n);
-          const double sv = Dot(n, Sub(p[v], q[f[0]])), sc = Dot(n, Sub(centre, q[f[0]]));
-          if (sv * (sc >= 0 ? 1.0 : -1.0) < -tolerance_ * len) {
-            inside = false;
-            break;
-          }
-        }
-        if (inside) return false;
-      }
-      return true;
-    });
-  }
-
-  // The squared distance from v to the surface's triangles other than skip0 and skip1, when
-  // below `limit2`; else limit2.
-  double RestDistance2(const Vec3& v, double limit2, int32_t skip0, int32_t skip1) const {
-    const Vec3* p = m_.positions.data();
-    Box3 query{v, v};
-    query.Grow(std::sqrt(limit2));
-    double best = limit2;
-    grid_.ForEach(TriangleGrid::FloatBounds(query), [&](const TriangleGrid::Entry& e) {
-      if (e.id == skip0 || e.id == skip1 || e.version != version_[e.id]) return;
-      const Triangle& t = m_.triangles[e.id];
-      best = std::min(best, PointTriangleDistance2(v, p[t[0]], p[t[1]], p[t[2]]));
-    });
-    return best;
+    return grid_.VertexInside(q, [&](int32_t v) { return v == a || v == b || v == c || v == d; });
   }
 
   // Whether no reference vertex near the quad gets further from the surface than the bound
@@ -169,7 +85,7 @@ class Shaper {
   // (the rest of the surface only looked at when the new pair alone does not settle it).
   bool DistanceKept(int32_t t1, int32_t t2, const Triangle& old0, const Triangle& old1,
                     const Triangle& new0, const Triangle& new1) const {
-    if (!use_points_) return true;
+    if (!grid_.has_points()) return true;
     const Vec3* p = m_.positions.data();
     constexpr double kReach = 2.0;
     Box3 query = BoxOf({p[old0[0]], p[old0[1]], p[old0[2]], p[old1[0]], p[old1[1]], p[old1[2]]});
@@ -182,13 +98,14 @@ class Shaper {
     // Vertices within kReach bounds of the old pair's box: every one within kReach bounds of
     // the surface whose nearest point is on the old pair (the simplifier leaves a few beyond
     // one bound, none measured beyond 1.1).
-    return points_.ForEachUntil(query, [&](const TriangleGrid::Entry& e) {
+    return grid_.points().ForEachUntil(query, [&](const TriangleGrid::Entry& e) {
       const Vec3& v = ref_->positions[e.id];
       const double after = std::min(dist2(v, new0), dist2(v, new1));
       if (after <= d2) return true;
       const double before = std::min(dist2(v, old0), dist2(v, old1));
       if (after <= before) return true;
-      return RestDistance2(v, after, t1, t2) <= std::max(d2, before);
+      return grid_.RestDistance2(v, after, [&](int32_t t) { return t == t1 || t == t2; }) <=
+             std::max(d2, before);
     });
   }
 
@@ -255,11 +172,7 @@ class Shaper {
     around_[d].push_back(t1);
     drop(a, t2);
     around_[c].push_back(t2);
-    for (int32_t t : {t1, t2}) {
-      ++version_[t];
-      const Triangle& tri = m_.triangles[t];
-      grid_.Add(t, BoxOf({p[tri[0]], p[tri[1]], p[tri[2]]}), version_[t]);
-    }
+    for (int32_t t : {t1, t2}) grid_.Update(t);
     ++counts_.flips;
     *c_out = c;
     *d_out = d;
@@ -269,11 +182,9 @@ class Shaper {
   InterfaceMesh& m_;
   const InterfaceMesh* ref_;
   SurfaceShapingOptions o_;
-  double cos_bound_ = 1.0, cell_ = 1.0, tolerance_ = 0.0;
+  double cos_bound_ = 1.0;
   std::vector<std::vector<int32_t>> around_;  // per vertex, its triangles
-  std::vector<uint32_t> version_;             // per triangle, its flips
-  TriangleGrid grid_, points_;
-  bool use_points_ = false;
+  ShapingGrid grid_;
   ShapingCounts counts_;
 };
 

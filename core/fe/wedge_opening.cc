@@ -7,7 +7,7 @@
 #include <tuple>
 #include <vector>
 
-#include "core/fe/shaping_geometry.h"
+#include "core/fe/shaping_grid.h"
 #include "core/grid/label_volume.h"
 #include "core/refine/mesh_distance.h"
 #include "core/refine/triangle_grid.h"
@@ -141,11 +141,10 @@ Vec3 Rotate(const Vec3& p, const Vec3& o, const Vec3& e, double angle) {
 class Opener {
  public:
   Opener(InterfaceMesh* mesh, const InterfaceMesh* reference, const WedgeOpeningOptions& o)
-      : m_(*mesh), ref_(reference), o_(o) {
+      : m_(*mesh), ref_(reference), o_(o), grid_(*mesh, reference, o.max_distance_mm) {
     bound_ = o.min_wedge_deg * kDeg;
     bounded_ = o.max_distance_mm >= 0 && std::isfinite(o.max_distance_mm);
     around_ = AroundVertices(m_);
-    version_.assign(m_.triangles.size(), 0);
     stamp_.assign(m_.triangles.size(), 0);
     origin_.assign(m_.positions.begin(), m_.positions.end());
     fixed_.assign(m_.num_vertices(), 0);
@@ -160,7 +159,6 @@ class Opener {
                                                              m_.positions[tri[2]]));
     }
     floor_cos_ = std::min(std::cos(o.min_triangle_angle_deg * kDeg), level_min_cos);
-    BuildGrids();
   }
 
   WedgeCounts Run() {
@@ -188,45 +186,6 @@ class Opener {
   static void Summarize(const std::vector<Wedge>& w, int64_t* n, double* min_deg) {
     *n = static_cast<int64_t>(w.size());
     for (const Wedge& x : w) *min_deg = std::min(*min_deg, x.angle_deg);
-  }
-
-  void BuildGrids() {
-    const size_t n = m_.triangles.size();
-    std::vector<int32_t> ids(n);
-    std::vector<Box3> boxes(n);
-    double extent = 0.0;
-    Box3 bounds{m_.positions[0], m_.positions[0]};
-    for (size_t t = 0; t < n; ++t) {
-      boxes[t] = TriangleBox(static_cast<int32_t>(t));
-      ids[t] = static_cast<int32_t>(t);
-      extent += std::max({boxes[t].hi[0] - boxes[t].lo[0], boxes[t].hi[1] - boxes[t].lo[1],
-                          boxes[t].hi[2] - boxes[t].lo[2]});
-      for (int k = 0; k < 3; ++k) {
-        bounds.lo[k] = std::min(bounds.lo[k], boxes[t].lo[k]);
-        bounds.hi[k] = std::max(bounds.hi[k], boxes[t].hi[k]);
-      }
-    }
-    const double cell = n == 0 || extent <= 0 ? 1.0 : 1.5 * extent / static_cast<double>(n);
-    double span = 0.0;
-    for (int k = 0; k < 3; ++k) span = std::max(span, bounds.hi[k] - bounds.lo[k]);
-    tolerance_ = 1e-10 * std::max(span, 1e-300);
-    grid_.Build(bounds, cell, 2 * static_cast<int64_t>(n) + 1, ids, boxes);
-    if (ref_ != nullptr && bounded_ && ref_->num_vertices() > 0) {
-      std::vector<int32_t> pid(ref_->num_vertices());
-      std::vector<Box3> pbox(ref_->num_vertices());
-      for (size_t v = 0; v < pid.size(); ++v) {
-        pid[v] = static_cast<int32_t>(v);
-        pbox[v] = {ref_->positions[v], ref_->positions[v]};
-      }
-      points_.Build(bounds, std::max(cell, o_.max_distance_mm),
-                    2 * static_cast<int64_t>(pid.size()) + 1, pid, pbox);
-      use_points_ = true;
-    }
-  }
-
-  Box3 TriangleBox(int32_t t) const {
-    const Triangle& tri = m_.triangles[t];
-    return BoxOf({m_.positions[tri[0]], m_.positions[tri[1]], m_.positions[tri[2]]});
   }
 
   // The meshed sectors of the edges of v's triangles, each capped at the bound, sorted; false
@@ -282,17 +241,8 @@ class Opener {
     for (size_t i = 0; i < star.size(); ++i) {
       const Triangle& fresh = m_.triangles[star[i]];
       const std::array<Vec3, 3> f = {p[fresh[0]], p[fresh[1]], p[fresh[2]]};
-      const Box3 query = TriangleGrid::FloatBounds(BoxOf({f[0], f[1], f[2]}));
-      const bool clear = grid_.ForEachUntil(query, [&](const TriangleGrid::Entry& e) {
-        const int32_t t = e.id;
-        if (stamp_[t] == stamp_now_ || e.version != version_[t]) return true;
-        const Triangle& u = m_.triangles[t];
-        const CommonCornersFirst o = OrderCommonCornersFirst(fresh, u);
-        if (o.shared == 3) return false;
-        const std::array<Vec3, 3> qa = {f[o.ia[0]], f[o.ia[1]], f[o.ia[2]]};
-        const std::array<Vec3, 3> qb = {p[u[o.ib[0]]], p[u[o.ib[1]]], p[u[o.ib[2]]]};
-        return !TrianglesIntersect(qa, qb, o.shared, tolerance_);
-      });
+      const bool clear =
+          !grid_.Meets(fresh, f, 0.0, [&](int32_t t) { return stamp_[t] == stamp_now_; });
       if (!clear) return true;
       for (size_t j = i + 1; j < star.size(); ++j) {
         const Triangle& u = m_.triangles[star[j]];
@@ -300,36 +250,10 @@ class Opener {
         if (o.shared == 3) return true;
         const std::array<Vec3, 3> qa = {f[o.ia[0]], f[o.ia[1]], f[o.ia[2]]};
         const std::array<Vec3, 3> qb = {p[u[o.ib[0]]], p[u[o.ib[1]]], p[u[o.ib[2]]]};
-        if (TrianglesIntersect(qa, qb, o.shared, tolerance_)) return true;
+        if (TrianglesIntersect(qa, qb, o.shared, grid_.tolerance())) return true;
       }
     }
     return false;
-  }
-
-  // Whether a vertex other than the corners lies in tetrahedron q (within the tolerance).
-  bool VertexInside(const Vec3 q[4], int32_t c0, int32_t c1, int32_t c2) const {
-    const Vec3* p = m_.positions.data();
-    const Box3 query = TriangleGrid::FloatBounds(BoxOf({q[0], q[1], q[2], q[3]}));
-    const Vec3 centre = Scale(Add(Add(q[0], q[1]), Add(q[2], q[3])), 0.25);
-    static constexpr int kFace[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
-    return !grid_.ForEachUntil(query, [&](const TriangleGrid::Entry& e) {
-      if (e.version != version_[e.id]) return true;
-      for (int32_t w : m_.triangles[e.id]) {
-        if (w == c0 || w == c1 || w == c2) continue;
-        bool inside = true;
-        for (const auto& f : kFace) {
-          const Vec3 n = Cross(Sub(q[f[1]], q[f[0]]), Sub(q[f[2]], q[f[0]]));
-          const double len = Norm(n);
-          const double sv = Dot(n, Sub(p[w], q[f[0]])), sc = Dot(n, Sub(centre, q[f[0]]));
-          if (sv * (sc >= 0 ? 1.0 : -1.0) < -tolerance_ * len) {
-            inside = false;
-            break;
-          }
-        }
-        if (inside) return false;
-      }
-      return true;
-    });
   }
 
   // Whether a vertex lies in the volume v's triangles sweep from `old` to its new place.
@@ -341,7 +265,9 @@ class Opener {
       while (tri[k] != v) ++k;
       const int32_t x = tri[(k + 1) % 3], y = tri[(k + 2) % 3];
       const Vec3 q[4] = {old, p[v], p[x], p[y]};
-      if (VertexInside(q, v, x, y)) return true;
+      if (grid_.VertexInside(q, [&](int32_t w) { return w == v || w == x || w == y; })) {
+        return true;
+      }
     }
     return false;
   }
@@ -366,49 +292,23 @@ class Opener {
     std::sort(ring.begin(), ring.end());
     ring.erase(std::unique(ring.begin(), ring.end()), ring.end());
     for (int32_t a : ring) {
-      const std::array<Vec3, 3> face = {p[a], old, p[v]};  // corner a first: it may be shared
-      Box3 box = BoxOf({face[0], face[1], face[2]});
-      box.Grow(2 * tolerance_);
-      const bool clear = grid_.ForEachUntil(TriangleGrid::FloatBounds(box),
-                                            [&](const TriangleGrid::Entry& e) {
-        const int32_t t = e.id;
-        if (stamp_[t] == stamp_now_ || e.version != version_[t]) return true;
-        const Triangle& u = m_.triangles[t];
-        int k = 0;
-        while (k < 3 && u[k] != a) ++k;
-        if (k == 3) {
-          const std::array<Vec3, 3> q = {p[u[0]], p[u[1]], p[u[2]]};
-          return !TrianglesIntersect(face, q, 0, tolerance_);
-        }
-        const std::array<Vec3, 3> q = {p[u[k]], p[u[(k + 1) % 3]], p[u[(k + 2) % 3]]};
-        return !TrianglesIntersect(face, q, 1, tolerance_);
-      });
-      if (!clear) return true;
+      // Corner a first, the only one that may be shared (-1, -2: no vertex's ids).
+      if (grid_.Meets({a, -1, -2}, {p[a], old, p[v]}, 2 * grid_.tolerance(),
+                      [&](int32_t t) { return stamp_[t] == stamp_now_; })) {
+        return true;
+      }
     }
     return false;
-  }
-
-  double RestDistance2(const Vec3& v, double limit2) const {
-    const Vec3* p = m_.positions.data();
-    Box3 query{v, v};
-    query.Grow(std::sqrt(limit2));
-    double best = limit2;
-    grid_.ForEach(TriangleGrid::FloatBounds(query), [&](const TriangleGrid::Entry& e) {
-      if (stamp_[e.id] == stamp_now_ || e.version != version_[e.id]) return;
-      const Triangle& t = m_.triangles[e.id];
-      best = std::min(best, PointTriangleDistance2(v, p[t[0]], p[t[1]], p[t[2]]));
-    });
-    return best;
   }
 
   // Whether no reference vertex near v's triangles gets further from the surface than the
   // bound and than it was (as surface_shaping's DistanceKept, over v's triangles).
   bool DistanceKept(int32_t v, const Vec3& old) const {
-    if (!use_points_) return true;
+    if (!grid_.has_points()) return true;
     const Vec3* p = m_.positions.data();
     Box3 query{old, old};
     for (int32_t t : around_[v]) {
-      const Box3 b = TriangleBox(t);
+      const Box3 b = grid_.TriangleBox(t);
       for (int k = 0; k < 3; ++k) {
         query.lo[k] = std::min({query.lo[k], b.lo[k]});
         query.hi[k] = std::max({query.hi[k], b.hi[k]});
@@ -418,7 +318,7 @@ class Opener {
     query.Grow(kReach * o_.max_distance_mm);
     query = TriangleGrid::FloatBounds(query);
     const double d2 = o_.max_distance_mm * o_.max_distance_mm;
-    return points_.ForEachUntil(query, [&](const TriangleGrid::Entry& e) {
+    return grid_.points().ForEachUntil(query, [&](const TriangleGrid::Entry& e) {
       const Vec3& r = ref_->positions[e.id];
       double after = std::numeric_limits<double>::infinity(), before = after;
       for (int32_t t : around_[v]) {
@@ -429,7 +329,8 @@ class Opener {
         before = std::min(before, PointTriangleDistance2(r, q[0], q[1], q[2]));
       }
       if (after <= d2 || after <= before) return true;
-      const double rest = RestDistance2(r, after);
+      const double rest =
+          grid_.RestDistance2(r, after, [&](int32_t t) { return stamp_[t] == stamp_now_; });
       return std::min(after, rest) <= std::max(d2, std::min(before, rest));
     });
   }
@@ -524,8 +425,7 @@ class Opener {
       if (!StarIntersects(v) && !SweepHoldsVertex(v, old) && !SweepFacesMeet(v, old) &&
           DistanceKept(v, old)) {
         for (int32_t t : around_[v]) {
-          ++version_[t];
-          grid_.Add(t, TriangleBox(t), version_[t]);
+          grid_.Update(t);
         }
         return true;
       }
@@ -537,16 +437,15 @@ class Opener {
   InterfaceMesh& m_;
   const InterfaceMesh* ref_;
   WedgeOpeningOptions o_;
-  double bound_ = 0, floor_cos_ = 1, tolerance_ = 0;
-  bool bounded_ = false, use_points_ = false;
+  double bound_ = 0, floor_cos_ = 1;
+  bool bounded_ = false;
   std::vector<std::vector<int32_t>> around_;  // per vertex, its triangles
-  std::vector<uint32_t> version_;             // per triangle, its moves
   std::vector<uint32_t> stamp_;               // per triangle, the try that skips it
   uint32_t stamp_now_ = 0;
   std::vector<Vec3> origin_;                  // per vertex, where it was
   std::vector<uint8_t> fixed_;                // per vertex, on the box
   std::vector<Sector> sectors_;
-  TriangleGrid grid_, points_;
+  ShapingGrid grid_;
 };
 
 }  // namespace
