@@ -2,6 +2,27 @@
 
 namespace mmt {
 
+std::vector<std::vector<int32_t>> TrianglesAroundVertices(const InterfaceMesh& mesh) {
+  std::vector<std::vector<int32_t>> around(mesh.num_vertices());
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    for (int32_t v : mesh.triangles[t]) around[v].push_back(static_cast<int32_t>(t));
+  }
+  return around;
+}
+
+int EdgeTriangles(const InterfaceMesh& mesh, const std::vector<int32_t>& around_a, int32_t b,
+                  int32_t* out, int capacity) {
+  int n = 0;
+  for (int32_t t : around_a) {
+    const Triangle& tri = mesh.triangles[t];
+    if (tri[0] == b || tri[1] == b || tri[2] == b) {
+      if (n < capacity) out[n] = t;
+      ++n;
+    }
+  }
+  return n;
+}
+
 ShapingGrid::ShapingGrid(const InterfaceMesh& mesh, const InterfaceMesh* reference,
                          double max_distance_mm)
     : m_(mesh), version_(mesh.triangles.size(), 0) {

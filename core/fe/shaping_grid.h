@@ -45,6 +45,14 @@ inline Box3 BoxOf(std::initializer_list<Vec3> points) {
   return b;
 }
 
+// Per vertex, its triangles, in triangle order.
+std::vector<std::vector<int32_t>> TrianglesAroundVertices(const InterfaceMesh& mesh);
+
+// The triangles on edge ab, found among a's (`around_a`): their count, the first `capacity`
+// of them in `out`.
+int EdgeTriangles(const InterfaceMesh& mesh, const std::vector<int32_t>& around_a, int32_t b,
+                  int32_t* out, int capacity);
+
 // Invariant: every triangle of `mesh` is in the grid with its current box and version (the
 // caller calls Update after changing one); older entries are skipped by their version. The
 // mesh must outlive this, and keep its triangle count.

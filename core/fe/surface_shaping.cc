@@ -21,10 +21,7 @@ class Shaper {
   Shaper(InterfaceMesh* mesh, const InterfaceMesh* reference, const SurfaceShapingOptions& o)
       : m_(*mesh), ref_(reference), o_(o), grid_(*mesh, reference, o.max_distance_mm) {
     cos_bound_ = std::cos(o.max_normal_angle_deg * std::numbers::pi / 180.0);
-    around_.resize(m_.num_vertices());
-    for (size_t t = 0; t < m_.triangles.size(); ++t) {
-      for (int32_t v : m_.triangles[t]) around_[v].push_back(static_cast<int32_t>(t));
-    }
+    around_ = TrianglesAroundVertices(m_);
   }
 
   ShapingCounts Run() {
@@ -52,17 +49,9 @@ class Shaper {
   }
 
  private:
-  // The triangles on edge ab.
+  // The triangles on edge ab: their count, the first three in `out`.
   int EdgeTriangles(int32_t a, int32_t b, int32_t out[3]) const {
-    int n = 0;
-    for (int32_t t : around_[a]) {
-      const Triangle& tri = m_.triangles[t];
-      if (tri[0] == b || tri[1] == b || tri[2] == b) {
-        if (n < 3) out[n] = t;
-        ++n;
-      }
-    }
-    return n;
+    return mmt::EdgeTriangles(m_, around_[a], b, out, 3);
   }
 
   bool Intersects(const Triangle& fresh, int32_t skip0, int32_t skip1) const {

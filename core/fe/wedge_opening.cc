@@ -86,28 +86,6 @@ bool EdgeSectors(const InterfaceMesh& m, int32_t a, int32_t b, const int32_t* on
   return true;
 }
 
-// The triangles on edge ab (up to 16), from per-vertex lists.
-int EdgeTriangles(const InterfaceMesh& m, const std::vector<int32_t>& around_a, int32_t b,
-                  int32_t out[16]) {
-  int n = 0;
-  for (int32_t t : around_a) {
-    const Triangle& tri = m.triangles[t];
-    if (tri[0] == b || tri[1] == b || tri[2] == b) {
-      if (n < 16) out[n] = t;
-      ++n;
-    }
-  }
-  return n;
-}
-
-std::vector<std::vector<int32_t>> AroundVertices(const InterfaceMesh& m) {
-  std::vector<std::vector<int32_t>> around(m.num_vertices());
-  for (size_t t = 0; t < m.triangles.size(); ++t) {
-    for (int32_t v : m.triangles[t]) around[v].push_back(static_cast<int32_t>(t));
-  }
-  return around;
-}
-
 std::vector<Wedge> Measure(const InterfaceMesh& m, const std::vector<std::vector<int32_t>>& around,
                            const std::vector<int32_t>& exclude, double below_deg) {
   std::vector<Wedge> out;
@@ -117,7 +95,7 @@ std::vector<Wedge> Measure(const InterfaceMesh& m, const std::vector<std::vector
     for (int k = 0; k < 3; ++k) {
       const int32_t a = std::min(tri[k], tri[(k + 1) % 3]), b = std::max(tri[k], tri[(k + 1) % 3]);
       int32_t on[16] = {};
-      const int n = EdgeTriangles(m, around[a], b, on);
+      const int n = EdgeTriangles(m, around[a], b, on, 16);
       if (n > 16 || *std::min_element(on, on + n) != static_cast<int32_t>(t)) continue;
       if (!EdgeSectors(m, a, b, on, n, &sectors)) continue;
       for (const Sector& s : sectors) {
@@ -144,7 +122,7 @@ class Opener {
       : m_(*mesh), ref_(reference), o_(o), grid_(*mesh, reference, o.max_distance_mm) {
     bound_ = o.min_wedge_deg * kDeg;
     bounded_ = o.max_distance_mm >= 0 && std::isfinite(o.max_distance_mm);
-    around_ = AroundVertices(m_);
+    around_ = TrianglesAroundVertices(m_);
     stamp_.assign(m_.triangles.size(), 0);
     origin_.assign(m_.positions.begin(), m_.positions.end());
     fixed_.assign(m_.num_vertices(), 0);
@@ -194,7 +172,7 @@ class Opener {
     out->clear();
     for (const auto& [a, b] : edges) {
       int32_t on[16];
-      const int n = EdgeTriangles(m_, around_[a], b, on);
+      const int n = EdgeTriangles(m_, around_[a], b, on, 16);
       if (n > 16 || !EdgeSectors(m_, a, b, on, n, &sectors_)) return false;
       for (const Sector& s : sectors_) {
         if (Meshed(s.region, o_.exclude)) out->push_back(std::min(s.angle, bound_));
@@ -344,7 +322,7 @@ class Opener {
   bool TryOpen(const Wedge& w) {
     // The sector now (earlier moves may have changed or opened it).
     int32_t on[16];
-    const int n = EdgeTriangles(m_, around_[w.a], w.b, on);
+    const int n = EdgeTriangles(m_, around_[w.a], w.b, on, 16);
     if (n > 16 || !EdgeSectors(m_, w.a, w.b, on, n, &sectors_)) return false;
     const Sector* s = nullptr;
     for (const Sector& x : sectors_) {
@@ -452,7 +430,7 @@ class Opener {
 
 std::vector<Wedge> MeasureWedges(const InterfaceMesh& mesh, const std::vector<int32_t>& exclude,
                                  double below_deg) {
-  return Measure(mesh, AroundVertices(mesh), exclude, below_deg);
+  return Measure(mesh, TrianglesAroundVertices(mesh), exclude, below_deg);
 }
 
 WedgeCounts OpenWedges(InterfaceMesh* mesh, const InterfaceMesh* reference,
