@@ -13,6 +13,6 @@ add_library(mmt_client_commands
 )
 target_link_libraries(mmt_client_commands PUBLIC mmt_core mmt_io mmt_render mmt_wire spdlog::spdlog)
 
-add_executable(mmt main.cc huge_page_heap.cc)
+add_executable(mmt main.cc)
 target_link_libraries(mmt PRIVATE mmt_client_commands CLI11::CLI11)
 install(TARGETS mmt RUNTIME DESTINATION bin)

@@ -6,7 +6,7 @@
 
 #include "CLI/CLI.hpp"
 #include "client/health_command.h"
-#include "client/huge_page_heap.h"
+#include "core/huge_page_heap.h"
 #include "client/mesh_command.h"
 #include "client/phantom_command.h"
 #include "client/render_command.h"

@@ -10,6 +10,7 @@ add_library(mmt_core
   grid/mode_downsample.cc
   grid/phantom.cc
   grid/volume_crop.cc
+  huge_page_heap.cc
   interface_mesh.cc
   measure/mesh_statistics.cc
   measure/triangle_shape.cc

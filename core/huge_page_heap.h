@@ -4,8 +4,8 @@
 // the simplification's time (128 mouse, --smooth 10 --simplify 0.1: 274 k faults; on 2 MiB
 // pages 44 k, the run 15 % shorter, the same peak memory). glibc asks for huge pages only
 // when its `glibc.malloc.hugetlb` tunable says so, and reads tunables once, at start.
-#ifndef MMT_CLIENT_HUGE_PAGE_HEAP_H_
-#define MMT_CLIENT_HUGE_PAGE_HEAP_H_
+#ifndef MMT_CORE_HUGE_PAGE_HEAP_H_
+#define MMT_CORE_HUGE_PAGE_HEAP_H_
 
 namespace mmt {
 
@@ -19,4 +19,4 @@ void RestartOnHugePageHeap(char** argv);
 
 }  // namespace mmt
 
-#endif  // MMT_CLIENT_HUGE_PAGE_HEAP_H_
+#endif  // MMT_CORE_HUGE_PAGE_HEAP_H_

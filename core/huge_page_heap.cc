@@ -1,4 +1,4 @@
-#include "client/huge_page_heap.h"
+#include "core/huge_page_heap.h"
 
 #include <unistd.h>
 
