@@ -1,9 +1,10 @@
-// The command line's heap on transparent huge pages. A run allocates its meshes' arrays once
-// and touches them once or a few times: on 4 KiB pages that is a page fault per page, which on
-// this kind of machine (a virtualized guest) costs a sixth to a third of the smoothing's and
-// the simplification's time (128 mouse, --smooth 10 --simplify 0.1: 274 k faults; on 2 MiB
-// pages 44 k, the run 15 % shorter, the same peak memory). glibc asks for huge pages only
-// when its `glibc.malloc.hugetlb` tunable says so, and reads tunables once, at start.
+// A process's heap on transparent huge pages, for the command line and the server. A run
+// allocates its meshes' arrays once and touches them once or a few times: on 4 KiB pages that
+// is a page fault per page, which on this kind of machine (a virtualized guest) costs a sixth
+// to a third of the smoothing's and the simplification's time (128 mouse, --smooth 10
+// --simplify 0.1: 274 k faults; on 2 MiB pages 44 k, the run 15 % shorter, the same peak
+// memory; the server's peak per job the same too). glibc asks for huge pages only when its
+// `glibc.malloc.hugetlb` tunable says so, and reads tunables once, at start.
 #ifndef MMT_CORE_HUGE_PAGE_HEAP_H_
 #define MMT_CORE_HUGE_PAGE_HEAP_H_
 

@@ -9,11 +9,13 @@
 #include "CLI/CLI.hpp"
 #include "absl/strings/str_format.h"
 #include "absl/time/clock.h"
+#include "core/huge_page_heap.h"
 #include "core/io/atomic_file.h"
 #include "server/mesh_server.h"
 #include "spdlog/spdlog.h"
 
 int main(int argc, char** argv) {
+  mmt::RestartOnHugePageHeap(argv);
   // Blocks of 256 KiB and more (mesh buffers, slabs) come from mmap and go back to the system
   // when freed; glibc's default threshold grows with the largest block freed, which leaves a
   // long-running server holding its busiest moment's heap, fragmented. No measurable cost.
