@@ -107,6 +107,24 @@ class BoxPairGrid {
     }
   }
 
+  int64_t num_cells() const { return n_[0] * n_[1] * n_[2]; }
+
+  // Calls f(a, b), a < b, for every pair reported (by the cell rule above) from a cell in
+  // [cell_begin, cell_end): over all cells, the pairs a loop of ForEachOverlap(a, true, ...)
+  // over all a reports, with the same multiplicity or more (a box listed twice in a cell, after
+  // an Update that left it and came back, reports its pairs there twice), in another order.
+  // Each cell's listings are gathered once into `scratch` (contiguous, only those whose current
+  // low cell is at or below the cell on every axis: the others cannot pass the rule there), and
+  // their pairs compared from it, four at a time: no box is read from the grid's arrays per pair.
+  struct CellScratch {
+    std::vector<int32_t> id;
+    std::vector<float> lo[3], hi[3];
+    std::vector<int32_t> home;  // per listing: bit k set if its low cell equals the cell on axis k
+  };
+  template <typename F>
+  void ForEachPairInCells(int64_t cell_begin, int64_t cell_end, CellScratch* scratch,
+                          F&& f) const;
+
  private:
   // Cell coordinates; Index keeps every axis under 65536 cells.
   using Cells = std::array<uint16_t, 3>;
@@ -137,6 +155,69 @@ class BoxPairGrid {
   std::vector<int32_t> head_;  // per cell, its last overflow entry (-1: none)
   std::vector<Overflow> overflow_;
 };
+
+template <typename F>
+void BoxPairGrid::ForEachPairInCells(int64_t cell_begin, int64_t cell_end, CellScratch* scratch,
+                                     F&& f) const {
+  if (cell_begin >= cell_end) return;
+  CellScratch& s = *scratch;
+  // The cell's coordinates, stepped along with c (x fastest).
+  int32_t x = static_cast<int32_t>(cell_begin % n_[0]);
+  int32_t y = static_cast<int32_t>((cell_begin / n_[0]) % n_[1]);
+  int32_t z = static_cast<int32_t>(cell_begin / (n_[0] * n_[1]));
+  for (int64_t c = cell_begin; c < cell_end; ++c) {
+    const int64_t b = start_[c], e = start_[c + 1];
+    if (e - b + (head_[c] >= 0 ? 2 : 0) >= 2) {
+      s.id.clear();
+      for (int k = 0; k < 3; ++k) {
+        s.lo[k].clear();
+        s.hi[k].clear();
+      }
+      s.home.clear();
+      auto gather = [&](int32_t o) {
+        const Cells& l = cell_lo_[o];
+        if (l[0] > x || l[1] > y || l[2] > z) return;
+        const FloatBox& q = boxes_[o];
+        s.id.push_back(o);
+        for (int k = 0; k < 3; ++k) {
+          s.lo[k].push_back(q.lo[k]);
+          s.hi[k].push_back(q.hi[k]);
+        }
+        s.home.push_back((l[0] == x) | (l[1] == y) << 1 | (l[2] == z) << 2);
+      };
+      for (int64_t i = b; i < e; ++i) gather(ids_[i]);
+      for (int32_t n = head_[c]; n >= 0; n = overflow_[n].next) gather(overflow_[n].id);
+      const int m = static_cast<int>(s.id.size());
+      for (int i = 0; i + 1 < m; ++i) {
+        const float alo[3] = {s.lo[0][i], s.lo[1][i], s.lo[2][i]};
+        const float ahi[3] = {s.hi[0][i], s.hi[1][i], s.hi[2][i]};
+        const int32_t ah = s.home[i], ai = s.id[i];
+        for (int j = i + 1; j < m; ++j) {
+          // The rule: max of the two low cells is this cell on every axis; then the overlap
+          // (FloatBox::Overlaps, the same comparisons).
+          if ((ah | s.home[j]) != 7) continue;
+          if (alo[0] > s.hi[0][j] || s.lo[0][j] > ahi[0] || alo[1] > s.hi[1][j] ||
+              s.lo[1][j] > ahi[1] || alo[2] > s.hi[2][j] || s.lo[2][j] > ahi[2])
+            continue;
+          const int32_t bi = s.id[j];
+          if (ai == bi) continue;
+          if (ai < bi) {
+            f(ai, bi);
+          } else {
+            f(bi, ai);
+          }
+        }
+      }
+    }
+    if (++x == n_[0]) {
+      x = 0;
+      if (++y == n_[1]) {
+        y = 0;
+        ++z;
+      }
+    }
+  }
+}
 
 }  // namespace mmt
 

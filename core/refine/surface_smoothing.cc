@@ -853,86 +853,113 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       // Moved triangles: found by their new boxes (see BoxPairGrid).
       for (int32_t t : candidates) grid.Update(t, box_of(t));
     }
-    const int64_t n_candidates =
-        around != nullptr ? static_cast<int64_t>(candidates.size()) : static_cast<int64_t>(nt);
-    const int64_t cblocks = (n_candidates + kBlock - 1) / kBlock;
-    std::vector<std::vector<int32_t>> found(cblocks);
-    team.Run(cblocks, [&](int, int64_t b) {
-      std::vector<int32_t>& out = found[b];
-      for (int64_t i = b * kBlock; i < std::min(n_candidates, (b + 1) * kBlock); ++i) {
-        const int32_t t = around != nullptr ? candidates[i] : static_cast<int32_t>(i);
-        const Triangle& a = surface->triangles[t];
-        const Vec3 a0 = next[a[0]];
-        const Vec3 na = Cross(Sub(next[a[1]], a0), Sub(next[a[2]], a0));
-        const double a_margin = 8 * tolerance * Norm(na);
-        bool have_pa = false;
-        PlanarTriangle pa;
-        // Each pair once: the smaller id tests, unless only t is a candidate.
-        auto test_pair = [&](int32_t o) {
-          if (around != nullptr && o < t &&
-              std::binary_search(candidates.begin(), candidates.end(), o))
-            return;
-          const Triangle& bt = surface->triangles[o];
-          const CommonCornersFirst order = OrderCommonCornersFirst(a, bt);
-          const int* ia = order.ia;
-          const int* ib = order.ib;
-          const int shared = order.shared;
-          if (shared == 3) return;
-          if (use_fans) {
-            for (int x = 0; x < shared; ++x) {
-              if (fan_ok[a[ia[x]]]) return;
-            }
-          }
-          // Wholly on one side of the other's plane, but for the shared vertices: they meet in
-          // those alone (a cheap, conservative test first, both ways).
-          auto one_side = [&](const Vec3& n, const Vec3& origin, double margin,
-                              const Triangle& other, const int* order) {
-            int above = 0, below = 0;
-            for (int x = shared; x < 3; ++x) {
-              const double dist = Dot(n, Sub(next[other[order[x]]], origin));
-              above += dist > margin;
-              below += dist < -margin;
-            }
-            return above == 3 - shared || below == 3 - shared;
-          };
-          if (one_side(na, a0, a_margin, bt, ib)) return;
-          const Vec3 b0 = next[bt[0]];
-          const Vec3 nb = Cross(Sub(next[bt[1]], b0), Sub(next[bt[2]], b0));
-          if (one_side(nb, b0, 8 * tolerance * Norm(nb), a, ia)) return;
-          if (shared == 0 &&
-              ApartAcrossAnEdge({next[a[0]], next[a[1]], next[a[2]]}, na,
-                                {next[bt[0]], next[bt[1]], next[bt[2]]}, nb, tolerance))
-            return;
-          if (!have_pa) {
-            pa = MakePlanarTriangle({next[a[0]], next[a[1]], next[a[2]]}, tolerance);
-            have_pa = true;
-          }
-          const PlanarTriangle pb =
-              MakePlanarTriangle({next[bt[0]], next[bt[1]], next[bt[2]]}, tolerance);
-          if (TrianglesIntersect(pa, ia, pb, ib, shared, tolerance)) {
-            out.insert(out.end(), a.begin(), a.end());
-            out.insert(out.end(), bt.begin(), bt.end());
-          }
-        };
-        // A triangle sharing a corner of t whose fan is one to one needs no test (test_pair
-        // drops it, after more work): told apart here, inline, from the ids alone. ok[x]: corner
-        // x of t if its fan is one to one, else -1 (no vertex id).
-        const bool fans = use_fans && (fan_ok[a[0]] | fan_ok[a[1]] | fan_ok[a[2]]);
-        const int32_t ok0 = fans && fan_ok[a[0]] ? a[0] : -1;
-        const int32_t ok1 = fans && fan_ok[a[1]] ? a[1] : -1;
-        const int32_t ok2 = fans && fan_ok[a[2]] ? a[2] : -1;
-        // Each pair once: the smaller id tests, unless only t is a candidate.
-        grid.ForEachOverlap(t, around == nullptr, [&](int32_t o) {
-          if (fans) {
-            const Triangle& bt = surface->triangles[o];
-            if ((bt[0] == ok0) | (bt[0] == ok1) | (bt[0] == ok2) | (bt[1] == ok0) | (bt[1] == ok1) |
-                (bt[1] == ok2) | (bt[2] == ok0) | (bt[2] == ok1) | (bt[2] == ok2))
-              return;
-          }
-          test_pair(o);
-        });
+    // Whether triangles t and o (no two of them with all three corners in common) meet at the
+    // `next` positions other than in the corners they share, given t's corner a0, area vector
+    // na and plane margin, and t's PlanarTriangle once made (have_pa).
+    auto pair_meets = [&](int32_t t, int32_t o, const Vec3& a0, const Vec3& na, double a_margin,
+                          bool* have_pa, PlanarTriangle* pa) -> bool {
+      const Triangle& a = surface->triangles[t];
+      const Triangle& bt = surface->triangles[o];
+      const CommonCornersFirst order = OrderCommonCornersFirst(a, bt);
+      const int* ia = order.ia;
+      const int* ib = order.ib;
+      const int shared = order.shared;
+      if (shared == 3) return false;
+      if (use_fans) {
+        for (int x = 0; x < shared; ++x) {
+          if (fan_ok[a[ia[x]]]) return false;
+        }
       }
-    });
+      // Wholly on one side of the other's plane, but for the shared vertices: they meet in
+      // those alone (a cheap, conservative test first, both ways).
+      auto one_side = [&](const Vec3& n, const Vec3& origin, double margin,
+                          const Triangle& other, const int* order) {
+        int above = 0, below = 0;
+        for (int x = shared; x < 3; ++x) {
+          const double dist = Dot(n, Sub(next[other[order[x]]], origin));
+          above += dist > margin;
+          below += dist < -margin;
+        }
+        return above == 3 - shared || below == 3 - shared;
+      };
+      if (one_side(na, a0, a_margin, bt, ib)) return false;
+      const Vec3 b0 = next[bt[0]];
+      const Vec3 nb = Cross(Sub(next[bt[1]], b0), Sub(next[bt[2]], b0));
+      if (one_side(nb, b0, 8 * tolerance * Norm(nb), a, ia)) return false;
+      if (shared == 0 &&
+          ApartAcrossAnEdge({next[a[0]], next[a[1]], next[a[2]]}, na,
+                            {next[bt[0]], next[bt[1]], next[bt[2]]}, nb, tolerance))
+        return false;
+      if (!*have_pa) {
+        *pa = MakePlanarTriangle({next[a[0]], next[a[1]], next[a[2]]}, tolerance);
+        *have_pa = true;
+      }
+      const PlanarTriangle pb =
+          MakePlanarTriangle({next[bt[0]], next[bt[1]], next[bt[2]]}, tolerance);
+      return TrianglesIntersect(*pa, ia, pb, ib, shared, tolerance);
+    };
+    auto record = [&](int32_t t, int32_t o, std::vector<int32_t>* out) {
+      const Triangle& a = surface->triangles[t];
+      const Triangle& bt = surface->triangles[o];
+      out->insert(out->end(), a.begin(), a.end());
+      out->insert(out->end(), bt.begin(), bt.end());
+    };
+    std::vector<std::vector<int32_t>> found;
+    if (around == nullptr) {
+      // Every pair of overlapping boxes once (from the lower id's side), cell by cell: the pairs
+      // and tests the triangle-by-triangle loop below makes, from each cell's listings gathered
+      // once. A pair sharing a corner whose fan is one to one needs no test (pair_meets drops
+      // it, after more work): told apart here, inline, from the ids alone.
+      constexpr int64_t kCellBlock = 16384;
+      const int64_t cells = grid.num_cells();
+      const int64_t blocks = (cells + kCellBlock - 1) / kCellBlock;
+      found.resize(blocks);
+      team.Run(blocks, [&](int, int64_t b) {
+        std::vector<int32_t>& out = found[b];
+        BoxPairGrid::CellScratch scratch;
+        grid.ForEachPairInCells(
+            b * kCellBlock, std::min(cells, (b + 1) * kCellBlock), &scratch,
+            [&](int32_t t, int32_t o) {
+              const Triangle& a = surface->triangles[t];
+              const Triangle& bt = surface->triangles[o];
+              const int32_t ok0 = fan_ok[a[0]] ? a[0] : -1;
+              const int32_t ok1 = fan_ok[a[1]] ? a[1] : -1;
+              const int32_t ok2 = fan_ok[a[2]] ? a[2] : -1;
+              if ((bt[0] == ok0) | (bt[0] == ok1) | (bt[0] == ok2) | (bt[1] == ok0) |
+                  (bt[1] == ok1) | (bt[1] == ok2) | (bt[2] == ok0) | (bt[2] == ok1) |
+                  (bt[2] == ok2))
+                return;
+              const Vec3 a0 = next[a[0]];
+              const Vec3 na = Cross(Sub(next[a[1]], a0), Sub(next[a[2]], a0));
+              bool have_pa = false;
+              PlanarTriangle pa;
+              if (pair_meets(t, o, a0, na, 8 * tolerance * Norm(na), &have_pa, &pa)) {
+                record(t, o, &out);
+              }
+            });
+      });
+    } else {
+      const int64_t n_candidates = static_cast<int64_t>(candidates.size());
+      const int64_t cblocks = (n_candidates + kBlock - 1) / kBlock;
+      found.resize(cblocks);
+      team.Run(cblocks, [&](int, int64_t b) {
+        std::vector<int32_t>& out = found[b];
+        for (int64_t i = b * kBlock; i < std::min(n_candidates, (b + 1) * kBlock); ++i) {
+          const int32_t t = candidates[i];
+          const Triangle& a = surface->triangles[t];
+          const Vec3 a0 = next[a[0]];
+          const Vec3 na = Cross(Sub(next[a[1]], a0), Sub(next[a[2]], a0));
+          const double a_margin = 8 * tolerance * Norm(na);
+          bool have_pa = false;
+          PlanarTriangle pa;
+          // Each pair once: the smaller id tests, unless only t is a candidate.
+          grid.ForEachOverlap(t, false, [&](int32_t o) {
+            if (o < t && std::binary_search(candidates.begin(), candidates.end(), o)) return;
+            if (pair_meets(t, o, a0, na, a_margin, &have_pa, &pa)) record(t, o, &out);
+          });
+        }
+      });
+    }
     offenders.clear();
     for (const auto& part : found) offenders.insert(offenders.end(), part.begin(), part.end());
     std::sort(offenders.begin(), offenders.end());
