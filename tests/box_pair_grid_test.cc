@@ -34,6 +34,21 @@ std::set<std::pair<int32_t, int32_t>> Sweep(const BoxPairGrid& grid, int32_t n) 
   return found;
 }
 
+// The same pairs from ForEachPairInCells over all cells, in blocks of `block` cells.
+std::set<std::pair<int32_t, int32_t>> CellSweep(const BoxPairGrid& grid, int64_t block) {
+  std::set<std::pair<int32_t, int32_t>> found;
+  BoxPairGrid::CellScratch scratch;
+  for (int64_t c = 0; c < grid.num_cells(); c += block) {
+    grid.ForEachPairInCells(c, std::min(grid.num_cells(), c + block), &scratch,
+                            [&](int32_t a, int32_t b) {
+                              EXPECT_LT(a, b);
+                              EXPECT_TRUE(grid.box(a).Overlaps(grid.box(b))) << a << " " << b;
+                              found.insert({a, b});
+                            });
+  }
+  return found;
+}
+
 // Every pair a < b of overlapping boxes, by brute force.
 std::set<std::pair<int32_t, int32_t>> OverlappingPairs(const BoxPairGrid& grid, int32_t n) {
   std::set<std::pair<int32_t, int32_t>> pairs;
@@ -56,6 +71,7 @@ TEST(BoxPairGrid, FindsEveryOverlappingPairAfterMoves) {
     const std::set<std::pair<int32_t, int32_t>> expected = OverlappingPairs(grid, n);
     ASSERT_GT(expected.size(), 100u);
     EXPECT_EQ(Sweep(grid, n), expected) << "round " << round;
+    EXPECT_EQ(CellSweep(grid, 7), expected) << "round " << round;
     // Moved boxes, some far: each finds every box it overlaps, and the sweep stays whole.
     std::uniform_int_distribution<int32_t> pick(0, n - 1);
     for (int k = 0; k < 50; ++k) {
@@ -87,6 +103,7 @@ TEST(BoxPairGrid, BuiltByExtentThenEveryBoxMovedFindsEveryPair) {
     const std::set<std::pair<int32_t, int32_t>> expected = OverlappingPairs(grid, n);
     ASSERT_GT(expected.size(), 100u);
     EXPECT_EQ(Sweep(grid, n), expected) << "round " << round;
+    EXPECT_EQ(CellSweep(grid, 1000), expected) << "round " << round;
     for (int32_t id = 0; id < n; ++id) {
       if (id % 97 == 0) {
         boxes[id] = RandomBox(rng, 0.8);
