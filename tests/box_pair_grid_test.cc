@@ -37,11 +37,14 @@ std::set<std::pair<int32_t, int32_t>> Sweep(const BoxPairGrid& grid, int32_t n) 
 // The same pairs from ForEachPairInCells over all cells, in blocks of `block` cells.
 std::set<std::pair<int32_t, int32_t>> CellSweep(const BoxPairGrid& grid, int64_t block) {
   std::set<std::pair<int32_t, int32_t>> found;
-  BoxPairGrid::CellScratch scratch;
+  BoxPairGrid::CellScratch<int32_t> scratch;
   for (int64_t c = 0; c < grid.num_cells(); c += block) {
     grid.ForEachPairInCells(c, std::min(grid.num_cells(), c + block), &scratch,
-                            [&](int32_t a, int32_t b) {
+                            [](int32_t a) { return 3 * a + 1; },
+                            [&](int32_t a, int32_t b, int32_t ta, int32_t tb) {
                               EXPECT_LT(a, b);
+                              EXPECT_EQ(ta, 3 * a + 1);
+                              EXPECT_EQ(tb, 3 * b + 1);
                               EXPECT_TRUE(grid.box(a).Overlaps(grid.box(b))) << a << " " << b;
                               found.insert({a, b});
                             });

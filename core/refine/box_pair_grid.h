@@ -10,6 +10,10 @@
 #include <cstdint>
 #include <vector>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "core/refine/triangle_grid.h"
 
 namespace mmt {
@@ -109,21 +113,24 @@ class BoxPairGrid {
 
   int64_t num_cells() const { return n_[0] * n_[1] * n_[2]; }
 
-  // Calls f(a, b), a < b, for every pair reported (by the cell rule above) from a cell in
-  // [cell_begin, cell_end): over all cells, the pairs a loop of ForEachOverlap(a, true, ...)
-  // over all a reports, with the same multiplicity or more (a box listed twice in a cell, after
-  // an Update that left it and came back, reports its pairs there twice), in another order.
-  // Each cell's listings are gathered once into `scratch` (contiguous, only those whose current
-  // low cell is at or below the cell on every axis: the others cannot pass the rule there), and
-  // their pairs compared from it, four at a time: no box is read from the grid's arrays per pair.
+  // Calls f(a, b, tag_a, tag_b), a < b, for every pair reported (by the cell rule above) from a
+  // cell in [cell_begin, cell_end): over all cells, the pairs a loop of ForEachOverlap(a, true,
+  // ...) over all a reports, with the same multiplicity or more (a box listed twice in a cell,
+  // after an Update that left it and came back, reports its pairs there twice), in another
+  // order. tag_x is tag_of(x) (a Tag), fetched once per listing. Each cell's listings are
+  // gathered once into `scratch` (contiguous, only those whose current low cell is at or below
+  // the cell on every axis: the others cannot pass the rule there), and their pairs compared
+  // from it, four at a time: no box is read from the grid's arrays per pair.
+  template <typename Tag>
   struct CellScratch {
     std::vector<int32_t> id;
     std::vector<float> lo[3], hi[3];
     std::vector<int32_t> home;  // per listing: bit k set if its low cell equals the cell on axis k
+    std::vector<Tag> tag;
   };
-  template <typename F>
-  void ForEachPairInCells(int64_t cell_begin, int64_t cell_end, CellScratch* scratch,
-                          F&& f) const;
+  template <typename Tag, typename TagOf, typename F>
+  void ForEachPairInCells(int64_t cell_begin, int64_t cell_end, CellScratch<Tag>* scratch,
+                          TagOf&& tag_of, F&& f) const;
 
  private:
   // Cell coordinates; Index keeps every axis under 65536 cells.
@@ -156,11 +163,11 @@ class BoxPairGrid {
   std::vector<Overflow> overflow_;
 };
 
-template <typename F>
-void BoxPairGrid::ForEachPairInCells(int64_t cell_begin, int64_t cell_end, CellScratch* scratch,
-                                     F&& f) const {
+template <typename Tag, typename TagOf, typename F>
+void BoxPairGrid::ForEachPairInCells(int64_t cell_begin, int64_t cell_end,
+                                     CellScratch<Tag>* scratch, TagOf&& tag_of, F&& f) const {
   if (cell_begin >= cell_end) return;
-  CellScratch& s = *scratch;
+  CellScratch<Tag>& s = *scratch;
   // The cell's coordinates, stepped along with c (x fastest).
   int32_t x = static_cast<int32_t>(cell_begin % n_[0]);
   int32_t y = static_cast<int32_t>((cell_begin / n_[0]) % n_[1]);
@@ -174,6 +181,7 @@ void BoxPairGrid::ForEachPairInCells(int64_t cell_begin, int64_t cell_end, CellS
         s.hi[k].clear();
       }
       s.home.clear();
+      s.tag.clear();
       auto gather = [&](int32_t o) {
         const Cells& l = cell_lo_[o];
         if (l[0] > x || l[1] > y || l[2] > z) return;
@@ -184,30 +192,78 @@ void BoxPairGrid::ForEachPairInCells(int64_t cell_begin, int64_t cell_end, CellS
           s.hi[k].push_back(q.hi[k]);
         }
         s.home.push_back((l[0] == x) | (l[1] == y) << 1 | (l[2] == z) << 2);
+        s.tag.push_back(tag_of(o));
       };
       for (int64_t i = b; i < e; ++i) gather(ids_[i]);
       for (int32_t n = head_[c]; n >= 0; n = overflow_[n].next) gather(overflow_[n].id);
       const int m = static_cast<int>(s.id.size());
+      auto report = [&](int i, int j) {
+        const int32_t ai = s.id[i], bi = s.id[j];
+        if (ai == bi) return;
+        if (ai < bi) {
+          f(ai, bi, s.tag[i], s.tag[j]);
+        } else {
+          f(bi, ai, s.tag[j], s.tag[i]);
+        }
+      };
+#if defined(__SSE2__)
+      // Three spare listings, so that four lanes can be read from any j < m (lanes >= m masked).
+      for (int k = 0; k < 3; ++k) {
+        s.id.push_back(-1);
+        s.home.push_back(0);
+        for (int a = 0; a < 3; ++a) {
+          s.lo[a].push_back(0.0f);
+          s.hi[a].push_back(0.0f);
+        }
+      }
+      const __m128i seven = _mm_set1_epi32(7);
+      // Raw pointers, read once (f may write anywhere, as far as the compiler knows).
+      const float* lo[3] = {s.lo[0].data(), s.lo[1].data(), s.lo[2].data()};
+      const float* hi[3] = {s.hi[0].data(), s.hi[1].data(), s.hi[2].data()};
+      const int32_t* home = s.home.data();
+      for (int i = 0; i + 1 < m; ++i) {
+        __m128 alo[3], ahi[3];
+        for (int a = 0; a < 3; ++a) {
+          alo[a] = _mm_set1_ps(lo[a][i]);
+          ahi[a] = _mm_set1_ps(hi[a][i]);
+        }
+        const __m128i ah = _mm_set1_epi32(home[i]);
+        for (int j = i + 1; j < m; j += 4) {
+          // The rule: the larger of the two low cells is this cell on every axis; then the
+          // overlap: FloatBox::Overlaps's ordered comparisons (false with a NaN), lane-wise.
+          __m128 apart = _mm_setzero_ps();
+          for (int a = 0; a < 3; ++a) {
+            apart = _mm_or_ps(apart, _mm_cmpgt_ps(alo[a], _mm_loadu_ps(hi[a] + j)));
+            apart = _mm_or_ps(apart, _mm_cmpgt_ps(_mm_loadu_ps(lo[a] + j), ahi[a]));
+          }
+          const __m128i rule = _mm_cmpeq_epi32(
+              _mm_or_si128(ah, _mm_loadu_si128(reinterpret_cast<const __m128i*>(home + j))),
+              seven);
+          int pass = _mm_movemask_ps(_mm_andnot_ps(apart, _mm_castsi128_ps(rule)));
+          if (m - j < 4) pass &= (1 << (m - j)) - 1;
+          while (pass != 0) {
+            const int lane = __builtin_ctz(pass);
+            pass &= pass - 1;
+            report(i, j + lane);
+          }
+        }
+      }
+#else
       for (int i = 0; i + 1 < m; ++i) {
         const float alo[3] = {s.lo[0][i], s.lo[1][i], s.lo[2][i]};
         const float ahi[3] = {s.hi[0][i], s.hi[1][i], s.hi[2][i]};
-        const int32_t ah = s.home[i], ai = s.id[i];
+        const int32_t ah = s.home[i];
         for (int j = i + 1; j < m; ++j) {
-          // The rule: max of the two low cells is this cell on every axis; then the overlap
-          // (FloatBox::Overlaps, the same comparisons).
+          // The rule: the larger of the two low cells is this cell on every axis; then the
+          // overlap (FloatBox::Overlaps, the same comparisons).
           if ((ah | s.home[j]) != 7) continue;
           if (alo[0] > s.hi[0][j] || s.lo[0][j] > ahi[0] || alo[1] > s.hi[1][j] ||
               s.lo[1][j] > ahi[1] || alo[2] > s.hi[2][j] || s.lo[2][j] > ahi[2])
             continue;
-          const int32_t bi = s.id[j];
-          if (ai == bi) continue;
-          if (ai < bi) {
-            f(ai, bi);
-          } else {
-            f(bi, ai);
-          }
+          report(i, j);
         }
       }
+#endif
     }
     if (++x == n_[0]) {
       x = 0;

@@ -11,6 +11,7 @@
 #include <emmintrin.h>
 #endif
 
+#include "absl/base/attributes.h"
 #include "absl/container/flat_hash_map.h"
 #include "core/grid/grid_transform.h"
 #include "core/refine/box_pair_grid.h"
@@ -648,7 +649,9 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     const std::vector<Vec3>& position;
     const std::vector<Vec3>& d;
     const std::vector<float>& scale;
-    Vec3 operator[](size_t u) const { return Add(position[u], Scale(d[u], scale[u])); }
+    ABSL_ATTRIBUTE_ALWAYS_INLINE Vec3 operator[](size_t u) const {
+      return Add(position[u], Scale(d[u], scale[u]));
+    }
   };
   const NextPositions next{vx.position, d, scale};
   // Whether element e (a triangle, or cell e - nt) would be spoilt at the `next` positions.
@@ -914,23 +917,31 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       const int64_t cells = grid.num_cells();
       const int64_t blocks = (cells + kCellBlock - 1) / kCellBlock;
       found.resize(blocks);
+      // Per listing: the triangle's corners, and those whose fans are one to one (-1 for the
+      // others: no vertex id).
+      struct Corners {
+        int32_t v[3], ok[3];
+      };
       team.Run(blocks, [&](int, int64_t b) {
         std::vector<int32_t>& out = found[b];
-        BoxPairGrid::CellScratch scratch;
+        BoxPairGrid::CellScratch<Corners> scratch;
         grid.ForEachPairInCells(
             b * kCellBlock, std::min(cells, (b + 1) * kCellBlock), &scratch,
-            [&](int32_t t, int32_t o) {
+            [&](int32_t t) {
               const Triangle& a = surface->triangles[t];
-              const Triangle& bt = surface->triangles[o];
-              const int32_t ok0 = fan_ok[a[0]] ? a[0] : -1;
-              const int32_t ok1 = fan_ok[a[1]] ? a[1] : -1;
-              const int32_t ok2 = fan_ok[a[2]] ? a[2] : -1;
+              return Corners{{a[0], a[1], a[2]},
+                             {fan_ok[a[0]] ? a[0] : -1, fan_ok[a[1]] ? a[1] : -1,
+                              fan_ok[a[2]] ? a[2] : -1}};
+            },
+            [&](int32_t t, int32_t o, const Corners& ct, const Corners& co) {
+              const int32_t* bt = co.v;
+              const int32_t ok0 = ct.ok[0], ok1 = ct.ok[1], ok2 = ct.ok[2];
               if ((bt[0] == ok0) | (bt[0] == ok1) | (bt[0] == ok2) | (bt[1] == ok0) |
                   (bt[1] == ok1) | (bt[1] == ok2) | (bt[2] == ok0) | (bt[2] == ok1) |
                   (bt[2] == ok2))
                 return;
-              const Vec3 a0 = next[a[0]];
-              const Vec3 na = Cross(Sub(next[a[1]], a0), Sub(next[a[2]], a0));
+              const Vec3 a0 = next[ct.v[0]];
+              const Vec3 na = Cross(Sub(next[ct.v[1]], a0), Sub(next[ct.v[2]], a0));
               bool have_pa = false;
               PlanarTriangle pa;
               if (pair_meets(t, o, a0, na, 8 * tolerance * Norm(na), &have_pa, &pa)) {
