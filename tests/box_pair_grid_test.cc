@@ -2,6 +2,7 @@
 // id in a full sweep, from a moved box in a partial one), and nothing that does not overlap.
 #include "core/refine/box_pair_grid.h"
 
+#include <functional>
 #include <random>
 #include <set>
 #include <utility>
@@ -98,15 +99,30 @@ TEST(BoxPairGrid, BuiltByExtentThenEveryBoxMovedFindsEveryPair) {
   const int32_t n = 800;
   std::vector<Box3> boxes(n);
   for (Box3& b : boxes) b = RandomBox(rng, 0.8);
-  BoxPairGrid grid;
+  BoxPairGrid grid, all;
   grid.BuildByExtent(
       n, [&](size_t i) { return boxes[i]; }, 2.5, 2 * n + 1);
+  // The other grid built and moved whole, its blocks run backwards (any order must do); the
+  // blocks hold kBlock ids, so more ids than one block.
+  const int32_t m = static_cast<int32_t>(BoxPairGrid::kBlock) + n;
+  std::vector<Box3> many(m);
+  for (int32_t i = 0; i < m; ++i) many[i] = i < n ? boxes[i] : RandomBox(rng, 0.1);
+  auto backwards = [](int64_t blocks, const std::function<void(int64_t)>& body) {
+    for (int64_t b = blocks - 1; b >= 0; --b) body(b);
+  };
+  all.BuildByExtent(
+      m, [&](size_t i) { return many[i]; }, 2.5, 2 * m + 1, backwards);
   std::uniform_real_distribution<double> shift(-0.05, 0.05);
   for (int round = 0; round < 3; ++round) {
     const std::set<std::pair<int32_t, int32_t>> expected = OverlappingPairs(grid, n);
     ASSERT_GT(expected.size(), 100u);
     EXPECT_EQ(Sweep(grid, n), expected) << "round " << round;
     EXPECT_EQ(CellSweep(grid, 1000), expected) << "round " << round;
+    std::set<std::pair<int32_t, int32_t>> first;  // all's pairs among the first n ids
+    for (const auto& p : CellSweep(all, 1000)) {
+      if (p.second < n) first.insert(p);
+    }
+    EXPECT_EQ(first, expected) << "round " << round;
     for (int32_t id = 0; id < n; ++id) {
       if (id % 97 == 0) {
         boxes[id] = RandomBox(rng, 0.8);
@@ -118,7 +134,9 @@ TEST(BoxPairGrid, BuiltByExtentThenEveryBoxMovedFindsEveryPair) {
         }
       }
       grid.Update(id, boxes[id]);
+      many[id] = boxes[id];
     }
+    all.UpdateAll([&](int32_t id) { return many[id]; }, backwards);
   }
 }
 

@@ -1,16 +1,31 @@
 #include "core/refine/box_pair_grid.h"
 
+#include <array>
 #include <cmath>
+#include <vector>
 
 namespace mmt {
 
-void BoxPairGrid::Index(double cell, int64_t max_cells) {
+void BoxPairGrid::Index(double cell, int64_t max_cells, const Runner& run) {
   const size_t n = boxes_.size();
+  const int64_t blocks = (static_cast<int64_t>(n) + kBlock - 1) / kBlock;
+  // The bounds per block, then over the blocks (min and max: exact in any order).
+  std::vector<std::array<double, 6>> bounds(blocks);
+  run(blocks, [&](int64_t b) {
+    std::array<double, 6> r = {1e300, 1e300, 1e300, -1e300, -1e300, -1e300};
+    for (size_t i = b * kBlock; i < std::min<size_t>(n, (b + 1) * kBlock); ++i) {
+      for (int k = 0; k < 3; ++k) {
+        r[k] = std::min<double>(r[k], boxes_[i].lo[k]);
+        r[k + 3] = std::max<double>(r[k + 3], boxes_[i].hi[k]);
+      }
+    }
+    bounds[b] = r;
+  });
   double lo[3] = {1e300, 1e300, 1e300}, hi[3] = {-1e300, -1e300, -1e300};
-  for (size_t i = 0; i < n; ++i) {
+  for (const auto& r : bounds) {
     for (int k = 0; k < 3; ++k) {
-      lo[k] = std::min<double>(lo[k], boxes_[i].lo[k]);
-      hi[k] = std::max<double>(hi[k], boxes_[i].hi[k]);
+      lo[k] = std::min(lo[k], r[k]);
+      hi[k] = std::max(hi[k], r[k + 3]);
     }
   }
   if (n == 0) {
@@ -52,12 +67,14 @@ void BoxPairGrid::Index(double cell, int64_t max_cells) {
       }
     }
   };
+  run(blocks, [&](int64_t b) {
+    for (size_t i = b * kBlock; i < std::min<size_t>(n, (b + 1) * kBlock); ++i) {
+      cell_lo_[i] = listed_lo_[i] = CellsOf(boxes_[i].lo);
+      listed_hi_[i] = CellsOf(boxes_[i].hi);
+    }
+  });
   // Counting sort of (cell, id), ids increasing within a cell.
-  for (size_t i = 0; i < n; ++i) {
-    cell_lo_[i] = listed_lo_[i] = CellsOf(boxes_[i].lo);
-    listed_hi_[i] = CellsOf(boxes_[i].hi);
-    for_cells(i, [&](int64_t c) { ++start_[c + 1]; });
-  }
+  for (size_t i = 0; i < n; ++i) for_cells(i, [&](int64_t c) { ++start_[c + 1]; });
   for (int64_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
   ids_.resize(start_[cells]);
   std::vector<int64_t> fill(start_.begin(), start_.end() - 1);
@@ -68,14 +85,20 @@ void BoxPairGrid::Index(double cell, int64_t max_cells) {
 
 void BoxPairGrid::Update(int32_t id, const Box3& box) {
   boxes_[id] = Round(box);
+  if (!StaysListed(id)) ListAgain(id);
+}
+
+bool BoxPairGrid::StaysListed(int32_t id) {
   const Cells l = CellsOf(boxes_[id].lo), h = CellsOf(boxes_[id].hi);
   cell_lo_[id] = l;
   const Cells &ll = listed_lo_[id], &lh = listed_hi_[id];
-  if (l[0] >= ll[0] && l[1] >= ll[1] && l[2] >= ll[2] && h[0] <= lh[0] && h[1] <= lh[1] &&
-      h[2] <= lh[2])
-    return;
-  // Listed in the cells of the new range that the listed range lacks; then the new range is
-  // the listed one (every cell of it lists id).
+  return l[0] >= ll[0] && l[1] >= ll[1] && l[2] >= ll[2] && h[0] <= lh[0] && h[1] <= lh[1] &&
+         h[2] <= lh[2];
+}
+
+void BoxPairGrid::ListAgain(int32_t id) {
+  const Cells l = cell_lo_[id], h = CellsOf(boxes_[id].hi);
+  const Cells ll = listed_lo_[id], lh = listed_hi_[id];
   for (int32_t z = l[2]; z <= h[2]; ++z) {
     for (int32_t y = l[1]; y <= h[1]; ++y) {
       for (int32_t x = l[0]; x <= h[0]; ++x) {

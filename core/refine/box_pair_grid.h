@@ -8,6 +8,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #if defined(__SSE2__)
@@ -47,6 +48,14 @@ class BoxPairGrid {
     return f;
   }
 
+  // run(blocks, body) calls body(b) once for every b in [0, blocks), in any order, on any
+  // threads; the grid built or updated does not depend on the order (blocks of kBlock ids).
+  using Runner = std::function<void(int64_t, const std::function<void(int64_t)>&)>;
+  static void Serial(int64_t blocks, const std::function<void(int64_t)>& body) {
+    for (int64_t b = 0; b < blocks; ++b) body(b);
+  }
+  static constexpr int64_t kBlock = 16384;
+
   // All boxes, ids 0..boxes.size()-1; `cell` the wanted cell edge (mm), enlarged when the grid
   // would have more than `max_cells` cells.
   void Build(const std::vector<Box3>& boxes, double cell, int64_t max_cells) {
@@ -58,24 +67,51 @@ class BoxPairGrid {
   void Build(size_t n, BoxOf&& box, double cell, int64_t max_cells) {
     boxes_.resize(n);
     for (size_t i = 0; i < n; ++i) boxes_[i] = Round(box(i));
-    Index(cell, max_cells);
+    Index(cell, max_cells, Serial);
   }
   // The same with the cell edge `cells_per_extent` times the boxes' mean extent (the largest
-  // side of each float box), the boxes computed once.
+  // side of each float box, summed per block of ids, then the blocks in order), the boxes
+  // computed once, through `run` (box(i) is called from its threads).
   template <typename BoxOf>
-  void BuildByExtent(size_t n, BoxOf&& box, double cells_per_extent, int64_t max_cells) {
+  void BuildByExtent(size_t n, BoxOf&& box, double cells_per_extent, int64_t max_cells,
+                     const Runner& run = Serial) {
     boxes_.resize(n);
+    const int64_t blocks = (static_cast<int64_t>(n) + kBlock - 1) / kBlock;
+    std::vector<double> extents(blocks, 0.0);
+    run(blocks, [&](int64_t b) {
+      double extent = 0;
+      for (size_t i = b * kBlock; i < std::min<size_t>(n, (b + 1) * kBlock); ++i) {
+        const FloatBox& f = boxes_[i] = Round(box(i));
+        extent += std::max({static_cast<double>(f.hi[0]) - f.lo[0],
+                            static_cast<double>(f.hi[1]) - f.lo[1],
+                            static_cast<double>(f.hi[2]) - f.lo[2]});
+      }
+      extents[b] = extent;
+    });
     double extent = 0;
-    for (size_t i = 0; i < n; ++i) {
-      const FloatBox& f = boxes_[i] = Round(box(i));
-      extent +=
-          std::max({static_cast<double>(f.hi[0]) - f.lo[0], static_cast<double>(f.hi[1]) - f.lo[1],
-                    static_cast<double>(f.hi[2]) - f.lo[2]});
-    }
-    Index(n > 0 ? cells_per_extent * extent / static_cast<double>(n) : 1.0, max_cells);
+    for (double e : extents) extent += e;
+    Index(n > 0 ? cells_per_extent * extent / static_cast<double>(n) : 1.0, max_cells, run);
   }
   // Box `id` moved to `box`.
   void Update(int32_t id, const Box3& box);
+  // Every box moved, box `id` to box(id) (called from run's threads): the same grid as Update
+  // for every id in increasing order.
+  template <typename BoxOf>
+  void UpdateAll(BoxOf&& box, const Runner& run = Serial) {
+    const int64_t n = static_cast<int64_t>(boxes_.size());
+    const int64_t blocks = (n + kBlock - 1) / kBlock;
+    std::vector<std::vector<int32_t>> leaving(blocks);
+    run(blocks, [&](int64_t b) {
+      for (int64_t i = b * kBlock; i < std::min(n, (b + 1) * kBlock); ++i) {
+        const int32_t id = static_cast<int32_t>(i);
+        boxes_[id] = Round(box(id));
+        if (!StaysListed(id)) leaving[b].push_back(id);
+      }
+    });
+    for (const std::vector<int32_t>& ids : leaving) {
+      for (int32_t id : ids) ListAgain(id);
+    }
+  }
   const FloatBox& box(int32_t id) const { return boxes_[id]; }
 
   // Calls f(other) for each other id whose current box overlaps id's, from the cell rule above
@@ -139,7 +175,12 @@ class BoxPairGrid {
   struct Overflow {
     int32_t id, next;
   };
-  void Index(double cell, int64_t max_cells);  // the grid over boxes_
+  void Index(double cell, int64_t max_cells, const Runner& run);  // the grid over boxes_
+  // After boxes_[id] changed: sets cell_lo_[id]; whether the listed cells still cover the box.
+  bool StaysListed(int32_t id);
+  // Lists id in the cells of its box's range that its listed range lacks; then the box's range
+  // is the listed one.
+  void ListAgain(int32_t id);
   int32_t CellOf(double coordinate, int axis) const {
     // Clamped before the conversion, which then rounds down.
     return static_cast<int32_t>(

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <type_traits>
 #include <vector>
@@ -832,14 +833,18 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       return b;
     };
     if (around == nullptr) {
+      const BoxPairGrid::Runner run = [&](int64_t blocks,
+                                          const std::function<void(int64_t)>& body) {
+        team.Run(blocks, [&](int, int64_t b) { body(b); });
+      };
       if (!grid_built) {
         // All triangles, into a new grid; the cell edge from their mean extent.
-        grid.BuildByExtent(nt, box_of, kCellPerExtent, 2 * static_cast<int64_t>(nt) + 1);
+        grid.BuildByExtent(nt, box_of, kCellPerExtent, 2 * static_cast<int64_t>(nt) + 1, run);
         grid_built = true;
       } else {
         // Later full checks (after a volume restoration: small moves) move every box instead;
         // most stay within the cells they are listed in.
-        for (size_t t = 0; t < nt; ++t) grid.Update(static_cast<int32_t>(t), box_of(t));
+        grid.UpdateAll(box_of, run);
       }
     }
     std::vector<int32_t> candidates;
