@@ -1,15 +1,16 @@
 #!/usr/bin/python3
 """Windowed-sinc smoothing: mmt against VTK's vtkWindowedSincPolyDataFilter, in the same run.
 
-Usage: sinc_vs_vtk.py BUILD_DIR [--size N] [--iterations N] [--threads T] [--repeat R]
+Usage: sinc_vs_vtk.py BUILD_DIR [--size N] [--iterations N] [--threads T[,T...]] [--repeat R]
                       [VOLUME.nii[.gz] ...]
 
 Nested spheres (generated: an N^3 box, default 128, 1 mm voxels, concentric spheres of radius
 0.45 N, 0.3 N and 0.15 N voxels), then each VOLUME given:
   speed:    time per triangle per iteration, best of R runs (default 3): mmt --smooth N
-            (sinc, default 20 iterations) at --threads T (default 1, VTK's filter is
-            single-threaded) from its report's smooth_s (everything: topology, the filter, the
-            validity and intersection checks, the volume restoration), against
+            (sinc, default 20 iterations) at each of --threads T (default 1,2: one line each;
+            VTK 9.1's filter is single-threaded, so its time is the same for every line) from
+            its report's smooth_s (everything: topology, the filter, the validity and
+            intersection checks, the volume restoration), against
             vtkWindowedSincPolyDataFilter with N iterations (pass band 0.01, normalized
             coordinates) around Update(), on VTK's own surface (vtkDiscreteFlyingEdges3D over
             every label but 0) and on mmt's raw surface; ratio VTK / mmt (>= 1: mmt as fast);
@@ -164,16 +165,18 @@ def vtk_spheres(pd, radii):
 
 def main():
     args = sys.argv[1:]
-    opts = {"--size": 128, "--iterations": 20, "--threads": 1, "--repeat": 3}
+    opts = {"--size": "128", "--iterations": "20", "--threads": "1,2", "--repeat": "3"}
     for k in list(opts):
         if k in args:
             i = args.index(k)
-            opts[k] = int(args[i + 1])
+            opts[k] = args[i + 1]
             del args[i:i + 2]
     build, volumes = args[0], args[1:]
-    n, it, threads, repeat = opts["--size"], opts["--iterations"], opts["--threads"], opts["--repeat"]
-    print(f"VTK {vtk.vtkVersion.GetVTKVersion()}, mmt --threads {threads}, {it} iterations, "
-          f"best of {repeat}")
+    n, it, repeat = int(opts["--size"]), int(opts["--iterations"]), int(opts["--repeat"])
+    thread_counts = [int(t) for t in opts["--threads"].split(",")]
+    threads = thread_counts[0]
+    print(f"VTK {vtk.vtkVersion.GetVTKVersion()} (its filter single-threaded), mmt --threads "
+          f"{','.join(map(str, thread_counts))}, {it} iterations, best of {repeat}")
     with tempfile.TemporaryDirectory() as tmp:
         image, radii = spheres_image(n)
         spheres = os.path.join(tmp, "spheres.nii.gz")
@@ -191,12 +194,15 @@ def main():
             geometry.Update()
             mmt_raw = vtk.vtkPolyData()
             mmt_raw.DeepCopy(geometry.GetOutput())
-            t_mmt, t_fe, t_raw = float("inf"), float("inf"), float("inf")
+            t_mmt = {t: float("inf") for t in thread_counts}
+            t_fe, t_raw = float("inf"), float("inf")
             smoothed = os.path.join(tmp, "s.vtu")
             for _ in range(repeat):
-                rep = mmt(build, volume, smoothed, os.path.join(tmp, "s.json"),
-                          ["--threads", str(threads), "--smooth", str(it)])
-                t_mmt = min(t_mmt, rep["timings"]["smooth_s"])
+                # Output is byte-identical for any thread count: `smoothed` serves them all.
+                for t in thread_counts:
+                    rep = mmt(build, volume, smoothed, os.path.join(tmp, "s.json"),
+                              ["--threads", str(t), "--smooth", str(it)])
+                    t_mmt[t] = min(t_mmt[t], rep["timings"]["smooth_s"])
                 fe_s, t = vtk_sinc(fe, it, 0.01)
                 t_fe = min(t_fe, t)
                 _, t = vtk_sinc(mmt_raw, it, 0.01)
@@ -204,11 +210,13 @@ def main():
             nt_mmt, nt_fe = rep["surface"]["triangles"], fe.GetNumberOfCells()
             us = lambda t, nt: 1e6 * t / (nt * it)
             print(f"\n{name}: mmt {nt_mmt} triangles, VTK flying edges {nt_fe}")
-            print(f"  per triangle per iteration: mmt {us(t_mmt, nt_mmt):.4f} us ({t_mmt:.3f} s)   "
-                  f"VTK on its surface {us(t_fe, nt_fe):.4f} us ({t_fe:.3f} s), on mmt's "
-                  f"{us(t_raw, nt_mmt):.4f} us ({t_raw:.3f} s)   ratio VTK/mmt "
-                  f"{us(t_fe, nt_fe) / us(t_mmt, nt_mmt):.2f} (its surface), "
-                  f"{us(t_raw, nt_mmt) / us(t_mmt, nt_mmt):.2f} (mmt's) (goal >= 1)")
+            for t in thread_counts:
+                print(f"  per triangle per iteration, mmt at {t} thread{'s' if t > 1 else ''}: "
+                      f"mmt {us(t_mmt[t], nt_mmt):.4f} us ({t_mmt[t]:.3f} s)   "
+                      f"VTK on its surface {us(t_fe, nt_fe):.4f} us ({t_fe:.3f} s), on mmt's "
+                      f"{us(t_raw, nt_mmt):.4f} us ({t_raw:.3f} s)   ratio VTK/mmt "
+                      f"{us(t_fe, nt_fe) / us(t_mmt[t], nt_mmt):.2f} (its surface), "
+                      f"{us(t_raw, nt_mmt) / us(t_mmt[t], nt_mmt):.2f} (mmt's) (goal >= 1)")
             if radii is None:
                 continue
             raw = mmt_spheres(raw_path, radii)
