@@ -6,26 +6,26 @@
 
 namespace mmt {
 
-void BoxPairGrid::Index(double cell, int64_t max_cells, const Runner& run) {
+void BoxPairGrid::Index(double cell, int64_t max_cells, const Runner& run,
+                        const std::vector<Bounds>* bounds) {
   const size_t n = boxes_.size();
   const int64_t blocks = (static_cast<int64_t>(n) + kBlock - 1) / kBlock;
   // The bounds per block, then over the blocks (min and max: exact in any order).
-  std::vector<std::array<double, 6>> bounds(blocks);
-  run(blocks, [&](int64_t b) {
-    std::array<double, 6> r = {1e300, 1e300, 1e300, -1e300, -1e300, -1e300};
-    for (size_t i = b * kBlock; i < std::min<size_t>(n, (b + 1) * kBlock); ++i) {
-      for (int k = 0; k < 3; ++k) {
-        r[k] = std::min<double>(r[k], boxes_[i].lo[k]);
-        r[k + 3] = std::max<double>(r[k + 3], boxes_[i].hi[k]);
+  std::vector<Bounds> own;
+  if (bounds == nullptr) {
+    own.resize(blocks);
+    run(blocks, [&](int64_t b) {
+      for (size_t i = b * kBlock; i < std::min<size_t>(n, (b + 1) * kBlock); ++i) {
+        own[b].Add(boxes_[i]);
       }
-    }
-    bounds[b] = r;
-  });
+    });
+    bounds = &own;
+  }
   double lo[3] = {1e300, 1e300, 1e300}, hi[3] = {-1e300, -1e300, -1e300};
-  for (const auto& r : bounds) {
+  for (const Bounds& r : *bounds) {
     for (int k = 0; k < 3; ++k) {
-      lo[k] = std::min(lo[k], r[k]);
-      hi[k] = std::max(hi[k], r[k + 3]);
+      lo[k] = std::min<double>(lo[k], r.lo[k]);
+      hi[k] = std::max<double>(hi[k], r.hi[k]);
     }
   }
   if (n == 0) {
@@ -86,14 +86,6 @@ void BoxPairGrid::Index(double cell, int64_t max_cells, const Runner& run) {
 void BoxPairGrid::Update(int32_t id, const Box3& box) {
   boxes_[id] = Round(box);
   if (!StaysListed(id)) ListAgain(id);
-}
-
-bool BoxPairGrid::StaysListed(int32_t id) {
-  const Cells l = CellsOf(boxes_[id].lo), h = CellsOf(boxes_[id].hi);
-  cell_lo_[id] = l;
-  const Cells &ll = listed_lo_[id], &lh = listed_hi_[id];
-  return l[0] >= ll[0] && l[1] >= ll[1] && l[2] >= ll[2] && h[0] <= lh[0] && h[1] <= lh[1] &&
-         h[2] <= lh[2];
 }
 
 void BoxPairGrid::ListAgain(int32_t id) {

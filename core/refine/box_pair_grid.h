@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <vector>
 
 #if defined(__SSE2__)
@@ -78,19 +79,24 @@ class BoxPairGrid {
     boxes_.resize(n);
     const int64_t blocks = (static_cast<int64_t>(n) + kBlock - 1) / kBlock;
     std::vector<double> extents(blocks, 0.0);
+    std::vector<Bounds> bounds(blocks);
     run(blocks, [&](int64_t b) {
       double extent = 0;
+      Bounds r;
       for (size_t i = b * kBlock; i < std::min<size_t>(n, (b + 1) * kBlock); ++i) {
         const FloatBox& f = boxes_[i] = Round(box(i));
         extent += std::max({static_cast<double>(f.hi[0]) - f.lo[0],
                             static_cast<double>(f.hi[1]) - f.lo[1],
                             static_cast<double>(f.hi[2]) - f.lo[2]});
+        r.Add(f);
       }
       extents[b] = extent;
+      bounds[b] = r;
     });
     double extent = 0;
     for (double e : extents) extent += e;
-    Index(n > 0 ? cells_per_extent * extent / static_cast<double>(n) : 1.0, max_cells, run);
+    Index(n > 0 ? cells_per_extent * extent / static_cast<double>(n) : 1.0, max_cells, run,
+          &bounds);
   }
   // Box `id` moved to `box`.
   void Update(int32_t id, const Box3& box);
@@ -175,9 +181,31 @@ class BoxPairGrid {
   struct Overflow {
     int32_t id, next;
   };
-  void Index(double cell, int64_t max_cells, const Runner& run);  // the grid over boxes_
+  // The bounds of some boxes (empty: lo > hi).
+  struct Bounds {
+    float lo[3] = {std::numeric_limits<float>::infinity(), std::numeric_limits<float>::infinity(),
+                   std::numeric_limits<float>::infinity()};
+    float hi[3] = {-std::numeric_limits<float>::infinity(),
+                   -std::numeric_limits<float>::infinity(),
+                   -std::numeric_limits<float>::infinity()};
+    void Add(const FloatBox& f) {
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(lo[k], f.lo[k]);
+        hi[k] = std::max(hi[k], f.hi[k]);
+      }
+    }
+  };
+  // The grid over boxes_; `bounds`: theirs per block of kBlock ids, if known.
+  void Index(double cell, int64_t max_cells, const Runner& run,
+             const std::vector<Bounds>* bounds = nullptr);
   // After boxes_[id] changed: sets cell_lo_[id]; whether the listed cells still cover the box.
-  bool StaysListed(int32_t id);
+  bool StaysListed(int32_t id) {
+    const Cells l = CellsOf(boxes_[id].lo), h = CellsOf(boxes_[id].hi);
+    cell_lo_[id] = l;
+    const Cells &ll = listed_lo_[id], &lh = listed_hi_[id];
+    return l[0] >= ll[0] && l[1] >= ll[1] && l[2] >= ll[2] && h[0] <= lh[0] && h[1] <= lh[1] &&
+           h[2] <= lh[2];
+  }
   // Lists id in the cells of its box's range that its listed range lacks; then the box's range
   // is the listed one.
   void ListAgain(int32_t id);
