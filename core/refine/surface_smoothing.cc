@@ -331,7 +331,7 @@ std::vector<double> MeasureRegionVolumes(const InterfaceMesh& mesh, const Interf
 template <typename Positions>
 void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, const Interfaces& f,
                     const std::vector<double>& target, const Positions& pos,
-                    const BoxPlanes& planes, std::vector<Vec3>* d) {
+                    const BoxPlanes& planes, WorkerTeam* team, std::vector<Vec3>* d) {
   const size_t nr = f.labels.size();
   if (nr < 2) return;
   const std::vector<double> now = MeasureRegionVolumes(mesh, f, pos);
@@ -359,10 +359,20 @@ void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, 
   // (the volume's gradient at u is that sum / 3), so curve and corner vertices, which stay,
   // and the fans' curvature count as they do. With the whole area instead, each restoration
   // fell 10-20 % short on thin structures and needed rounds more.
+  // The normal sums once (in parallel: each vertex its own), the areas then summed in vertex
+  // order.
+  constexpr int64_t kBlock = 8192;
+  const int64_t blocks = (static_cast<int64_t>(ns) + kBlock - 1) / kBlock;
+  std::vector<Vec3> normals(ns);
+  team->Run(blocks, [&](int, int64_t b) {
+    for (size_t u = b * kBlock; u < std::min<size_t>(ns, (b + 1) * kBlock); ++u) {
+      if (interface_of(u) >= 0) normals[u] = normal_sum(u);
+    }
+  });
   std::vector<double> area(f.pairs.size(), 0.0);
   for (size_t u = 0; u < ns; ++u) {
     const int32_t i = interface_of(u);
-    if (i >= 0) area[i] += Norm(normal_sum(u)) / 6;
+    if (i >= 0) area[i] += Norm(normals[u]) / 6;
   }
   // L lambda = lack, by conjugate gradients (L is positive semi-definite; the lacks sum to
   // about zero when the box stays, and the regularization keeps it definite).
@@ -410,21 +420,27 @@ void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, 
   // Patch vertices along their unit normal (area-weighted over their triangles, all of one
   // interface and orientation), projected onto their box planes. All moves are found before
   // any is added: `pos` may be read through d.
-  std::vector<Vec3> moves(ns, Vec3{0, 0, 0});
-  for (size_t u = 0; u < ns; ++u) {
-    const int32_t pair = interface_of(u);
-    if (pair < 0) continue;
-    const Vec3 n = normal_sum(u);
-    const double len = Norm(n);
-    if (!(len > 0)) continue;
-    // The normal points out of labels[0] (region a): a positive offset grows a.
-    Vec3 m = Scale(n, offset[pair] / len);
-    if (topology.box[u] != 0) m = ProjectOnBox(planes, m, topology.box[u]);
-    moves[u] = m;
-  }
-  for (size_t u = 0; u < ns; ++u) {
-    if (interface_of(u) >= 0) (*d)[u] = Add((*d)[u], moves[u]);
-  }
+  // (In place of the normal sums, which are read for the vertex's own move alone.)
+  team->Run(blocks, [&](int, int64_t b) {
+    for (size_t u = b * kBlock; u < std::min<size_t>(ns, (b + 1) * kBlock); ++u) {
+      const int32_t pair = interface_of(u);
+      if (pair < 0) continue;
+      const Vec3 n = normals[u];
+      const double len = Norm(n);
+      Vec3 m{0, 0, 0};
+      if (len > 0) {
+        // The normal points out of labels[0] (region a): a positive offset grows a.
+        m = Scale(n, offset[pair] / len);
+        if (topology.box[u] != 0) m = ProjectOnBox(planes, m, topology.box[u]);
+      }
+      normals[u] = m;
+    }
+  });
+  team->Run(blocks, [&](int, int64_t b) {
+    for (size_t u = b * kBlock; u < std::min<size_t>(ns, (b + 1) * kBlock); ++u) {
+      if (interface_of(u) >= 0) (*d)[u] = Add((*d)[u], normals[u]);
+    }
+  });
 }
 
 }  // namespace
@@ -1200,7 +1216,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     // restoring then made bumps of them), then once more, bounded.
     auto restore = [&](bool clamp) -> absl::Status {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
-      RestoreVolumes(*surface, topology, interfaces, start_volumes, next, planes, &d);
+      RestoreVolumes(*surface, topology, interfaces, start_volumes, next, planes, &team, &d);
       if (clamp) {
         team.Run(vblocks, [&](int, int64_t b) {
           for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
