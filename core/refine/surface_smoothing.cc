@@ -420,7 +420,7 @@ void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, 
   // Patch vertices along their unit normal (area-weighted over their triangles, all of one
   // interface and orientation), projected onto their box planes. All moves are found before
   // any is added: `pos` may be read through d.
-  // (In place of the normal sums, which are read for the vertex's own move alone.)
+  // The moves, in place of the normal sums (each is read for its own vertex's move alone).
   team->Run(blocks, [&](int, int64_t b) {
     for (size_t u = b * kBlock; u < std::min<size_t>(ns, (b + 1) * kBlock); ++u) {
       const int32_t pair = interface_of(u);
