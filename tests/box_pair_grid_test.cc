@@ -42,6 +42,12 @@ std::set<std::pair<int32_t, int32_t>> CellSweep(const BoxPairGrid& grid, int64_t
   for (int64_t c = 0; c < grid.num_cells(); c += block) {
     grid.ForEachPairInCells(c, std::min(grid.num_cells(), c + block), &scratch,
                             [](int32_t a) { return 3 * a + 1; },
+                            [](int32_t a, int32_t* key, int32_t* drop) {
+                              for (int k = 0; k < 3; ++k) {
+                                key[k] = a;
+                                drop[k] = -1;
+                              }
+                            },
                             [&](int32_t a, int32_t b, int32_t ta, int32_t tb) {
                               EXPECT_LT(a, b);
                               EXPECT_EQ(ta, 3 * a + 1);
@@ -62,6 +68,44 @@ std::set<std::pair<int32_t, int32_t>> OverlappingPairs(const BoxPairGrid& grid, 
     }
   }
   return pairs;
+}
+
+// Drop keys: the pairs whose keys meet in a drop key are left out, the others all found. Keys
+// from the id, a key a drop key whatever the id (as ForEachPairInCells requires).
+TEST(BoxPairGrid, CellSweepLeavesOutPairsWithACommonDropKey) {
+  std::mt19937 rng(5);
+  const int32_t n = 600;
+  std::vector<Box3> boxes(n);
+  for (Box3& b : boxes) b = RandomBox(rng, 0.8);
+  BoxPairGrid grid;
+  grid.BuildByExtent(
+      n, [&](size_t i) { return boxes[i]; }, 2.5, 2 * n + 1);
+  auto key = [](int32_t a, int k) { return (a / 3 + 11 * k) % 40; };
+  auto is_drop = [](int32_t key) { return key % 4 == 0; };
+  std::set<std::pair<int32_t, int32_t>> expected;
+  for (const auto& p : OverlappingPairs(grid, n)) {
+    bool common = false;
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) {
+        common |= key(p.first, i) == key(p.second, j) && is_drop(key(p.first, i));
+      }
+    }
+    if (!common) expected.insert(p);
+  }
+  ASSERT_GT(expected.size(), 100u);
+  ASSERT_LT(expected.size(), OverlappingPairs(grid, n).size());
+  std::set<std::pair<int32_t, int32_t>> found;
+  BoxPairGrid::CellScratch<char> scratch;
+  grid.ForEachPairInCells(
+      0, grid.num_cells(), &scratch, [](int32_t) { return char{0}; },
+      [&](int32_t a, int32_t* keys, int32_t* drop) {
+        for (int k = 0; k < 3; ++k) {
+          keys[k] = key(a, k);
+          drop[k] = is_drop(keys[k]) ? keys[k] : -1;
+        }
+      },
+      [&](int32_t a, int32_t b, char, char) { found.insert({a, b}); });
+  EXPECT_EQ(found, expected);
 }
 
 TEST(BoxPairGrid, FindsEveryOverlappingPairAfterMoves) {

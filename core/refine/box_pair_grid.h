@@ -162,17 +162,22 @@ class BoxPairGrid {
   // order. tag_x is tag_of(x) (a Tag), fetched once per listing. Each cell's listings are
   // gathered once into `scratch` (contiguous, only those whose current low cell is at or below
   // the cell on every axis: the others cannot pass the rule there), and their pairs compared
-  // from it, four at a time: no box is read from the grid's arrays per pair.
+  // from it, four at a time: no box is read from the grid's arrays per pair. keys_of(x, key,
+  // drop) gives x's three keys and three drop keys (-1: none; every drop key is one of its
+  // keys, and a key that is a drop key of one id is one of every id that has it): a pair
+  // where a drop key of one is a key of the other (so of both) is left out, in the same
+  // comparisons.
   template <typename Tag>
   struct CellScratch {
     std::vector<int32_t> id;
     std::vector<float> lo[3], hi[3];
     std::vector<int32_t> home;  // per listing: bit k set if its low cell equals the cell on axis k
+    std::vector<int32_t> key[3], drop[3];
     std::vector<Tag> tag;
   };
-  template <typename Tag, typename TagOf, typename F>
+  template <typename Tag, typename TagOf, typename KeysOf, typename F>
   void ForEachPairInCells(int64_t cell_begin, int64_t cell_end, CellScratch<Tag>* scratch,
-                          TagOf&& tag_of, F&& f) const;
+                          TagOf&& tag_of, KeysOf&& keys_of, F&& f) const;
 
  private:
   // Cell coordinates; Index keeps every axis under 65536 cells.
@@ -232,9 +237,10 @@ class BoxPairGrid {
   std::vector<Overflow> overflow_;
 };
 
-template <typename Tag, typename TagOf, typename F>
+template <typename Tag, typename TagOf, typename KeysOf, typename F>
 void BoxPairGrid::ForEachPairInCells(int64_t cell_begin, int64_t cell_end,
-                                     CellScratch<Tag>* scratch, TagOf&& tag_of, F&& f) const {
+                                     CellScratch<Tag>* scratch, TagOf&& tag_of, KeysOf&& keys_of,
+                                     F&& f) const {
   if (cell_begin >= cell_end) return;
   CellScratch<Tag>& s = *scratch;
   // The cell's coordinates, stepped along with c (x fastest).
@@ -248,6 +254,8 @@ void BoxPairGrid::ForEachPairInCells(int64_t cell_begin, int64_t cell_end,
       for (int k = 0; k < 3; ++k) {
         s.lo[k].clear();
         s.hi[k].clear();
+        s.key[k].clear();
+        s.drop[k].clear();
       }
       s.home.clear();
       s.tag.clear();
@@ -262,6 +270,12 @@ void BoxPairGrid::ForEachPairInCells(int64_t cell_begin, int64_t cell_end,
         }
         s.home.push_back((l[0] == x) | (l[1] == y) << 1 | (l[2] == z) << 2);
         s.tag.push_back(tag_of(o));
+        int32_t key[3], drop[3];
+        keys_of(o, key, drop);
+        for (int k = 0; k < 3; ++k) {
+          s.key[k].push_back(key[k]);
+          s.drop[k].push_back(drop[k]);
+        }
       };
       for (int64_t i = b; i < e; ++i) gather(ids_[i]);
       for (int32_t n = head_[c]; n >= 0; n = overflow_[n].next) gather(overflow_[n].id);
@@ -283,6 +297,7 @@ void BoxPairGrid::ForEachPairInCells(int64_t cell_begin, int64_t cell_end,
         for (int a = 0; a < 3; ++a) {
           s.lo[a].push_back(0.0f);
           s.hi[a].push_back(0.0f);
+          s.key[a].push_back(-1);
         }
       }
       const __m128i seven = _mm_set1_epi32(7);
@@ -290,12 +305,16 @@ void BoxPairGrid::ForEachPairInCells(int64_t cell_begin, int64_t cell_end,
       const float* lo[3] = {s.lo[0].data(), s.lo[1].data(), s.lo[2].data()};
       const float* hi[3] = {s.hi[0].data(), s.hi[1].data(), s.hi[2].data()};
       const int32_t* home = s.home.data();
+      const int32_t* key[3] = {s.key[0].data(), s.key[1].data(), s.key[2].data()};
       for (int i = 0; i + 1 < m; ++i) {
         __m128 alo[3], ahi[3];
+        __m128i adrop[3];
         for (int a = 0; a < 3; ++a) {
           alo[a] = _mm_set1_ps(lo[a][i]);
           ahi[a] = _mm_set1_ps(hi[a][i]);
+          adrop[a] = _mm_set1_epi32(s.drop[a][i]);
         }
+        const bool drops = s.drop[0][i] >= 0 || s.drop[1][i] >= 0 || s.drop[2][i] >= 0;
         const __m128i ah = _mm_set1_epi32(home[i]);
         for (int j = i + 1; j < m; j += 4) {
           // The rule: the larger of the two low cells is this cell on every axis; then the
@@ -305,9 +324,20 @@ void BoxPairGrid::ForEachPairInCells(int64_t cell_begin, int64_t cell_end,
             apart = _mm_or_ps(apart, _mm_cmpgt_ps(alo[a], _mm_loadu_ps(hi[a] + j)));
             apart = _mm_or_ps(apart, _mm_cmpgt_ps(_mm_loadu_ps(lo[a] + j), ahi[a]));
           }
-          const __m128i rule = _mm_cmpeq_epi32(
+          __m128i rule = _mm_cmpeq_epi32(
               _mm_or_si128(ah, _mm_loadu_si128(reinterpret_cast<const __m128i*>(home + j))),
               seven);
+          if (drops) {
+            // A key of j (never -1) equal to a drop key of i.
+            __m128i common = _mm_setzero_si128();
+            for (int a = 0; a < 3; ++a) {
+              const __m128i kj = _mm_loadu_si128(reinterpret_cast<const __m128i*>(key[a] + j));
+              common = _mm_or_si128(common, _mm_cmpeq_epi32(kj, adrop[0]));
+              common = _mm_or_si128(common, _mm_cmpeq_epi32(kj, adrop[1]));
+              common = _mm_or_si128(common, _mm_cmpeq_epi32(kj, adrop[2]));
+            }
+            rule = _mm_andnot_si128(common, rule);
+          }
           int pass = _mm_movemask_ps(_mm_andnot_ps(apart, _mm_castsi128_ps(rule)));
           if (m - j < 4) pass &= (1 << (m - j)) - 1;
           while (pass != 0) {
@@ -326,6 +356,11 @@ void BoxPairGrid::ForEachPairInCells(int64_t cell_begin, int64_t cell_end,
           // The rule: the larger of the two low cells is this cell on every axis; then the
           // overlap (FloatBox::Overlaps, the same comparisons).
           if ((ah | s.home[j]) != 7) continue;
+          bool common = false;
+          for (int a = 0; a < 3; ++a) {
+            for (int b = 0; b < 3; ++b) common |= s.drop[a][i] >= 0 && s.drop[a][i] == s.key[b][j];
+          }
+          if (common) continue;
           if (alo[0] > s.hi[0][j] || s.lo[0][j] > ahi[0] || alo[1] > s.hi[1][j] ||
               s.lo[1][j] > ahi[1] || alo[2] > s.hi[2][j] || s.lo[2][j] > ahi[2])
             continue;

@@ -933,15 +933,16 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       // Every pair of overlapping boxes once (from the lower id's side), cell by cell: the pairs
       // and tests the triangle-by-triangle loop below makes, from each cell's listings gathered
       // once. A pair sharing a corner whose fan is one to one needs no test (pair_meets drops
-      // it, after more work): told apart here, inline, from the ids alone.
+      // it, after more work): left out by the grid's comparisons, from the ids alone (a corner
+      // is a drop key of every triangle around it or of none).
       constexpr int64_t kCellBlock = 16384;
       const int64_t cells = grid.num_cells();
       const int64_t blocks = (cells + kCellBlock - 1) / kCellBlock;
       found.resize(blocks);
-      // Per listing: the triangle's corners, and those whose fans are one to one (-1 for the
-      // others: no vertex id).
+      // Per listing: the triangle's corners (its keys), and those whose fans are one to one
+      // (its drop keys; -1 for the others).
       struct Corners {
-        int32_t v[3], ok[3];
+        int32_t v[3];
       };
       team.Run(blocks, [&](int, int64_t b) {
         std::vector<int32_t>& out = found[b];
@@ -950,17 +951,16 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
             b * kCellBlock, std::min(cells, (b + 1) * kCellBlock), &scratch,
             [&](int32_t t) {
               const Triangle& a = surface->triangles[t];
-              return Corners{{a[0], a[1], a[2]},
-                             {fan_ok[a[0]] ? a[0] : -1, fan_ok[a[1]] ? a[1] : -1,
-                              fan_ok[a[2]] ? a[2] : -1}};
+              return Corners{{a[0], a[1], a[2]}};
             },
-            [&](int32_t t, int32_t o, const Corners& ct, const Corners& co) {
-              const int32_t* bt = co.v;
-              const int32_t ok0 = ct.ok[0], ok1 = ct.ok[1], ok2 = ct.ok[2];
-              if ((bt[0] == ok0) | (bt[0] == ok1) | (bt[0] == ok2) | (bt[1] == ok0) |
-                  (bt[1] == ok1) | (bt[1] == ok2) | (bt[2] == ok0) | (bt[2] == ok1) |
-                  (bt[2] == ok2))
-                return;
+            [&](int32_t t, int32_t* key, int32_t* drop) {
+              const Triangle& a = surface->triangles[t];
+              for (int k = 0; k < 3; ++k) {
+                key[k] = a[k];
+                drop[k] = fan_ok[a[k]] ? a[k] : -1;
+              }
+            },
+            [&](int32_t t, int32_t o, const Corners& ct, const Corners&) {
               const Vec3 a0 = next[ct.v[0]];
               const Vec3 na = Cross(Sub(next[ct.v[1]], a0), Sub(next[ct.v[2]], a0));
               bool have_pa = false;
