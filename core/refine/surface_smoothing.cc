@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <type_traits>
 #include <vector>
@@ -11,6 +12,7 @@
 #include <emmintrin.h>
 #endif
 
+#include "absl/base/attributes.h"
 #include "absl/container/flat_hash_map.h"
 #include "core/grid/grid_transform.h"
 #include "core/refine/box_pair_grid.h"
@@ -329,7 +331,7 @@ std::vector<double> MeasureRegionVolumes(const InterfaceMesh& mesh, const Interf
 template <typename Positions>
 void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, const Interfaces& f,
                     const std::vector<double>& target, const Positions& pos,
-                    const BoxPlanes& planes, std::vector<Vec3>* d) {
+                    const BoxPlanes& planes, WorkerTeam* team, std::vector<Vec3>* d) {
   const size_t nr = f.labels.size();
   if (nr < 2) return;
   const std::vector<double> now = MeasureRegionVolumes(mesh, f, pos);
@@ -357,10 +359,20 @@ void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, 
   // (the volume's gradient at u is that sum / 3), so curve and corner vertices, which stay,
   // and the fans' curvature count as they do. With the whole area instead, each restoration
   // fell 10-20 % short on thin structures and needed rounds more.
+  // The normal sums once (in parallel: each vertex its own), the areas then summed in vertex
+  // order.
+  constexpr int64_t kBlock = 8192;
+  const int64_t blocks = (static_cast<int64_t>(ns) + kBlock - 1) / kBlock;
+  std::vector<Vec3> normals(ns);
+  team->Run(blocks, [&](int, int64_t b) {
+    for (size_t u = b * kBlock; u < std::min<size_t>(ns, (b + 1) * kBlock); ++u) {
+      if (interface_of(u) >= 0) normals[u] = normal_sum(u);
+    }
+  });
   std::vector<double> area(f.pairs.size(), 0.0);
   for (size_t u = 0; u < ns; ++u) {
     const int32_t i = interface_of(u);
-    if (i >= 0) area[i] += Norm(normal_sum(u)) / 6;
+    if (i >= 0) area[i] += Norm(normals[u]) / 6;
   }
   // L lambda = lack, by conjugate gradients (L is positive semi-definite; the lacks sum to
   // about zero when the box stays, and the regularization keeps it definite).
@@ -408,21 +420,27 @@ void RestoreVolumes(const InterfaceMesh& mesh, const SurfaceTopology& topology, 
   // Patch vertices along their unit normal (area-weighted over their triangles, all of one
   // interface and orientation), projected onto their box planes. All moves are found before
   // any is added: `pos` may be read through d.
-  std::vector<Vec3> moves(ns, Vec3{0, 0, 0});
-  for (size_t u = 0; u < ns; ++u) {
-    const int32_t pair = interface_of(u);
-    if (pair < 0) continue;
-    const Vec3 n = normal_sum(u);
-    const double len = Norm(n);
-    if (!(len > 0)) continue;
-    // The normal points out of labels[0] (region a): a positive offset grows a.
-    Vec3 m = Scale(n, offset[pair] / len);
-    if (topology.box[u] != 0) m = ProjectOnBox(planes, m, topology.box[u]);
-    moves[u] = m;
-  }
-  for (size_t u = 0; u < ns; ++u) {
-    if (interface_of(u) >= 0) (*d)[u] = Add((*d)[u], moves[u]);
-  }
+  // The moves, in place of the normal sums (each is read for its own vertex's move alone).
+  team->Run(blocks, [&](int, int64_t b) {
+    for (size_t u = b * kBlock; u < std::min<size_t>(ns, (b + 1) * kBlock); ++u) {
+      const int32_t pair = interface_of(u);
+      if (pair < 0) continue;
+      const Vec3 n = normals[u];
+      const double len = Norm(n);
+      Vec3 m{0, 0, 0};
+      if (len > 0) {
+        // The normal points out of labels[0] (region a): a positive offset grows a.
+        m = Scale(n, offset[pair] / len);
+        if (topology.box[u] != 0) m = ProjectOnBox(planes, m, topology.box[u]);
+      }
+      normals[u] = m;
+    }
+  });
+  team->Run(blocks, [&](int, int64_t b) {
+    for (size_t u = b * kBlock; u < std::min<size_t>(ns, (b + 1) * kBlock); ++u) {
+      if (interface_of(u) >= 0) (*d)[u] = Add((*d)[u], normals[u]);
+    }
+  });
 }
 
 }  // namespace
@@ -648,7 +666,9 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     const std::vector<Vec3>& position;
     const std::vector<Vec3>& d;
     const std::vector<float>& scale;
-    Vec3 operator[](size_t u) const { return Add(position[u], Scale(d[u], scale[u])); }
+    ABSL_ATTRIBUTE_ALWAYS_INLINE Vec3 operator[](size_t u) const {
+      return Add(position[u], Scale(d[u], scale[u]));
+    }
   };
   const NextPositions next{vx.position, d, scale};
   // Whether element e (a triangle, or cell e - nt) would be spoilt at the `next` positions.
@@ -829,14 +849,18 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       return b;
     };
     if (around == nullptr) {
+      const BoxPairGrid::Runner run = [&](int64_t blocks,
+                                          const std::function<void(int64_t)>& body) {
+        team.Run(blocks, [&](int, int64_t b) { body(b); });
+      };
       if (!grid_built) {
         // All triangles, into a new grid; the cell edge from their mean extent.
-        grid.BuildByExtent(nt, box_of, kCellPerExtent, 2 * static_cast<int64_t>(nt) + 1);
+        grid.BuildByExtent(nt, box_of, kCellPerExtent, 2 * static_cast<int64_t>(nt) + 1, run);
         grid_built = true;
       } else {
         // Later full checks (after a volume restoration: small moves) move every box instead;
         // most stay within the cells they are listed in.
-        for (size_t t = 0; t < nt; ++t) grid.Update(static_cast<int32_t>(t), box_of(t));
+        grid.UpdateAll(box_of, run);
       }
     }
     std::vector<int32_t> candidates;
@@ -853,86 +877,121 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
       // Moved triangles: found by their new boxes (see BoxPairGrid).
       for (int32_t t : candidates) grid.Update(t, box_of(t));
     }
-    const int64_t n_candidates =
-        around != nullptr ? static_cast<int64_t>(candidates.size()) : static_cast<int64_t>(nt);
-    const int64_t cblocks = (n_candidates + kBlock - 1) / kBlock;
-    std::vector<std::vector<int32_t>> found(cblocks);
-    team.Run(cblocks, [&](int, int64_t b) {
-      std::vector<int32_t>& out = found[b];
-      for (int64_t i = b * kBlock; i < std::min(n_candidates, (b + 1) * kBlock); ++i) {
-        const int32_t t = around != nullptr ? candidates[i] : static_cast<int32_t>(i);
-        const Triangle& a = surface->triangles[t];
-        const Vec3 a0 = next[a[0]];
-        const Vec3 na = Cross(Sub(next[a[1]], a0), Sub(next[a[2]], a0));
-        const double a_margin = 8 * tolerance * Norm(na);
-        bool have_pa = false;
-        PlanarTriangle pa;
-        // Each pair once: the smaller id tests, unless only t is a candidate.
-        auto test_pair = [&](int32_t o) {
-          if (around != nullptr && o < t &&
-              std::binary_search(candidates.begin(), candidates.end(), o))
-            return;
-          const Triangle& bt = surface->triangles[o];
-          const CommonCornersFirst order = OrderCommonCornersFirst(a, bt);
-          const int* ia = order.ia;
-          const int* ib = order.ib;
-          const int shared = order.shared;
-          if (shared == 3) return;
-          if (use_fans) {
-            for (int x = 0; x < shared; ++x) {
-              if (fan_ok[a[ia[x]]]) return;
-            }
-          }
-          // Wholly on one side of the other's plane, but for the shared vertices: they meet in
-          // those alone (a cheap, conservative test first, both ways).
-          auto one_side = [&](const Vec3& n, const Vec3& origin, double margin,
-                              const Triangle& other, const int* order) {
-            int above = 0, below = 0;
-            for (int x = shared; x < 3; ++x) {
-              const double dist = Dot(n, Sub(next[other[order[x]]], origin));
-              above += dist > margin;
-              below += dist < -margin;
-            }
-            return above == 3 - shared || below == 3 - shared;
-          };
-          if (one_side(na, a0, a_margin, bt, ib)) return;
-          const Vec3 b0 = next[bt[0]];
-          const Vec3 nb = Cross(Sub(next[bt[1]], b0), Sub(next[bt[2]], b0));
-          if (one_side(nb, b0, 8 * tolerance * Norm(nb), a, ia)) return;
-          if (shared == 0 &&
-              ApartAcrossAnEdge({next[a[0]], next[a[1]], next[a[2]]}, na,
-                                {next[bt[0]], next[bt[1]], next[bt[2]]}, nb, tolerance))
-            return;
-          if (!have_pa) {
-            pa = MakePlanarTriangle({next[a[0]], next[a[1]], next[a[2]]}, tolerance);
-            have_pa = true;
-          }
-          const PlanarTriangle pb =
-              MakePlanarTriangle({next[bt[0]], next[bt[1]], next[bt[2]]}, tolerance);
-          if (TrianglesIntersect(pa, ia, pb, ib, shared, tolerance)) {
-            out.insert(out.end(), a.begin(), a.end());
-            out.insert(out.end(), bt.begin(), bt.end());
-          }
-        };
-        // A triangle sharing a corner of t whose fan is one to one needs no test (test_pair
-        // drops it, after more work): told apart here, inline, from the ids alone. ok[x]: corner
-        // x of t if its fan is one to one, else -1 (no vertex id).
-        const bool fans = use_fans && (fan_ok[a[0]] | fan_ok[a[1]] | fan_ok[a[2]]);
-        const int32_t ok0 = fans && fan_ok[a[0]] ? a[0] : -1;
-        const int32_t ok1 = fans && fan_ok[a[1]] ? a[1] : -1;
-        const int32_t ok2 = fans && fan_ok[a[2]] ? a[2] : -1;
-        // Each pair once: the smaller id tests, unless only t is a candidate.
-        grid.ForEachOverlap(t, around == nullptr, [&](int32_t o) {
-          if (fans) {
-            const Triangle& bt = surface->triangles[o];
-            if ((bt[0] == ok0) | (bt[0] == ok1) | (bt[0] == ok2) | (bt[1] == ok0) | (bt[1] == ok1) |
-                (bt[1] == ok2) | (bt[2] == ok0) | (bt[2] == ok1) | (bt[2] == ok2))
-              return;
-          }
-          test_pair(o);
-        });
+    // Whether triangles t and o (no two of them with all three corners in common) meet at the
+    // `next` positions other than in the corners they share, given t's corner a0, area vector
+    // na and plane margin, and t's PlanarTriangle once made (have_pa).
+    auto pair_meets = [&](int32_t t, int32_t o, const Vec3& a0, const Vec3& na, double a_margin,
+                          bool* have_pa, PlanarTriangle* pa) -> bool {
+      const Triangle& a = surface->triangles[t];
+      const Triangle& bt = surface->triangles[o];
+      const CommonCornersFirst order = OrderCommonCornersFirst(a, bt);
+      const int* ia = order.ia;
+      const int* ib = order.ib;
+      const int shared = order.shared;
+      if (shared == 3) return false;
+      if (use_fans) {
+        for (int x = 0; x < shared; ++x) {
+          if (fan_ok[a[ia[x]]]) return false;
+        }
       }
-    });
+      // Wholly on one side of the other's plane, but for the shared vertices: they meet in
+      // those alone (a cheap, conservative test first, both ways).
+      auto one_side = [&](const Vec3& n, const Vec3& origin, double margin,
+                          const Triangle& other, const int* order) {
+        int above = 0, below = 0;
+        for (int x = shared; x < 3; ++x) {
+          const double dist = Dot(n, Sub(next[other[order[x]]], origin));
+          above += dist > margin;
+          below += dist < -margin;
+        }
+        return above == 3 - shared || below == 3 - shared;
+      };
+      if (one_side(na, a0, a_margin, bt, ib)) return false;
+      const Vec3 b0 = next[bt[0]];
+      const Vec3 nb = Cross(Sub(next[bt[1]], b0), Sub(next[bt[2]], b0));
+      if (one_side(nb, b0, 8 * tolerance * Norm(nb), a, ia)) return false;
+      if (shared == 0 &&
+          ApartAcrossAnEdge({next[a[0]], next[a[1]], next[a[2]]}, na,
+                            {next[bt[0]], next[bt[1]], next[bt[2]]}, nb, tolerance))
+        return false;
+      if (!*have_pa) {
+        *pa = MakePlanarTriangle({next[a[0]], next[a[1]], next[a[2]]}, tolerance);
+        *have_pa = true;
+      }
+      const PlanarTriangle pb =
+          MakePlanarTriangle({next[bt[0]], next[bt[1]], next[bt[2]]}, tolerance);
+      return TrianglesIntersect(*pa, ia, pb, ib, shared, tolerance);
+    };
+    auto record = [&](int32_t t, int32_t o, std::vector<int32_t>* out) {
+      const Triangle& a = surface->triangles[t];
+      const Triangle& bt = surface->triangles[o];
+      out->insert(out->end(), a.begin(), a.end());
+      out->insert(out->end(), bt.begin(), bt.end());
+    };
+    std::vector<std::vector<int32_t>> found;
+    if (around == nullptr) {
+      // Every pair of overlapping boxes once (from the lower id's side), cell by cell: the pairs
+      // and tests the triangle-by-triangle loop below makes, from each cell's listings gathered
+      // once. A pair sharing a corner whose fan is one to one needs no test (pair_meets drops
+      // it, after more work): left out by the grid's comparisons, from the ids alone (a corner
+      // is a drop key of every triangle around it or of none).
+      constexpr int64_t kCellBlock = 16384;
+      const int64_t cells = grid.num_cells();
+      const int64_t blocks = (cells + kCellBlock - 1) / kCellBlock;
+      found.resize(blocks);
+      // Per listing: the triangle's corners (its keys), and those whose fans are one to one
+      // (its drop keys; -1 for the others).
+      struct Corners {
+        int32_t v[3];
+      };
+      team.Run(blocks, [&](int, int64_t b) {
+        std::vector<int32_t>& out = found[b];
+        BoxPairGrid::CellScratch<Corners> scratch;
+        grid.ForEachPairInCells(
+            b * kCellBlock, std::min(cells, (b + 1) * kCellBlock), &scratch,
+            [&](int32_t t) {
+              const Triangle& a = surface->triangles[t];
+              return Corners{{a[0], a[1], a[2]}};
+            },
+            [&](int32_t t, int32_t* key, int32_t* drop) {
+              const Triangle& a = surface->triangles[t];
+              for (int k = 0; k < 3; ++k) {
+                key[k] = a[k];
+                drop[k] = fan_ok[a[k]] ? a[k] : -1;
+              }
+            },
+            [&](int32_t t, int32_t o, const Corners& ct, const Corners&) {
+              const Vec3 a0 = next[ct.v[0]];
+              const Vec3 na = Cross(Sub(next[ct.v[1]], a0), Sub(next[ct.v[2]], a0));
+              bool have_pa = false;
+              PlanarTriangle pa;
+              if (pair_meets(t, o, a0, na, 8 * tolerance * Norm(na), &have_pa, &pa)) {
+                record(t, o, &out);
+              }
+            });
+      });
+    } else {
+      const int64_t n_candidates = static_cast<int64_t>(candidates.size());
+      const int64_t cblocks = (n_candidates + kBlock - 1) / kBlock;
+      found.resize(cblocks);
+      team.Run(cblocks, [&](int, int64_t b) {
+        std::vector<int32_t>& out = found[b];
+        for (int64_t i = b * kBlock; i < std::min(n_candidates, (b + 1) * kBlock); ++i) {
+          const int32_t t = candidates[i];
+          const Triangle& a = surface->triangles[t];
+          const Vec3 a0 = next[a[0]];
+          const Vec3 na = Cross(Sub(next[a[1]], a0), Sub(next[a[2]], a0));
+          const double a_margin = 8 * tolerance * Norm(na);
+          bool have_pa = false;
+          PlanarTriangle pa;
+          // Each pair once: the smaller id tests, unless only t is a candidate.
+          grid.ForEachOverlap(t, false, [&](int32_t o) {
+            if (o < t && std::binary_search(candidates.begin(), candidates.end(), o)) return;
+            if (pair_meets(t, o, a0, na, a_margin, &have_pa, &pa)) record(t, o, &out);
+          });
+        }
+      });
+    }
     offenders.clear();
     for (const auto& part : found) offenders.insert(offenders.end(), part.begin(), part.end());
     std::sort(offenders.begin(), offenders.end());
@@ -1157,7 +1216,7 @@ absl::Status SmoothMeshes(const VolumeGeometry& geometry, const SmoothingOptions
     // restoring then made bumps of them), then once more, bounded.
     auto restore = [&](bool clamp) -> absl::Status {
       MMT_RETURN_IF_ERROR(context.CheckContinue());
-      RestoreVolumes(*surface, topology, interfaces, start_volumes, next, planes, &d);
+      RestoreVolumes(*surface, topology, interfaces, start_volumes, next, planes, &team, &d);
       if (clamp) {
         team.Run(vblocks, [&](int, int64_t b) {
           for (int64_t u = b * kBlock; u < std::min<int64_t>(nu, (b + 1) * kBlock); ++u) {
