@@ -24,6 +24,7 @@
 #include "core/refine/surface_topology.h"
 #include "core/refine/triangle_grid.h"
 #include "core/refine/windowed_sinc.h"
+#include "core/thread_pool.h"
 #include "core/vec3.h"
 #include "gtest/gtest.h"
 #include "tests/cgal_checks.h"
@@ -806,6 +807,54 @@ TEST(TriangleGrid, ReportsEachOverlappingEntryOnce) {
       ASSERT_EQ(count[i], all[i].Overlaps(query) ? 1 : 0) << "query " << q << ", entry " << i;
     }
   }
+}
+
+// A grid built on several threads holds the same entries in the same cells in the same order as
+// one built on one, and an entry prepared ahead adds what Add itself does.
+TEST(TriangleGrid, SameGridOnAnyNumberOfThreads) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> at(0.0, 10.0), size(0.0, 0.4);
+  std::vector<int32_t> ids;
+  std::vector<Box3> boxes;
+  std::vector<uint32_t> versions;
+  for (int32_t i = 0; i < 100000; ++i) {  // three of Build's parts at three threads
+    Box3 b;
+    for (int k = 0; k < 3; ++k) {
+      b.lo[k] = at(rng);
+      b.hi[k] = b.lo[k] + size(rng);
+    }
+    ids.push_back(i);
+    boxes.push_back(b);
+    versions.push_back(static_cast<uint32_t>(rng() % 7));
+  }
+  const Box3 bounds{{0, 0, 0}, {10.4, 10.4, 10.4}};
+  // Every entry of every cell, in storage order.
+  auto contents = [&](const TriangleGrid& grid) {
+    std::vector<std::array<int64_t, 2>> out;
+    grid.ForEachInCells(bounds, [&](const TriangleGrid::Entry& e) {
+      out.push_back({e.id, e.version});
+    });
+    return out;
+  };
+  TriangleGrid one;
+  one.Build(bounds, 0.2, 1 << 20, ids, boxes, versions);
+  const auto expected = contents(one);
+  ASSERT_GT(expected.size(), ids.size());
+  for (int threads : {2, 3}) {
+    WorkerTeam team(threads);
+    TriangleGrid many;
+    many.Build(bounds, 0.2, 1 << 20, ids, boxes, versions, &team);
+    EXPECT_EQ(contents(many), expected) << threads << " threads";
+  }
+  TriangleGrid added = one, prepared = one;
+  for (int32_t i = 0; i < 1000; ++i) {
+    const size_t before = added.added();
+    added.Add(i, boxes[i], 9);
+    const TriangleGrid::Prepared p = prepared.Prepare(boxes[i]);
+    EXPECT_EQ(p.entries(), static_cast<int64_t>(added.added() - before)) << i;
+    prepared.Add(p, i, 9);
+  }
+  EXPECT_EQ(contents(prepared), contents(added));
 }
 
 // The simplifier's order of candidates: the radix sort gives std::stable_sort's order by (cost,

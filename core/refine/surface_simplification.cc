@@ -157,8 +157,17 @@ class Simplifier {
     Pending pending;
     VolumeChanges volumes;
     // For a valid collapse: the triangles around v after it, each with whether
-    // MakePlanarTriangle finds it degenerate then (found by the check, kept for GridInsert).
+    // MakePlanarTriangle finds it degenerate then (found by the check, kept for Collapse),
+    // and their boxes then.
     std::vector<std::pair<int32_t, uint8_t>> degenerate;
+    std::vector<Box3> boxes;
+    // Their grid entries, prepared for the grid as it is, and how many entries they make.
+    std::vector<TriangleGrid::Prepared> prepared;
+    int64_t entries = 0;
+    int32_t removed = 0;  // triangles the collapse removes
+    // Set by Collapse: per triangle around v after it, in tris_of_[v]'s order, its index in
+    // `degenerate` (-1: none).
+    std::vector<int32_t> star_index;
   };
 
  public:
@@ -404,24 +413,87 @@ class Simplifier {
           Scratch& scratch = scratch_[worker];
           slot.valid = Valid(slot.from, slot.to, slot.p, scratch, &slot.pending, &slot.volumes);
           slot.degenerate.clear();
+          slot.boxes.clear();
+          slot.prepared.clear();
           if (slot.valid) {
+            slot.entries = 0;
             for (const StarTriangle& t : scratch.star) {
               slot.degenerate.push_back({t.id, static_cast<uint8_t>(t.tri.degenerate)});
+              slot.boxes.push_back(Box3::Of(t.tri.p));
+              slot.prepared.push_back(grid_.Prepare(slot.boxes.back()));
+              slot.entries += slot.prepared.back().entries();
+            }
+            slot.removed = 0;
+            for (int32_t t : tris_of_[slot.from]) {
+              const Triangle& tri = tris_[t];
+              slot.removed += tri[0] == slot.to || tri[1] == slot.to || tri[2] == slot.to;
             }
           }
         });
-        for (size_t b = 0; b < batch_size; ++b) {
-          const Slot& slot = batch[b];
-          if (!slot.valid) continue;
-          Collapse(slot.from, slot.to, slot.p, slot.pending, slot.degenerate);
-          for (const auto& [c, d] : slot.volumes) volume_[c] += d;
-          if (grid_.added() > grid_.built()) RebuildGrid();
-          locked_pass[slot.to] = pass;
-          max_error_ = std::max(max_error_, std::sqrt(std::max(0.0, slot.cost)));
-          while (level < goals.size() && alive_triangles_ <= target_of(level)) snapshot(level++);
-          if (level == goals.size() || ++collapsed == limit) {
-            stop = true;
-            break;
+        // The valid collapses in order, in runs: each run ends with the first collapse after
+        // which the serial loop did something that reads the whole mesh (a grid rebuild, a
+        // level's snapshot) or stopped, found from the counts the checks made. A run's
+        // collapses are disjoint (their claims are), so they are applied on all threads; what
+        // they share (the grid's added entries, the component volumes, the counters) follows,
+        // on one thread, in order, as one collapse after the other would leave it.
+        for (size_t b = 0; b < batch_size && !stop;) {
+          size_t e = b;
+          {
+            int64_t alive = alive_triangles_;
+            size_t added = grid_.added(), made = collapsed;
+            for (; e < batch_size; ++e) {
+              const Slot& slot = batch[e];
+              if (!slot.valid) continue;
+              alive -= slot.removed;
+              added += static_cast<size_t>(slot.entries);
+              if (added > grid_.built() || (level < goals.size() && alive <= target_of(level)) ||
+                  ++made == limit) {
+                ++e;
+                break;
+              }
+            }
+          }
+          team.Run(static_cast<int64_t>(e - b), [&](int, int64_t i) {
+            Slot& slot = batch[b + i];
+            if (!slot.valid) return;
+            Collapse(slot.from, slot.to, slot.p, slot.pending, slot.degenerate, slot.boxes,
+                     &slot.star_index);
+            locked_pass[slot.to] = pass;
+          });
+          for (; b < e; ++b) {
+            const Slot& slot = batch[b];
+            if (!slot.valid) continue;
+            // In the order of v's triangles, as Collapse leaves it.
+            const std::vector<int32_t>& around = tris_of_[slot.to];
+            for (size_t k = 0; k < around.size(); ++k) {
+              const int32_t t = around[k], at = slot.star_index[k];
+              if (at < 0) {
+                grid_.Add(t, box_[t], version_[t]);
+              } else {
+                grid_.Add(slot.prepared[at], t, version_[t]);
+              }
+            }
+            alive_triangles_ -= slot.removed;
+            for (const auto& [c, d] : slot.volumes) volume_[c] += d;
+            if (grid_.added() > grid_.built()) {
+              RebuildGrid(&team);
+              // The later collapses' entries in the new grid.
+              for (size_t r = b + 1; r < batch_size; ++r) {
+                Slot& later = batch[r];
+                if (!later.valid) continue;
+                later.entries = 0;
+                for (size_t k = 0; k < later.boxes.size(); ++k) {
+                  later.prepared[k] = grid_.Prepare(later.boxes[k]);
+                  later.entries += later.prepared[k].entries();
+                }
+              }
+            }
+            max_error_ = std::max(max_error_, std::sqrt(std::max(0.0, slot.cost)));
+            while (level < goals.size() && alive_triangles_ <= target_of(level)) snapshot(level++);
+            if (level == goals.size() || ++collapsed == limit) {
+              stop = true;
+              break;
+            }
           }
         }
       }
@@ -1338,8 +1410,9 @@ class Simplifier {
     }
   }
 
-  // The grid for this pass: cells about as large as the triangles are now.
-  void RebuildGrid() {
+  // The grid for this pass: cells about as large as the triangles are now; the grid built on
+  // the team's threads when one is given.
+  void RebuildGrid(WorkerTeam* team = nullptr) {
     std::vector<int32_t> ids;
     std::vector<Box3> boxes;
     std::vector<uint32_t> versions;
@@ -1359,7 +1432,8 @@ class Simplifier {
     }
     const double cell =
         ids.empty() || extent <= 0 ? 1.0 : 1.5 * extent / static_cast<double>(ids.size());
-    grid_.Build(bounds, cell, 2 * static_cast<int64_t>(ids.size()) + 1, ids, boxes, versions);
+    grid_.Build(bounds, cell, 2 * static_cast<int64_t>(ids.size()) + 1, ids, boxes, versions,
+                team);
     // Claim cells twice as large, at most one per triangle; the stamps start afresh.
     double claim = 2 * cell;
     for (;;) {
@@ -1378,26 +1452,20 @@ class Simplifier {
     claims_.batch = 0;
     std::fill(claimed_.begin(), claimed_.end(), 0);
   }
-  // Triangle t where it is now, whose degeneracy (MakePlanarTriangle's) is `degenerate`.
-  void GridInsert(int32_t t, bool degenerate) {
-    const std::array<Vec3, 3> corners = {pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]};
-    box_[t] = Box3::Of(corners);
-    degenerate_[t] = degenerate;
-    grid_.Add(t, box_[t], ++version_[t]);
-  }
-
-  // After Valid(u, v, p).
-  // `degenerate`: the Slot's, from the check (the star's triangles are those around v after the
-  // collapse, with the same corners in the same order).
+  // After Valid(u, v, p), whose check found the triangles around v after the collapse (the
+  // Slot's `degenerate`, with the same corners in the same order as they will have, and
+  // `boxes`, theirs then). Writes only the neighbourhood the collapse claimed (the triangles
+  // around u and v and their vertices), so collapses with disjoint claims run at once; their
+  // triangles' new grid entries are left to the caller (box_ and version_ hold them).
   void Collapse(int32_t u, int32_t v, const Vec3& p, const Pending& pending,
-                const std::vector<std::pair<int32_t, uint8_t>>& degenerate) {
+                const std::vector<std::pair<int32_t, uint8_t>>& degenerate,
+                const std::vector<Box3>& boxes, std::vector<int32_t>* star_index) {
     MoveCarried(u, v, pending);
     for (int32_t t : tris_of_[u]) {
       Triangle& tri = tris_[t];
       if (tri[0] == v || tri[1] == v || tri[2] == v) {
         tri_alive_[t] = 0;
         ++version_[t];  // its grid entries are stale
-        --alive_triangles_;
         for (int32_t w : tri) {
           if (w == u) continue;
           auto& list = tris_of_[w];
@@ -1414,15 +1482,22 @@ class Simplifier {
     tris_of_[u].shrink_to_fit();
     vertex_alive_[u] = 0;
     pos_[v] = p;
+    star_index->clear();
     for (int32_t t : tris_of_[v]) {
       auto it = std::find_if(degenerate.begin(), degenerate.end(),
                              [t](const auto& d) { return d.first == t; });
-      GridInsert(t, it != degenerate.end()
-                        ? it->second != 0
-                        : MakePlanarTriangle({pos_[tris_[t][0]], pos_[tris_[t][1]],
-                                              pos_[tris_[t][2]]},
-                                             tolerance_)
-                              .degenerate);
+      star_index->push_back(it != degenerate.end() ? static_cast<int32_t>(it - degenerate.begin())
+                                                   : -1);
+      if (it != degenerate.end()) {
+        box_[t] = boxes[it - degenerate.begin()];
+        degenerate_[t] = it->second != 0;
+      } else {
+        const std::array<Vec3, 3> corners = {pos_[tris_[t][0]], pos_[tris_[t][1]],
+                                             pos_[tris_[t][2]]};
+        box_[t] = Box3::Of(corners);
+        degenerate_[t] = MakePlanarTriangle(corners, tolerance_).degenerate;
+      }
+      ++version_[t];
     }
     quadric_[v] += quadric_[u];
     weight_[v] += weight_[u];
