@@ -860,11 +860,13 @@ TEST(TriangleGrid, SameGridOnAnyNumberOfThreads) {
 // The simplifier's order of candidates: the radix sort gives std::stable_sort's order by (cost,
 // scatter), with many equal costs (flat parts: 0), equal costs and scatters, subnormal, huge and
 // infinite costs, and digits every key shares.
+// Rounds 6 and up: as many keys as make three parts on a team's threads.
 TEST(CostOrder, SameOrderAsStableSort) {
   std::mt19937 rng(11);
-  for (int round = 0; round < 6; ++round) {
+  WorkerTeam team(3);
+  for (int round = 0; round < 9; ++round) {
     std::vector<CostKey> keys;
-    const int n = round == 0 ? 1 : round == 1 ? 2 : 20000;
+    const int n = round == 0 ? 1 : round == 1 ? 2 : round < 6 ? 20000 : 200000;
     for (int i = 0; i < n; ++i) {
       const uint32_t kind = rng() % 6, r = rng();
       const double cost = kind == 0   ? 0.0
@@ -874,14 +876,15 @@ TEST(CostOrder, SameOrderAsStableSort) {
                           : kind == 4 ? std::ldexp(static_cast<double>(r), int(r % 900))
                                       : static_cast<double>(r) / 4294967296.0;
       // Round 3: one scatter for all (its digits are trivial); else few or many values.
-      const uint32_t scatter = round == 3 ? 77u : round == 4 ? rng() % 3 : rng();
+      const uint32_t scatter =
+          round == 3 || round == 7 ? 77u : round == 4 || round == 8 ? rng() % 3 : rng();
       keys.push_back({round == 5 ? 0.5 : cost, scatter, i});
     }
     std::vector<CostKey> expected = keys, scratch;
     std::stable_sort(expected.begin(), expected.end(), [](const CostKey& a, const CostKey& b) {
       return a.cost != b.cost ? a.cost < b.cost : a.scatter < b.scatter;
     });
-    SortByCost(&keys, &scratch);
+    SortByCost(&keys, &scratch, round >= 6 ? &team : nullptr);
     ASSERT_EQ(keys.size(), expected.size());
     for (size_t i = 0; i < keys.size(); ++i) {
       ASSERT_EQ(keys[i].index, expected[i].index) << "round " << round << ", place " << i;

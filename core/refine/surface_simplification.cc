@@ -204,11 +204,33 @@ class Simplifier {
     }
     for (size_t t = 0; t < tris_.size(); ++t) {
       for (int32_t v : tris_[t]) tris_of_[v].push_back(static_cast<int32_t>(t));
-      const std::array<Vec3, 3> corners = {pos_[tris_[t][0]], pos_[tris_[t][1]],
-                                           pos_[tris_[t][2]]};
-      box_[t] = Box3::Of(corners);
-      degenerate_[t] = MakePlanarTriangle(corners, tolerance_).degenerate;
     }
+    // Per triangle: its box, whether it is degenerate, and its area-weighted face plane
+    // (unit normal, offset, weight; weight -1 for no plane).
+    struct FacePlane {
+      Vec3 n;
+      double d, weight;
+    };
+    std::vector<FacePlane> face(tris_.size());
+    constexpr int64_t kBlock = 16384;
+    const int64_t nt = static_cast<int64_t>(tris_.size());
+    ParallelFor(threads, (nt + kBlock - 1) / kBlock, [&](int, int64_t b) {
+      for (int64_t t = b * kBlock; t < std::min(nt, (b + 1) * kBlock); ++t) {
+        const Triangle& tri = tris_[t];
+        const std::array<Vec3, 3> corners = {pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]};
+        box_[t] = Box3::Of(corners);
+        degenerate_[t] = MakePlanarTriangle(corners, tolerance_).degenerate;
+        const Vec3 n = Cross(Sub(pos_[tri[1]], pos_[tri[0]]), Sub(pos_[tri[2]], pos_[tri[0]]));
+        const double twice_area = Norm(n);
+        if (twice_area <= 0) {
+          face[t] = {{0, 0, 0}, 0.0, -1.0};
+          continue;
+        }
+        const Vec3 unit = Scale(n, 1.0 / twice_area);
+        face[t] = {unit, -Dot(unit, pos_[tri[0]]), 0.5 * twice_area};
+      }
+      return absl::OkStatus();
+    }).IgnoreError();
     // Each input vertex carried by one of its triangles.
     for (size_t v = tris_of_.size(); v-- > 0;) {
       if (tris_of_[v].empty()) continue;
@@ -217,18 +239,22 @@ class Simplifier {
       carried_head_[t] = static_cast<int32_t>(v);
     }
     FindComponents();
-    // Face planes, area-weighted.
-    for (size_t t = 0; t < tris_.size(); ++t) {
-      const Triangle& tri = tris_[t];
-      const Vec3 n = Cross(Sub(pos_[tri[1]], pos_[tri[0]]), Sub(pos_[tri[2]], pos_[tri[0]]));
-      const double twice_area = Norm(n);
-      if (twice_area <= 0) continue;
-      const Quadric q = PlaneQuadric(Scale(n, 1.0 / twice_area), pos_[tri[0]], 0.5 * twice_area);
-      for (int32_t v : tri) {
-        quadric_[v] += q;
-        weight_[v] += 0.5 * twice_area;
+    // Face planes, area-weighted, each vertex's summed in the order of its triangles (by
+    // index, as tris_of_ lists them).
+    const int64_t nv = static_cast<int64_t>(pos_.size());
+    ParallelFor(threads, (nv + kBlock - 1) / kBlock, [&](int, int64_t b) {
+      for (int64_t v = b * kBlock; v < std::min(nv, (b + 1) * kBlock); ++v) {
+        for (int32_t t : tris_of_[v]) {
+          const FacePlane& f = face[t];
+          if (f.weight < 0) continue;
+          Quadric q(f.n[0], f.n[1], f.n[2], f.d);
+          q *= f.weight;
+          quadric_[v] += q;
+          weight_[v] += f.weight;
+        }
       }
-    }
+      return absl::OkStatus();
+    }).IgnoreError();
     // Junction curves: planes through each curve edge, perpendicular to its triangles.
     for (size_t v = 0; v < mesh.num_vertices(); ++v) {
       if (topology_.role[v] != VertexRole::kCurve) continue;
@@ -316,7 +342,7 @@ class Simplifier {
       for (size_t i = 0; i < candidates.size(); ++i) {
         order[i] = {candidates[i].cost, candidates[i].scatter, static_cast<int32_t>(i)};
       }
-      SortByCost(&order, &order_scratch);
+      SortByCost(&order, &order_scratch, &team);
       for (size_t i = 0; i + 1 < order.size();) {
         size_t j = i + 1;
         while (j < order.size() && order[j].cost == order[i].cost &&
@@ -453,13 +479,20 @@ class Simplifier {
               }
             }
           }
-          team.Run(static_cast<int64_t>(e - b), [&](int, int64_t i) {
+          auto apply = [&](int, int64_t i) {
             Slot& slot = batch[b + i];
             if (!slot.valid) return;
             Collapse(slot.from, slot.to, slot.p, slot.pending, slot.degenerate, slot.boxes,
                      &slot.star_index);
             locked_pass[slot.to] = pass;
-          });
+          };
+          // A short run is not worth waking the other threads for.
+          constexpr size_t kShortRun = 16;
+          if (e - b < kShortRun) {
+            for (size_t i = 0; i < e - b; ++i) apply(0, static_cast<int64_t>(i));
+          } else {
+            team.Run(static_cast<int64_t>(e - b), apply);
+          }
           for (; b < e; ++b) {
             const Slot& slot = batch[b];
             if (!slot.valid) continue;
