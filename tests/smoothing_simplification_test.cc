@@ -380,9 +380,17 @@ TEST(Simplification, LevelsOfDetailFromOneRunAndAnyThreadCount) {
   ExecutionContext context;
   const auto one = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 1).value();
   const auto two = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 2).value();
+  // Three workers: a batch's collapses applied by all of them, levels taken between.
+  const auto three = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 3).value();
   ASSERT_EQ(one.size(), 3u);
   const size_t n = r.surface.num_triangles();
   for (size_t l = 0; l < 3; ++l) {
+    ASSERT_EQ(one[l].mesh.positions.size(), three[l].mesh.positions.size());
+    EXPECT_EQ(std::memcmp(one[l].mesh.positions.data(), three[l].mesh.positions.data(),
+                          one[l].mesh.positions.size() * sizeof(Vec3)),
+              0);
+    EXPECT_EQ(one[l].mesh.triangles, three[l].mesh.triangles);
+    EXPECT_EQ(one[l].max_error_mm, three[l].max_error_mm);
     EXPECT_EQ(one[l].fraction, o.fractions[l]);  // in the order asked for
     EXPECT_LE(one[l].mesh.num_triangles(),
               static_cast<size_t>(std::llround(o.fractions[l] * n)) + 1);

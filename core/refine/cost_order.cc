@@ -72,29 +72,39 @@ void SortByCost(std::vector<CostKey>* keys, std::vector<CostKey>* scratch, Worke
     // A digit every key shares leaves the order as it is.
     bool trivial = false;
     for (uint32_t b = 0; b < kBuckets && !trivial; ++b) {
-      uint32_t all = 0;
+      size_t all = 0;
       for (size_t k = 0; k < chunks; ++k) all += count[k][d][b];
       trivial = all == n;
     }
     if (trivial) continue;
+    // Locals the loops below see as constants (a count's store could otherwise change `d`).
+    const CostKey* const src = from;
+    CostKey* const dst = to;
+    const int digit = d;
     if (chunks > 1 && d > 0) {
       // The parts of the order the last pass left: their own histograms of this digit.
       each_chunk([&](size_t k) {
-        std::array<uint32_t, kBuckets>& c = count[k][d];
-        c.fill(0);
-        for (size_t i = first(k); i < first(k + 1); ++i) ++c[Digit(from[i], CostBits(from[i]), d)];
+        uint32_t* const c = count[k][d].data();
+        std::fill(c, c + kBuckets, 0u);
+        const size_t end = first(k + 1);
+        for (size_t i = first(k); i < end; ++i) ++c[Digit(src[i], CostBits(src[i]), digit)];
       });
     }
     uint32_t sum = 0;
-    for (uint32_t b = 0; b < kBuckets; ++b) {
-      for (size_t k = 0; k < chunks; ++k) sum += std::exchange(count[k][d][b], sum);
+    if (chunks == 1) {
+      uint32_t* const c = count[0][d].data();
+      for (uint32_t b = 0; b < kBuckets; ++b) sum += std::exchange(c[b], sum);
+    } else {
+      for (uint32_t b = 0; b < kBuckets; ++b) {
+        for (size_t k = 0; k < chunks; ++k) sum += std::exchange(count[k][d][b], sum);
+      }
     }
     each_chunk([&](size_t k) {
-      std::array<uint32_t, kBuckets>& c = count[k][d];
+      uint32_t* const c = count[k][d].data();
       const size_t end = first(k + 1);
       for (size_t i = first(k); i < end; ++i) {
-        const CostKey& key = from[i];
-        to[c[Digit(key, CostBits(key), d)]++] = key;
+        const CostKey& key = src[i];
+        dst[c[Digit(key, CostBits(key), digit)]++] = key;
       }
     });
     std::swap(from, to);

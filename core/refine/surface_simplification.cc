@@ -111,8 +111,9 @@ class Simplifier {
     int32_t id;
     Triangle ids;
     PlanarTriangle tri;  // after the collapse
-    Box3 box;
+    Box3 box;  // its box after the collapse, grown by the tests' slack once the query is made
     bool changed;  // moved or renamed
+    Box3 exact;    // its box after the collapse
   };
   struct AfterTriangle {
     int32_t id;
@@ -445,7 +446,7 @@ class Simplifier {
             slot.entries = 0;
             for (const StarTriangle& t : scratch.star) {
               slot.degenerate.push_back({t.id, static_cast<uint8_t>(t.tri.degenerate)});
-              slot.boxes.push_back(Box3::Of(t.tri.p));
+              slot.boxes.push_back(t.exact);
               slot.prepared.push_back(grid_.Prepare(slot.boxes.back()));
               slot.entries += slot.prepared.back().entries();
             }
@@ -979,13 +980,13 @@ class Simplifier {
         const Triangle& tri = tris_[t];
         if (tri[0] == other || tri[1] == other || tri[2] == other) continue;
         // v's own triangles keep their shape when v stays.
-        StarTriangle s{t, tri, {}, {}, from == u || moves};
+        StarTriangle s{t, tri, {}, {}, from == u || moves, {}};
         std::array<Vec3, 3> corners;
         for (int k = 0; k < 3; ++k) {
           if (s.ids[k] == u) s.ids[k] = v;
           corners[k] = s.ids[k] == v ? p : pos_[s.ids[k]];
         }
-        s.box = Box3::Of(corners);
+        s.box = s.exact = Box3::Of(corners);
         s.tri = MakePlanarTriangle(corners, tolerance_);
         star.push_back(s);
       }
