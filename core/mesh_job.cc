@@ -174,7 +174,7 @@ absl::StatusOr<RefinedMeshes> RefineMeshes(const MeshJobOptions& options,
     t0 = std::chrono::steady_clock::now();
     absl::StatusOr<int64_t> flips = ShapeLevelsForFe(
         result->surface, result->mesh_geometry, options.simplify->max_distance_mm,
-        options.fe->exclude, context, &out.levels);
+        options.fe->exclude, context, &out.levels, threads);
     if (!flips.ok()) return flips.status();
     out.shape_flips = *flips;
     out.shape_s = SecondsSince(t0);

@@ -420,11 +420,17 @@ void CheckShaping(const std::string& name, const LabelVolume& volume, double fra
   EXPECT_TRUE(FeatureEdges(after) == FeatureEdges(before));
   EXPECT_GE(ComputeTriangleShape(after).min_angle_deg, ComputeTriangleShape(before).min_angle_deg);
   EXPECT_LE(SampledDistance(r.surface.positions, none, after.positions, after.triangles, 0), far);
-  // The same flips again.
-  std::vector<SimplifyLevel> again = {{fraction, 0, before, 0.0}};
-  ASSERT_TRUE(ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, {0}, context, &again).ok());
-  EXPECT_TRUE(again[0].mesh.triangles == after.triangles);
-  EXPECT_TRUE(again[0].mesh.positions == after.positions);
+  // The same flips again, and with the candidate flips evaluated by 2 and 3 threads (batches
+  // taken in queue order: the same flips in the same order).
+  for (int threads : {1, 2, 3}) {
+    std::vector<SimplifyLevel> again = {{fraction, 0, before, 0.0}};
+    absl::StatusOr<int64_t> again_flips =
+        ShapeLevelsForFe(r.surface, r.mesh_geometry, -1.0, {0}, context, &again, threads);
+    ASSERT_TRUE(again_flips.ok());
+    EXPECT_EQ(*again_flips, flips) << threads << " threads";
+    EXPECT_TRUE(again[0].mesh.triangles == after.triangles) << threads << " threads";
+    EXPECT_TRUE(again[0].mesh.positions == after.positions) << threads << " threads";
+  }
   FeMeshOptions o;
   o.threads = 2;
   CheckLevel({name + ", shaped", after}, o, /*may_fail=*/false, /*check_threads=*/false);
@@ -587,6 +593,13 @@ TEST(FeMesh, ShapingWithoutADistanceBound) {
   EXPECT_EQ(testing::CheckRegionsClosed(after), "");
   EXPECT_EQ(CheckIntersectionFree(after), "");
   EXPECT_TRUE(FeatureEdges(after) == FeatureEdges(before));
+  // The same with the candidate flips evaluated by 2 threads.
+  std::vector<SimplifyLevel> again = {{0.1, 0, before, 0.0}};
+  ASSERT_TRUE(
+      ShapeLevelsForFe(r.surface, r.mesh_geometry, so.max_distance_mm, {0}, context, &again, 2)
+          .ok());
+  EXPECT_TRUE(again[0].mesh.triangles == after.triangles);
+  EXPECT_TRUE(again[0].mesh.positions == after.positions);
   // A cancelled job stops before shaping a level.
   ExecutionContext cancelled;
   cancelled.Cancel();

@@ -49,8 +49,9 @@ absl::StatusOr<int64_t> ShapeLevelsForFe(const InterfaceMesh& reference,
                                          const VolumeGeometry& geometry, double max_distance_mm,
                                          const std::vector<int32_t>& exclude,
                                          const ExecutionContext& context,
-                                         std::vector<SimplifyLevel>* levels) {
+                                         std::vector<SimplifyLevel>* levels, int threads) {
   SurfaceShapingOptions o;
+  o.threads = threads;
   o.max_distance_mm = max_distance_mm >= 0
                           ? max_distance_mm
                           : 0.5 * std::min({geometry.spacing[0], geometry.spacing[1],

@@ -42,12 +42,13 @@ absl::StatusOr<std::vector<FeLevelMesh>> TetrahedralizeLevels(
 // simplifier's default, half the smallest voxel spacing of `geometry`). Without levels nothing
 // changes (the extracted surface is also the lattice volume mesh's). Returns the flips made,
 // or the context's status when it is cancelled or past its deadline (checked before each
-// level; the levels shaped so far stay shaped).
+// level; the levels shaped so far stay shaped). `threads` evaluate the flips; the result does
+// not depend on it.
 absl::StatusOr<int64_t> ShapeLevelsForFe(const InterfaceMesh& reference,
                                          const VolumeGeometry& geometry, double max_distance_mm,
                                          const std::vector<int32_t>& exclude,
                                          const ExecutionContext& context,
-                                         std::vector<SimplifyLevel>* levels);
+                                         std::vector<SimplifyLevel>* levels, int threads = 1);
 
 // The report's figures of an FE mesh (everything but `path`); `seconds` as given.
 FeSummary SummarizeFeMesh(const FeLevelMesh& fe, int threads);

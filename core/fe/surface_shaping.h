@@ -21,6 +21,8 @@ struct SurfaceShapingOptions {
   // than this from the surface (mm) and than it was: one within it stays so (of those within
   // twice this; the simplifier leaves none further). Negative or infinite: no bound.
   double max_distance_mm = -1.0;
+  // Threads evaluating candidate flips; the flips made do not depend on it.
+  int threads = 1;
 };
 
 struct ShapingCounts {
