@@ -2,12 +2,14 @@
 
 #include <algorithm>
 #include <chrono>
+#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/fe/surface_shaping.h"
 #include "core/fe/wedge_opening.h"
 #include "core/measure/volume_statistics.h"
+#include "core/thread_pool.h"
 
 namespace mmt {
 
@@ -73,9 +75,18 @@ FeSummary SummarizeFeMesh(const FeLevelMesh& fe, int threads) {
   f.seconds = fe.seconds;
   f.fraction = fe.fraction;
   f.target_triangles = fe.target_triangles;
-  f.volume = ComputeVolumeStatistics(fe.mesh, threads);
+  // The quantiles (one thread, each tetrahedron's angles again) beside the statistics: the two
+  // read the mesh only.
   const double q[2] = {0.01, 0.05};
-  const std::vector<double> quantiles = TetMinDihedralQuantiles(fe.mesh, q);
+  std::vector<double> quantiles;
+  if (ResolveThreadCount(threads) > 1) {
+    std::thread beside([&] { quantiles = TetMinDihedralQuantiles(fe.mesh, q); });
+    f.volume = ComputeVolumeStatistics(fe.mesh, threads);
+    beside.join();
+  } else {
+    f.volume = ComputeVolumeStatistics(fe.mesh, threads);
+    quantiles = TetMinDihedralQuantiles(fe.mesh, q);
+  }
   f.min_dihedral_p1_deg = quantiles[0];
   f.min_dihedral_p5_deg = quantiles[1];
   return f;
