@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <deque>
+#include <limits>
 #include <numbers>
 #include <utility>
 #include <vector>
@@ -135,11 +136,14 @@ class Shaper {
       if (after <= d2) return true;
       const double before = std::min(dist2(v, old0), dist2(v, old1));
       if (after <= before) return true;
+      // Kept when another triangle is within max(d2, before) (< after): only those are looked
+      // for (a limit just above it; RestDistance2 returns its limit when none is nearer).
+      const double keep = std::max(d2, before);
+      const double limit = std::nextafter(keep, std::numeric_limits<double>::infinity());
       Box3 rest{v, v};
-      rest.Grow(std::sqrt(after));
+      rest.Grow(std::sqrt(limit));
       Include(read, rest);
-      return grid_.RestDistance2(v, after, [&](int32_t t) { return t == t1 || t == t2; }) <=
-             std::max(d2, before);
+      return grid_.RestDistance2(v, limit, [&](int32_t t) { return t == t1 || t == t2; }) <= keep;
     });
   }
 
