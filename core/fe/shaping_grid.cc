@@ -4,6 +4,12 @@ namespace mmt {
 
 std::vector<std::vector<int32_t>> TrianglesAroundVertices(const InterfaceMesh& mesh) {
   std::vector<std::vector<int32_t>> around(mesh.num_vertices());
+  std::vector<int32_t> count(mesh.num_vertices(), 0);
+  for (const Triangle& t : mesh.triangles) {
+    for (int32_t v : t) ++count[v];
+  }
+  // Two spare: a flip gives a vertex one more triangle.
+  for (size_t v = 0; v < around.size(); ++v) around[v].reserve(count[v] + 2);
   for (size_t t = 0; t < mesh.triangles.size(); ++t) {
     for (int32_t v : mesh.triangles[t]) around[v].push_back(static_cast<int32_t>(t));
   }
