@@ -26,6 +26,7 @@ def main():
     parser.add_argument("--simplify", default="0.1")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
+    load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as work:
         report = os.path.join(work, "r.json")
         subprocess.run([f"{args.build}/client/mmt", "mesh", args.volume, "--smooth", str(args.smooth),
@@ -37,7 +38,8 @@ def main():
     tets = sum(f["elements"] for f in r["fe_volumes"])
     print(f"{args.volume}: mmt FE stage (--smooth {args.smooth} --simplify {args.simplify}, "
           f"{args.threads} threads): {tets} tetrahedra in {fe_s:.2f} s = {tets / fe_s / 1e3:.0f} k tets/s"
-          f" (surface shaping {r['timings'].get('fe_shape_s', 0):.2f} s of it)")
+          f" (surface shaping {r['timings'].get('fe_shape_s', 0):.2f} s of it; load average before "
+          f"{load_before:.1f}, after {os.getloadavg()[0]:.1f})")
     for f in r["fe_volumes"]:
         print(f"  level {f['fraction']}: {f['elements']} tetrahedra, {f['seconds']:.2f} s, smallest dihedral "
               f"{f['min_dihedral_deg']:.2f} deg, 1st percentile {f['min_dihedral_p1_deg']:.1f}, "
