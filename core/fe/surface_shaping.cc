@@ -122,7 +122,8 @@ class Shaper {
     Box3 query = BoxOf({p[old0[0]], p[old0[1]], p[old0[2]], p[old1[0]], p[old1[1]], p[old1[2]]});
     query.Grow(kReach * o_.max_distance_mm);
     query = TriangleGrid::FloatBounds(query);
-    Include(read, query);
+    // The reference's points and every position are fixed: of the mutable mesh, this reads only
+    // the candidate's own triangles (in the four corners' box) and what RestDistance2 reads.
     const double d2 = o_.max_distance_mm * o_.max_distance_mm;
     auto dist2 = [&](const Vec3& v, const Triangle& t) {
       return PointTriangleDistance2(v, p[t[0]], p[t[1]], p[t[2]]);
@@ -151,8 +152,9 @@ class Shaper {
   static constexpr size_t kBatch = 128;
 
   // A flip of edge ab as evaluated on the current mesh: whether it is taken, and the box
-  // holding everything the evaluation read (vertices, triangles it looked at or queried the
-  // grids for), as float bounds (the grid's reports) grown by the tolerance.
+  // holding everything of the mesh that can change that the evaluation read (triangles it
+  // looked at or queried the triangle grid for; positions and the reference never change), as
+  // float bounds (the grid's reports) grown by the tolerance.
   struct Candidate {
     static constexpr int kIntersection = 1, kDistance = 2;
     bool flip = false;
