@@ -2,12 +2,14 @@
 
 #include <algorithm>
 #include <chrono>
+#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/fe/surface_shaping.h"
 #include "core/fe/wedge_opening.h"
 #include "core/measure/volume_statistics.h"
+#include "core/thread_pool.h"
 
 namespace mmt {
 
@@ -49,8 +51,9 @@ absl::StatusOr<int64_t> ShapeLevelsForFe(const InterfaceMesh& reference,
                                          const VolumeGeometry& geometry, double max_distance_mm,
                                          const std::vector<int32_t>& exclude,
                                          const ExecutionContext& context,
-                                         std::vector<SimplifyLevel>* levels) {
+                                         std::vector<SimplifyLevel>* levels, int threads) {
   SurfaceShapingOptions o;
+  o.threads = threads;
   o.max_distance_mm = max_distance_mm >= 0
                           ? max_distance_mm
                           : 0.5 * std::min({geometry.spacing[0], geometry.spacing[1],
@@ -72,9 +75,18 @@ FeSummary SummarizeFeMesh(const FeLevelMesh& fe, int threads) {
   f.seconds = fe.seconds;
   f.fraction = fe.fraction;
   f.target_triangles = fe.target_triangles;
-  f.volume = ComputeVolumeStatistics(fe.mesh, threads);
+  // The quantiles (one thread, each tetrahedron's angles again) beside the statistics: the two
+  // read the mesh only.
   const double q[2] = {0.01, 0.05};
-  const std::vector<double> quantiles = TetMinDihedralQuantiles(fe.mesh, q);
+  std::vector<double> quantiles;
+  if (ResolveThreadCount(threads) > 1) {
+    std::thread beside([&] { quantiles = TetMinDihedralQuantiles(fe.mesh, q); });
+    f.volume = ComputeVolumeStatistics(fe.mesh, threads);
+    beside.join();
+  } else {
+    f.volume = ComputeVolumeStatistics(fe.mesh, threads);
+    quantiles = TetMinDihedralQuantiles(fe.mesh, q);
+  }
   f.min_dihedral_p1_deg = quantiles[0];
   f.min_dihedral_p5_deg = quantiles[1];
   return f;
