@@ -17,6 +17,7 @@
 #include "absl/strings/str_format.h"
 #include "core/execution_context.h"
 #include "core/fe/fe_stage.h"
+#include "core/fe/sliver_flips.h"
 #include "core/fe/surface_shaping.h"
 #include "core/fe/tetrahedral_mesher.h"
 #include "core/fe/wedge_opening.h"
@@ -33,6 +34,10 @@
 #include "tests/cgal_checks.h"
 #include "tests/test_support.h"
 #include "tests/volume_support.h"
+
+// TetGen's exact predicates, as the sliver pass uses them (exactinit).
+#define TETLIBRARY
+#include <tetgen.h>
 
 namespace mmt {
 namespace {
@@ -630,6 +635,96 @@ TEST(FeMesh, SelfIntersectingSurfaceIsOneClearError) {
   ASSERT_FALSE(bad.ok());
   EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(bad.status().message().find("region 1"), std::string::npos) << bad.status();
+}
+
+// A region's tetrahedra after the sliver pass fill what they filled before: every one positive,
+// the same boundary faces (each on one tetrahedron, same orientation), every interior face on
+// two, the same volume. Returns the smallest dihedral angle (degrees).
+double CheckSliverPassKeepsTheRegion(const std::vector<Vec3>& before_points,
+                                     const std::vector<Tetrahedron>& before,
+                                     const std::vector<Vec3>& points,
+                                     const std::vector<Tetrahedron>& after, int32_t fixed) {
+  auto boundary = [](const std::vector<Tetrahedron>& tets) {
+    std::map<std::array<int32_t, 3>, std::vector<std::array<int32_t, 3>>> faces;
+    for (const Tetrahedron& t : tets) {
+      for (const auto& f : OutwardFaces(t)) {
+        std::array<int32_t, 3> k = f;
+        std::sort(k.begin(), k.end());
+        // Rotated so that its smallest corner comes first: the orientation kept.
+        std::array<int32_t, 3> r = f;
+        std::rotate(r.begin(), std::min_element(r.begin(), r.end()), r.end());
+        faces[k].push_back(r);
+      }
+    }
+    std::set<std::array<int32_t, 3>> out;
+    for (const auto& [k, on] : faces) {
+      EXPECT_LE(on.size(), 2u);
+      if (on.size() == 1) out.insert(on[0]);
+    }
+    return out;
+  };
+  auto volume = [](const std::vector<Vec3>& p, const std::vector<Tetrahedron>& tets) {
+    double v = 0;
+    for (const Tetrahedron& t : tets) {
+      const double d = Dot(Sub(p[t[1]], p[t[0]]),
+                           Cross(Sub(p[t[2]], p[t[0]]), Sub(p[t[3]], p[t[0]])));
+      EXPECT_GT(d, 0);
+      v += d / 6;
+    }
+    return v;
+  };
+  for (int32_t v = 0; v < fixed; ++v) EXPECT_EQ(points[v], before_points[v]);
+  EXPECT_EQ(boundary(after), boundary(before));
+  const double v0 = volume(before_points, before);
+  EXPECT_NEAR(volume(points, after), v0, 1e-12 * v0);
+  double worst = 180;
+  for (const Tetrahedron& t : after) {
+    worst = std::min(worst, MinDihedralDeg(points[t[0]], points[t[1]], points[t[2]], points[t[3]]));
+  }
+  return worst;
+}
+
+// Edge removal: four tetrahedra around an interior edge uv (the worst 14.1 degrees), every
+// point a surface point. No 2-3 flip and no interior point (the ring's candidates) lifts the
+// worst above 21 degrees; the ring replaced by u and v joined to a fan of its link quadrilateral
+// gives 28.1 degrees.
+TEST(FeMesh, SliverPassRemovesAnInteriorEdge) {
+  exactinit(0, 0, /*nofilter=*/1, 4, 4, 4);
+  const std::vector<Vec3> points = {{0, 0, 1.43177312},   {0, 0, -0.92698069},
+                                    {1.11, 0.252, 0.798}, {0.103, -0.497, 0.891},
+                                    {-1.326, 0.368, -0.49}, {-0.151, 0.76, 0.504}};
+  std::vector<Tetrahedron> tets;
+  for (int32_t k = 0; k < 4; ++k) tets.push_back({0, 1, 2 + k, 2 + (k + 1) % 4});
+  double worst = 180;
+  for (const Tetrahedron& t : tets) {
+    worst = std::min(worst, MinDihedralDeg(points[t[0]], points[t[1]], points[t[2]], points[t[3]]));
+  }
+  EXPECT_LT(worst, 14.1);
+  std::vector<Vec3> p = points;
+  std::vector<Tetrahedron> t = tets;
+  const FlipCounts counts = ImproveByFlips(&p, &t, 6, 20.0, 4, 20.0);
+  EXPECT_EQ(counts.edge_removals, 1);
+  EXPECT_GT(CheckSliverPassKeepsTheRegion(points, tets, p, t, 6), 28.0);
+}
+
+// The grown-cavity sweeps move a point whose cavity meets a boundary face it does not see to
+// that face's inner side (at most 6 times) before giving it up. On i.i.d. random labels, 12^3,
+// seed 4, at 10 % (10.4 k tetrahedra): 21 tetrahedra below 5 degrees without the moves, 19
+// with them.
+TEST(FeMesh, SliverPassMovesBlockedPointsInside) {
+  const LabelVolume v = testing::RandomVolume({12, 12, 12}, {0, 1, 2, 3}, LabelType::kUint8, 4);
+  const std::vector<Level> levels = Levels("iid random 12, seed 4", v, {0.1});
+  FeMeshOptions o;
+  o.threads = 2;
+  const absl::StatusOr<VolumeMesh> m = TetrahedralizeInterfaceMesh(levels[0].mesh, o);
+  ASSERT_TRUE(m.ok()) << m.status();
+  int below = 0;
+  for (const Tetrahedron& t : m->tets) {
+    const Vec3* p = m->positions.data();
+    below += MinDihedralDeg(p[t[0]], p[t[1]], p[t[2]], p[t[3]]) < 5.0;
+  }
+  EXPECT_LE(below, 19);
+  CheckLevel(levels[0], o);
 }
 
 }  // namespace

@@ -33,6 +33,11 @@ constexpr double kSmoothBelowDeg = 15.0;
 constexpr double kGrowBelowDeg = 5.0;
 constexpr size_t kGrowMaxTets = 48;
 constexpr int kGrowPasses = 3;
+// A point whose cavity meets a boundary face it does not see is moved to that face's inner
+// side, at most this many times, before it is given up.
+constexpr int kGrowRepairs = 6;
+// Edge removal (TryBest) replaces rings of at most this many tetrahedra.
+constexpr size_t kMaxRemovalRing = 7;
 
 class Flipper {
  public:
@@ -108,6 +113,11 @@ class Flipper {
   bool InBox(const Vec3& x) const {
     return x[0] >= lo_[0] && x[0] <= hi_[0] && x[1] >= lo_[1] && x[1] <= hi_[1] &&
            x[2] >= lo_[2] && x[2] <= hi_[2];
+  }
+  // Six times t's signed volume (positive for a positive tetrahedron), mm^3.
+  double SignedVolume6(const Tetrahedron& t) const {
+    const Vec3& a = p_[t[0]];
+    return Dot(Sub(p_[t[1]], a), Cross(Sub(p_[t[2]], a), Sub(p_[t[3]], a)));
   }
   double Quality(const Tetrahedron& t) const {
     return MinDihedralDeg(p_[t[0]], p_[t[1]], p_[t[2]], p_[t[3]]);
@@ -293,7 +303,8 @@ class Flipper {
   // boundary faces; interior points inside it are left on no tetrahedron. `boundary`: the
   // cavity's boundary faces, outward, x on the inner side of each.
   bool GrowCavity(int32_t i, const Vec3& x, std::vector<int32_t>* cavity,
-                  std::vector<std::array<int32_t, 3>>* boundary) const {
+                  std::vector<std::array<int32_t, 3>>* boundary,
+                  std::array<int32_t, 3>* blocking = nullptr) const {
     std::vector<int32_t>& c = *cavity;
     c = {i};
     auto in_cavity = [&](int32_t y) { return std::find(c.begin(), c.end(), y) != c.end(); };
@@ -316,7 +327,10 @@ class Flipper {
           const int32_t j = Across(SortedFaceKey(f[0], f[1], f[2]), y);
           if (j >= 0 && in_cavity(j)) continue;
           if (Orientation(x, p_[f[0]], p_[f[1]], p_[f[2]]) != 1) {
-            if (j < 0) return false;
+            if (j < 0) {
+              if (blocking != nullptr) *blocking = f;
+              return false;
+            }
             grow = j;
             break;
           }
@@ -375,7 +389,7 @@ class Flipper {
     double best = -1;
     std::vector<int32_t> best_old;
     std::vector<Tetrahedron> best_new, candidate;
-    bool best_is_23 = false;
+    bool best_is_23 = false, best_is_removal = false;
     // 2-3 across each interior face.
     for (const FaceKey& k : Faces(t)) {
       const int32_t j = Across(k, i);
@@ -390,6 +404,7 @@ class Flipper {
         best_old = {i, j};
         best_new = candidate;
         best_is_23 = true;
+        best_is_removal = false;
       }
     }
     // 3-2 around each edge whose ring is three interior tetrahedra.
@@ -432,6 +447,68 @@ class Flipper {
         best_old = {ring[0], ring[1], ring[2]};
         best_new = candidate;
         best_is_23 = false;
+        best_is_removal = false;
+      }
+    }
+    // Edge removal below insert_below_: the ring of 4 to kMaxRemovalRing tetrahedra around an
+    // interior edge uv of i replaced by u and v joined to a fan triangulation of the ring's
+    // link polygon (from each of its corners). With the link in ring order (every uvw_kw_k+1
+    // positive), each new tetrahedron must be positive on its side (the polygon's triangle
+    // below u, above v), and their volume is the ring's.
+    if (q_[i] < insert_below_) {
+      for (const auto& e : kEdges) {
+        const int32_t u = t[e[0]], v = t[e[1]];
+        int32_t w1 = t[e[2]], w2 = t[e[3]];
+        if (Orientation(p_[u], p_[v], p_[w1], p_[w2]) != 1) std::swap(w1, w2);
+        std::vector<int32_t> ring = {i}, link = {w1, w2};
+        int32_t cur = i, w = w2;
+        bool closed = false;
+        for (size_t step = 0; step < kMaxRemovalRing; ++step) {
+          const int32_t n = Across(SortedFaceKey(u, v, w), cur);
+          if (n < 0) break;
+          if (n == i) {
+            closed = true;
+            break;
+          }
+          const int32_t x = Apex(t_[n], SortedFaceKey(u, v, w));
+          ring.push_back(n);
+          if (x != w1) link.push_back(x);
+          cur = n;
+          w = x;
+        }
+        const size_t n = ring.size();
+        if (!closed || n < 4 || link.size() != n) continue;
+        double now = 180, volume = 0;
+        for (int32_t r : ring) {
+          now = std::min(now, q_[r]);
+          volume += SignedVolume6(t_[r]);
+        }
+        for (size_t r = 0; r < n; ++r) {
+          candidate.clear();
+          bool valid = true;
+          double fresh_volume = 0;
+          for (size_t k = 1; k + 1 < n && valid; ++k) {
+            const int32_t a = link[r], b = link[(r + k) % n], c = link[(r + k + 1) % n];
+            if (Orientation(p_[a], p_[b], p_[c], p_[u]) != -1 ||
+                Orientation(p_[a], p_[b], p_[c], p_[v]) != 1) {
+              valid = false;
+              break;
+            }
+            candidate.push_back({b, a, c, u});
+            candidate.push_back({a, b, c, v});
+            fresh_volume += SignedVolume6(candidate[candidate.size() - 2]) +
+                            SignedVolume6(candidate.back());
+          }
+          if (!valid || !(std::abs(fresh_volume - volume) <= 1e-9 * std::abs(volume))) continue;
+          const double after = MinQuality(candidate, std::max(now + 1e-9, best));
+          if (after > now + 1e-9 && after > best) {
+            best = after;
+            best_old = ring;
+            best_new = candidate;
+            best_is_23 = false;
+            best_is_removal = true;
+          }
+        }
       }
     }
     // A point inside a cavity around i (i and its neighbours across interior faces; or the
@@ -551,6 +628,8 @@ class Flipper {
     if (best < 0) return false;
     if (best_is_insert) {
       ++counts->inserted;
+    } else if (best_is_removal) {
+      ++counts->edge_removals;
     } else {
       ++(best_is_23 ? counts->two_three : counts->three_two);
     }
@@ -639,11 +718,34 @@ class Flipper {
         }
       }
     }
-    for (const Vec3& x : points) {
-      if (!InBox(x)) continue;
+    const Vec3 cen = Centroid({t[0], t[1], t[2], t[3]});
+    int nb = 0; for (int f = 0; f < 4; ++f) nb += on_boundary[f];
+    int ns = 0; for (int32_t v : t) ns += v < fixed_;
+    for (const Vec3& start : points) {
+      if (!InBox(start)) continue;
       std::vector<int32_t> cavity;
       std::vector<std::array<int32_t, 3>> boundary;
-      if (!GrowCavity(i, x, &cavity, &boundary)) continue;
+      Vec3 x = start;
+      bool grown = false;
+      for (int repair = 0; repair <= kGrowRepairs; ++repair) {
+        std::array<int32_t, 3> f{-1, -1, -1};
+        if (GrowCavity(i, x, &cavity, &boundary, &f)) {
+          grown = true;
+          break;
+        }
+        if (f[0] < 0 || repair == kGrowRepairs) break;
+        // x is on the outer side of boundary face f (or on it): moved to its inner side, by
+        // its distance to f's plane and a tenth of f's mean edge.
+        const Vec3 a = p_[f[0]], b = p_[f[1]], c = p_[f[2]];
+        const Vec3 n = Cross(Sub(b, a), Sub(c, a));
+        const double nn = Norm(n);
+        if (!(nn > 0)) break;
+        const double edge = (Norm(Sub(b, a)) + Norm(Sub(c, b)) + Norm(Sub(a, c))) / 3.0;
+        const double move = Dot(n, Sub(x, a)) / nn + 0.1 * edge;
+        for (int m = 0; m < 3; ++m) x[m] -= move * n[m] / nn;
+        if (!InBox(x)) break;
+      }
+      if (!grown) continue;
       double now = 180;
       int below_before = 0, below_after = 0;
       for (int32_t c : cavity) {
