@@ -718,9 +718,6 @@ class Flipper {
         }
       }
     }
-    const Vec3 cen = Centroid({t[0], t[1], t[2], t[3]});
-    int nb = 0; for (int f = 0; f < 4; ++f) nb += on_boundary[f];
-    int ns = 0; for (int32_t v : t) ns += v < fixed_;
     for (const Vec3& start : points) {
       if (!InBox(start)) continue;
       std::vector<int32_t> cavity;

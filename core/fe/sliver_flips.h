@@ -1,7 +1,8 @@
 // Sliver removal inside one region's tetrahedralization: 2-3 flips across interior faces, 3-2
 // flips and edge removal around interior edges and interior point insertion, each taken only
-// when it raises the smallest dihedral angle of the tetrahedra it replaces. No surface point is added or moved,
-// and the region's boundary faces are never touched: the mesh fills the same surface exactly.
+// when it raises the smallest dihedral angle of the tetrahedra it replaces. No surface point is
+// added or moved, and the region's boundary faces are never touched: the mesh fills the same
+// surface exactly.
 #ifndef MMT_CORE_FE_SLIVER_FLIPS_H_
 #define MMT_CORE_FE_SLIVER_FLIPS_H_
 
