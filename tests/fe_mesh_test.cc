@@ -727,5 +727,49 @@ TEST(FeMesh, SliverPassMovesBlockedPointsInside) {
   CheckLevel(levels[0], o);
 }
 
+// Thin places (core/fe/wedge_opening.h, OpenThinGaps, after the flips and the wedge opening):
+// on the 64 mouse at 10 % some vertices are nearer than a quarter of their triangles' mean edge
+// to a triangle of one of their regions not on them; the moves leave fewer, keep every surface
+// guarantee (as CheckShaping) and the level meshes with every FE property.
+TEST(FeMesh, ThinGapOpeningWidensThinPlaces) {
+  MeshOptions mo;
+  mo.threads = 2;
+  ExecutionContext context;
+  MeshResult r = MeshVolume(MousePhantom(64).value(), mo, context).value();
+  SimplifyOptions so;
+  so.fractions = {0.1};
+  std::vector<SimplifyLevel> levels =
+      SimplifyInterfaceMesh(r.surface, r.mesh_geometry, so, context, 2).value();
+  InterfaceMesh& level = levels[0].mesh;
+  const double bound = 0.5 * std::min({r.mesh_geometry.spacing[0], r.mesh_geometry.spacing[1],
+                                       r.mesh_geometry.spacing[2]});
+  ShapeSurfaceForFe(&level, &r.surface, {.max_distance_mm = bound});
+  const InterfaceMesh flipped = level;
+  WedgeOpeningOptions w;
+  w.max_distance_mm = bound;
+  InterfaceMesh before = level;
+  OpenWedges(&before, &r.surface, w);
+  const auto [wedges, gaps] = OpenWedgesAndThinGaps(&level, &r.surface, w);
+  EXPECT_GT(wedges.moves, 0);
+  EXPECT_GT(gaps.thin_before, 0);
+  EXPECT_GT(gaps.moves, 0);
+  EXPECT_LT(gaps.thin_after, gaps.thin_before);
+  EXPECT_TRUE(level.positions != before.positions);
+  // One bound for both steps.
+  EXPECT_EQ(CheckMoves(flipped, level, bound), "");
+  EXPECT_TRUE(level.triangles == before.triangles);
+  EXPECT_TRUE(level.labels == before.labels);
+  EXPECT_EQ(testing::CheckRegionsClosed(level), "");
+  EXPECT_EQ(testing::CheckNoDegenerateTriangles(level), "");
+  EXPECT_EQ(CheckIntersectionFree(level), "");
+  EXPECT_GE(ComputeTriangleShape(level).min_angle_deg,
+            std::min(5.0, ComputeTriangleShape(before).min_angle_deg));
+  // No meshed wedge narrower than before (each move lowers no sorted sector of its edges).
+  EXPECT_LE(MeasureWedges(level, {0}, 20.0).size(), MeasureWedges(before, {0}, 20.0).size());
+  FeMeshOptions o;
+  o.threads = 2;
+  CheckLevel({"mouse 64 at 0.1, thin places opened", level}, o, false, false);
+}
+
 }  // namespace
 }  // namespace mmt

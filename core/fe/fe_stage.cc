@@ -62,7 +62,7 @@ absl::StatusOr<int64_t> ShapeLevelsForFe(const InterfaceMesh& reference,
     WedgeOpeningOptions w;
     w.max_distance_mm = o.max_distance_mm;
     w.exclude = exclude;
-    OpenWedges(&level.mesh, &reference, w);
+    OpenWedgesAndThinGaps(&level.mesh, &reference, w);
   }
   return flips;
 }

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <numbers>
 #include <tuple>
+#include <utility>
 #include <vector>
 
 #include "core/fe/shaping_grid.h"
@@ -160,7 +161,164 @@ class Opener {
     return counts;
   }
 
+  // Vertices closer to a triangle of one of their meshed regions than o_.min_gap_fraction of
+  // their triangles' mean edge (see ThinGap); each moved away from that region, at most
+  // kGapSweeps sweeps.
+  // The sweeps visit the vertices thin at the start and their neighbours (a move widens the
+  // gap it measures; it may narrow a neighbour's), in vertex order.
+  GapCounts RunGaps() {
+    GapCounts counts;
+    const std::vector<int32_t> thin = Thin();
+    counts.thin_before = static_cast<int64_t>(thin.size());
+    std::vector<int32_t> visit;
+    for (int32_t v : thin) {
+      for (int32_t t : around_[v]) {
+        for (int32_t w : m_.triangles[t]) visit.push_back(w);
+      }
+    }
+    std::sort(visit.begin(), visit.end());
+    visit.erase(std::unique(visit.begin(), visit.end()), visit.end());
+    constexpr int kGapSweeps = 4;
+    for (int sweep = 0; sweep < kGapSweeps && !visit.empty(); ++sweep) {
+      int64_t moved = 0;
+      for (int32_t v : visit) {
+        if (!fixed_[v] && TryWiden(v)) ++moved;
+      }
+      counts.moves += moved;
+      if (moved == 0) break;
+    }
+    counts.thin_after = static_cast<int64_t>(Thin().size());
+    return counts;
+  }
+
+  // The vertices in a thin place (ThinGap below 1), in order.
+  std::vector<int32_t> Thin() const {
+    std::vector<int32_t> out;
+    for (int32_t v = 0; v < static_cast<int32_t>(m_.num_vertices()); ++v) {
+      if (!around_[v].empty() && ThinGap(v) < 1.0) out.push_back(v);
+    }
+    return out;
+  }
+
  private:
+  // The mean length of the edges of v's triangles (mm).
+  double StarEdge(int32_t v) const {
+    const Vec3* p = m_.positions.data();
+    double sum = 0;
+    int n = 0;
+    for (int32_t t : around_[v]) {
+      const Triangle& tri = m_.triangles[t];
+      for (int k = 0; k < 3; ++k) {
+        sum += Norm(Sub(p[tri[(k + 1) % 3]], p[tri[k]]));
+        ++n;
+      }
+    }
+    return n > 0 ? sum / n : 0.0;
+  }
+
+  // The smallest, over the meshed regions R of v's triangles, of v's distance to the nearest
+  // triangle of R not on v, over o_.min_gap_fraction times `edge` (v's star's mean edge, kept
+  // fixed while v moves), capped at 1: below 1, R is thinner at v than its triangles.
+  double ThinGap(int32_t v, double edge = -1) const {
+    if (edge < 0) edge = StarEdge(v);
+    const double want = o_.min_gap_fraction * edge;
+    if (!(want > 0)) return 1.0;
+    double worst = 1.0;
+    std::array<int32_t, 8> regions{};
+    int nr = 0;
+    for (int32_t t : around_[v]) {
+      for (int32_t r : m_.labels[t]) {
+        if (!Meshed(r, o_.exclude) || nr == 8) continue;
+        if (std::find(regions.begin(), regions.begin() + nr, r) == regions.begin() + nr) {
+          regions[nr++] = r;
+        }
+      }
+    }
+    for (int i = 0; i < nr; ++i) {
+      const int32_t r = regions[i];
+      const double d2 = grid_.RestDistance2(m_.positions[v], want * want, [&](int32_t t) {
+        const Triangle& tri = m_.triangles[t];
+        return tri[0] == v || tri[1] == v || tri[2] == v ||
+               (m_.labels[t][0] != r && m_.labels[t][1] != r);
+      });
+      worst = std::min(worst, std::sqrt(d2) / want);
+    }
+    return worst;
+  }
+
+  // Moves v away from its thinnest region (along the mean normal of v's triangles of that
+  // region, pointing out of it) by the missing gap, half or a quarter of it, when that widens
+  // v's thinnest gap (ThinGap), keeps the sorted sectors of v's edges (capped at the bound) no
+  // lower, and passes every check of TryOpen. Whether v moved.
+  bool TryWiden(int32_t v) {
+    const double edge = StarEdge(v);
+    const double gap = ThinGap(v, edge);
+    if (gap >= 1.0) return false;
+    // The thinnest region, the first of the smallest gap.
+    const Vec3* p = m_.positions.data();
+    int32_t region = -1;
+    double thinnest = 2.0;
+    for (int32_t t : around_[v]) {
+      for (int32_t r : m_.labels[t]) {
+        if (!Meshed(r, o_.exclude) || r == region) continue;
+        const double want = o_.min_gap_fraction * edge;
+        const double d2 = grid_.RestDistance2(p[v], want * want, [&](int32_t u) {
+          const Triangle& tri = m_.triangles[u];
+          return tri[0] == v || tri[1] == v || tri[2] == v ||
+                 (m_.labels[u][0] != r && m_.labels[u][1] != r);
+        });
+        const double g = std::sqrt(d2) / want;
+        if (g < thinnest) {
+          thinnest = g;
+          region = r;
+        }
+      }
+    }
+    if (region < 0) return false;
+    // A triangle's normal points to labels[1]'s side: out of the region when it is labels[0].
+    Vec3 out{0, 0, 0};
+    for (int32_t t : around_[v]) {
+      const Triangle& tri = m_.triangles[t];
+      const LabelPair& l = m_.labels[t];
+      if (l[0] != region && l[1] != region) continue;
+      const Vec3 n = Cross(Sub(p[tri[1]], p[tri[0]]), Sub(p[tri[2]], p[tri[0]]));
+      out = l[0] == region ? Add(out, n) : Sub(out, n);
+    }
+    const double len = Norm(out);
+    if (!(len > 0)) return false;
+    const Vec3 dir = Scale(out, 1.0 / len);
+    const double missing = (1.0 - thinnest) * o_.min_gap_fraction * edge;
+    std::vector<std::array<int32_t, 2>> edges;
+    for (int32_t t : around_[v]) {
+      const Triangle& tri = m_.triangles[t];
+      for (int k = 0; k < 3; ++k) {
+        edges.push_back({std::min(tri[k], tri[(k + 1) % 3]), std::max(tri[k], tri[(k + 1) % 3])});
+      }
+    }
+    std::sort(edges.begin(), edges.end());
+    edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+    std::vector<double> before, after;
+    if (!Objective(edges, &before)) return false;
+    const Vec3 old = m_.positions[v];
+    for (double f : {1.0, 0.5, 0.25}) {
+      const Vec3 to = Add(old, Scale(dir, f * missing));
+      if (bounded_ && Norm(Sub(to, origin_[v])) > o_.max_distance_mm) continue;
+      ++stamp_now_;
+      for (int32_t t : around_[v]) stamp_[t] = stamp_now_;
+      m_.positions[v] = to;
+      const bool ok = StarShapeKept(v, old) && Objective(edges, &after) &&
+                      !Better(before, after) && ThinGap(v, edge) > gap + 1e-9 &&
+                      !StarIntersects(v) && !SweepHoldsVertex(v, old) &&
+                      !SweepFacesMeet(v, old) && DistanceKept(v, old);
+      if (ok) {
+        for (int32_t t : around_[v]) grid_.Update(t);
+        return true;
+      }
+      m_.positions[v] = old;
+    }
+    return false;
+  }
+
   static void Summarize(const std::vector<Wedge>& w, int64_t* n, double* min_deg) {
     *n = static_cast<int64_t>(w.size());
     for (const Wedge& x : w) *min_deg = std::min(*min_deg, x.angle_deg);
@@ -437,6 +595,21 @@ WedgeCounts OpenWedges(InterfaceMesh* mesh, const InterfaceMesh* reference,
                        const WedgeOpeningOptions& options) {
   if (mesh->num_triangles() == 0) return {};
   return Opener(mesh, reference, options).Run();
+}
+
+GapCounts OpenThinGaps(InterfaceMesh* mesh, const InterfaceMesh* reference,
+                       const WedgeOpeningOptions& options) {
+  if (mesh->num_triangles() == 0) return {};
+  return Opener(mesh, reference, options).RunGaps();
+}
+
+std::pair<WedgeCounts, GapCounts> OpenWedgesAndThinGaps(InterfaceMesh* mesh,
+                                                        const InterfaceMesh* reference,
+                                                        const WedgeOpeningOptions& options) {
+  if (mesh->num_triangles() == 0) return {};
+  Opener opener(mesh, reference, options);
+  const WedgeCounts wedges = opener.Run();
+  return {wedges, opener.RunGaps()};
 }
 
 }  // namespace mmt

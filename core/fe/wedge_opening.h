@@ -7,6 +7,7 @@
 #define MMT_CORE_FE_WEDGE_OPENING_H_
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "core/grid/label_volume.h"
@@ -44,6 +45,9 @@ struct WedgeOpeningOptions {
   // and no vertex moves further than this from where it was. Negative or infinite: no bound.
   double max_distance_mm = -1.0;
   std::vector<int32_t> exclude = {0};  // regions whose wedges do not count (not meshed)
+  // OpenThinGaps: a vertex nearer than this fraction of its triangles' mean edge to a
+  // triangle of one of its meshed regions not on it is in a thin place of that region.
+  double min_gap_fraction = 0.25;
 };
 
 struct WedgeCounts {
@@ -69,6 +73,29 @@ struct WedgeCounts {
 // on their sides. `reference`: may be null (no distance bound on reference vertices).
 WedgeCounts OpenWedges(InterfaceMesh* mesh, const InterfaceMesh* reference,
                        const WedgeOpeningOptions& options);
+
+struct GapCounts {
+  int64_t moves = 0;
+  int64_t thin_before = 0, thin_after = 0;  // vertices in a thin place (min_gap_fraction)
+};
+
+// Thin places: a region thinner than its triangles (a vertex v of its surface nearer than
+// min_gap_fraction of v's triangles' mean edge to a triangle of the region not on v, whatever
+// side) makes a tetrahedron across it join its two sides, a sliver no tetrahedralization
+// keeping the surface avoids. Sweeps (at most 4) over the vertices in order move each such
+// vertex away from its thinnest region, along the mean normal of its triangles of that region
+// pointing out of it, by the missing gap, half or a quarter of it, when that widens its
+// smallest gap, lowers no sorted sector of its edges (capped at min_wedge_deg) and passes
+// every check of OpenWedges (intersections, swept volume, triangle shapes, box vertices, the
+// distance bounds). Connectivity never changes. Deterministic, single-threaded.
+GapCounts OpenThinGaps(InterfaceMesh* mesh, const InterfaceMesh* reference,
+                       const WedgeOpeningOptions& options);
+
+// OpenWedges, then OpenThinGaps, with one bound: no vertex ends further than max_distance_mm
+// from where it was before both.
+std::pair<WedgeCounts, GapCounts> OpenWedgesAndThinGaps(InterfaceMesh* mesh,
+                                                        const InterfaceMesh* reference,
+                                                        const WedgeOpeningOptions& options);
 
 }  // namespace mmt
 
