@@ -24,7 +24,6 @@
 #include "core/refine/surface_topology.h"
 #include "core/refine/triangle_grid.h"
 #include "core/refine/windowed_sinc.h"
-#include "core/thread_pool.h"
 #include "core/vec3.h"
 #include "gtest/gtest.h"
 #include "tests/cgal_checks.h"
@@ -380,17 +379,9 @@ TEST(Simplification, LevelsOfDetailFromOneRunAndAnyThreadCount) {
   ExecutionContext context;
   const auto one = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 1).value();
   const auto two = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 2).value();
-  // Three workers: a batch's collapses applied by all of them, levels taken between.
-  const auto three = SimplifyInterfaceMesh(r.surface, r.mesh_geometry, o, context, 3).value();
   ASSERT_EQ(one.size(), 3u);
   const size_t n = r.surface.num_triangles();
   for (size_t l = 0; l < 3; ++l) {
-    ASSERT_EQ(one[l].mesh.positions.size(), three[l].mesh.positions.size());
-    EXPECT_EQ(std::memcmp(one[l].mesh.positions.data(), three[l].mesh.positions.data(),
-                          one[l].mesh.positions.size() * sizeof(Vec3)),
-              0);
-    EXPECT_EQ(one[l].mesh.triangles, three[l].mesh.triangles);
-    EXPECT_EQ(one[l].max_error_mm, three[l].max_error_mm);
     EXPECT_EQ(one[l].fraction, o.fractions[l]);  // in the order asked for
     EXPECT_LE(one[l].mesh.num_triangles(),
               static_cast<size_t>(std::llround(o.fractions[l] * n)) + 1);
@@ -817,64 +808,14 @@ TEST(TriangleGrid, ReportsEachOverlappingEntryOnce) {
   }
 }
 
-// A grid built on several threads holds the same entries in the same cells in the same order as
-// one built on one, and an entry prepared ahead adds what Add itself does.
-TEST(TriangleGrid, SameGridOnAnyNumberOfThreads) {
-  std::mt19937 rng(11);
-  std::uniform_real_distribution<double> at(0.0, 10.0), size(0.0, 0.4);
-  std::vector<int32_t> ids;
-  std::vector<Box3> boxes;
-  std::vector<uint32_t> versions;
-  for (int32_t i = 0; i < 100000; ++i) {  // three of Build's parts at three threads
-    Box3 b;
-    for (int k = 0; k < 3; ++k) {
-      b.lo[k] = at(rng);
-      b.hi[k] = b.lo[k] + size(rng);
-    }
-    ids.push_back(i);
-    boxes.push_back(b);
-    versions.push_back(static_cast<uint32_t>(rng() % 7));
-  }
-  const Box3 bounds{{0, 0, 0}, {10.4, 10.4, 10.4}};
-  // Every entry of every cell, in storage order.
-  auto contents = [&](const TriangleGrid& grid) {
-    std::vector<std::array<int64_t, 2>> out;
-    grid.ForEachInCells(bounds, [&](const TriangleGrid::Entry& e) {
-      out.push_back({e.id, e.version});
-    });
-    return out;
-  };
-  TriangleGrid one;
-  one.Build(bounds, 0.2, 1 << 20, ids, boxes, versions);
-  const auto expected = contents(one);
-  ASSERT_GT(expected.size(), ids.size());
-  for (int threads : {2, 3}) {
-    WorkerTeam team(threads);
-    TriangleGrid many;
-    many.Build(bounds, 0.2, 1 << 20, ids, boxes, versions, &team);
-    EXPECT_EQ(contents(many), expected) << threads << " threads";
-  }
-  TriangleGrid added = one, prepared = one;
-  for (int32_t i = 0; i < 1000; ++i) {
-    const size_t before = added.added();
-    added.Add(i, boxes[i], 9);
-    const TriangleGrid::Prepared p = prepared.Prepare(boxes[i]);
-    EXPECT_EQ(p.entries(), static_cast<int64_t>(added.added() - before)) << i;
-    prepared.Add(p, i, 9);
-  }
-  EXPECT_EQ(contents(prepared), contents(added));
-}
-
 // The simplifier's order of candidates: the radix sort gives std::stable_sort's order by (cost,
 // scatter), with many equal costs (flat parts: 0), equal costs and scatters, subnormal, huge and
 // infinite costs, and digits every key shares.
-// Rounds 6 and up: as many keys as make three parts on a team's threads.
 TEST(CostOrder, SameOrderAsStableSort) {
   std::mt19937 rng(11);
-  WorkerTeam team(3);
-  for (int round = 0; round < 9; ++round) {
+  for (int round = 0; round < 6; ++round) {
     std::vector<CostKey> keys;
-    const int n = round == 0 ? 1 : round == 1 ? 2 : round < 6 ? 20000 : 200000;
+    const int n = round == 0 ? 1 : round == 1 ? 2 : 20000;
     for (int i = 0; i < n; ++i) {
       const uint32_t kind = rng() % 6, r = rng();
       const double cost = kind == 0   ? 0.0
@@ -884,15 +825,14 @@ TEST(CostOrder, SameOrderAsStableSort) {
                           : kind == 4 ? std::ldexp(static_cast<double>(r), int(r % 900))
                                       : static_cast<double>(r) / 4294967296.0;
       // Round 3: one scatter for all (its digits are trivial); else few or many values.
-      const uint32_t scatter =
-          round == 3 || round == 7 ? 77u : round == 4 || round == 8 ? rng() % 3 : rng();
+      const uint32_t scatter = round == 3 ? 77u : round == 4 ? rng() % 3 : rng();
       keys.push_back({round == 5 ? 0.5 : cost, scatter, i});
     }
     std::vector<CostKey> expected = keys, scratch;
     std::stable_sort(expected.begin(), expected.end(), [](const CostKey& a, const CostKey& b) {
       return a.cost != b.cost ? a.cost < b.cost : a.scatter < b.scatter;
     });
-    SortByCost(&keys, &scratch, round >= 6 ? &team : nullptr);
+    SortByCost(&keys, &scratch);
     ASSERT_EQ(keys.size(), expected.size());
     for (size_t i = 0; i < keys.size(); ++i) {
       ASSERT_EQ(keys[i].index, expected[i].index) << "round " << round << ", place " << i;

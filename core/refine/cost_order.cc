@@ -1,11 +1,8 @@
 #include "core/refine/cost_order.h"
 
-#include <algorithm>
 #include <array>
 #include <cstring>
 #include <utility>
-
-#include "core/thread_pool.h"
 
 namespace mmt {
 namespace {
@@ -35,78 +32,31 @@ uint32_t Digit(const CostKey& k, uint64_t cost_bits, int d) {
 
 }  // namespace
 
-void SortByCost(std::vector<CostKey>* keys, std::vector<CostKey>* scratch, WorkerTeam* team) {
+void SortByCost(std::vector<CostKey>* keys, std::vector<CostKey>* scratch) {
   const size_t n = keys->size();
   if (n < 2) return;
-  // The keys in `chunks` consecutive parts, each counted and moved by one worker: a part's keys
-  // of a bucket go after those of the parts before it, so each pass stays stable.
-  constexpr size_t kPerChunk = 65536;  // keys worth a worker's start
-  const size_t chunks =
-      team == nullptr ? 1 : std::clamp<size_t>(n / kPerChunk, 1, team->size());
-  auto first = [&](size_t k) { return n * k / chunks; };
-  auto each_chunk = [&](const auto& body) {
-    if (chunks == 1) {
-      body(0);
-    } else {
-      team->Run(static_cast<int64_t>(chunks), [&](int, int64_t k) { body(k); });
-    }
-  };
-  // Every digit's histogram, per part, in one read.
-  std::vector<std::vector<std::array<uint32_t, kBuckets>>> count(
-      chunks, std::vector<std::array<uint32_t, kBuckets>>(kDigits));
-  const CostKey* input = keys->data();
-  each_chunk([&](size_t k) {
-    std::array<uint32_t, kBuckets>* c = count[k].data();
-    for (int d = 0; d < kDigits; ++d) c[d].fill(0);
-    const size_t end = first(k + 1);
-    for (size_t i = first(k); i < end; ++i) {
-      const CostKey& key = input[i];
-      const uint64_t bits = CostBits(key);
-      for (int d = 0; d < kDigits; ++d) ++c[d][Digit(key, bits, d)];
-    }
-  });
+  // Every digit's histogram in one read.
+  std::vector<std::array<uint32_t, kBuckets>> count(kDigits);
+  for (auto& c : count) c.fill(0);
+  for (const CostKey& k : *keys) {
+    const uint64_t bits = CostBits(k);
+    for (int d = 0; d < kDigits; ++d) ++count[d][Digit(k, bits, d)];
+  }
   scratch->resize(n);
   CostKey* from = keys->data();
   CostKey* to = scratch->data();
   for (int d = 0; d < kDigits; ++d) {
+    std::array<uint32_t, kBuckets>& c = count[d];
     // A digit every key shares leaves the order as it is.
     bool trivial = false;
-    for (uint32_t b = 0; b < kBuckets && !trivial; ++b) {
-      size_t all = 0;
-      for (size_t k = 0; k < chunks; ++k) all += count[k][d][b];
-      trivial = all == n;
-    }
+    for (uint32_t b = 0; b < kBuckets && !trivial; ++b) trivial = c[b] == n;
     if (trivial) continue;
-    // Locals the loops below see as constants (a count's store could otherwise change `d`).
-    const CostKey* const src = from;
-    CostKey* const dst = to;
-    const int digit = d;
-    if (chunks > 1 && d > 0) {
-      // The parts of the order the last pass left: their own histograms of this digit.
-      each_chunk([&](size_t k) {
-        uint32_t* const c = count[k][d].data();
-        std::fill(c, c + kBuckets, 0u);
-        const size_t end = first(k + 1);
-        for (size_t i = first(k); i < end; ++i) ++c[Digit(src[i], CostBits(src[i]), digit)];
-      });
-    }
     uint32_t sum = 0;
-    if (chunks == 1) {
-      uint32_t* const c = count[0][d].data();
-      for (uint32_t b = 0; b < kBuckets; ++b) sum += std::exchange(c[b], sum);
-    } else {
-      for (uint32_t b = 0; b < kBuckets; ++b) {
-        for (size_t k = 0; k < chunks; ++k) sum += std::exchange(count[k][d][b], sum);
-      }
+    for (uint32_t b = 0; b < kBuckets; ++b) sum += std::exchange(c[b], sum);
+    for (size_t i = 0; i < n; ++i) {
+      const CostKey& k = from[i];
+      to[c[Digit(k, CostBits(k), d)]++] = k;
     }
-    each_chunk([&](size_t k) {
-      uint32_t* const c = count[k][d].data();
-      const size_t end = first(k + 1);
-      for (size_t i = first(k); i < end; ++i) {
-        const CostKey& key = src[i];
-        dst[c[Digit(key, CostBits(key), digit)]++] = key;
-      }
-    });
     std::swap(from, to);
   }
   if (from != keys->data()) keys->swap(*scratch);

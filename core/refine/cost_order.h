@@ -7,8 +7,6 @@
 
 namespace mmt {
 
-class WorkerTeam;
-
 // One candidate's place in the order: `cost` is not negative and not NaN (+0, never -0: then its
 // bits order as its value), `scatter` breaks ties of cost, `index` rides along.
 struct CostKey {
@@ -18,10 +16,8 @@ struct CostKey {
 };
 
 // Sorts `keys` by (cost, scatter), stable: keys equal in both keep their relative order. The
-// same order as std::stable_sort by that pair. `scratch`: reused storage, any contents. With a
-// `team`, on its threads (the same order).
-void SortByCost(std::vector<CostKey>* keys, std::vector<CostKey>* scratch,
-                WorkerTeam* team = nullptr);
+// same order as std::stable_sort by that pair. `scratch`: reused storage, any contents.
+void SortByCost(std::vector<CostKey>* keys, std::vector<CostKey>* scratch);
 
 }  // namespace mmt
 

@@ -111,9 +111,8 @@ class Simplifier {
     int32_t id;
     Triangle ids;
     PlanarTriangle tri;  // after the collapse
-    Box3 box;  // its box after the collapse, grown by the tests' slack once the query is made
+    Box3 box;
     bool changed;  // moved or renamed
-    Box3 exact;    // its box after the collapse
   };
   struct AfterTriangle {
     int32_t id;
@@ -158,17 +157,8 @@ class Simplifier {
     Pending pending;
     VolumeChanges volumes;
     // For a valid collapse: the triangles around v after it, each with whether
-    // MakePlanarTriangle finds it degenerate then (found by the check, kept for Collapse),
-    // and their boxes then.
+    // MakePlanarTriangle finds it degenerate then (found by the check, kept for GridInsert).
     std::vector<std::pair<int32_t, uint8_t>> degenerate;
-    std::vector<Box3> boxes;
-    // Their grid entries, prepared for the grid as it is, and how many entries they make.
-    std::vector<TriangleGrid::Prepared> prepared;
-    int64_t entries = 0;
-    int32_t removed = 0;  // triangles the collapse removes
-    // Set by Collapse: per triangle around v after it, in tris_of_[v]'s order, its index in
-    // `degenerate` (-1: none).
-    std::vector<int32_t> star_index;
   };
 
  public:
@@ -205,33 +195,11 @@ class Simplifier {
     }
     for (size_t t = 0; t < tris_.size(); ++t) {
       for (int32_t v : tris_[t]) tris_of_[v].push_back(static_cast<int32_t>(t));
+      const std::array<Vec3, 3> corners = {pos_[tris_[t][0]], pos_[tris_[t][1]],
+                                           pos_[tris_[t][2]]};
+      box_[t] = Box3::Of(corners);
+      degenerate_[t] = MakePlanarTriangle(corners, tolerance_).degenerate;
     }
-    // Per triangle: its box, whether it is degenerate, and its area-weighted face plane
-    // (unit normal, offset, weight; weight -1 for no plane).
-    struct FacePlane {
-      Vec3 n;
-      double d, weight;
-    };
-    std::vector<FacePlane> face(tris_.size());
-    constexpr int64_t kBlock = 16384;
-    const int64_t nt = static_cast<int64_t>(tris_.size());
-    ParallelFor(threads, (nt + kBlock - 1) / kBlock, [&](int, int64_t b) {
-      for (int64_t t = b * kBlock; t < std::min(nt, (b + 1) * kBlock); ++t) {
-        const Triangle& tri = tris_[t];
-        const std::array<Vec3, 3> corners = {pos_[tri[0]], pos_[tri[1]], pos_[tri[2]]};
-        box_[t] = Box3::Of(corners);
-        degenerate_[t] = MakePlanarTriangle(corners, tolerance_).degenerate;
-        const Vec3 n = Cross(Sub(pos_[tri[1]], pos_[tri[0]]), Sub(pos_[tri[2]], pos_[tri[0]]));
-        const double twice_area = Norm(n);
-        if (twice_area <= 0) {
-          face[t] = {{0, 0, 0}, 0.0, -1.0};
-          continue;
-        }
-        const Vec3 unit = Scale(n, 1.0 / twice_area);
-        face[t] = {unit, -Dot(unit, pos_[tri[0]]), 0.5 * twice_area};
-      }
-      return absl::OkStatus();
-    }).IgnoreError();
     // Each input vertex carried by one of its triangles.
     for (size_t v = tris_of_.size(); v-- > 0;) {
       if (tris_of_[v].empty()) continue;
@@ -240,22 +208,18 @@ class Simplifier {
       carried_head_[t] = static_cast<int32_t>(v);
     }
     FindComponents();
-    // Face planes, area-weighted, each vertex's summed in the order of its triangles (by
-    // index, as tris_of_ lists them).
-    const int64_t nv = static_cast<int64_t>(pos_.size());
-    ParallelFor(threads, (nv + kBlock - 1) / kBlock, [&](int, int64_t b) {
-      for (int64_t v = b * kBlock; v < std::min(nv, (b + 1) * kBlock); ++v) {
-        for (int32_t t : tris_of_[v]) {
-          const FacePlane& f = face[t];
-          if (f.weight < 0) continue;
-          Quadric q(f.n[0], f.n[1], f.n[2], f.d);
-          q *= f.weight;
-          quadric_[v] += q;
-          weight_[v] += f.weight;
-        }
+    // Face planes, area-weighted.
+    for (size_t t = 0; t < tris_.size(); ++t) {
+      const Triangle& tri = tris_[t];
+      const Vec3 n = Cross(Sub(pos_[tri[1]], pos_[tri[0]]), Sub(pos_[tri[2]], pos_[tri[0]]));
+      const double twice_area = Norm(n);
+      if (twice_area <= 0) continue;
+      const Quadric q = PlaneQuadric(Scale(n, 1.0 / twice_area), pos_[tri[0]], 0.5 * twice_area);
+      for (int32_t v : tri) {
+        quadric_[v] += q;
+        weight_[v] += 0.5 * twice_area;
       }
-      return absl::OkStatus();
-    }).IgnoreError();
+    }
     // Junction curves: planes through each curve edge, perpendicular to its triangles.
     for (size_t v = 0; v < mesh.num_vertices(); ++v) {
       if (topology_.role[v] != VertexRole::kCurve) continue;
@@ -343,7 +307,7 @@ class Simplifier {
       for (size_t i = 0; i < candidates.size(); ++i) {
         order[i] = {candidates[i].cost, candidates[i].scatter, static_cast<int32_t>(i)};
       }
-      SortByCost(&order, &order_scratch, &team);
+      SortByCost(&order, &order_scratch);
       for (size_t i = 0; i + 1 < order.size();) {
         size_t j = i + 1;
         while (j < order.size() && order[j].cost == order[i].cost &&
@@ -440,94 +404,24 @@ class Simplifier {
           Scratch& scratch = scratch_[worker];
           slot.valid = Valid(slot.from, slot.to, slot.p, scratch, &slot.pending, &slot.volumes);
           slot.degenerate.clear();
-          slot.boxes.clear();
-          slot.prepared.clear();
           if (slot.valid) {
-            slot.entries = 0;
             for (const StarTriangle& t : scratch.star) {
               slot.degenerate.push_back({t.id, static_cast<uint8_t>(t.tri.degenerate)});
-              slot.boxes.push_back(t.exact);
-              slot.prepared.push_back(grid_.Prepare(slot.boxes.back()));
-              slot.entries += slot.prepared.back().entries();
-            }
-            slot.removed = 0;
-            for (int32_t t : tris_of_[slot.from]) {
-              const Triangle& tri = tris_[t];
-              slot.removed += tri[0] == slot.to || tri[1] == slot.to || tri[2] == slot.to;
             }
           }
         });
-        // The valid collapses in order, in runs: each run ends with the first collapse after
-        // which the serial loop did something that reads the whole mesh (a grid rebuild, a
-        // level's snapshot) or stopped, found from the counts the checks made. A run's
-        // collapses are disjoint (their claims are), so they are applied on all threads; what
-        // they share (the grid's added entries, the component volumes, the counters) follows,
-        // on one thread, in order, as one collapse after the other would leave it.
-        for (size_t b = 0; b < batch_size && !stop;) {
-          size_t e = b;
-          {
-            int64_t alive = alive_triangles_;
-            size_t added = grid_.added(), made = collapsed;
-            for (; e < batch_size; ++e) {
-              const Slot& slot = batch[e];
-              if (!slot.valid) continue;
-              alive -= slot.removed;
-              added += static_cast<size_t>(slot.entries);
-              if (added > grid_.built() || (level < goals.size() && alive <= target_of(level)) ||
-                  ++made == limit) {
-                ++e;
-                break;
-              }
-            }
-          }
-          auto apply = [&](int, int64_t i) {
-            Slot& slot = batch[b + i];
-            if (!slot.valid) return;
-            Collapse(slot.from, slot.to, slot.p, slot.pending, slot.degenerate, slot.boxes,
-                     &slot.star_index);
-            locked_pass[slot.to] = pass;
-          };
-          // A short run is not worth waking the other threads for.
-          constexpr size_t kShortRun = 16;
-          if (e - b < kShortRun) {
-            for (size_t i = 0; i < e - b; ++i) apply(0, static_cast<int64_t>(i));
-          } else {
-            team.Run(static_cast<int64_t>(e - b), apply);
-          }
-          for (; b < e; ++b) {
-            const Slot& slot = batch[b];
-            if (!slot.valid) continue;
-            // In the order of v's triangles, as Collapse leaves it.
-            const std::vector<int32_t>& around = tris_of_[slot.to];
-            for (size_t k = 0; k < around.size(); ++k) {
-              const int32_t t = around[k], at = slot.star_index[k];
-              if (at < 0) {
-                grid_.Add(t, box_[t], version_[t]);
-              } else {
-                grid_.Add(slot.prepared[at], t, version_[t]);
-              }
-            }
-            alive_triangles_ -= slot.removed;
-            for (const auto& [c, d] : slot.volumes) volume_[c] += d;
-            if (grid_.added() > grid_.built()) {
-              RebuildGrid(&team);
-              // The later collapses' entries in the new grid.
-              for (size_t r = b + 1; r < batch_size; ++r) {
-                Slot& later = batch[r];
-                if (!later.valid) continue;
-                later.entries = 0;
-                for (size_t k = 0; k < later.boxes.size(); ++k) {
-                  later.prepared[k] = grid_.Prepare(later.boxes[k]);
-                  later.entries += later.prepared[k].entries();
-                }
-              }
-            }
-            max_error_ = std::max(max_error_, std::sqrt(std::max(0.0, slot.cost)));
-            while (level < goals.size() && alive_triangles_ <= target_of(level)) snapshot(level++);
-            if (level == goals.size() || ++collapsed == limit) {
-              stop = true;
-              break;
-            }
+        for (size_t b = 0; b < batch_size; ++b) {
+          const Slot& slot = batch[b];
+          if (!slot.valid) continue;
+          Collapse(slot.from, slot.to, slot.p, slot.pending, slot.degenerate);
+          for (const auto& [c, d] : slot.volumes) volume_[c] += d;
+          if (grid_.added() > grid_.built()) RebuildGrid();
+          locked_pass[slot.to] = pass;
+          max_error_ = std::max(max_error_, std::sqrt(std::max(0.0, slot.cost)));
+          while (level < goals.size() && alive_triangles_ <= target_of(level)) snapshot(level++);
+          if (level == goals.size() || ++collapsed == limit) {
+            stop = true;
+            break;
           }
         }
       }
@@ -980,13 +874,13 @@ class Simplifier {
         const Triangle& tri = tris_[t];
         if (tri[0] == other || tri[1] == other || tri[2] == other) continue;
         // v's own triangles keep their shape when v stays.
-        StarTriangle s{t, tri, {}, {}, from == u || moves, {}};
+        StarTriangle s{t, tri, {}, {}, from == u || moves};
         std::array<Vec3, 3> corners;
         for (int k = 0; k < 3; ++k) {
           if (s.ids[k] == u) s.ids[k] = v;
           corners[k] = s.ids[k] == v ? p : pos_[s.ids[k]];
         }
-        s.box = s.exact = Box3::Of(corners);
+        s.box = Box3::Of(corners);
         s.tri = MakePlanarTriangle(corners, tolerance_);
         star.push_back(s);
       }
@@ -1444,9 +1338,8 @@ class Simplifier {
     }
   }
 
-  // The grid for this pass: cells about as large as the triangles are now; the grid built on
-  // the team's threads when one is given.
-  void RebuildGrid(WorkerTeam* team = nullptr) {
+  // The grid for this pass: cells about as large as the triangles are now.
+  void RebuildGrid() {
     std::vector<int32_t> ids;
     std::vector<Box3> boxes;
     std::vector<uint32_t> versions;
@@ -1466,8 +1359,7 @@ class Simplifier {
     }
     const double cell =
         ids.empty() || extent <= 0 ? 1.0 : 1.5 * extent / static_cast<double>(ids.size());
-    grid_.Build(bounds, cell, 2 * static_cast<int64_t>(ids.size()) + 1, ids, boxes, versions,
-                team);
+    grid_.Build(bounds, cell, 2 * static_cast<int64_t>(ids.size()) + 1, ids, boxes, versions);
     // Claim cells twice as large, at most one per triangle; the stamps start afresh.
     double claim = 2 * cell;
     for (;;) {
@@ -1486,20 +1378,26 @@ class Simplifier {
     claims_.batch = 0;
     std::fill(claimed_.begin(), claimed_.end(), 0);
   }
-  // After Valid(u, v, p), whose check found the triangles around v after the collapse (the
-  // Slot's `degenerate`, with the same corners in the same order as they will have, and
-  // `boxes`, theirs then). Writes only the neighbourhood the collapse claimed (the triangles
-  // around u and v and their vertices), so collapses with disjoint claims run at once; their
-  // triangles' new grid entries are left to the caller (box_ and version_ hold them).
+  // Triangle t where it is now, whose degeneracy (MakePlanarTriangle's) is `degenerate`.
+  void GridInsert(int32_t t, bool degenerate) {
+    const std::array<Vec3, 3> corners = {pos_[tris_[t][0]], pos_[tris_[t][1]], pos_[tris_[t][2]]};
+    box_[t] = Box3::Of(corners);
+    degenerate_[t] = degenerate;
+    grid_.Add(t, box_[t], ++version_[t]);
+  }
+
+  // After Valid(u, v, p).
+  // `degenerate`: the Slot's, from the check (the star's triangles are those around v after the
+  // collapse, with the same corners in the same order).
   void Collapse(int32_t u, int32_t v, const Vec3& p, const Pending& pending,
-                const std::vector<std::pair<int32_t, uint8_t>>& degenerate,
-                const std::vector<Box3>& boxes, std::vector<int32_t>* star_index) {
+                const std::vector<std::pair<int32_t, uint8_t>>& degenerate) {
     MoveCarried(u, v, pending);
     for (int32_t t : tris_of_[u]) {
       Triangle& tri = tris_[t];
       if (tri[0] == v || tri[1] == v || tri[2] == v) {
         tri_alive_[t] = 0;
         ++version_[t];  // its grid entries are stale
+        --alive_triangles_;
         for (int32_t w : tri) {
           if (w == u) continue;
           auto& list = tris_of_[w];
@@ -1516,22 +1414,15 @@ class Simplifier {
     tris_of_[u].shrink_to_fit();
     vertex_alive_[u] = 0;
     pos_[v] = p;
-    star_index->clear();
     for (int32_t t : tris_of_[v]) {
       auto it = std::find_if(degenerate.begin(), degenerate.end(),
                              [t](const auto& d) { return d.first == t; });
-      star_index->push_back(it != degenerate.end() ? static_cast<int32_t>(it - degenerate.begin())
-                                                   : -1);
-      if (it != degenerate.end()) {
-        box_[t] = boxes[it - degenerate.begin()];
-        degenerate_[t] = it->second != 0;
-      } else {
-        const std::array<Vec3, 3> corners = {pos_[tris_[t][0]], pos_[tris_[t][1]],
-                                             pos_[tris_[t][2]]};
-        box_[t] = Box3::Of(corners);
-        degenerate_[t] = MakePlanarTriangle(corners, tolerance_).degenerate;
-      }
-      ++version_[t];
+      GridInsert(t, it != degenerate.end()
+                        ? it->second != 0
+                        : MakePlanarTriangle({pos_[tris_[t][0]], pos_[tris_[t][1]],
+                                              pos_[tris_[t][2]]},
+                                             tolerance_)
+                              .degenerate);
     }
     quadric_[v] += quadric_[u];
     weight_[v] += weight_[u];

@@ -3,9 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <utility>
-
-#include "core/thread_pool.h"
 
 namespace mmt {
 
@@ -48,7 +45,7 @@ std::array<float, 6> TriangleGrid::FloatBox(const Box3& box) {
 
 void TriangleGrid::Build(const Box3& bounds, double cell, int64_t max_cells,
                          std::span<const int32_t> ids, std::span<const Box3> boxes,
-                         std::span<const uint32_t> versions, WorkerTeam* team) {
+                         std::span<const uint32_t> versions) {
   auto version = [&](size_t i) { return versions.empty() ? 0u : versions[i]; };
   origin_ = bounds.lo;
   double extent[3];
@@ -82,92 +79,52 @@ void TriangleGrid::Build(const Box3& bounds, double cell, int64_t max_cells,
   added_.clear();
   // Counting sort of (cell, entry), cells by the entries' own (float) boxes, which ForEach's
   // reporting rule relies on; each entry's cell range found once (per-axis cell indices fit
-  // int32: cells_ holds every cell, at 16 bytes each). The entries in `chunks` consecutive
-  // parts, each counted and placed by one worker: part k's entries of a cell follow those of
-  // parts before k, so every cell lists its entries in input order, as one worker would.
+  // int32: cells_ holds every cell, at 16 bytes each).
   struct Span {
     int32_t lo[3], hi[3];
   };
-  const int64_t n = static_cast<int64_t>(ids.size());
-  constexpr int64_t kPerChunk = 32768;  // entries worth a worker's start
-  const int64_t chunks =
-      team == nullptr ? 1 : std::clamp<int64_t>(n / kPerChunk, 1, team->size());
-  auto first = [&](int64_t k) { return n * k / chunks; };
-  auto each_chunk = [&](const auto& body) {
-    if (chunks == 1) {
-      body(0);
-    } else {
-      team->Run(chunks, [&](int, int64_t k) { body(k); });
-    }
-  };
   std::vector<Span> spans(ids.size());
-  // Per part and cell: its entries in the cell, then where the next of them goes.
-  std::vector<std::vector<int64_t>> at(chunks);
-  each_chunk([&](int64_t k) {
-    std::vector<int64_t>& count = at[k];
-    count.assign(cells, 0);
-    int64_t lo[3], hi[3];
-    for (int64_t i = first(k); i < first(k + 1); ++i) {
-      Range(Entry::Of(ids[i], boxes[i]).box(), lo, hi);
-      Span& s = spans[i];
-      for (int a = 0; a < 3; ++a) {
-        s.lo[a] = static_cast<int32_t>(lo[a]);
-        s.hi[a] = static_cast<int32_t>(hi[a]);
-      }
-      for (int64_t z = lo[2]; z <= hi[2]; ++z) {
-        for (int64_t y = lo[1]; y <= hi[1]; ++y) {
-          const int64_t row = (z * n_[1] + y) * n_[0];
-          for (int64_t x = lo[0]; x <= hi[0]; ++x) ++count[row + x];
-        }
-      }
+  int64_t lo[3], hi[3];
+  for (size_t i = 0; i < ids.size(); ++i) {
+    Range(Entry::Of(ids[i], boxes[i]).box(), lo, hi);
+    Span& s = spans[i];
+    for (int k = 0; k < 3; ++k) {
+      s.lo[k] = static_cast<int32_t>(lo[k]);
+      s.hi[k] = static_cast<int32_t>(hi[k]);
     }
-  });
-  int64_t total = 0;
-  if (chunks == 1) {
-    int64_t* count = at[0].data();
-    for (int64_t c = 0; c < cells; ++c) {
-      cells_[c].start = total;
-      total += std::exchange(count[c], total);
-    }
-  } else {
-    std::vector<int64_t*> count(chunks);
-    for (int64_t k = 0; k < chunks; ++k) count[k] = at[k].data();
-    for (int64_t c = 0; c < cells; ++c) {
-      cells_[c].start = total;
-      for (int64_t k = 0; k < chunks; ++k) total += std::exchange(count[k][c], total);
+    for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+      for (int64_t y = lo[1]; y <= hi[1]; ++y) {
+        const int64_t row = (z * n_[1] + y) * n_[0];
+        for (int64_t x = lo[0]; x <= hi[0]; ++x) ++cells_[row + x + 1].start;
+      }
     }
   }
-  cells_[cells].start = total;
-  entries_.resize(total);
-  each_chunk([&](int64_t k) {
-    std::vector<int64_t>& fill = at[k];
-    for (int64_t i = first(k); i < first(k + 1); ++i) {
-      const Entry e = Entry::Of(ids[i], boxes[i], version(i));
-      const Span& s = spans[i];
-      for (int64_t z = s.lo[2]; z <= s.hi[2]; ++z) {
-        for (int64_t y = s.lo[1]; y <= s.hi[1]; ++y) {
-          const int64_t row = (z * n_[1] + y) * n_[0];
-          for (int64_t x = s.lo[0]; x <= s.hi[0]; ++x) entries_[fill[row + x]++] = e;
-        }
+  for (int64_t c = 0; c < cells; ++c) cells_[c + 1].start += cells_[c].start;
+  entries_.resize(cells_[cells].start);
+  std::vector<int64_t> fill(cells);
+  for (int64_t c = 0; c < cells; ++c) fill[c] = cells_[c].start;
+  for (size_t i = 0; i < ids.size(); ++i) {
+    const Entry e = Entry::Of(ids[i], boxes[i], version(i));
+    const Span& s = spans[i];
+    for (int64_t z = s.lo[2]; z <= s.hi[2]; ++z) {
+      for (int64_t y = s.lo[1]; y <= s.hi[1]; ++y) {
+        const int64_t row = (z * n_[1] + y) * n_[0];
+        for (int64_t x = s.lo[0]; x <= s.hi[0]; ++x) entries_[fill[row + x]++] = e;
       }
     }
-  });
+  }
 }
 
 void TriangleGrid::Add(int32_t id, const Box3& box, uint32_t version) {
-  Add(Prepare(box), id, version);
-}
-
-void TriangleGrid::Add(const Prepared& prepared, int32_t id, uint32_t version) {
-  Entry e = prepared.entry;
-  e.id = id;
-  e.version = version;
-  for (int64_t z = prepared.lo[2]; z <= prepared.hi[2]; ++z) {
-    for (int64_t y = prepared.lo[1]; y <= prepared.hi[1]; ++y) {
-      const int64_t row = (z * n_[1] + y) * n_[0];
-      for (int64_t x = prepared.lo[0]; x <= prepared.hi[0]; ++x) {
-        added_.push_back({e, cells_[row + x].head});
-        cells_[row + x].head = static_cast<int32_t>(added_.size() - 1);
+  const Entry e = Entry::Of(id, box, version);
+  int64_t lo[3], hi[3];
+  Range(e.box(), lo, hi);
+  for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+    for (int64_t y = lo[1]; y <= hi[1]; ++y) {
+      for (int64_t x = lo[0]; x <= hi[0]; ++x) {
+        const int64_t c = (z * n_[1] + y) * n_[0] + x;
+        added_.push_back({e, cells_[c].head});
+        cells_[c].head = static_cast<int32_t>(added_.size() - 1);
       }
     }
   }

@@ -13,8 +13,6 @@
 
 namespace mmt {
 
-class WorkerTeam;
-
 struct Box3 {
   Vec3 lo, hi;
   static Box3 Of(const std::array<Vec3, 3>& t);
@@ -70,34 +68,10 @@ class TriangleGrid {
 
   // `bounds`: where the triangles are (points outside fall into the border cells); `cell`: the
   // wanted cell edge (mm), enlarged when the grid would have more than `max_cells` cells.
-  // `versions`: per entry, or empty for 0. With a `team`, on its threads; the grid is the same
-  // for any number of them.
+  // `versions`: per entry, or empty for 0.
   void Build(const Box3& bounds, double cell, int64_t max_cells, std::span<const int32_t> ids,
-             std::span<const Box3> boxes, std::span<const uint32_t> versions = {},
-             WorkerTeam* team = nullptr);
+             std::span<const Box3> boxes, std::span<const uint32_t> versions = {});
   void Add(int32_t id, const Box3& box, uint32_t version = 0);
-  // An entry's box and the cells it goes in, made ahead of Add (e.g. on other threads), valid
-  // until the next Build: Add(Prepare(box), id, version) is Add(id, box, version).
-  struct Prepared {
-    Entry entry;
-    int32_t lo[3], hi[3];
-    // The entries Add makes (one per cell).
-    int64_t entries() const {
-      return int64_t{hi[0] - lo[0] + 1} * (hi[1] - lo[1] + 1) * (hi[2] - lo[2] + 1);
-    }
-  };
-  Prepared Prepare(const Box3& box) const {
-    Prepared p;
-    p.entry = Entry::Of(0, box);
-    int64_t lo[3], hi[3];
-    Range(p.entry.box(), lo, hi);
-    for (int k = 0; k < 3; ++k) {
-      p.lo[k] = static_cast<int32_t>(lo[k]);
-      p.hi[k] = static_cast<int32_t>(hi[k]);
-    }
-    return p;
-  }
-  void Add(const Prepared& prepared, int32_t id, uint32_t version);
   // Entries added since Build, and built: a caller rebuilds when the first grows large, since
   // added entries are slower to visit.
   size_t added() const { return added_.size(); }
