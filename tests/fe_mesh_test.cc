@@ -777,7 +777,8 @@ TEST(FeMesh, ThinGapOpeningWidensThinPlaces) {
   EXPECT_EQ(CheckIntersectionFree(level), "");
   EXPECT_GE(ComputeTriangleShape(level).min_angle_deg,
             std::min(5.0, ComputeTriangleShape(before).min_angle_deg));
-  // No meshed wedge narrower than before (each move lowers no sorted sector of its edges).
+  // No more meshed wedges below 20° than before (measured: each move's sorted sectors do not
+  // fall lexicographically, which alone would allow a second one to fall below the bound).
   EXPECT_LE(MeasureWedges(level, {0}, 20.0).size(), MeasureWedges(before, {0}, 20.0).size());
   FeMeshOptions o;
   o.threads = 2;

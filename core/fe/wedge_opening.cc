@@ -248,8 +248,8 @@ class Opener {
 
   // Moves v away from its thinnest region (along the mean normal of v's triangles of that
   // region, pointing out of it) by the missing gap, half or a quarter of it, when that widens
-  // v's thinnest gap (ThinGap), keeps the sorted sectors of v's edges (capped at the bound) no
-  // lower, and passes every check of TryOpen. Whether v moved.
+  // v's thinnest gap (ThinGap), does not make the sorted sectors of v's edges (capped at the
+  // bound) lexicographically smaller, and passes every check of TryOpen. Whether v moved.
   bool TryWiden(int32_t v) {
     const double edge = StarEdge(v);
     const double gap = ThinGap(v, edge);

@@ -85,7 +85,8 @@ struct GapCounts {
 // keeping the surface avoids. Sweeps (at most 4) over the vertices in order move each such
 // vertex away from its thinnest region, along the mean normal of its triangles of that region
 // pointing out of it, by the missing gap, half or a quarter of it, when that widens its
-// smallest gap, lowers no sorted sector of its edges (capped at min_wedge_deg) and passes
+// smallest gap, does not make the sorted sectors of its edges (capped at min_wedge_deg)
+// lexicographically smaller (the smallest may rise while another falls) and passes
 // every check of OpenWedges (intersections, swept volume, triangle shapes, box vertices, the
 // distance bounds). Connectivity never changes. Deterministic, single-threaded.
 GapCounts OpenThinGaps(InterfaceMesh* mesh, const InterfaceMesh* reference,

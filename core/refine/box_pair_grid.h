@@ -163,8 +163,9 @@ class BoxPairGrid {
   // gathered once into `scratch` (contiguous, only those whose current low cell is at or below
   // the cell on every axis: the others cannot pass the rule there), and their pairs compared
   // from it, four at a time: no box is read from the grid's arrays per pair. keys_of(x, key,
-  // drop) gives x's three keys and three drop keys (-1: none; every drop key is one of its
-  // keys, and a key that is a drop key of one id is one of every id that has it): a pair
+  // drop) gives x's three keys, each >= 0 (the four-lane comparison takes a key of -1 for an
+  // absent drop key), and three drop keys (-1: none; every drop key is one of its keys, and a
+  // key that is a drop key of one id is one of every id that has it): a pair
   // where a drop key of one is a key of the other (so of both) is left out, in the same
   // comparisons.
   template <typename Tag>
