@@ -9,6 +9,7 @@
 #include <map>
 #include <numbers>
 #include <numeric>
+#include <random>
 #include <set>
 #include <string>
 
@@ -718,6 +719,44 @@ TEST(FeMesh, SliverPassRemovesAnInteriorEdge) {
   const FlipCounts counts = ImproveByFlips(&p, &t, 6, 20.0, 4, 20.0);
   EXPECT_EQ(counts.edge_removals, 1);
   EXPECT_GT(CheckSliverPassKeepsTheRegion(points, tets, p, t, 6), 28.0);
+}
+
+// Edge removal on random rings of 4-7 positive tetrahedra around an edge, their links far from
+// convex (ring points at random radii and heights): whatever the pass does, the ring's region
+// is filled exactly as before (CheckSliverPassKeepsTheRegion), and edge removals happen.
+TEST(FeMesh, SliverPassKeepsRandomRings) {
+  exactinit(0, 0, /*nofilter=*/1, 4, 4, 4);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(0, 1);
+  int64_t rings = 0, removals = 0;
+  for (int iter = 0; iter < 3000 && !HasFailure(); ++iter) {
+    const int n = 4 + static_cast<int>(rng() % 4);
+    std::vector<Vec3> points = {{0.1 * (u(rng) - 0.5), 0.1 * (u(rng) - 0.5), 0.3 + u(rng)},
+                                {0.1 * (u(rng) - 0.5), 0.1 * (u(rng) - 0.5), -0.3 - u(rng)}};
+    std::vector<double> turn(n);
+    for (double& a : turn) a = 2 * std::numbers::pi * u(rng);
+    std::sort(turn.begin(), turn.end());
+    for (int k = 0; k < n; ++k) {
+      const double r = 0.2 + 1.5 * u(rng);
+      points.push_back({r * std::cos(-turn[k]), r * std::sin(-turn[k]), 1.4 * (u(rng) - 0.5)});
+    }
+    std::vector<Tetrahedron> tets;
+    bool positive = true;
+    for (int32_t k = 0; k < n; ++k) {
+      const Tetrahedron t = {0, 1, 2 + k, 2 + (k + 1) % n};
+      const Vec3* p = points.data();
+      positive &= Dot(Sub(p[t[1]], p[t[0]]), Cross(Sub(p[t[2]], p[t[0]]), Sub(p[t[3]], p[t[0]]))) > 0;
+      tets.push_back(t);
+    }
+    if (!positive) continue;
+    ++rings;
+    std::vector<Vec3> p = points;
+    std::vector<Tetrahedron> t = tets;
+    removals += ImproveByFlips(&p, &t, n + 2, 20.0, 4, 20.0).edge_removals;
+    CheckSliverPassKeepsTheRegion(points, tets, p, t, n + 2);
+  }
+  EXPECT_GT(rings, 300);
+  EXPECT_GT(removals, 100) << rings << " rings";
 }
 
 // The grown-cavity sweeps move a point whose cavity meets a boundary face it does not see to
