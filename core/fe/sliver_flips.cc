@@ -155,6 +155,26 @@ class Flipper {
     }
     return -1;
   }
+  // Walks the tetrahedra around edge uv from i (its other corners w1, w2), each step across
+  // the face of uv and the last link vertex, at most max_steps: whether the walk came back to
+  // i (the edge is interior). ring: the tetrahedra from i on; link: w1, w2, then each new apex.
+  bool WalkRing(int32_t i, int32_t u, int32_t v, int32_t w1, int32_t w2, size_t max_steps,
+                std::vector<int32_t>* ring, std::vector<int32_t>* link) const {
+    *ring = {i};
+    *link = {w1, w2};
+    int32_t cur = i, w = w2;
+    for (size_t step = 0; step < max_steps; ++step) {
+      const int32_t n = Across(SortedFaceKey(u, v, w), cur);
+      if (n < 0) return false;
+      if (n == i) return true;
+      const int32_t x = Apex(t_[n], SortedFaceKey(u, v, w));
+      ring->push_back(n);
+      if (x != w1) link->push_back(x);
+      cur = n;
+      w = x;
+    }
+    return false;
+  }
   // Orients candidate tetrahedra positively; false when one is flat or they disagree.
   bool Orient(std::vector<Tetrahedron>* c) const {
     int sign = 0;
@@ -460,22 +480,8 @@ class Flipper {
         const int32_t u = t[e[0]], v = t[e[1]];
         int32_t w1 = t[e[2]], w2 = t[e[3]];
         if (Orientation(p_[u], p_[v], p_[w1], p_[w2]) != 1) std::swap(w1, w2);
-        std::vector<int32_t> ring = {i}, link = {w1, w2};
-        int32_t cur = i, w = w2;
-        bool closed = false;
-        for (size_t step = 0; step < kMaxRemovalRing; ++step) {
-          const int32_t n = Across(SortedFaceKey(u, v, w), cur);
-          if (n < 0) break;
-          if (n == i) {
-            closed = true;
-            break;
-          }
-          const int32_t x = Apex(t_[n], SortedFaceKey(u, v, w));
-          ring.push_back(n);
-          if (x != w1) link.push_back(x);
-          cur = n;
-          w = x;
-        }
+        std::vector<int32_t> ring, link;
+        const bool closed = WalkRing(i, u, v, w1, w2, kMaxRemovalRing, &ring, &link);
         const size_t n = ring.size();
         if (!closed || n < 4 || link.size() != n) continue;
         double now = 180, volume = 0;
@@ -592,23 +598,8 @@ class Flipper {
       // The ring around each interior edge of i (at most 12 tetrahedra).
       for (const auto& e : kEdges) {
         const int32_t u = t[e[0]], v = t[e[1]], w1 = t[e[2]], w2 = t[e[3]];
-        std::vector<int32_t> ring = {i}, link = {w1, w2};
-        int32_t cur = i, w = w2;
-        bool closed = false;
-        for (int step = 0; step < 12; ++step) {
-          const int32_t n = Across(SortedFaceKey(u, v, w), cur);
-          if (n < 0) break;
-          if (n == i) {
-            closed = true;
-            break;
-          }
-          const int32_t x = Apex(t_[n], SortedFaceKey(u, v, w));
-          ring.push_back(n);
-          if (x != w1) link.push_back(x);
-          cur = n;
-          w = x;
-        }
-        if (!closed || ring.size() < 3) continue;
+        std::vector<int32_t> ring, link;
+        if (!WalkRing(i, u, v, w1, w2, 12, &ring, &link) || ring.size() < 3) continue;
         const Vec3 mid = {(p_[u][0] + p_[v][0]) / 2, (p_[u][1] + p_[v][1]) / 2,
                           (p_[u][2] + p_[v][2]) / 2};
         const Vec3 l = Centroid(link);
