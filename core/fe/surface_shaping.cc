@@ -143,7 +143,7 @@ class Shaper {
       const double limit = std::nextafter(keep, std::numeric_limits<double>::infinity());
       Box3 rest{v, v};
       rest.Grow(std::sqrt(limit));
-      Include(read, rest);
+      read->Include(rest);
       return grid_.RestDistance2(v, limit, [&](int32_t t) { return t == t1 || t == t2; }) <= keep;
     });
   }
@@ -163,13 +163,6 @@ class Shaper {
     Triangle n1{}, n2{};
     Box3 read{}, changed{};  // changed: the four corners' box (as float bounds), when taken
   };
-
-  static void Include(Box3* box, const Box3& more) {
-    for (int k = 0; k < 3; ++k) {
-      box->lo[k] = std::min(box->lo[k], more.lo[k]);
-      box->hi[k] = std::max(box->hi[k], more.hi[k]);
-    }
-  }
 
   Box3 Rounded(Box3 box) const {
     box = TriangleGrid::FloatBounds(box);
@@ -209,7 +202,7 @@ class Shaper {
     const Vec3* p = m_.positions.data();
     const Vec3 &pa = p[a], &pb = p[b], &pc = p[c], &pd = p[d];
     const Box3 quad = BoxOf({pa, pb, pc, pd});
-    Include(read, quad);
+    read->Include(quad);
     if (c == d) return;
     int32_t on_cd[3];
     if (EdgeTriangles(c, d, on_cd) != 0) return;

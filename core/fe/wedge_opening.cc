@@ -444,11 +444,7 @@ class Opener {
     const Vec3* p = m_.positions.data();
     Box3 query{old, old};
     for (int32_t t : around_[v]) {
-      const Box3 b = grid_.TriangleBox(t);
-      for (int k = 0; k < 3; ++k) {
-        query.lo[k] = std::min({query.lo[k], b.lo[k]});
-        query.hi[k] = std::max({query.hi[k], b.hi[k]});
-      }
+      query.Include(grid_.TriangleBox(t));
     }
     constexpr double kReach = 2.0;
     query.Grow(kReach * o_.max_distance_mm);

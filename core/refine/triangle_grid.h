@@ -28,6 +28,13 @@ struct Box3 {
     }
     return true;
   }
+  // Grows this box to hold `o` too.
+  void Include(const Box3& o) {
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = std::min(lo[k], o.lo[k]);
+      hi[k] = std::max(hi[k], o.hi[k]);
+    }
+  }
 };
 
 // Built once over many triangles (cells in one contiguous array), then added to one triangle
