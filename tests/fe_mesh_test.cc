@@ -781,8 +781,10 @@ TEST(FeMesh, SliverPassMovesBlockedPointsInside) {
 
 // Thin places (core/fe/wedge_opening.h, OpenThinGaps, after the flips and the wedge opening):
 // on the 64 mouse at 10 % some vertices are nearer than a quarter of their triangles' mean edge
-// to a triangle of one of their regions not on them; the moves leave fewer, keep every surface
-// guarantee (as CheckShaping) and the level meshes with every FE property.
+// to a triangle of one of their regions not on them; the moves leave fewer, keep one bound for
+// both openings, the connectivity, closed regions, no intersections and the shapes, and the
+// level meshes with every FE property. (The extracted vertices' distance to the level and the
+// same result at 1, 2 and 3 threads are CheckShaping's, whose ShapeLevelsForFe runs this step.)
 TEST(FeMesh, ThinGapOpeningWidensThinPlaces) {
   MeshOptions mo;
   mo.threads = 2;
